@@ -1,0 +1,233 @@
+"""The one source of truth for every physical parameter of the VCRW models.
+
+Table I of the paper, the readings of shared/MODEL.md for what it leaves open, the
+named presets, and the validation every engine relies on. Nothing else in the
+package writes a physical constant down.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+MODELS = ("vcrw1", "vcrw2", "vcrw3")
+
+#: Largest |slope| on which the eight-spoke wheel can stand in double support:
+#: half the 45-degree spoke angle (rad). Steeper slopes cannot hold it still.
+MAX_STANDING_SLOPE = math.pi / 8
+
+#: The specific resistance the paper reports for VCRW3 (Fig. 4.02 (d)).
+PAPER_VCRW3_SR = 0.1054
+
+
+class ParameterError(ValueError):
+    """A parameter is unknown, malformed or outside its physical range."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What a parameter means, its unit, and the open/closed interval it must lie in."""
+
+    doc: str
+    unit: str
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = True
+    hi_open: bool = True
+    vcrw3_only: bool = False
+
+    def range_text(self) -> str:
+        left = "(" if self.lo_open else "["
+        right = ")" if self.hi_open else "]"
+        return f"{left}{self.lo:g}, {self.hi:g}{right}"
+
+    def contains(self, v: float) -> bool:
+        lo_ok = v > self.lo if self.lo_open else v >= self.lo
+        hi_ok = v < self.hi if self.hi_open else v <= self.hi
+        return lo_ok and hi_ok
+
+
+@dataclass(frozen=True)
+class Params:
+    """Physical parameters (SI units). Defaults are Table I and MODEL.md.
+
+    The four limbs share m, a, b, L as in Table I. ``slope`` is phi, the angle of the
+    floor (x points down the slope). VCRW3's upper-body fields are ignored by VCRW1/2.
+    """
+
+    m: float = 1.0        # limb mass [kg]
+    a: float = 0.15       # limb radius of gyration about its centre [m]
+    b: float = 0.25       # spring attachment distance from the limb centre [m]
+    L: float = 0.3        # half length of a limb (centre to tip) [m]
+    k: float = 200.0      # spring stiffness [N/m]
+    c: float = 10.0       # damper coefficient [N s/m]
+    L0: float = 0.1       # spring natural length [m]
+    g: float = 9.81       # gravity [m/s^2] (not printed in the paper)
+    mu: float = 2.0       # foot-floor friction coefficient [-] (not in the paper)
+    omega0: float = 1.5   # initial rigid rotation rate about foot 1A [rad/s]
+    theta1: float = 0.0   # initial angle of limb 1 [rad]
+    slope: float = 0.1    # floor angle phi [rad]
+    # VCRW3 upper body and controller (Section IV)
+    L5: float = 0.3       # upper-body length [m]
+    m5: float = 1.0       # upper-body mass [kg]
+    I5: float = 0.0225    # upper-body inertia about its own COM [kg m^2]
+    d5: float = 0.3       # COM distance from the hinge [m]; MODEL.md reading: L5
+    KP: float = 100.0     # PD stiffness [1/s^2]
+    KD: float = 20.0      # PD damping [1/s]
+    theta5d: float = 0.3  # target upper-body angle [rad]
+
+    # -- construction -------------------------------------------------------------
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ParameterError(f"parameter {f.name} must be a number, got {v!r}")
+            if not math.isfinite(v):
+                raise ParameterError(f"parameter {f.name} must be finite, got {v!r}")
+            spec = SPECS[f.name]
+            if not spec.contains(float(v)):
+                raise ParameterError(
+                    f"parameter {f.name}={v:g} is outside its range {spec.range_text()} "
+                    f"{spec.unit}: {spec.doc}")
+        if self.b > self.L:
+            raise ParameterError(
+                f"parameter b={self.b:g} must lie in (0, L={self.L:g}] m: the spring "
+                "attachment sits on the limb")
+        if self.d5 > self.L5:
+            raise ParameterError(
+                f"parameter d5={self.d5:g} must lie in [0, L5={self.L5:g}] m: the "
+                "upper body's centre of mass sits on the link")
+
+    def with_values(self, **values: float) -> "Params":
+        """A copy with some values changed, validated (unknown names raise)."""
+        unknown = sorted(set(values) - set(SPECS))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter {unknown[0]!r}; known: {', '.join(SPECS)}")
+        return replace(self, **{k: float(v) for k, v in values.items()})
+
+    def as_dict(self, model: str | None = None) -> dict[str, float]:
+        """The parameters that matter to ``model`` (all when None)."""
+        d = asdict(self)
+        if model is not None and model != "vcrw3":
+            d = {k: v for k, v in d.items() if not SPECS[k].vcrw3_only}
+        return d
+
+    # -- derived quantities -------------------------------------------------------
+    @property
+    def inertia(self) -> float:
+        """Limb moment of inertia about its centre, m a^2 [kg m^2]."""
+        return self.m * self.a ** 2
+
+    def total_mass(self, model: str) -> float:
+        """Mass of the whole walker [kg] (the M of specific resistance)."""
+        return 4 * self.m + (self.m5 if model == "vcrw3" else 0.0)
+
+
+_POS = dict(lo=0.0)
+SPECS: dict[str, Spec] = {
+    "m": Spec("limb mass", "kg", **_POS),
+    "a": Spec("limb radius of gyration", "m", **_POS),
+    "b": Spec("spring attachment distance from the limb centre", "m", **_POS),
+    "L": Spec("limb half length", "m", **_POS),
+    "k": Spec("spring stiffness", "N/m", lo=0.0, lo_open=False),
+    "c": Spec("damper coefficient", "N s/m", lo=0.0, lo_open=False),
+    "L0": Spec("spring natural length", "m", **_POS),
+    "g": Spec("gravity", "m/s^2", **_POS),
+    "mu": Spec("friction coefficient", "-", lo=0.0, lo_open=False),
+    "omega0": Spec("initial rotation rate", "rad/s", lo=-10.0, hi=10.0,
+                   lo_open=False, hi_open=False),
+    "theta1": Spec("initial angle of limb 1 (foot 1A must be the lowest)", "rad",
+                   lo=-math.pi / 8, hi=math.pi / 8),
+    "slope": Spec("floor angle (the wheel cannot stand beyond pi/8)", "rad",
+                  lo=-MAX_STANDING_SLOPE, hi=MAX_STANDING_SLOPE),
+    "L5": Spec("upper-body length", "m", vcrw3_only=True, **_POS),
+    "m5": Spec("upper-body mass", "kg", vcrw3_only=True, **_POS),
+    "I5": Spec("upper-body inertia about its centre of mass", "kg m^2",
+               vcrw3_only=True, **_POS),
+    "d5": Spec("upper-body COM distance from its hinge", "m", lo=0.0, lo_open=False,
+               vcrw3_only=True),
+    "KP": Spec("PD stiffness", "1/s^2", vcrw3_only=True, **_POS),
+    "KD": Spec("PD damping", "1/s", vcrw3_only=True, **_POS),
+    "theta5d": Spec("target upper-body angle", "rad", lo=-math.pi / 2, hi=math.pi / 2,
+                    vcrw3_only=True),
+}
+
+#: Named parameter sets per model. ``paper`` is what the paper prints (Table I,
+#: phi = 0.1 for the passive walkers, level ground and Section IV for VCRW3).
+PRESETS: dict[str, dict[str, dict[str, float]]] = {
+    "vcrw1": {"paper": {}},
+    "vcrw2": {"paper": {}},
+    "vcrw3": {"paper": {"slope": 0.0}},
+}
+
+#: The preset a command uses when none is named.
+DEFAULT_PRESET = {"vcrw1": "paper", "vcrw2": "paper", "vcrw3": "paper"}
+
+
+def check_model(model: str) -> str:
+    if model not in MODELS:
+        raise ParameterError(f"unknown model {model!r}; known: {', '.join(MODELS)}")
+    return model
+
+
+def make_params(model: str, preset: str | None = None, slope: float | None = None,
+                **values: float) -> Params:
+    """Parameters of ``model``: preset (default preset when None), then ``slope``,
+    then individual values. Names that do not apply to the model are refused."""
+    check_model(model)
+    name = DEFAULT_PRESET[model] if preset is None else preset
+    if name not in PRESETS[model]:
+        raise ParameterError(
+            f"unknown preset {name!r} for {model}; known: {', '.join(PRESETS[model])}")
+    for key in values:
+        if key in SPECS and SPECS[key].vcrw3_only and model != "vcrw3":
+            raise ParameterError(f"parameter {key} applies only to vcrw3, not {model}")
+    merged = dict(PRESETS[model][name])
+    if slope is not None:
+        merged["slope"] = slope
+    merged.update(values)
+    return Params().with_values(**merged)
+
+
+def parse_assignment(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` as given to ``--set``; raises ParameterError when malformed."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise ParameterError(f"malformed --set {text!r}: expected NAME=VALUE")
+    if name not in SPECS:
+        raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(SPECS)}")
+    return name, parse_number(value, f"--set {name}")
+
+
+def parse_number(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise ParameterError(f"{what}: {text.strip()!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{what}: {text.strip()!r} is not a finite number")
+    return v
+
+
+def parse_list(text: str, what: str) -> list[float]:
+    """A comma-separated list ``0.1,0.2`` or an inclusive range ``START:STOP:N``."""
+    text = text.strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ParameterError(f"{what}: malformed range {text!r}: expected START:STOP:N")
+        start, stop = (parse_number(p, what) for p in parts[:2])
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise ParameterError(f"{what}: N in {text!r} must be an integer") from None
+        if n < 1:
+            raise ParameterError(f"{what}: N in {text!r} must be at least 1")
+        if n == 1:
+            return [start]
+        return [start + (stop - start) * i / (n - 1) for i in range(n)]
+    items = [p for p in text.split(",")]
+    if not text or any(not p.strip() for p in items):
+        raise ParameterError(f"{what}: malformed list {text!r}")
+    return [parse_number(p, what) for p in items]

@@ -1,0 +1,163 @@
+"""The ``vcrw`` command line (shared/CLI.md).
+
+Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 the walker
+did not produce a gait. Each subcommand's work lives in its own module; this file
+only parses arguments and turns errors into exit codes.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+from reference_solver.params import MODELS, ParameterError, make_params, parse_assignment
+
+ENGINES = ("reference", "mujoco")
+EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_GAIT = 0, 2, 3
+
+
+class InputError(Exception):
+    """Bad input that is not a parameter: a file, a path, an option combination."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, as CLI.md asks
+        raise InputError(f"{self.prog}: {message}")
+
+
+def engine_module(name: str):
+    """The module implementing an engine: ``gait`` and ``simulate`` functions."""
+    mod = {"reference": "reference_solver.engine", "mujoco": "vcrw_mj.engine"}[name]
+    try:
+        return importlib.import_module(mod)
+    except ModuleNotFoundError as e:
+        if e.name == mod:
+            raise InputError(f"engine {name!r} is not available in this version") from None
+        raise
+
+
+def params_from_args(args):
+    values = dict(parse_assignment(s) for s in (args.set or []))
+    return make_params(args.model, preset=args.preset, slope=args.slope, **values)
+
+
+def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "reference"):
+    p.add_argument("model", choices=MODELS, metavar="MODEL", help="vcrw1, vcrw2 or vcrw3")
+    p.add_argument("--engine", choices=ENGINES, default=engine_default,
+                   help="reference (exact rigid impact) or mujoco (soft contact)")
+    p.add_argument("--slope", type=float, default=None, help="floor angle phi [rad]")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="set a parameter of MODEL.md (repeatable)")
+    p.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    top = _Parser(prog="vcrw", description=__doc__.splitlines()[0])
+    sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    g = sub.add_parser("gait", help="the steady gait and its descriptors")
+    _add_model_args(g)
+    g.add_argument("--method", choices=("cycle", "simulate"), default=None,
+                   help="cycle: Newton on the Poincare map (reference default); "
+                        "simulate: 100 s from the default start, mean of 20 steps")
+    g.add_argument("--json", action="store_true", help="print one JSON object")
+
+    s = sub.add_parser("simulate", help="walk from the default start")
+    _add_model_args(s)
+    s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
+    s.add_argument("--log", metavar="FILE.mcap", help="write every sample to MCAP")
+    s.add_argument("--video", metavar="FILE.mp4", help="render a video")
+    s.add_argument("--json", action="store_true")
+
+    sw = sub.add_parser("sweep", help="descriptors against slope for several b")
+    _add_model_args(sw)
+    sw.add_argument("--b", default=None, metavar="LIST", help="b values: a,b,c or START:STOP:N")
+    sw.add_argument("--grid", action="append", metavar="NAME=LIST",
+                    help="sweep any parameter (repeatable)")
+    sw.add_argument("--jobs", type=int, default=None, help="worker processes/threads")
+    sw.add_argument("--executor", choices=("local", "dask"), default="local")
+    sw.add_argument("--out", required=True, metavar="FILE", help="CSV output (Parquet beside)")
+
+    r = sub.add_parser("render", help="a video from an MCAP log")
+    r.add_argument("log", metavar="FILE.mcap")
+    r.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
+
+    f = sub.add_parser("figures", help="the paper's figures from fresh runs")
+    f.add_argument("--out", required=True, metavar="DIR")
+
+    sub.add_parser("validate", help="MuJoCo against the reference, with tolerances")
+
+    d = sub.add_parser("demo", help="the main job on the defaults: runs, logs, videos, figures")
+    d.add_argument("--out", default="out/demo", metavar="DIR")
+    return top
+
+
+def cmd_gait(args) -> int:
+    p = params_from_args(args)
+    method = args.method or ("cycle" if args.engine == "reference" else "simulate")
+    if method == "cycle" and args.engine != "reference":
+        raise InputError("--method cycle needs --engine reference (MuJoCo has no Poincare map)")
+    result = engine_module(args.engine).gait(args.model, p, method)
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        from .report import gait_table
+        print(gait_table(result))
+    return EXIT_OK if result.failure is None else EXIT_NO_GAIT
+
+
+def cmd_simulate(args) -> int:
+    if args.duration <= 0:
+        raise InputError(f"--duration must be positive, got {args.duration:g}")
+    p = params_from_args(args)
+    from .outputs import check_writable
+    for path in (args.log, args.video):
+        if path:
+            check_writable(path)
+    run = engine_module(args.engine).simulate(args.model, p, args.duration)
+    if args.log:
+        from .mcap_log import write_run
+        write_run(run, args.log)
+    if args.video:
+        from .video import render_run
+        render_run(run, args.video)
+    if args.json:
+        print(json.dumps(run.to_json()))
+    else:
+        from .report import run_table
+        print(run_table(run))
+    return EXIT_OK if run.failure is None else EXIT_NO_GAIT
+
+
+def _delegate(module: str):
+    def run(args) -> int:
+        try:
+            mod = importlib.import_module(f"vcrw_mj.{module}")
+        except ModuleNotFoundError as e:
+            if e.name == f"vcrw_mj.{module}":
+                raise InputError(f"vcrw {args.command} is not available in this version") from None
+            raise
+        return mod.main(args)
+    return run
+
+
+COMMANDS = {"gait": cmd_gait, "simulate": cmd_simulate, "sweep": _delegate("sweep"),
+            "render": _delegate("render_cmd"), "figures": _delegate("figures"),
+            "validate": _delegate("validate"), "demo": _delegate("demo")}
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except (ParameterError, InputError) as e:
+        print(f"vcrw: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("vcrw: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,16 @@
+"""Output-path checks done before any work starts, so a bad path costs nothing."""
+from __future__ import annotations
+
+import os
+
+
+def check_writable(path: str) -> None:
+    """Raise the CLI's InputError when ``path`` cannot be created or overwritten."""
+    from .cli import InputError
+    folder = os.path.dirname(os.path.abspath(path)) or "."
+    if os.path.isdir(path):
+        raise InputError(f"cannot write {path}: it is a directory")
+    if not os.path.isdir(folder):
+        raise InputError(f"cannot write {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise InputError(f"cannot write {path}: permission denied")
