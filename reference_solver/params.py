@@ -18,6 +18,13 @@ MAX_STANDING_SLOPE = math.pi / 8
 #: The specific resistance the paper reports for VCRW3 (Fig. 4.02 (d)).
 PAPER_VCRW3_SR = 0.1054
 
+#: The b values of Figs. 3-4 (not printed in the paper; MODEL.md's grid) [m].
+DEFAULT_B_GRID = (0.16, 0.18, 0.20, 0.22, 0.24, 0.26, 0.28, 0.30)
+
+#: Default slope range of a sweep, START:STOP:N (inclusive, rad): from near level
+#: ground to half the largest standing slope, wide enough to bracket the gait's band.
+DEFAULT_SLOPE_RANGE = "0.02:0.2:16"
+
 
 class ParameterError(ValueError):
     """A parameter is unknown, malformed or outside its physical range."""

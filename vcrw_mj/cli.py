@@ -11,7 +11,8 @@ import importlib
 import json
 import sys
 
-from reference_solver.params import MODELS, ParameterError, make_params, parse_assignment
+from reference_solver.params import (DEFAULT_SLOPE_RANGE, MODELS, ParameterError,
+                                      make_params, parse_assignment)
 
 ENGINES = ("reference", "mujoco")
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_GAIT = 0, 2, 3
@@ -70,13 +71,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--video", metavar="FILE.mp4", help="render a video")
     s.add_argument("--json", action="store_true")
 
-    sw = sub.add_parser("sweep", help="descriptors against slope for several b")
+    sw = sub.add_parser("sweep", help="descriptors against slope for several b",
+                        conflict_handler="resolve")
     _add_model_args(sw)
+    sw.add_argument("--slope", default=None, metavar="LIST",  # a LIST here, not one PHI
+                    help="slopes [rad]: a,b,c or START:STOP:N "
+                         f"(default {DEFAULT_SLOPE_RANGE})")
     sw.add_argument("--b", default=None, metavar="LIST", help="b values: a,b,c or START:STOP:N")
     sw.add_argument("--grid", action="append", metavar="NAME=LIST",
                     help="sweep any parameter (repeatable)")
     sw.add_argument("--jobs", type=int, default=None, help="worker processes/threads")
     sw.add_argument("--executor", choices=("local", "dask"), default="local")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="Dask scheduler address (default: $VCRW_DASK_SCHEDULER, else "
+                         "a LocalCluster on this machine)")
     sw.add_argument("--out", required=True, metavar="FILE", help="CSV output (Parquet beside)")
 
     r = sub.add_parser("render", help="a video from an MCAP log")
