@@ -1,0 +1,121 @@
+"""MuJoCo's contact and integration settings for the walkers, versioned.
+
+The only difference between the MuJoCo models and the exact reference is the contact
+model, so these settings decide the fidelity. They are a frozen dataclass with a
+version string: the validation table prints the version, and any change to a default
+must come with a new version (STYLE.md: published numbers stay reproducible).
+How each setting moves the error is measured in docs/contact_settings.md.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+
+import mujoco
+
+from reference_solver.params import ParameterError
+
+_CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+_INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER,
+                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    """Foot-floor contact and integrator settings (SI units).
+
+    timeconst is the contact's time constant (solref[0]): the stiffest that stays stable
+    is about two timesteps; dampratio 1 is critical damping, the closest MuJoCo gets to
+    the reference's perfectly inelastic impact. foot_radius is the colliding sphere at
+    each tip: the exact model has point feet, and each millimetre of radius shortens T
+    by about 1 %. The floor is lowered by the radius so that a tip touches at z = 0.
+    The friction coefficient is Params.mu, not a contact setting.
+    """
+
+    version: str = "mj-contact-1"
+    timestep: float = 5e-4               # [s]
+    timeconst: float = 1e-3              # solref[0] [s]
+    dampratio: float = 1.0               # solref[1] [-]
+    solimp: tuple[float, ...] = (0.9, 0.95, 1e-3, 0.5, 2.0)
+    foot_radius: float = 5e-6            # [m]
+    cone: str = "elliptic"
+    integrator: str = "implicitfast"
+    impratio: float = 1.0
+    noslip_iterations: int = 0
+    iterations: int = 100                # solver iterations per step
+    tolerance: float = 1e-10             # solver tolerance
+
+    def __post_init__(self) -> None:
+        if self.cone not in _CONES:
+            raise ParameterError(f"contact cone must be one of {', '.join(_CONES)}, got {self.cone!r}")
+        if self.integrator not in _INTEGRATORS:
+            raise ParameterError(
+                f"integrator must be one of {', '.join(_INTEGRATORS)}, got {self.integrator!r}")
+        for name in ("timestep", "timeconst", "dampratio", "foot_radius", "impratio", "tolerance"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"contact setting {name} must be positive, got {getattr(self, name)!r}")
+        if len(self.solimp) != 5:
+            raise ParameterError(f"solimp needs 5 numbers, got {self.solimp!r}")
+
+    @property
+    def solref(self) -> tuple[float, float]:
+        return (self.timeconst, self.dampratio)
+
+    def with_values(self, **values) -> "ContactSettings":
+        """A copy with settings changed by name (unknown names raise ParameterError).
+        A changed copy is marked in its version string so tables never pass it off as
+        the default."""
+        known = {f.name for f in fields(self)} - {"version"}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParameterError(f"unknown contact setting {unknown[0]!r}; known: {', '.join(sorted(known))}")
+        changed = {k: v for k, v in values.items() if getattr(self, k) != v}
+        if not changed:
+            return self
+        tag = ",".join(f"{k}={v}" for k, v in sorted(changed.items()))
+        return replace(self, version=f"{self.version}+{tag}", **changed)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def apply_options(self, opt) -> None:
+        """Write the solver/integrator part onto an MjSpec option or MjModel.opt."""
+        opt.timestep = self.timestep
+        opt.cone = _CONES[self.cone]
+        opt.integrator = _INTEGRATORS[self.integrator]
+        opt.impratio = self.impratio
+        opt.noslip_iterations = self.noslip_iterations
+        opt.iterations = self.iterations
+        opt.tolerance = self.tolerance
+
+
+#: The settings every command uses unless told otherwise.
+DEFAULT = ContactSettings()
+
+#: MuJoCo's own defaults on the same model, for comparison tables.
+MUJOCO_DEFAULT = ContactSettings(version="mujoco-default", timestep=2e-3, timeconst=0.02,
+                                 dampratio=1.0, solimp=(0.9, 0.95, 1e-3, 0.5, 2.0),
+                                 foot_radius=0.01, cone="pyramidal", integrator="euler",
+                                 iterations=100, tolerance=1e-8)
+
+
+def parse_setting(text: str) -> tuple[str, object]:
+    """``NAME=VALUE`` for a contact setting (``--contact``)."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    known = {f.name: f for f in fields(ContactSettings)} 
+    if not sep or name not in known or name == "version":
+        raise ParameterError(f"malformed or unknown contact setting {text!r}; known: "
+                             f"{', '.join(k for k in known if k != 'version')}")
+    value = value.strip()
+    if name in ("cone", "integrator"):
+        return name, value
+    try:
+        if name == "solimp":
+            return name, tuple(float(v) for v in value.split(","))
+        if name in ("noslip_iterations", "iterations"):
+            return name, int(value)
+        return name, float(value)
+    except ValueError:
+        raise ParameterError(f"contact setting {name}: {value!r} is not a number") from None

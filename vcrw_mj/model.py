@@ -1,0 +1,192 @@
+"""Compiled MuJoCo models of the walkers, with Params applied, and the state mapping.
+
+The MJCF files in models/ hold the layout; ``build`` loads one as an MjSpec and writes
+every physical value from Params and every contact value from ContactSettings before
+compiling, so no number needs editing in XML. ``qpos_from_paper`` and
+``paper_from_state`` map between MuJoCo's joints and the paper's coordinates
+q = [x1 z1 th1 ... x4 z4 th4] (+ x5 z5 th5 for VCRW3): renderers set qpos from logged
+paper coordinates, so the two are exact inverses.
+
+Joint conventions (models/vcrw1.xml): frame roots are planar (slide x, slide z, hinge
+y); a hinge angle about +y is the paper's clockwise theta. Limbs 3 and 4 are child
+bodies turned by -pi/2, so in VCRW2 their hinge reads theta3 - theta1 + pi/2 (zero in
+the nominal shape). VCRW3's upper-body hinge, at frame 1's centre in an unturned
+child body, reads theta5 - theta1.
+"""
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count, spoke_sign
+from reference_solver.params import Params, check_model
+
+from . import names
+from .contact import DEFAULT, ContactSettings
+
+#: Angle of limb 3 (4) relative to limb 1 (2) in the nominal shape, built into the
+#: child bodies' orientation (models/*.xml, euler="0 -90 0").
+CHILD_OFFSET = -math.pi / 2
+
+
+def model_path(model: str):
+    return names.MODEL_DIR / f"{check_model(model)}.xml"
+
+
+def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoco.MjSpec:
+    """The model's MjSpec with every parameter written in, not yet compiled."""
+    c = DEFAULT if contact is None else contact
+    s = mujoco.MjSpec.from_file(str(model_path(model)))
+    c.apply_options(s.option)
+    s.option.gravity = [p.g * math.sin(p.slope), 0.0, -p.g * math.cos(p.slope)]
+    for body in names.LIMB_BODIES:
+        b = s.body(body)
+        b.mass = p.m
+        b.inertia = [p.inertia] * 3   # only the y component acts in the plane
+        b.ipos = [0.0, 0.0, 0.0]
+    for i, body in enumerate(names.LIMB_BODIES):
+        s.geom(names.BAR_GEOMS[i]).fromto = [0, 0, -p.L, 0, 0, p.L]
+    for k, spoke in enumerate(SPOKES):
+        along = -spoke_sign(k)     # A tips at local z = -L, B tips at +L
+        foot = s.geom(names.foot_geom(spoke))
+        foot.pos = [0, 0, along * p.L]
+        foot.size = [c.foot_radius, 0, 0]
+        _contact_values(foot, p, c)
+        s.geom(names.tip_geom(spoke)).pos = [0, 0, along * p.L]
+        s.site(names.foot_site(spoke)).pos = [0, 0, along * p.L]
+        s.site(names.attach_site(spoke)).pos = [0, 0, along * p.b]
+    for spring in SPRING_NAMES:
+        t = s.tendon(names.spring_tendon(spring))
+        t.stiffness = [p.k, 0, 0]
+        t.damping = [p.c, 0, 0]
+        t.springlength = [p.L0, p.L0]
+    floor = s.geom(names.FLOOR)
+    floor.pos = [0, 0, -c.foot_radius]   # a tip touches when it reaches z = 0
+    _contact_values(floor, p, c)
+    if model == "vcrw3":
+        _upper_body(s, p)
+    return s
+
+
+def _contact_values(geom, p: Params, c: ContactSettings) -> None:
+    """Same values on both sides of the contact, so MuJoCo's mixing rules do not matter."""
+    geom.friction = [p.mu, 0, 0]
+    geom.solref = list(c.solref)
+    geom.solimp = list(c.solimp)
+
+
+def _upper_body(s: mujoco.MjSpec, p: Params) -> None:
+    torso = s.body(names.TORSO_BODY)
+    torso.mass = p.m5
+    torso.inertia = [p.I5] * 3
+    torso.ipos = [0.0, 0.0, p.d5]
+    s.geom(names.TORSO_GEOM).fromto = [0, 0, 0, 0, 0, p.L5]
+
+
+def build(model: str, p: Params, contact: ContactSettings | None = None) -> mujoco.MjModel:
+    """The compiled model of ``model`` with parameters ``p`` and contact settings."""
+    return spec(model, p, contact).compile()
+
+
+# -- the paper's coordinates <-> MuJoCo's state ---------------------------------------
+def _checked(model: str, q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    n = coordinate_count(check_model(model))
+    if q.shape[-1] != n:
+        raise ValueError(f"{model} has {n} paper coordinates, got an array of shape {q.shape}")
+    return q
+
+
+def qpos_from_paper(model: str, q: np.ndarray) -> np.ndarray:
+    """MuJoCo qpos (joint order of the model) from paper coordinates, (..., nq_paper).
+
+    Works on one state or a batch. Coordinates the joints do not carry (x3 = x1, z3 = z1,
+    and for VCRW1 theta3 = theta1 - pi/2, ...; VCRW3's x5, z5) are implied by the rest
+    and are not read: the caller's q must satisfy the model's constraints.
+    """
+    q = _checked(model, q)
+    cols = [q[..., 0], q[..., 1], q[..., 2]]
+    if model != "vcrw1":
+        cols.append(q[..., 8] - q[..., 2] - CHILD_OFFSET)
+    cols += [q[..., 3], q[..., 4], q[..., 5]]
+    if model != "vcrw1":
+        cols.append(q[..., 11] - q[..., 5] - CHILD_OFFSET)
+    if model == "vcrw3":
+        cols.append(q[..., 14] - q[..., 2])
+    return np.stack(cols, axis=-1)
+
+
+def qvel_from_paper(model: str, qd: np.ndarray) -> np.ndarray:
+    """MuJoCo qvel from paper velocities (same layout as qpos: all joints are 1-dof)."""
+    qd = _checked(model, qd)
+    cols = [qd[..., 0], qd[..., 1], qd[..., 2]]
+    if model != "vcrw1":
+        cols.append(qd[..., 8] - qd[..., 2])
+    cols += [qd[..., 3], qd[..., 4], qd[..., 5]]
+    if model != "vcrw1":
+        cols.append(qd[..., 11] - qd[..., 5])
+    if model == "vcrw3":
+        cols.append(qd[..., 14] - qd[..., 2])
+    return np.stack(cols, axis=-1)
+
+
+def paper_from_qpos(model: str, qpos: np.ndarray, d5: float = 0.0) -> np.ndarray:
+    """Paper coordinates from qpos, (..., nq). d5 places VCRW3's upper-body centre."""
+    check_model(model)
+    qpos = np.asarray(qpos, dtype=float)
+    x1, z1, th1 = qpos[..., 0], qpos[..., 1], qpos[..., 2]
+    f2 = 3 if model == "vcrw1" else 4
+    x2, z2, th2 = qpos[..., f2], qpos[..., f2 + 1], qpos[..., f2 + 2]
+    if model == "vcrw1":
+        th3, th4 = th1 + CHILD_OFFSET, th2 + CHILD_OFFSET
+    else:
+        th3 = th1 + qpos[..., 3] + CHILD_OFFSET
+        th4 = th2 + qpos[..., 7] + CHILD_OFFSET
+    cols = [x1, z1, th1, x2, z2, th2, x1, z1, th3, x2, z2, th4]
+    if model == "vcrw3":
+        th5 = th1 + qpos[..., 8]
+        cols += [x1 + d5 * np.sin(th5), z1 + d5 * np.cos(th5), th5]
+    return np.stack(cols, axis=-1)
+
+
+def paper_from_qvel(model: str, qpos: np.ndarray, qvel: np.ndarray, d5: float = 0.0) -> np.ndarray:
+    """Paper velocities from qpos and qvel, (..., nv)."""
+    check_model(model)
+    qvel = np.asarray(qvel, dtype=float)
+    f2 = 3 if model == "vcrw1" else 4
+    x1, z1, w1 = qvel[..., 0], qvel[..., 1], qvel[..., 2]
+    x2, z2, w2 = qvel[..., f2], qvel[..., f2 + 1], qvel[..., f2 + 2]
+    if model == "vcrw1":
+        w3, w4 = w1, w2
+    else:
+        w3, w4 = w1 + qvel[..., 3], w2 + qvel[..., 7]
+    cols = [x1, z1, w1, x2, z2, w2, x1, z1, w3, x2, z2, w4]
+    if model == "vcrw3":
+        th5 = np.asarray(qpos, dtype=float)[..., 2] + np.asarray(qpos, dtype=float)[..., 8]
+        w5 = w1 + qvel[..., 8]
+        cols += [x1 + d5 * np.cos(th5) * w5, z1 - d5 * np.sin(th5) * w5, w5]
+    return np.stack(cols, axis=-1)
+
+
+def paper_from_state(model: str, m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """(q, qd) in the paper's coordinates from a model and its data."""
+    d5 = _torso_com_distance(model, m)
+    return (paper_from_qpos(model, d.qpos, d5),
+            paper_from_qvel(model, d.qpos, d.qvel, d5))
+
+
+def set_paper_state(model: str, m: mujoco.MjModel, d: mujoco.MjData,
+                    q: np.ndarray, qd: np.ndarray | None = None) -> None:
+    """Write paper coordinates (and velocities) into d, then mj_forward."""
+    d.qpos[:] = qpos_from_paper(model, q)
+    d.qvel[:] = 0.0 if qd is None else qvel_from_paper(model, qd)
+    mujoco.mj_forward(m, d)
+
+
+def _torso_com_distance(model: str, m: mujoco.MjModel) -> float:
+    if model != "vcrw3":
+        return 0.0
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, names.TORSO_BODY)
+    return float(m.body_ipos[b][2])
