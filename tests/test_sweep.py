@@ -1,0 +1,178 @@
+"""vcrw sweep's machinery (grid, rows, resume, Parquet, plot, bad input) on a stand-in
+engine, so these checks are fast and do not depend on the physics. The real engines
+are exercised in test_sweep_engines.py."""
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import pyarrow.parquet as pq
+import pytest
+
+from reference_solver.params import DEFAULT_B_GRID
+from reference_solver.records import Failure, GaitResult, Step
+from vcrw_mj import cli, sweep, sweep_store
+
+#: Stand-in band: the fake walker walks for slope >= this [rad].
+FAKE_EDGE = 0.05
+
+
+def _fake_gait(model, p, engine, method):
+    if p.slope < FAKE_EDGE:
+        return GaitResult(model, engine, method, p.as_dict(model), [],
+                          Failure("stopped", 1.0, 0, detail="fake\nengine"))
+    T = 0.3 + p.b + 0.001 * p.k / 200
+    step = Step(0.0, T, 2 * p.L * math.sin(math.pi / 8), 0.1, 10.0, 0.5, flags=["fore_lift"])
+    mult = [complex(0.5 + p.slope, 0.1)] if engine == "reference" else None
+    return GaitResult(model, engine, method, p.as_dict(model), [step], multipliers=mult)
+
+
+@pytest.fixture
+def fake_engines(monkeypatch, tmp_path):
+    """Both engines replaced; every call records how many rows the CSV held then."""
+    seen = []
+
+    def rows_now():
+        out = tmp_path / "s.csv"
+        return max(0, len(out.read_text().splitlines()) - 1) if out.exists() else 0
+
+    def curve(model, base, axis, values):
+        seen.append(rows_now())
+        results = [_fake_gait(model, base.with_values(**{axis: v}), "reference", "cycle")
+                   for v in values]
+        edge = SimpleNamespace(name=axis, value=FAKE_EDGE, kind="existence", side="low",
+                               detail="fake")
+        return results, [edge]
+
+    def batch(model, params, nthread):
+        seen.append(rows_now())
+        return [_fake_gait(model, p, "mujoco", "simulate") for p in params]
+
+    monkeypatch.setitem(sweep.ENGINE_CALLS, "reference", curve)
+    monkeypatch.setitem(sweep.ENGINE_CALLS, "mujoco", batch)
+    monkeypatch.setenv("VCRW_PROGRESS", "0")
+    return seen
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_rows_stream_and_outputs(fake_engines, tmp_path):
+    out = tmp_path / "s.csv"
+    rc = cli.main(["sweep", "vcrw1", "--b", "0.2,0.25", "--slope", "0.02:0.1:5",
+                   "--jobs", "1", "--out", str(out)])
+    assert rc == 0
+    rows = _read_csv(out)
+    assert len(rows) == 10
+    # each curve's call saw the rows of the curves before it already on disk
+    assert fake_engines == [0, 5]
+    assert {(float(r["b"]), float(r["slope"])) for r in rows} == {
+        (b, 0.02 + 0.02 * i) for b in (0.2, 0.25) for i in range(5)}
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert {float(r["slope"]) for r in failed} == {0.02, 0.04}
+    assert all(r["failure_reason"] == "stopped" and r["failure_detail"] == "fake engine"
+               for r in failed)
+    # Parquet holds the same table as the CSV
+    table = pq.read_table(tmp_path / "s.parquet").to_pylist()
+    assert len(table) == len(rows)
+    for pr, cr in zip(table, rows):
+        for col, text in cr.items():
+            val = pr[col]
+            assert (text == "") == (val is None), col
+            if text != "":
+                assert (val == text) if isinstance(val, str) else (val == float(text)), col
+    edges = _read_csv(tmp_path / "s.edges.csv")
+    assert len(edges) == 2 and {float(e["b"]) for e in edges} == {0.2, 0.25}
+    for ext in ("png", "pdf"):
+        assert (tmp_path / f"s.{ext}").stat().st_size > 1000
+
+
+def test_resume_skips_done_points_and_repairs_torn_line(fake_engines, tmp_path):
+    out = tmp_path / "s.csv"
+    argv = ["sweep", "vcrw2", "--engine", "mujoco", "--b", "0.2", "--slope",
+            "0.06:0.12:4", "--jobs", "1", "--out", str(out)]
+    assert cli.main(argv) == 0
+    full = out.read_text()
+    lines = full.splitlines(keepends=True)
+    out.write_text("".join(lines[:3]) + lines[3][:10])  # two rows kept, a torn third
+    fake_engines.clear()
+    assert cli.main(argv) == 0
+    assert fake_engines == [2]      # one batch, started with the two rows kept
+    assert sorted(out.read_text().splitlines()[1:]) == sorted(full.splitlines()[1:])
+    fake_engines.clear()
+    assert cli.main(argv) == 0      # complete: nothing left to run
+    assert fake_engines == []
+
+
+def test_grid_of_another_parameter(fake_engines, tmp_path):
+    out = tmp_path / "s.csv"
+    assert cli.main(["sweep", "vcrw1", "--grid", "k=100,300", "--slope", "0.1",
+                     "--set", "b=0.22", "--jobs", "1", "--out", str(out)]) == 0
+    rows = _read_csv(out)
+    assert sorted(float(r["k"]) for r in rows) == [100.0, 300.0]
+    assert all(float(r["b"]) == 0.22 and float(r["slope"]) == 0.1 for r in rows)
+
+
+def test_default_grid():
+    args = cli.build_parser().parse_args(["sweep", "vcrw1", "--out", "x.csv"])
+    plan = sweep.build_plan(args)
+    assert plan.axes["b"] == list(DEFAULT_B_GRID) and len(plan.axes["slope"]) == 16
+    assert plan.axis == "slope" and len(plan.points()) == 8 * 16
+
+
+def test_refuses_file_of_other_sweep(fake_engines, tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    base = ["sweep", "vcrw1", "--b", "0.2", "--slope", "0.1", "--jobs", "1", "--out", str(out)]
+    assert cli.main(base) == 0
+    capsys.readouterr()
+    for extra, word in ((["--set", "k=150"], "k=200"), (["--engine", "mujoco"], "engine")):
+        assert cli.main(base + extra) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and word in err[0] and "another --out" in err[0]
+    assert cli.main(["sweep", "vcrw3", "--b", "0.2", "--jobs", "1", "--out", str(out)]) == 2
+    assert "other columns" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["--grid", "bogus=1,2"], "unknown parameter 'bogus'"),
+    (["--grid", "k"], "malformed --grid"),
+    (["--b", "0.2,,0.3"], "malformed list"),
+    (["--slope", "0.1:0.2"], "malformed range"),
+    (["--slope", "0.1:0.2:x"], "must be an integer"),
+    (["--b", "0.2,0.2"], "repeats a value"),
+    (["--b", "0.5"], "b=0.5 must lie in"),
+    (["--grid", "KP=1,2"], "applies only to vcrw3"),
+    (["--b", "0.2", "--grid", "b=0.3"], "swept twice"),
+    (["--set", "k=100", "--grid", "k=1,2"], "both swept and fixed"),
+    (["--jobs", "0"], "--jobs must be at least 1"),
+])
+def test_bad_input_one_line_exit_2(argv, word, tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    assert cli.main(["sweep", "vcrw1", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and word in err[0], err
+    assert not out.exists()
+
+
+def test_bad_input_from_the_shell(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "vcrw_mj.cli", "sweep", "vcrw1", "--grid",
+                        "mass=1,2", "--out", str(tmp_path / "s.csv")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        r.stderr.strip()] and "unknown parameter 'mass'" in r.stderr
+
+
+def test_store_round_trip(tmp_path):
+    t = sweep_store.Table(str(tmp_path / "t.csv"), ["model", "x", "failure_detail"])
+    t.open()
+    t.append({"model": "vcrw1", "x": 0.1 + 0.2, "failure_detail": 'a, "quoted"'})
+    t.append({"model": "vcrw1", "x": None, "failure_detail": None})
+    t.close()
+    assert t.read() == [{"model": "vcrw1", "x": 0.1 + 0.2, "failure_detail": 'a, "quoted"'},
+                        {"model": "vcrw1", "x": None, "failure_detail": None}]

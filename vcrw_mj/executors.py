@@ -1,0 +1,121 @@
+"""Where sweep tasks run: this process, a pool of local processes, or a Dask cluster.
+
+Every executor has the same two calls: ``map_unordered(fn, tasks)`` yields each task's
+result as soon as it is done (in completion order, so the caller can write rows while
+the rest still run), and ``close(cancel)`` stops everything, at once when ``cancel``
+(Ctrl-C, SIGTERM). ``fn`` and the tasks must be picklable for the pool and Dask.
+"""
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from typing import Callable, Iterable, Iterator
+
+#: Environment variable naming a Dask scheduler (``tcp://host:8786``) for --executor dask.
+SCHEDULER_ENV = "VCRW_DASK_SCHEDULER"
+#: How often an orphaned pool worker checks that its parent still lives [s].
+PARENT_POLL_S = 1.0
+#: How long to wait for a remote Dask scheduler before giving up [s].
+CONNECT_TIMEOUT_S = 10
+
+
+class ExecutorError(Exception):
+    """The executor cannot be started (no scheduler at the address, ...)."""
+
+
+def available_cores() -> int:
+    return len(os.sched_getaffinity(0))
+
+
+class SerialExecutor:
+    """Tasks one after another in this process (jobs = 1, or engines that thread)."""
+
+    def map_unordered(self, fn: Callable, tasks: Iterable) -> Iterator:
+        for task in tasks:
+            yield fn(task)
+
+    def close(self, cancel: bool = False) -> None:
+        pass
+
+
+def _watch_parent(parent: int) -> None:
+    """Pool workers leave when the sweep process is gone (even by SIGKILL), so no
+    orphan keeps computing points nobody will write."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+
+    def poll():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+    threading.Thread(target=poll, daemon=True).start()
+
+
+class ProcessExecutor:
+    """A pool of ``jobs`` local processes (forkserver: no threads forked mid-flight)."""
+
+    def __init__(self, jobs: int):
+        ctx = multiprocessing.get_context("forkserver")
+        self.pool = ctx.Pool(jobs, initializer=_watch_parent, initargs=(os.getpid(),))
+
+    def map_unordered(self, fn: Callable, tasks: Iterable) -> Iterator:
+        yield from self.pool.imap_unordered(fn, list(tasks), chunksize=1)
+
+    def close(self, cancel: bool = False) -> None:
+        if cancel:
+            self.pool.terminate()
+        else:
+            self.pool.close()
+        self.pool.join()
+
+
+class DaskExecutor:
+    """Tasks as Dask futures on a scheduler (an address, else a new LocalCluster of
+    ``jobs`` single-threaded worker processes); results stream back via as_completed."""
+
+    def __init__(self, jobs: int, address: str | None = None):
+        from dask.distributed import Client, LocalCluster
+        self.cluster = None
+        self.futures = []
+        address = address or os.environ.get(SCHEDULER_ENV) or None
+        try:
+            if address:
+                self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
+            else:
+                self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1,
+                                            processes=True, dashboard_address=None,
+                                            silence_logs=logging.ERROR)
+                self.client = Client(self.cluster)
+        except (OSError, TimeoutError) as e:
+            raise ExecutorError(f"cannot reach the Dask scheduler at {address}: {e}") from None
+
+    def map_unordered(self, fn: Callable, tasks: Iterable) -> Iterator:
+        from dask.distributed import as_completed
+        self.futures = [self.client.submit(fn, t, pure=False) for t in tasks]
+        for fut in as_completed(self.futures):
+            yield fut.result()
+            fut.release()
+
+    def close(self, cancel: bool = False) -> None:
+        if cancel and self.futures:
+            self.client.cancel(self.futures)
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_executor(kind: str, jobs: int, in_process: bool = False,
+                  address: str | None = None):
+    """``local``: this process when jobs is 1 or the engine threads itself
+    (``in_process``), else a process pool; ``dask``: a Dask cluster."""
+    if kind == "dask":
+        return DaskExecutor(jobs, address)
+    if in_process or jobs == 1:
+        return SerialExecutor()
+    return ProcessExecutor(jobs)

@@ -1,0 +1,308 @@
+"""``vcrw sweep``: gait descriptors over a grid of parameters (the paper's Figs. 3-4).
+
+The grid is the product of the swept lists: b (default DEFAULT_B_GRID), slope (default
+DEFAULT_SLOPE_RANGE for the passive walkers) and any parameter of Params given with
+``--grid NAME=LIST``. Its *axis* is the parameter the curves are drawn against: slope
+when it has several values, else the longest list.
+
+The two engines are used the way each is best at:
+- reference: one task per curve (all axis values at fixed other values), followed by
+  continuation of the limit cycle, which also locates where the gait stops existing or
+  loses stability (the edges, written to FILE.edges.csv);
+- mujoco: the paper's method, 100 s from the default start and the mean of the 20 steps
+  after, in batches through MuJoCo's threaded rollout (``gait_batch``).
+
+Rows go to the CSV as each task returns; re-running the same command skips the points
+already there. Parquet (rows and edges) is rebuilt from the CSV on resume and at the end,
+the three-panel plot (FILE.png, FILE.pdf) at the end.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import time
+from dataclasses import dataclass
+
+from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, SPECS,
+                                     ParameterError, Params, make_params, parse_assignment,
+                                     parse_list)
+
+from . import sweep_store as store
+from .executors import ExecutorError, available_cores, make_executor
+
+#: The method each engine's sweep uses (CLI.md ``--method``).
+METHODS = {"reference": "cycle", "mujoco": "simulate"}
+#: Models that walk passively down a slope; the others sweep at their preset's slope.
+PASSIVE_MODELS = ("vcrw1", "vcrw2")
+#: MuJoCo points per gait_batch call and thread: small batches stream rows often,
+#: two per thread keep every thread busy when some points fail early.
+MUJOCO_BATCH_PER_THREAD = 2
+#: MuJoCo points per Dask task (each task one thread on its worker).
+DASK_MUJOCO_BATCH = 2
+
+
+# -- the grid ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Plan:
+    model: str
+    engine: str
+    preset: str | None
+    fixed: dict            # --set values
+    axes: dict             # swept name -> list of values, in grid order
+    axis: str              # the curves' abscissa (and the continuation parameter)
+
+    @property
+    def method(self) -> str:
+        return METHODS[self.engine]
+
+    def params(self, **values: float) -> Params:
+        return make_params(self.model, self.preset, **self.fixed, **values)
+
+    def fixed_values(self) -> dict:
+        """Every parameter that is the same at all points of this sweep."""
+        return {k: v for k, v in self.params().as_dict(self.model).items()
+                if k not in self.axes}
+
+    def curves(self) -> list[Params]:
+        """One Params per curve: the other swept values, the axis at its first value."""
+        others = [n for n in self.axes if n != self.axis]
+        first = {self.axis: self.axes[self.axis][0]}
+        return [self.params(**first, **dict(zip(others, combo)))
+                for combo in itertools.product(*(self.axes[n] for n in others))]
+
+    def points(self) -> list[Params]:
+        return [p.with_values(**{self.axis: v})
+                for p in self.curves() for v in self.axes[self.axis]]
+
+    def key(self, p: Params) -> tuple:
+        return store.point_key(self.model, self.engine, p.as_dict(self.model))
+
+
+def build_plan(args) -> Plan:
+    """The grid from the command line; every point is validated before any work."""
+    fixed = dict(parse_assignment(s) for s in (args.set or []))
+    axes: dict[str, list[float]] = {}
+
+    def add(name: str, text: str, what: str) -> None:
+        if name not in SPECS:
+            raise ParameterError(f"{what}: unknown parameter {name!r}; known: {', '.join(SPECS)}")
+        if name in axes:
+            raise ParameterError(f"{what}: {name} is swept twice")
+        if name in fixed:
+            raise ParameterError(f"{what}: {name} is both swept and fixed by --set")
+        values = parse_list(text, what)
+        if len(set(values)) != len(values):
+            raise ParameterError(f"{what}: {text!r} repeats a value")
+        axes[name] = values
+
+    if args.b is not None:
+        add("b", args.b, "--b")
+    for g in args.grid or []:
+        name, sep, text = g.partition("=")
+        if not sep or not name.strip():
+            raise ParameterError(f"malformed --grid {g!r}: expected NAME=LIST")
+        add(name.strip(), text, f"--grid {name.strip()}")
+    if args.slope is not None:
+        add("slope", args.slope, "--slope")
+    if "b" not in axes and "b" not in fixed:
+        axes = {"b": list(DEFAULT_B_GRID), **axes}
+    if "slope" not in axes and "slope" not in fixed and args.model in PASSIVE_MODELS:
+        axes["slope"] = parse_list(DEFAULT_SLOPE_RANGE, "default slope range")
+    if not axes:
+        raise ParameterError("nothing to sweep: give --b, --slope or --grid NAME=LIST")
+    if len(axes.get("slope", ())) > 1:
+        axis = "slope"
+    else:
+        axis = max(axes, key=lambda n: len(axes[n]))  # first of the longest lists
+    plan = Plan(args.model, args.engine, args.preset, fixed, axes, axis)
+    plan.points()  # raises ParameterError at the first invalid point
+    return plan
+
+
+# -- the work, as small picklable tasks -----------------------------------------------
+def _reference_curve(model: str, base: Params, axis: str, values: list[float]):
+    from reference_solver.continuation import follow
+    return follow(model, base, axis, list(values))
+
+
+def _mujoco_batch(model: str, params: list[Params], nthread: int):
+    from vcrw_mj.engine import gait_batch
+    return gait_batch(model, list(params), nthread=nthread)
+
+
+#: The engine calls behind the tasks (tests put fakes here).
+ENGINE_CALLS = {"reference": _reference_curve, "mujoco": _mujoco_batch}
+
+
+@dataclass(frozen=True)
+class CurveTask:
+    """Reference: continuation along ``axis`` from ``base`` over ``values``."""
+    model: str
+    base: Params
+    axis: str
+    values: tuple
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    """MuJoCo: independent points, one threaded rollout of ``nthread`` threads."""
+    model: str
+    points: tuple
+    nthread: int
+
+
+def _error_text(e: BaseException) -> str:
+    return f"{type(e).__name__}: {e}"
+
+
+def execute(task) -> dict:
+    """Run one task; returns its rows (and edges), with engine errors as rows."""
+    if isinstance(task, CurveTask):
+        points = [task.base.with_values(**{task.axis: v}) for v in task.values]
+        engine, edges = "reference", []
+        try:
+            results, found = ENGINE_CALLS["reference"](task.model, task.base, task.axis,
+                                                       task.values)
+            edges = [store.edge_row(task.model, engine, task.base, e) for e in found]
+            errors = [None] * len(points)
+        except Exception as e:  # a broken curve is recorded, not fatal to the sweep
+            results, errors = [None] * len(points), [_error_text(e)] * len(points)
+    else:
+        points, engine, edges = list(task.points), "mujoco", []
+        try:
+            results = ENGINE_CALLS["mujoco"](task.model, points, task.nthread)
+            errors = [None] * len(points)
+        except Exception as e:
+            results, errors = [None] * len(points), [_error_text(e)] * len(points)
+    rows = [store.result_row(task.model, engine, METHODS[engine], p, r, err)
+            for p, r, err in zip(points, results, errors)]
+    return {"rows": rows, "edges": edges}
+
+
+def make_tasks(plan: Plan, done: set, executor: str, jobs: int) -> list:
+    """Tasks for the points not in ``done``. A reference curve with any point missing
+    is followed again whole (continuation needs its neighbours); its rows already
+    written are not written twice."""
+    if plan.engine == "reference":
+        tasks = []
+        for base in plan.curves():
+            values = plan.axes[plan.axis]
+            pts = [base.with_values(**{plan.axis: v}) for v in values]
+            if any(plan.key(p) not in done for p in pts):
+                tasks.append(CurveTask(plan.model, base, plan.axis, tuple(values)))
+        return tasks
+    todo = [p for p in plan.points() if plan.key(p) not in done]
+    size, nthread = ((DASK_MUJOCO_BATCH, 1) if executor == "dask"
+                     else (MUJOCO_BATCH_PER_THREAD * jobs, jobs))
+    return [BatchTask(plan.model, tuple(todo[i:i + size]), nthread)
+            for i in range(0, len(todo), size)]
+
+
+# -- output paths and the command ----------------------------------------------------
+@dataclass(frozen=True)
+class Outputs:
+    csv: str
+    parquet: str
+    edges: str
+    edges_parquet: str
+    png: str
+    pdf: str
+
+
+def outputs(out: str) -> Outputs:
+    stem, ext = os.path.splitext(out)
+    stem = stem if ext.lower() == ".csv" else out
+    return Outputs(out, stem + ".parquet", stem + ".edges.csv", stem + ".edges.parquet",
+                   stem + ".png", stem + ".pdf")
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(args) -> int:
+    from .cli import EXIT_NO_GAIT, EXIT_OK, InputError
+    from .outputs import check_writable
+    from .progress import progress
+
+    plan = build_plan(args)
+    jobs = available_cores() if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {jobs}")
+    paths = outputs(args.out)
+    for path in (paths.csv, paths.parquet, paths.edges, paths.png, paths.pdf):
+        check_writable(path)
+    rows_t = store.rows_table(paths.csv, plan.model)
+    edges_t = store.edges_table(paths.edges, plan.model)
+    try:
+        existing = rows_t.read()
+        store.check_compatible(existing, paths.csv, plan.model, plan.engine,
+                               plan.fixed_values())
+        if existing:
+            edges_t.read()
+    except store.StoreError as e:
+        raise InputError(str(e)) from None
+
+    points = plan.points()
+    planned = {plan.key(p) for p in points}
+    status = {store.point_key(plan.model, plan.engine, r): r["status"] for r in existing}
+    done = set(status)
+    failed = sum(1 for k, s in status.items() if k in planned and s != "walking")
+    tasks = make_tasks(plan, done, args.executor, jobs)
+    if existing:
+        store.write_parquet(rows_t, paths.parquet)
+    rows_t.open()
+    edges_t.open(fresh=not existing)
+    try:
+        executor = make_executor(args.executor, jobs, in_process=plan.engine == "mujoco",
+                                 address=args.scheduler)
+    except ExecutorError as e:
+        rows_t.close(), edges_t.close()
+        raise InputError(str(e)) from None
+
+    before = len(planned & done)
+    bar = progress(total=len(points) - before, unit="pt",
+                   desc=f"{plan.model} {plan.engine}" + (f" ({before} done before)"
+                                                          if before else ""))
+    bar.set_postfix(failed=failed)
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    t0 = time.perf_counter()
+    try:
+        for out in executor.map_unordered(execute, tasks):
+            for e in out["edges"]:
+                edges_t.append(e)
+            for row in out["rows"]:
+                key = store.point_key(plan.model, plan.engine, row)
+                if key in done:
+                    continue
+                rows_t.append(row)
+                done.add(key)
+                failed += row["status"] != "walking"
+                bar.update(1)
+            bar.set_postfix(failed=failed)
+        executor.close()
+    except BaseException:
+        executor.close(cancel=True)
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+        bar.close()
+        rows_t.close()
+        edges_t.close()
+        store.write_parquet(rows_t, paths.parquet)
+        store.write_parquet(edges_t, paths.edges_parquet)
+    wall = time.perf_counter() - t0
+
+    from .sweep_plot import plot_sweep
+    rows = rows_t.read()
+    edges = store.unique_edges(edges_t.read())
+    plot_sweep(rows, edges, plan.axis, [paths.png, paths.pdf],
+               title=f"{plan.model}, {plan.engine} ({plan.method})")
+    walking = sum(1 for r in rows if r["status"] == "walking"
+                  and store.point_key(plan.model, plan.engine, r) in planned)
+    print(f"vcrw sweep: {len(points)} points ({len(points) - walking} not walking), "
+          f"{len(tasks)} tasks in {wall:.1f} s -> {paths.csv}, {paths.parquet}, "
+          f"{paths.edges}, {paths.png}, {paths.pdf}")
+    return EXIT_OK if walking else EXIT_NO_GAIT
+
