@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -30,31 +31,50 @@ def _fake_gait(model, p, engine, method):
     return GaitResult(model, engine, method, p.as_dict(model), [step], multipliers=mult)
 
 
+def _log_call():
+    """Each stand-in call appends how many rows the CSV held when it started (the
+    log path and CSV come from the environment, so pool and Dask workers write it too)."""
+    out = os.environ["FAKE_SWEEP_CSV"]
+    n = max(0, len(open(out).read().splitlines()) - 1) if os.path.exists(out) else 0
+    with open(os.environ["FAKE_SWEEP_LOG"], "a") as f:
+        f.write(f"{n}\n")
+
+
+def fake_curve(model, base, axis, values):
+    _log_call()
+    results = [_fake_gait(model, base.with_values(**{axis: v}), "reference", "cycle")
+               for v in values]
+    edge = SimpleNamespace(name=axis, value=FAKE_EDGE, kind="existence", side="low",
+                           detail="fake")
+    return results, [edge]
+
+
+def fake_batch(model, params, nthread):
+    _log_call()
+    return [_fake_gait(model, p, "mujoco", "simulate") for p in params]
+
+
+class Calls:
+    def __init__(self, path):
+        self.path = path
+
+    def get(self) -> list[int]:
+        return [int(x) for x in open(self.path).read().split()] if os.path.exists(self.path) else []
+
+    def clear(self):
+        if os.path.exists(self.path):
+            os.remove(self.path)
+
+
 @pytest.fixture
 def fake_engines(monkeypatch, tmp_path):
-    """Both engines replaced; every call records how many rows the CSV held then."""
-    seen = []
-
-    def rows_now():
-        out = tmp_path / "s.csv"
-        return max(0, len(out.read_text().splitlines()) - 1) if out.exists() else 0
-
-    def curve(model, base, axis, values):
-        seen.append(rows_now())
-        results = [_fake_gait(model, base.with_values(**{axis: v}), "reference", "cycle")
-                   for v in values]
-        edge = SimpleNamespace(name=axis, value=FAKE_EDGE, kind="existence", side="low",
-                               detail="fake")
-        return results, [edge]
-
-    def batch(model, params, nthread):
-        seen.append(rows_now())
-        return [_fake_gait(model, p, "mujoco", "simulate") for p in params]
-
-    monkeypatch.setitem(sweep.ENGINE_CALLS, "reference", curve)
-    monkeypatch.setitem(sweep.ENGINE_CALLS, "mujoco", batch)
+    """Both engines replaced by stand-ins; returns the log of their calls."""
+    monkeypatch.setitem(sweep.ENGINE_CALLS, "reference", fake_curve)
+    monkeypatch.setitem(sweep.ENGINE_CALLS, "mujoco", fake_batch)
     monkeypatch.setenv("VCRW_PROGRESS", "0")
-    return seen
+    monkeypatch.setenv("FAKE_SWEEP_CSV", str(tmp_path / "s.csv"))
+    monkeypatch.setenv("FAKE_SWEEP_LOG", str(tmp_path / "calls.log"))
+    return Calls(tmp_path / "calls.log")
 
 
 def _read_csv(path):
@@ -70,7 +90,7 @@ def test_rows_stream_and_outputs(fake_engines, tmp_path):
     rows = _read_csv(out)
     assert len(rows) == 10
     # each curve's call saw the rows of the curves before it already on disk
-    assert fake_engines == [0, 5]
+    assert fake_engines.get() == [0, 5]
     assert {(float(r["b"]), float(r["slope"])) for r in rows} == {
         (b, 0.02 + 0.02 * i) for b in (0.2, 0.25) for i in range(5)}
     failed = [r for r in rows if r["status"] == "failed"]
@@ -102,11 +122,11 @@ def test_resume_skips_done_points_and_repairs_torn_line(fake_engines, tmp_path):
     out.write_text("".join(lines[:3]) + lines[3][:10])  # two rows kept, a torn third
     fake_engines.clear()
     assert cli.main(argv) == 0
-    assert fake_engines == [2]      # one batch, started with the two rows kept
+    assert fake_engines.get() == [2]      # one batch, started with the two rows kept
     assert sorted(out.read_text().splitlines()[1:]) == sorted(full.splitlines()[1:])
     fake_engines.clear()
     assert cli.main(argv) == 0      # complete: nothing left to run
-    assert fake_engines == []
+    assert fake_engines.get() == []
 
 
 def test_grid_of_another_parameter(fake_engines, tmp_path):
@@ -176,3 +196,15 @@ def test_store_round_trip(tmp_path):
     t.close()
     assert t.read() == [{"model": "vcrw1", "x": 0.1 + 0.2, "failure_detail": 'a, "quoted"'},
                         {"model": "vcrw1", "x": None, "failure_detail": None}]
+
+
+@pytest.mark.parametrize("engine", ["reference", "mujoco"])
+def test_process_pool_and_dask_give_the_same_rows(fake_engines, tmp_path, engine):
+    def run(name, *extra):
+        out = tmp_path / f"{name}.csv"
+        assert cli.main(["sweep", "vcrw1", "--engine", engine, "--b", "0.2,0.22,0.24",
+                         "--slope", "0.04:0.1:4", "--out", str(out), *extra]) == 0
+        return sorted(out.read_text().splitlines())
+    serial = run("serial", "--jobs", "1")
+    assert run("pool", "--jobs", "2") == serial
+    assert run("dask", "--jobs", "2", "--executor", "dask") == serial

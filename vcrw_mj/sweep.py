@@ -131,7 +131,8 @@ def _mujoco_batch(model: str, params: list[Params], nthread: int):
     return gait_batch(model, list(params), nthread=nthread)
 
 
-#: The engine calls behind the tasks (tests put fakes here).
+#: The engine calls behind the tasks. A task carries its call (pickled by name), so a
+#: replacement put here (a stand-in engine in the tests) reaches pool and Dask workers.
 ENGINE_CALLS = {"reference": _reference_curve, "mujoco": _mujoco_batch}
 
 
@@ -142,6 +143,7 @@ class CurveTask:
     base: Params
     axis: str
     values: tuple
+    call: object = _reference_curve
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,7 @@ class BatchTask:
     model: str
     points: tuple
     nthread: int
+    call: object = _mujoco_batch
 
 
 def _error_text(e: BaseException) -> str:
@@ -162,17 +165,20 @@ def execute(task) -> dict:
         points = [task.base.with_values(**{task.axis: v}) for v in task.values]
         engine, edges = "reference", []
         try:
-            results, found = ENGINE_CALLS["reference"](task.model, task.base, task.axis,
-                                                       task.values)
+            results, found = task.call(task.model, task.base, task.axis, task.values)
             edges = [store.edge_row(task.model, engine, task.base, e) for e in found]
             errors = [None] * len(points)
+        except ImportError:
+            raise  # no engine at all: the sweep stops, see main
         except Exception as e:  # a broken curve is recorded, not fatal to the sweep
             results, errors = [None] * len(points), [_error_text(e)] * len(points)
     else:
         points, engine, edges = list(task.points), "mujoco", []
         try:
-            results = ENGINE_CALLS["mujoco"](task.model, points, task.nthread)
+            results = task.call(task.model, points, task.nthread)
             errors = [None] * len(points)
+        except ImportError:
+            raise
         except Exception as e:
             results, errors = [None] * len(points), [_error_text(e)] * len(points)
     rows = [store.result_row(task.model, engine, METHODS[engine], p, r, err)
@@ -190,12 +196,13 @@ def make_tasks(plan: Plan, done: set, executor: str, jobs: int) -> list:
             values = plan.axes[plan.axis]
             pts = [base.with_values(**{plan.axis: v}) for v in values]
             if any(plan.key(p) not in done for p in pts):
-                tasks.append(CurveTask(plan.model, base, plan.axis, tuple(values)))
+                tasks.append(CurveTask(plan.model, base, plan.axis, tuple(values),
+                                       ENGINE_CALLS["reference"]))
         return tasks
     todo = [p for p in plan.points() if plan.key(p) not in done]
     size, nthread = ((DASK_MUJOCO_BATCH, 1) if executor == "dask"
                      else (MUJOCO_BATCH_PER_THREAD * jobs, jobs))
-    return [BatchTask(plan.model, tuple(todo[i:i + size]), nthread)
+    return [BatchTask(plan.model, tuple(todo[i:i + size]), nthread, ENGINE_CALLS["mujoco"])
             for i in range(0, len(todo), size)]
 
 
@@ -282,6 +289,10 @@ def main(args) -> int:
                 bar.update(1)
             bar.set_postfix(failed=failed)
         executor.close()
+    except ModuleNotFoundError as e:
+        executor.close(cancel=True)
+        raise InputError(f"engine {plan.engine!r} is not available in this version "
+                         f"(no module {e.name})") from None
     except BaseException:
         executor.close(cancel=True)
         raise

@@ -57,8 +57,9 @@ def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
                     color=colour[key], ms=3)
             ax.plot([r[axis] for r in unstable], [r[col] for r in unstable], "o",
                     mfc="none", color=colour[key], ms=4)
-            ax.plot([r[axis] for r in bad], [0.0] * len(bad), "x", color=colour[key],
-                    ms=5, clip_on=False, transform=ax.get_xaxis_transform())
+            if bad:  # an empty unclipped line has no extent and breaks the layout
+                ax.plot([r[axis] for r in bad], [0.0] * len(bad), "x", color=colour[key],
+                        ms=5, clip_on=False, transform=ax.get_xaxis_transform())
     for e in edges:
         key = tuple(e[n] for n in varying)
         if e["axis"] != axis or key not in colour:
