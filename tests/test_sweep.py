@@ -208,3 +208,13 @@ def test_process_pool_and_dask_give_the_same_rows(fake_engines, tmp_path, engine
     serial = run("serial", "--jobs", "1")
     assert run("pool", "--jobs", "2") == serial
     assert run("dask", "--jobs", "2", "--executor", "dask") == serial
+
+
+def test_dask_scheduler_address(fake_engines, tmp_path):
+    from dask.distributed import LocalCluster
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        out = tmp_path / "s.csv"
+        assert cli.main(["sweep", "vcrw1", "--b", "0.2,0.3", "--slope", "0.04,0.08",
+                         "--executor", "dask", "--scheduler", cluster.scheduler_address,
+                         "--out", str(out)]) == 0
+    assert len(_read_csv(out)) == 4
