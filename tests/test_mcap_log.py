@@ -1,0 +1,387 @@
+"""MCAP logs: round trip, Foxglove schemas, metadata, killed writers, bad files.
+
+Until the engines land these tests log a synthetic run (``synthetic_run``): a rigid
+eight-spoke wheel rolling down the slope. The log format does not depend on where the
+numbers come from, only on the Run record's layout.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from reference_solver.geometry import (SPOKES, coordinate_count, default_start, feet,
+                                       spring_lengths)
+from reference_solver.params import make_params
+from reference_solver.records import Event, Failure, Run, Step, Trajectory
+
+
+def synthetic_run(model: str = "vcrw1", duration: float = 2.0, dt: float = 1e-3,
+                  engine: str = "reference", failure: bool = False) -> Run:
+    """A rigid wheel rolling at omega0 from the default start (not a physical gait:
+    the centre moves on a straight line), with forces and events derived from it."""
+    p = make_params(model)
+    q0, qd0 = default_start(model, p)
+    t = np.arange(0.0, duration + dt / 2, dt)
+    w = p.omega0
+    q = np.repeat(q0[None], len(t), axis=0)
+    qd = np.repeat(qd0[None], len(t), axis=0)
+    for i in range(4):
+        q[:, 3 * i] = q0[3 * i] + p.L * w * t
+        q[:, 3 * i + 2] = q0[3 * i + 2] + w * t
+    if model == "vcrw3":
+        q[:, 12] = q[:, 0] + p.d5 * np.sin(q[:, 14])
+    lengths = spring_lengths(q, p)
+    force = p.k * (lengths - p.L0)
+    ff = np.zeros((len(t), 8, 2))
+    low = np.argmin(feet(q, p)[..., 1], axis=1)
+    ff[np.arange(len(t)), low, 1] = 4 * p.m * p.g * math.cos(p.slope)
+    ff[np.arange(len(t)), low, 0] = -4 * p.m * p.g * math.sin(p.slope)
+    u = np.sin(t) if model == "vcrw3" else None
+    step_T = (math.pi / 4) / w
+    events, steps = [], []
+    k, t0 = 1, step_T / 2
+    while t0 < duration:
+        events.append(Event(t=t0, kind="touchdown", spoke=SPOKES[k % 8]))
+        events.append(Event(t=t0 + 0.01, kind="liftoff", spoke=SPOKES[(k - 1) % 8]))
+        if t0 + step_T < duration:
+            steps.append(Step(t0=t0, T=step_T, S=p.L * math.pi / 4, dls_fraction=0.01 * k,
+                              peak_normal_force=40.0, peak_friction_ratio=0.1,
+                              stance=SPOKES[k % 8], flags=["fore_lift"] if k == 2 else []))
+        k, t0 = k + 1, t0 + step_T
+    fail = None
+    if failure:
+        fail = Failure(reason="stopped", t=duration, step=len(steps), contact=("1A",),
+                       detail="synthetic")
+        events.append(Event(t=duration, kind="failure", detail="stopped"))
+    traj = Trajectory(model=model, engine=engine, t=t, q=q, qd=qd, foot_force=ff,
+                      spring_length=lengths, spring_force=force, u=u, events=events)
+    return Run(model=model, engine=engine, params=p.as_dict(model), trajectory=traj,
+               steps=steps, failure=fail, duration=duration, wall_time_s=0.5)
+
+
+def assert_same_run(a: Run, b: Run) -> None:
+    """Equal to the bit: the log prints 17 significant digits."""
+    assert (a.model, a.engine, a.params) == (b.model, b.engine, b.params)
+    ta, tb = a.trajectory, b.trajectory
+    for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
+        np.testing.assert_array_equal(getattr(ta, name), getattr(tb, name), err_msg=name)
+    if ta.u is None:
+        assert tb.u is None
+    else:
+        np.testing.assert_array_equal(ta.u, tb.u)
+    assert ta.events == tb.events
+    assert a.steps == b.steps
+    assert a.failure == b.failure
+    assert a.duration == b.duration and a.wall_time_s == b.wall_time_s
+
+
+@pytest.mark.parametrize("model,failure", [("vcrw1", False), ("vcrw3", True)])
+def test_round_trip_is_exact(tmp_path, model, failure):
+    from vcrw_mj.mcap_log import read_log, write_run
+    run = synthetic_run(model, duration=1.0, failure=failure)
+    path = tmp_path / "run.mcap"
+    write_run(run, path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # a complete log reads without warning
+        back = read_log(path)
+    assert_same_run(run, back)
+
+
+def test_non_finite_values_read_back_as_nan(tmp_path):
+    from vcrw_mj.mcap_log import read_log, write_run
+    run = synthetic_run(duration=0.2)
+    tr = run.trajectory
+    tr.q[5, 2] = np.nan
+    tr.spring_force[7, 3] = np.inf
+    write_run(run, tmp_path / "nan.mcap")
+    back = read_log(tmp_path / "nan.mcap").trajectory
+    assert np.isnan(back.q[5, 2]) and np.isnan(back.spring_force[7, 3])
+    tr.spring_force[7, 3] = np.nan
+    np.testing.assert_array_equal(back.q, tr.q)
+    np.testing.assert_array_equal(back.spring_force, tr.spring_force)
+
+
+# -- a protobuf wire decoder driven by the file's own schema (no protobuf package) -----
+
+def _varint(buf: bytes, i: int) -> tuple[int, int]:
+    shift = value = 0
+    while True:
+        b = buf[i]
+        i += 1
+        value |= (b & 0x7F) << shift
+        shift += 7
+        if not b & 0x80:
+            return value, i
+
+
+def _fields(buf: bytes):
+    """(field number, wire type, raw value) triples of one protobuf message."""
+    i = 0
+    while i < len(buf):
+        key, i = _varint(buf, i)
+        num, wt = key >> 3, key & 7
+        if wt == 0:
+            v, i = _varint(buf, i)
+        elif wt == 1:
+            v, i = buf[i:i + 8], i + 8
+        elif wt == 2:
+            n, i = _varint(buf, i)
+            v, i = buf[i:i + n], i + n
+        elif wt == 5:
+            v, i = buf[i:i + 4], i + 4
+        else:
+            raise ValueError(f"wire type {wt}")
+        yield num, wt, v
+
+
+def _descriptors(fds: bytes) -> dict[str, dict[int, tuple[str, int, str]]]:
+    """Message name -> {field number: (name, type, type name)} from a FileDescriptorSet."""
+    out = {}
+    for num, _, file in _fields(fds):                       # FileDescriptorSet.file = 1
+        package = "".join(v.decode() for n, _, v in _fields(file) if n == 2)
+
+        def walk(msg: bytes, prefix: str):
+            name = prefix + "." + next(v.decode() for n, _, v in _fields(msg) if n == 1)
+            table = {}
+            for n, _, v in _fields(msg):
+                if n == 2:                                   # DescriptorProto.field
+                    f = {k: val for k, _, val in _fields(v)}
+                    table[f[3]] = (f[1].decode(), f[5], f.get(6, b"").decode().lstrip("."))
+                elif n == 3:                                 # nested_type
+                    walk(v, name)
+            out[name] = table
+        for n, _, v in _fields(file):
+            if n == 4:                                       # message_type
+                walk(v, package)
+    return out
+
+
+def decode(buf: bytes, name: str, desc) -> dict:
+    import struct
+    msg: dict = {}
+    for num, wt, v in _fields(buf):
+        fname, ftype, tname = desc[name][num]
+        if ftype == 11:
+            val = [decode(v, tname, desc)]
+        elif ftype == 9:
+            val = [v.decode()]
+        elif ftype == 1:
+            val = list(struct.unpack(f"<{len(v) // 8}d", v))
+        elif ftype == 2:
+            val = list(struct.unpack(f"<{len(v) // 4}f", v))
+        elif wt == 2:                                        # packed varints
+            val, i = [], 0
+            while i < len(v):
+                x, i = _varint(v, i)
+                val.append(x)
+        else:
+            val = [v]
+        msg.setdefault(fname, []).extend(val)
+    return msg
+
+
+def test_foxglove_schemas_and_messages_decode(tmp_path):
+    from mcap.reader import make_reader
+    from vcrw_mj import mcap_log
+    run = synthetic_run(duration=1.0, failure=True)
+    path = tmp_path / "scene.mcap"
+    mcap_log.write_run(run, path)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        by_topic = {c.topic: (summary.schemas[c.schema_id], c) for c in summary.channels.values()}
+        assert by_topic[mcap_log.TOPIC_TF][0].name == "foxglove.FrameTransforms"
+        assert by_topic[mcap_log.TOPIC_BODIES][0].name == "foxglove.SceneUpdate"
+        assert by_topic[mcap_log.TOPIC_SPRING_LINES][0].name == "foxglove.SceneUpdate"
+        assert by_topic[mcap_log.TOPIC_LOG][0].name == "foxglove.Log"
+        # Channels appear with their first message: VCRW1 has no control torque.
+        assert mcap_log.TOPIC_CONTROL not in by_topic
+        for topic, (name, _) in mcap_log.JSON_SCHEMAS.items():
+            if topic == mcap_log.TOPIC_CONTROL:
+                continue
+            schema, channel = by_topic[topic]
+            assert (schema.name, schema.encoding, channel.message_encoding) == \
+                (name, "jsonschema", "json")
+        desc = {}
+        for schema, _ in by_topic.values():
+            if schema.encoding == "protobuf":
+                desc.update(_descriptors(schema.data))
+        msgs = {}
+        for schema, channel, message in reader.iter_messages(
+                topics=[mcap_log.TOPIC_TF, mcap_log.TOPIC_BODIES, mcap_log.TOPIC_SPRING_LINES]):
+            msgs.setdefault(channel.topic, []).append(
+                (message.log_time, decode(message.data, schema.name, desc)))
+    p = make_params("vcrw1")
+    tr = run.trajectory
+    # 60 Hz scene over 1 s of samples: one frame per tick, the first at t = 0.
+    assert len(msgs[mcap_log.TOPIC_TF]) == 61
+    t_ns, tf = msgs[mcap_log.TOPIC_TF][10]
+    i = int(np.argmin(abs(tr.t - t_ns / 1e9)))
+    frames = {x["child_frame_id"][0]: x for x in tf["transforms"]}
+    assert set(frames) == {"slope", "limb1", "limb2", "limb3", "limb4", "centre"}
+    assert frames["slope"]["parent_frame_id"] == ["world"]
+    limb2 = frames["limb2"]
+    assert limb2["translation"][0]["x"] == [tr.q[i, 3]]
+    assert limb2["translation"][0]["z"] == [tr.q[i, 4]]
+    qy, qw = limb2["rotation"][0]["y"][0], limb2["rotation"][0]["w"][0]
+    assert 2 * math.atan2(qy, qw) == pytest.approx(tr.q[i, 5], abs=1e-12)
+    _, bodies = msgs[mcap_log.TOPIC_BODIES][0]
+    ents = {e["id"][0]: e for e in bodies["entities"]}
+    assert set(ents) == {"limb1", "limb2", "limb3", "limb4", "floor"}
+    assert ents["limb1"]["cylinders"][0]["size"][0]["z"] == [2 * p.L]
+    assert len(ents["limb1"]["spheres"]) == 2 and "cubes" in ents["floor"]
+    assert len(msgs[mcap_log.TOPIC_BODIES]) == 2          # at t = 0 and t = 1 s
+    _, springs = msgs[mcap_log.TOPIC_SPRING_LINES][10]
+    pts = springs["entities"][0]["lines"][0]["points"]
+    xz = np.array([[pt.get("x", [0.0])[0], pt.get("z", [0.0])[0]] for pt in pts])
+    seg = np.linalg.norm(xz[0::2] - xz[1::2], axis=1)
+    np.testing.assert_allclose(seg, tr.spring_length[i], rtol=1e-12)
+
+
+def test_metadata_present(tmp_path):
+    import vcrw_mj
+    from vcrw_mj.mcap_log import read_metadata, write_run
+    run = synthetic_run("vcrw3", duration=0.3, engine="mujoco")
+    run.contact = {"solref": [0.001, 1.0], "cone": "elliptic", "foot_radius": 1e-5}
+    write_run(run, tmp_path / "m.mcap", metadata={"vcrw.host": {"note": "test"}})
+    meta = read_metadata(tmp_path / "m.mcap")
+    assert meta["vcrw.run"]["model"] == "vcrw3"
+    assert meta["vcrw.run"]["engine"] == "mujoco"
+    assert meta["vcrw.run"]["version"] == vcrw_mj.__version__
+    assert {k: float(v) for k, v in meta["vcrw.params"].items()} == run.params
+    assert meta["vcrw.contact"] == {"solref": "[0.001, 1.0]", "cone": "elliptic",
+                                    "foot_radius": "1e-05"}
+    assert meta["vcrw.host"] == {"note": "test"}
+    assert meta["vcrw.end"]["samples"] == str(len(run.trajectory.t))
+    assert meta["vcrw.end"]["status"] == "walking"
+
+
+KILLED_WRITER = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from test_mcap_log import synthetic_run
+    from vcrw_mj.mcap_log import LogWriter
+    run = synthetic_run(duration={duration!r}, dt={dt!r})
+    tr = run.trajectory
+    w = LogWriter({path!r}, run.model, run.engine, run.params)
+    for i in range(0, len(tr.t), {block!r}):
+        j = i + {block!r}
+        w.samples(tr.t[i:j], tr.q[i:j], tr.qd[i:j], tr.foot_force[i:j],
+                  tr.spring_length[i:j], tr.spring_force[i:j])
+        print(j, flush=True)
+        time.sleep(0.005)
+    print("finished", flush=True)
+""")
+
+
+def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
+    """A real writer process, SIGKILLed while logging: the file reads back as an exact
+    prefix of what it wrote, and loses no more than a few chunks' worth."""
+    from vcrw_mj.mcap_log import CHUNK_SIZE, LogError, PartialLogWarning, read_log
+    path = tmp_path / "killed.mcap"
+    duration, dt, block = 30.0, 1e-3, 100
+    code = KILLED_WRITER.format(tests=os.path.dirname(__file__), duration=duration, dt=dt,
+                                path=str(path), block=block)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    written = 0
+    deadline = time.monotonic() + 30
+    while written < 8000 and time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        assert line and line.strip() != "finished", "writer ended before it was killed"
+        written = int(line)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert written >= 8000
+    with pytest.warns(PartialLogWarning, match="ends early"):
+        back = read_log(path)
+    full = synthetic_run(duration=duration, dt=dt).trajectory
+    n = len(back.trajectory.t)
+    # bytes of one sample's JSON lines, to express "a chunk" in samples
+    per_sample = 1200
+    assert written - 4 * CHUNK_SIZE // per_sample <= n < len(full.t)
+    for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
+        np.testing.assert_array_equal(getattr(back.trajectory, name), getattr(full, name)[:n])
+    with pytest.raises(LogError, match="truncated"):
+        read_log(path, allow_partial=False)
+
+
+@pytest.fixture(scope="module")
+def good_log(tmp_path_factory):
+    from vcrw_mj.mcap_log import write_run
+    path = tmp_path_factory.mktemp("logs") / "good.mcap"
+    write_run(synthetic_run(duration=3.0), path)
+    return path
+
+
+def _variant(src, dst, edit):
+    data = bytearray(src.read_bytes())
+    dst.write_bytes(bytes(edit(data)))
+    return dst
+
+
+def _first_chunk_offset(path) -> int:
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        return min(c.chunk_start_offset for c in make_reader(f).get_summary().chunk_indexes)
+
+
+@pytest.mark.parametrize("case,message", [
+    ("missing", "cannot read log"),
+    ("empty", "is empty"),
+    ("text", "not an MCAP file"),
+    ("header_only", "truncated before"),
+    ("flipped_chunk_byte", "not a valid MCAP"),
+])
+def test_bad_files_raise_one_clear_error(tmp_path, good_log, case, message):
+    from vcrw_mj.mcap_log import LogError, read_log
+    path = tmp_path / f"{case}.mcap"
+    if case == "empty":
+        path.write_bytes(b"")
+    elif case == "text":
+        path.write_text("t,x\n0,1\n")
+    elif case == "header_only":
+        _variant(good_log, path, lambda d: d[:20])
+    elif case == "flipped_chunk_byte":
+        at = _first_chunk_offset(good_log) + 200         # inside the compressed data
+
+        def flip(d):
+            d[at] ^= 0xFF
+            return d
+        _variant(good_log, path, flip)
+    with pytest.raises(LogError, match=message) as err:
+        read_log(path)
+    assert "\n" not in str(err.value)
+
+
+def test_truncated_file_reads_a_prefix(tmp_path, good_log):
+    from vcrw_mj.mcap_log import LogError, PartialLogWarning, read_log
+    full = read_log(good_log).trajectory
+    path = _variant(good_log, tmp_path / "cut.mcap", lambda d: d[:len(d) // 2])
+    with pytest.warns(PartialLogWarning):
+        part = read_log(path).trajectory
+    n = len(part.t)
+    assert 0 < n < len(full.t)
+    np.testing.assert_array_equal(part.q, full.q[:n])
+    with pytest.raises(LogError):
+        read_log(path, allow_partial=False)
+
+
+def test_mcap_that_is_not_a_vcrw_log(tmp_path):
+    from mcap.writer import Writer
+    from vcrw_mj.mcap_log import LogError, read_log
+    path = tmp_path / "other.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        w.finish()
+    with pytest.raises(LogError, match="not a VCRW log"):
+        read_log(path)

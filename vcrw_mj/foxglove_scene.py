@@ -1,0 +1,130 @@
+"""The walker as Foxglove 3D-panel messages (foxglove.FrameTransforms, foxglove.SceneUpdate).
+
+Frames: ``world`` (z up, gravity down) -> ``slope`` (the paper's x-z plane: x down the
+slope, z normal to it, tilted by phi about y) -> ``limb1`` .. ``limb4`` (origin at the
+limb's centre, +z towards its B end, so the A foot is at z = -L), ``centre`` (frame 1's
+centre, not rotating: pick it as display frame to follow the walker) and, for VCRW3,
+``upper_body`` (origin at the hinge, +z along the link). Limbs, feet and the floor are
+fixed to their frames and sent once a second; the springs change shape every sample,
+so they are a line list in the slope frame of their own.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Duration,
+                               FrameTransform, FrameTransforms, LinePrimitive,
+                               LinePrimitiveLineType, Point3, Pose, Quaternion,
+                               SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
+                               Vector3)
+
+from reference_solver.geometry import SPRINGS, attachments
+from reference_solver.params import Params
+
+#: Drawing sizes [m]: limb bar diameter, foot ball diameter, spring line width,
+#: floor thickness and width (along y). Visual only.
+LIMB_DIAMETER = 0.02
+FOOT_DIAMETER = 0.035
+SPRING_WIDTH = 0.006
+FLOOR_THICKNESS = 0.01
+FLOOR_WIDTH = 0.6
+
+#: Colours (r, g, b, a): cross frame 1, cross frame 2, upper body, springs, feet, floor.
+FRAME_COLOURS = ((0.20, 0.45, 0.85, 1.0), (0.90, 0.50, 0.15, 1.0))
+UPPER_BODY_COLOUR = (0.55, 0.30, 0.70, 1.0)
+SPRING_COLOUR = (0.15, 0.70, 0.30, 1.0)
+FOOT_COLOUR = (0.15, 0.15, 0.15, 1.0)
+FLOOR_COLOUR = (0.75, 0.75, 0.72, 1.0)
+
+LIMB_FRAMES = ("limb1", "limb2", "limb3", "limb4")
+
+
+def _stamp(t: float) -> Timestamp:
+    ns = int(round(t * 1e9))
+    return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def _colour(rgba) -> Color:
+    return Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+
+
+def _about_y(angle: float) -> Quaternion:
+    """Rotation by ``angle`` about +y: maps +z to (sin, 0, cos) and +x to (cos, 0, -sin),
+    which is how the paper's clockwise angles and the slope tilt read in 3D."""
+    return Quaternion(x=0.0, y=math.sin(angle / 2), z=0.0, w=math.cos(angle / 2))
+
+
+def _pose(x: float = 0.0, z: float = 0.0) -> Pose:
+    return Pose(position=Vector3(x=x, y=0.0, z=z), orientation=Quaternion(w=1.0))
+
+
+class WalkerScene:
+    """Builds the scene messages of one walker; ``q`` is the paper's coordinate vector."""
+
+    def __init__(self, model: str, p: Params, floor_x: tuple[float, float]):
+        self.model, self.p = model, p
+        self.floor_x = floor_x
+
+    def transforms(self, t: float, q: np.ndarray) -> FrameTransforms:
+        ts = _stamp(t)
+        out = [FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="slope",
+                              translation=Vector3(), rotation=_about_y(self.p.slope))]
+        for i, name in enumerate(LIMB_FRAMES):
+            out.append(FrameTransform(
+                timestamp=ts, parent_frame_id="slope", child_frame_id=name,
+                translation=Vector3(x=float(q[3 * i]), y=0.0, z=float(q[3 * i + 1])),
+                rotation=_about_y(float(q[3 * i + 2]))))
+        out.append(FrameTransform(timestamp=ts, parent_frame_id="slope", child_frame_id="centre",
+                                  translation=Vector3(x=float(q[0]), y=0.0, z=float(q[1])),
+                                  rotation=Quaternion(w=1.0)))
+        if self.model == "vcrw3":
+            out.append(FrameTransform(
+                timestamp=ts, parent_frame_id="slope", child_frame_id="upper_body",
+                translation=Vector3(x=float(q[0]), y=0.0, z=float(q[1])),
+                rotation=_about_y(float(q[14]))))
+        return FrameTransforms(transforms=out)
+
+    def bodies(self, t: float) -> SceneUpdate:
+        """Limbs with their feet, the upper body and the floor, each fixed to its frame."""
+        p, ts = self.p, _stamp(t)
+        entities = []
+        for i, name in enumerate(LIMB_FRAMES):
+            colour = _colour(FRAME_COLOURS[i % 2])
+            bar = CylinderPrimitive(pose=_pose(), color=colour,
+                                    size=Vector3(x=LIMB_DIAMETER, y=LIMB_DIAMETER, z=2 * p.L),
+                                    bottom_scale=1.0, top_scale=1.0)
+            feet = [SpherePrimitive(pose=_pose(z=s * p.L), color=_colour(FOOT_COLOUR),
+                                    size=Vector3(x=FOOT_DIAMETER, y=FOOT_DIAMETER,
+                                                 z=FOOT_DIAMETER)) for s in (-1.0, 1.0)]
+            entities.append(SceneEntity(timestamp=ts, frame_id=name, id=name, frame_locked=True,
+                                        cylinders=[bar], spheres=feet))
+        if self.model == "vcrw3":
+            link = CylinderPrimitive(pose=_pose(z=p.L5 / 2), color=_colour(UPPER_BODY_COLOUR),
+                                     size=Vector3(x=LIMB_DIAMETER, y=LIMB_DIAMETER, z=p.L5),
+                                     bottom_scale=1.0, top_scale=1.0)
+            mass = SpherePrimitive(pose=_pose(z=p.d5), color=_colour(UPPER_BODY_COLOUR),
+                                   size=Vector3(x=2 * FOOT_DIAMETER, y=2 * FOOT_DIAMETER,
+                                                z=2 * FOOT_DIAMETER))
+            entities.append(SceneEntity(timestamp=ts, frame_id="upper_body", id="upper_body",
+                                        frame_locked=True, cylinders=[link], spheres=[mass]))
+        x0, x1 = self.floor_x
+        floor = CubePrimitive(pose=_pose(x=(x0 + x1) / 2, z=-FLOOR_THICKNESS / 2),
+                              color=_colour(FLOOR_COLOUR),
+                              size=Vector3(x=x1 - x0, y=FLOOR_WIDTH, z=FLOOR_THICKNESS))
+        entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
+                                    frame_locked=True, cubes=[floor]))
+        return SceneUpdate(entities=entities)
+
+    def springs(self, t: float, q: np.ndarray) -> SceneUpdate:
+        """The eight elements as one line list between their attachment points."""
+        s = attachments(q[:12], self.p)                     # (8, 2), ring order
+        pts = []
+        for pair in SPRINGS:
+            for j in pair:
+                pts.append(Point3(x=float(s[j, 0]), y=0.0, z=float(s[j, 1])))
+        line = LinePrimitive(type=LinePrimitiveLineType.LineList, pose=_pose(),
+                             thickness=SPRING_WIDTH, points=pts, color=_colour(SPRING_COLOUR))
+        return SceneUpdate(entities=[SceneEntity(
+            timestamp=_stamp(t), frame_id="slope", id="springs",
+            lifetime=Duration(0, 0), lines=[line])])
