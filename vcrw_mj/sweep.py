@@ -307,6 +307,12 @@ def main(args) -> int:
 
     from .sweep_plot import plot_sweep
     rows = rows_t.read()
+    if plan.engine == "mujoco":  # no continuation: the edges are the grid's brackets
+        edges_t.open(fresh=True)
+        for e in store.bracket_edges(rows, plan.model, plan.axis):
+            edges_t.append(e)
+        edges_t.close()
+        store.write_parquet(edges_t, paths.edges_parquet)
     edges = store.unique_edges(edges_t.read())
     plot_sweep(rows, edges, plan.axis, [paths.png, paths.pdf],
                title=f"{plan.model}, {plan.engine} ({plan.method})")

@@ -4,7 +4,9 @@ sweep axis (slope), one curve per b (or per combination of the other swept value
 Walking points are joined by a line; a point that walks on an unstable cycle (largest
 Floquet multiplier outside the unit circle) is drawn hollow; a point that failed is a
 cross on the panel's lower edge, so the band where the gait exists reads at a glance.
-Located edges (reference continuation) are dotted vertical lines in the curve's colour.
+Edges are vertical lines in the curve's colour: located by the reference continuation
+(dotted: existence, dash-dot: stability) or, for MuJoCo, bracketed by the grid (sparse
+dots at the midpoint of the last walking and first failed value).
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from .sweep_store import param_names
 
 PANELS = (("T", "step period", "s"), ("S", "step length", "m"), ("V", "speed", "m/s"))
 #: Edge kinds drawn, with their line style.
-EDGE_STYLE = {"existence": ":", "stability": "-."}
+EDGE_STYLE = {"existence": ":", "stability": "-.", "bracket": (0, (1, 3))}
 
 
 def _plt():
@@ -73,7 +75,7 @@ def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
     axes[-1].set_xlabel(f"{axis} [{SPECS[axis].unit}]" if axis in SPECS else axis)
     if len(keys) > 1 or varying:
         axes[0].legend(fontsize=7, ncol=2)
-    notes = "x: failed;  hollow: unstable;  vertical lines: located edges"
+    notes = "x: failed;  hollow: unstable;  vertical lines: edges of the gait's band"
     fig.suptitle(f"{title}\n{notes}" if title else notes, fontsize=9)
     for p in paths:
         fig.savefig(p, dpi=150)

@@ -92,6 +92,33 @@ def edge_row(model: str, engine: str, base: Params, edge) -> dict:
     return row
 
 
+def bracket_edges(rows: list[dict], model: str, axis: str) -> list[dict]:
+    """Existence edges bracketed by the grid (MuJoCo, which has no continuation): at
+    the midpoint between neighbouring axis values where a curve starts or stops
+    walking. ``side`` is low when the gait lies above the edge, high when below."""
+    names = param_names(model)
+    curves: dict[tuple, list[dict]] = {}
+    for r in rows:
+        curves.setdefault(tuple(r[n] for n in names if n != axis), []).append(r)
+    out = []
+    for curve in curves.values():
+        curve.sort(key=lambda r: r[axis])
+        for lo, hi in zip(curve, curve[1:]):
+            walks_lo, walks_hi = lo["status"] == "walking", hi["status"] == "walking"
+            if walks_lo == walks_hi:
+                continue
+            bad = hi if walks_lo else lo
+            row = {k: lo[k] for k in ("model", "engine", *names)}
+            row[axis] = None
+            row.update(axis=axis, value=0.5 * (lo[axis] + hi[axis]), kind="bracket",
+                       side="high" if walks_lo else "low",
+                       detail=f"bracketed by the grid: walks at {axis}="
+                              f"{(lo if walks_lo else hi)[axis]:g}, "
+                              f"{bad['failure_reason'] or bad['status']} at {bad[axis]:g}")
+            out.append(row)
+    return out
+
+
 def _fmt(v) -> str:
     if v is None:
         return ""
