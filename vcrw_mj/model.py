@@ -29,6 +29,9 @@ from .contact import DEFAULT, ContactSettings
 #: Angle of limb 3 (4) relative to limb 1 (2) in the nominal shape, built into the
 #: child bodies' orientation (models/*.xml, euler="0 -90 0").
 CHILD_OFFSET = -math.pi / 2
+#: qpos address of frame 2's root (x2): VCRW3's torso hinge (qpos 4) sits in limb 1's
+#: subtree, so it comes before frame 2 (models/vcrw3.xml).
+_FRAME2_QPOS = {"vcrw1": 3, "vcrw2": 4, "vcrw3": 5}
 
 
 def model_path(model: str):
@@ -110,11 +113,11 @@ def qpos_from_paper(model: str, q: np.ndarray) -> np.ndarray:
     cols = [q[..., 0], q[..., 1], q[..., 2]]
     if model != "vcrw1":
         cols.append(q[..., 8] - q[..., 2] - CHILD_OFFSET)
+    if model == "vcrw3":   # the torso is in limb 1's subtree: its hinge precedes frame 2
+        cols.append(q[..., 14] - q[..., 2])
     cols += [q[..., 3], q[..., 4], q[..., 5]]
     if model != "vcrw1":
         cols.append(q[..., 11] - q[..., 5] - CHILD_OFFSET)
-    if model == "vcrw3":
-        cols.append(q[..., 14] - q[..., 2])
     return np.stack(cols, axis=-1)
 
 
@@ -124,11 +127,11 @@ def qvel_from_paper(model: str, qd: np.ndarray) -> np.ndarray:
     cols = [qd[..., 0], qd[..., 1], qd[..., 2]]
     if model != "vcrw1":
         cols.append(qd[..., 8] - qd[..., 2])
+    if model == "vcrw3":
+        cols.append(qd[..., 14] - qd[..., 2])
     cols += [qd[..., 3], qd[..., 4], qd[..., 5]]
     if model != "vcrw1":
         cols.append(qd[..., 11] - qd[..., 5])
-    if model == "vcrw3":
-        cols.append(qd[..., 14] - qd[..., 2])
     return np.stack(cols, axis=-1)
 
 
@@ -137,16 +140,16 @@ def paper_from_qpos(model: str, qpos: np.ndarray, d5: float = 0.0) -> np.ndarray
     check_model(model)
     qpos = np.asarray(qpos, dtype=float)
     x1, z1, th1 = qpos[..., 0], qpos[..., 1], qpos[..., 2]
-    f2 = 3 if model == "vcrw1" else 4
+    f2 = _FRAME2_QPOS[model]
     x2, z2, th2 = qpos[..., f2], qpos[..., f2 + 1], qpos[..., f2 + 2]
     if model == "vcrw1":
         th3, th4 = th1 + CHILD_OFFSET, th2 + CHILD_OFFSET
     else:
         th3 = th1 + qpos[..., 3] + CHILD_OFFSET
-        th4 = th2 + qpos[..., 7] + CHILD_OFFSET
+        th4 = th2 + qpos[..., f2 + 3] + CHILD_OFFSET
     cols = [x1, z1, th1, x2, z2, th2, x1, z1, th3, x2, z2, th4]
     if model == "vcrw3":
-        th5 = th1 + qpos[..., 8]
+        th5 = th1 + qpos[..., 4]
         cols += [x1 + d5 * np.sin(th5), z1 + d5 * np.cos(th5), th5]
     return np.stack(cols, axis=-1)
 
@@ -155,17 +158,17 @@ def paper_from_qvel(model: str, qpos: np.ndarray, qvel: np.ndarray, d5: float = 
     """Paper velocities from qpos and qvel, (..., nv)."""
     check_model(model)
     qvel = np.asarray(qvel, dtype=float)
-    f2 = 3 if model == "vcrw1" else 4
+    f2 = _FRAME2_QPOS[model]
     x1, z1, w1 = qvel[..., 0], qvel[..., 1], qvel[..., 2]
     x2, z2, w2 = qvel[..., f2], qvel[..., f2 + 1], qvel[..., f2 + 2]
     if model == "vcrw1":
         w3, w4 = w1, w2
     else:
-        w3, w4 = w1 + qvel[..., 3], w2 + qvel[..., 7]
+        w3, w4 = w1 + qvel[..., 3], w2 + qvel[..., f2 + 3]
     cols = [x1, z1, w1, x2, z2, w2, x1, z1, w3, x2, z2, w4]
     if model == "vcrw3":
-        th5 = np.asarray(qpos, dtype=float)[..., 2] + np.asarray(qpos, dtype=float)[..., 8]
-        w5 = w1 + qvel[..., 8]
+        th5 = np.asarray(qpos, dtype=float)[..., 2] + np.asarray(qpos, dtype=float)[..., 4]
+        w5 = w1 + qvel[..., 4]
         cols += [x1 + d5 * np.cos(th5) * w5, z1 - d5 * np.sin(th5) * w5, w5]
     return np.stack(cols, axis=-1)
 

@@ -1,0 +1,188 @@
+"""VCRW3 in MuJoCo: the upper body's controller (input-output linearisation) and the
+closed-loop walk that the batched rollouts of vcrw_mj.rollout cannot do.
+
+The torque u depends on the state at every step, so VCRW3 runs its own loop of
+mj_step1 / (controller) / mj_step2. The controller takes A and B of
+theta5'' = A u - B from MuJoCo's own constrained dynamics, contacts included:
+after mj_step1 (positions, velocities), the acceleration stage is evaluated twice
+(mj_forwardSkip from the velocity stage) with ctrl = u_prev and ctrl = u_prev + 1;
+theta5'' is affine in u for a fixed contact solution, so the difference is A and the
+intercept gives B. Then u = (v + B) / A with the stable PD law
+v = KP (theta5d - theta5) - KD theta5' (MODEL.md), and mj_step2 integrates with it.
+theta5'' = qacc[th1] + qacc[th5] because the hinge th5 reads theta5 - theta1.
+"""
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from reference_solver.geometry import default_start
+from reference_solver.params import Params
+from reference_solver.records import GaitResult, Run, Step, Trajectory
+
+from . import model as vm
+from .contact import ContactSettings
+from .events import Tracker
+from .names import Layout
+
+MODEL = "vcrw3"
+#: Samples per block handed to the event tracker.
+BLOCK = 4000
+#: ``gait`` walks this long from the default start, then averages the next steps [s]
+#: (the paper's Figs. 3-4 procedure, CLI.md).
+SETTLE_S = 100.0
+#: Steps averaged by ``gait`` after SETTLE_S: five whole 4-step cycles.
+AVERAGED_STEPS = 20
+
+
+class Controller:
+    """theta5 -> theta5d by input-output linearisation on MuJoCo's dynamics."""
+
+    def __init__(self, m: mujoco.MjModel, layout: Layout, p: Params):
+        self.m, self.p = m, p
+        self.i1 = layout.qvel["th1"]
+        self.i5 = layout.qvel["th5"]
+        self.j5 = layout.qpos["th5"]
+        self.a = layout.motor
+        self.u = 0.0
+
+    def theta5(self, d: mujoco.MjData) -> tuple[float, float]:
+        """(theta5, theta5') from the root and hinge joints."""
+        return (float(d.qpos[2] + d.qpos[self.j5]),
+                float(d.qvel[self.i1] + d.qvel[self.i5]))
+
+    def coefficients(self, d: mujoco.MjData) -> tuple[float, float]:
+        """(A, B) of theta5'' = A u - B at the current positions and velocities.
+
+        Needs the position and velocity stages done (mj_step1 or mj_forward)."""
+        acc = []
+        for u in (self.u, self.u + 1.0):
+            d.ctrl[self.a] = u
+            mujoco.mj_forwardSkip(self.m, d, mujoco.mjtStage.mjSTAGE_VEL, 1)
+            acc.append(d.qacc[self.i1] + d.qacc[self.i5])
+        A = acc[1] - acc[0]
+        return A, A * self.u - acc[0]
+
+    def torque(self, d: mujoco.MjData) -> float:
+        """u = (v + B) / A, written to ctrl."""
+        A, B = self.coefficients(d)
+        th5, w5 = self.theta5(d)
+        v = self.p.KP * (self.p.theta5d - th5) - self.p.KD * w5
+        self.u = (v + B) / A
+        d.ctrl[self.a] = self.u
+        return self.u
+
+
+def _spring_force(p: Params, length: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    return p.k * (length - p.L0) + p.c * rate
+
+
+def walk(p: Params, duration: float, contact: ContactSettings | None = None,
+         record: bool = True, stop_after: tuple[float, int] | None = None) -> Run:
+    """Walk VCRW3 from the default start for ``duration`` s (or, with stop_after =
+    (t, n), until n steps have closed after time t). Steps carry energy_input."""
+    wall = time.perf_counter()
+    m = vm.build(MODEL, p, contact)
+    d = mujoco.MjData(m)
+    lay = Layout.of(MODEL, m)
+    q0, qd0 = default_start(MODEL, p)
+    vm.set_paper_state(MODEL, m, d, q0, qd0)
+    ctl = Controller(m, lay, p)
+    tracker = Tracker(p)
+    dt = m.opt.timestep
+    nstep = int(round(duration / dt))
+    nq, nv, ns = m.nq, m.nv, m.nsensordata
+    blk_t = np.empty(BLOCK)
+    blk_qpos, blk_qvel = np.empty((BLOCK, nq)), np.empty((BLOCK, nv))
+    blk_sens, blk_u = np.empty((BLOCK, ns)), np.empty(BLOCK)
+    chunks: list[dict] = []
+    power_t: list[np.ndarray] = []
+    power: list[np.ndarray] = []
+    i5 = lay.qvel["th5"]
+    done = False
+    k = 0
+    n_done = 0
+    while n_done < nstep and not done:
+        blk_t[k] = d.time
+        blk_qpos[k] = d.qpos
+        blk_qvel[k] = d.qvel
+        mujoco.mj_step1(m, d)
+        blk_u[k] = ctl.torque(d)
+        mujoco.mj_step2(m, d)
+        blk_sens[k] = d.sensordata     # sensors of the state before the step
+        k += 1
+        n_done += 1
+        if k == BLOCK or n_done == nstep or not np.isfinite(d.qacc).all():
+            sl = slice(0, k)
+            qpos, qvel = blk_qpos[sl], blk_qvel[sl]
+            q = vm.paper_from_qpos(MODEL, qpos, p.d5)
+            qd = vm.paper_from_qvel(MODEL, qpos, qvel, p.d5)
+            force = lay.foot_forces(blk_sens[sl])
+            length = lay.spring_lengths(blk_sens[sl])
+            done = tracker.feed(blk_t[sl].copy(), q, qd, force, length)
+            # the hinge rate is theta5' - theta1': power |u (theta1' - theta5')|
+            power_t.append(blk_t[sl].copy())
+            power.append(np.abs(blk_u[sl] * qvel[:, i5]))
+            if record:
+                chunks.append(dict(t=blk_t[sl].copy(), q=q, qd=qd, f=force, l=length,
+                                   r=lay.spring_rates(blk_sens[sl]), u=blk_u[sl].copy()))
+            if stop_after is not None:
+                t_after, n_after = stop_after
+                if sum(1 for s in tracker.steps if s.t0 >= t_after) >= n_after:
+                    done = True
+            k = 0
+    tracker.finish(float(d.time))
+    steps = _with_energy(tracker.steps, np.concatenate(power_t), np.concatenate(power), dt)
+    traj = None
+    if record and chunks:
+        cat = lambda key: np.concatenate([c[key] for c in chunks])  # noqa: E731
+        length, rate = cat("l"), cat("r")
+        traj = Trajectory(MODEL, "mujoco", cat("t"), cat("q"), cat("qd"), cat("f"),
+                          length, _spring_force(p, length, rate), cat("u"),
+                          list(tracker.events))
+    return Run(MODEL, "mujoco", p.as_dict(MODEL), traj, steps, tracker.failure,
+               float(d.time), time.perf_counter() - wall)
+
+
+def _with_energy(steps: list[Step], t: np.ndarray, power: np.ndarray, dt: float) -> list[Step]:
+    """Fill Step.energy_input = integral of |u (theta1' - theta5')| over each step [J]
+    (rectangle rule on the timestep grid, the rule MuJoCo's own integration uses)."""
+    cum = np.concatenate(([0.0], np.cumsum(power) * dt))
+    for s in steps:
+        a, b = np.searchsorted(t, [s.t0, s.t0 + s.T])
+        s.energy_input = float(cum[b] - cum[a])
+    return steps
+
+
+def simulate(p: Params, duration: float, contact: ContactSettings | None = None) -> Run:
+    """``vcrw simulate vcrw3 --engine mujoco``: the walk with its trajectory."""
+    return walk(p, duration, contact, record=True)
+
+
+def specific_resistance(steps: list[Step], p: Params) -> float:
+    """SR = p / (M g V) over whole steps: sum(energy) / (M g sum(S))."""
+    return (sum(s.energy_input for s in steps)
+            / (p.total_mass(MODEL) * p.g * sum(s.S for s in steps)))
+
+
+def gait(p: Params, method: str = "simulate", contact: ContactSettings | None = None,
+         settle: float = SETTLE_S, n_steps: int = AVERAGED_STEPS) -> GaitResult:
+    """The steady gait: walk ``settle`` s, then average ``n_steps`` whole steps."""
+    if method != "simulate":
+        raise ValueError("MuJoCo finds gaits by simulation only (method 'simulate')")
+    wall = time.perf_counter()
+    est_step = 1.0      # generous bound on a step period [s], only to size the walk
+    run = walk(p, settle + (n_steps + 2) * est_step * 10, contact, record=False,
+               stop_after=(settle, n_steps))
+    steps = [s for s in run.steps if s.t0 >= settle][:n_steps]
+    res = GaitResult(MODEL, "mujoco", "simulate", p.as_dict(MODEL), steps, run.failure,
+                     period=4, wall_time_s=time.perf_counter() - wall)
+    if run.failure is None and len(steps) < n_steps:
+        res.notes.append(f"only {len(steps)} steps after {settle:g} s")
+    if steps and run.failure is None:
+        res.sr = specific_resistance(steps, p)
+    res.notes.append(f"steps averaged: {len(steps)} after {settle:g} s of walking; "
+                     "period 4 = the torque acts on limb 1 only (MODEL.md)")
+    return res
