@@ -1,0 +1,138 @@
+"""The MuJoCo engine: the same interface and records as reference_solver.engine.
+
+``simulate`` walks from the default start and returns the samples and steps;
+``gait`` walks GAIT_WARMUP_S and averages the GAIT_STEPS steps after, as the paper
+did; ``gait_batch`` does that for many parameter sets at once on MuJoCo's threads.
+Events and failures come from vcrw_mj.events (MuJoCo reports neither by itself).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from reference_solver.geometry import default_start
+from reference_solver.params import Params, ParameterError, check_model
+from reference_solver.records import GaitResult, Run, Trajectory
+
+from . import model as vm
+from .contact import DEFAULT, ContactSettings
+from .events import Tracker
+from .rollout import Block, initial_state, run_many
+
+ENGINE = "mujoco"
+#: Walk this long before averaging, as the paper's Figs. 3-4 [s].
+GAIT_WARMUP_S = 100.0
+#: Average this many steps after the warm-up.
+GAIT_STEPS = 20
+#: Steps whose periods agree within this relative tolerance repeat (period detection;
+#: MuJoCo step periods scatter by about 1e-3 from step to step at dt = 5e-4 s).
+PERIOD_RTOL = 5e-3
+
+
+def _check(model: str) -> None:
+    check_model(model)
+    if model == "vcrw3":
+        raise ParameterError("the MuJoCo engine does not model vcrw3 in this version")
+
+
+def simulate(model: str, p: Params, duration: float,
+             contact: ContactSettings | None = None) -> Run:
+    """Walk from the default start for ``duration`` s; every sample is recorded."""
+    _check(model)
+    if not duration > 0:
+        raise ParameterError(f"duration must be positive, got {duration!r}")
+    wall = time.perf_counter()
+    c = DEFAULT if contact is None else contact
+    m = vm.build(model, p, c)
+    q0, qd0 = default_start(model, p)
+    tracker = Tracker(p)
+    blocks: list[Block] = []
+
+    def consume(b: Block) -> bool:
+        keep = b.t <= duration + 0.5 * m.opt.timestep
+        if not keep.all():
+            b = Block(*(a[keep] for a in (b.t, b.q, b.qd, b.force, b.spring_length, b.spring_rate)))
+        blocks.append(b)
+        return tracker.feed(b.t, b.q, b.qd, b.force, b.spring_length)
+
+    run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
+             t_max=duration + m.opt.timestep, nthread=1)
+    cat = lambda name: np.concatenate([getattr(b, name) for b in blocks])  # noqa: E731
+    t_all = cat("t")
+    if tracker.failure is not None:      # samples end at the failure
+        keep = t_all <= tracker.failure.t
+    else:
+        keep = np.ones(len(t_all), bool)
+    length, rate = cat("spring_length")[keep], cat("spring_rate")[keep]
+    traj = Trajectory(model=model, engine=ENGINE, t=t_all[keep], q=cat("q")[keep],
+                      qd=cat("qd")[keep], foot_force=cat("force")[keep],
+                      spring_length=length, spring_force=p.k * (length - p.L0) + p.c * rate,
+                      events=tracker.events)
+    covered = float(traj.t[-1]) if len(traj.t) else 0.0
+    return Run(model=model, engine=ENGINE, params=p.as_dict(model), trajectory=traj,
+               steps=tracker.steps, failure=tracker.failure, duration=covered,
+               wall_time_s=time.perf_counter() - wall)
+
+
+def gait(model: str, p: Params, method: str = "simulate",
+         contact: ContactSettings | None = None) -> GaitResult:
+    """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking."""
+    if method != "simulate":
+        raise ParameterError(f"method {method!r} is not supported by the MuJoCo engine "
+                             "(it has no Poincare map); use 'simulate'")
+    return gait_batch(model, [p], nthread=1, contact=contact)[0]
+
+
+def gait_batch(model: str, params_list: list[Params], nthread: int | None = None,
+               contact: ContactSettings | None = None,
+               warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS) -> list[GaitResult]:
+    """``gait`` for many parameter sets (initial states follow each set's omega0,
+    theta1), on ``nthread`` threads (default: all cores) through mujoco.rollout."""
+    _check(model)
+    wall = time.perf_counter()
+    c = DEFAULT if contact is None else contact
+    models = [vm.build(model, p, c) for p in params_list]
+    states = [initial_state(model, m, *default_start(model, p))
+              for m, p in zip(models, params_list)]
+    trackers = [Tracker(p, keep_events=False) for p in params_list]
+
+    def consumer(tr: Tracker):
+        def consume(b: Block) -> bool:
+            if tr.feed(b.t, b.q, b.qd, b.force, b.spring_length):
+                return True
+            return sum(s.t0 >= warmup for s in tr.steps) >= nsteps
+        return consume
+
+    t_max = warmup + (nsteps + 1) * 5.0
+    run_many(model, models, params_list, states, [consumer(tr) for tr in trackers],
+             t_max=t_max, nthread=nthread)
+    wall = (time.perf_counter() - wall) / max(1, len(params_list))
+    return [_result(model, p, tr, c, warmup, nsteps, wall)
+            for p, tr in zip(params_list, trackers)]
+
+
+def _result(model, p, tr: Tracker, c: ContactSettings, warmup, nsteps, wall) -> GaitResult:
+    notes = [f"contact settings {c.version}",
+             f"mean of {nsteps} steps after {warmup:g} s of walking"]
+    steps = [s for s in tr.steps if s.t0 >= warmup][:nsteps]
+    failure = tr.failure
+    if failure is None and len(steps) < nsteps:
+        from reference_solver.records import Failure
+        failure = Failure("timeout", tr.t_end, len(tr.steps), (),
+                          f"only {len(steps)} of {nsteps} steps after {warmup:g} s")
+    if failure is not None:
+        steps = []
+    return GaitResult(model=model, engine=ENGINE, method="simulate",
+                      params=p.as_dict(model), steps=steps, failure=failure,
+                      period=detect_period([s.T for s in steps]), wall_time_s=wall,
+                      notes=notes)
+
+
+def detect_period(periods: list[float], rtol: float = PERIOD_RTOL) -> int:
+    """Smallest n in 1, 2, 4 with T_i = T_{i+n} (relative tolerance) over the list."""
+    T = np.asarray(periods)
+    for n in (1, 2, 4):
+        if len(T) > n and np.all(np.abs(T[n:] - T[:-n]) <= rtol * np.abs(T[n:])):
+            return n
+    return 1

@@ -1,0 +1,331 @@
+"""Gait events and failures from MuJoCo's contact forces, robust to contact chatter.
+
+MuJoCo reports forces, never events: a foot's normal force flickers to zero and back as
+it unloads, and nothing says "the walker fell". ``Tracker`` turns blocks of samples
+(paper coordinates, floor forces on the feet) into the shared records: touchdowns,
+debounced lift-offs, steps (records.Step, the same descriptors as the reference) and
+one records.Failure when the walk ends. It keeps its state between blocks, so a run
+can be fed in chunks of any length.
+
+Debounce: a foot is down from the first sample its normal force exceeds
+CONTACT_FORCE_EPS; it lifts off only when the force then stays at or below it for
+LIFTOFF_HOLD_S, or the tip rises LIFTOFF_RISE_M above the floor, whichever comes
+first. The lift-off is dated at the start of that zero run. Shorter gaps are chatter
+and are ignored. A touchdown is dated where the tip's height crosses zero, interpolated
+between the last sample above the floor and the first with a contact force (the
+floor sits at z = 0 for the tip whatever the foot radius, vcrw_mj.model).
+"""
+from __future__ import annotations
+
+import heapq
+
+import numpy as np
+
+from reference_solver.geometry import SPOKES, feet
+from reference_solver.params import Params
+from reference_solver.records import Event, Failure, Step
+
+#: A foot touches the floor while its normal force exceeds this [N].
+CONTACT_FORCE_EPS = 1e-6
+#: A lift-off needs the force to stay zero this long [s] ... (an unloading rear foot
+#: leaves with zero speed and hovers micrometres above the floor, bouncing, for ~10 ms)
+LIFTOFF_HOLD_S = 30e-3
+#: ... or the tip to rise this far above the floor [m].
+LIFTOFF_RISE_M = 0.5e-3
+#: A fore foot that leaves within this time of its touchdown "lifts off at once" [s].
+IMMEDIATE_LIFTOFF_S = 5e-3
+#: A foot sliding farther than this along x while down is a slip failure [m].
+SLIP_DISTANCE_M = 5e-3
+#: The wheel rolling back: mean limb angular velocity below minus this [rad/s].
+ROLLBACK_RATE = 0.1
+#: The wheel stopped: |mean limb angular velocity| below this ...[rad/s]
+STOP_RATE = 0.02
+#: ... for this long [s].
+STOP_HOLD_S = 0.5
+#: A flight phase longer than this is a failure; shorter ones are flagged [s].
+FLIGHT_MAX_S = 0.05
+#: No new step within this time is a timeout [s].
+STEP_TIMEOUT_S = 5.0
+#: More touchdowns than this within one step is Zeno chatter.
+MAX_TOUCHDOWNS_PER_STEP = 20
+#: A spring shorter than this has collapsed [m].
+SPRING_COLLAPSE_M = 1e-4
+#: The friction ratio |F_t/F_n| is only checked where F_n is at least this share of the
+#: walker's weight: it diverges as every rear foot unloads (MODEL.md).
+RATIO_MIN_WEIGHT_SHARE = 0.02
+
+
+def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
+    """First index at which ``cond`` has held for ``hold`` seconds, and the start time
+    of the run still open at the end (None if cond is false there). ``since``: start of
+    a run open at the start of this block."""
+    hit = None
+    start = since
+    # run starts: cond true where the previous sample was false
+    prev = np.concatenate(([since is not None], cond[:-1]))
+    starts = np.flatnonzero(cond & ~prev)
+    run_start = np.full(len(t), np.nan)
+    if since is not None:
+        run_start[0] = since
+    run_start[starts] = t[starts]
+    # forward-fill run starts over each run
+    idx = np.where(~np.isnan(run_start), np.arange(len(t)), 0)
+    np.maximum.accumulate(idx, out=idx)
+    filled = run_start[idx]
+    ok = cond & (t - filled >= hold)
+    if ok.any():
+        hit = int(np.argmax(ok))
+    start = float(filled[-1]) if cond[-1] else None
+    return hit, start
+
+
+class Tracker:
+    """Turns samples into steps, events and at most one failure (see module doc)."""
+
+    def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
+                 keep_events: bool = True):
+        self.p = p
+        self.weight = 4 * p.m * p.g
+        k0 = SPOKES.index(stance)
+        self.down = np.zeros(8, bool)
+        self.down[k0] = True
+        self.raw = self.down.copy()
+        self.fore = k0                 # last spoke that landed as the next in the ring
+        self.rear: int | None = None   # the stance foot before it
+        self.td_time = np.full(8, t0)
+        self.td_x = np.zeros(8)
+        self.pending: dict[int, float] = {}   # foot -> start time of its zero run
+        self.step_t0: float | None = None     # open step: time of its touchdown
+        self.step_rear_lift: float | None = None
+        self.step_flags: list[str] = []
+        self.step_touchdowns = 0
+        self.peak_fn = 0.0
+        self.peak_ratio = 0.0
+        self.last_new_step = t0
+        self.flight_since: float | None = None
+        self.stop_since: float | None = None
+        self.steps: list[Step] = []
+        self.events: list[Event] = []
+        self.keep_events = keep_events
+        self.failure: Failure | None = None
+        self.t_end = t0
+        self.prev_t = t0
+        self.prev_z: np.ndarray | None = None   # tip heights at the last sample seen
+
+    # -- public -----------------------------------------------------------------------
+    def feed(self, t: np.ndarray, q: np.ndarray, qd: np.ndarray, force: np.ndarray,
+             spring_length: np.ndarray | None = None) -> bool:
+        """Process a block: t (N,), q, qd (N, nq) paper coordinates, force (N, 8, 2)
+        floor force on each foot (tangential, normal). Returns True once failed."""
+        if self.failure is not None or len(t) == 0:
+            return self.failure is not None
+        tip = feet(q[:, :12], self.p)          # (N, 8, 2)
+        if self.prev_z is None:
+            self.td_x[:] = tip[0, :, 0]
+            self.prev_z, self.prev_t = tip[0, :, 1], float(t[0])
+        self._t, self._z = t, tip[..., 1]
+        fn = force[..., 1]
+        raw = fn > CONTACT_FORCE_EPS
+        bad = self._first_bad(t, q, qd, spring_length)
+        # contact transitions of every foot, in time order
+        prev = np.vstack([self.raw[None], raw[:-1]])
+        on_i, on_k = np.nonzero(raw & ~prev)
+        off_i, off_k = np.nonzero(~raw & prev)
+        heap: list[tuple[int, int, int, float]] = []   # (index, order, foot, dated time)
+        for i, k in zip(on_i, on_k):
+            heapq.heappush(heap, (int(i), 1, int(k), float(t[i])))
+        for i, k in zip(off_i, off_k):
+            heapq.heappush(heap, (int(i), 0, int(k), float(t[i])))
+        # zero runs carried over from the last block
+        for k, since in list(self.pending.items()):
+            self._schedule_liftoff(heap, k, since, 0, t, raw, tip)
+        cursor = 0
+        while heap:
+            i, order, k, date = heapq.heappop(heap)
+            if bad is not None and bad[0] <= i:
+                break
+            if self._advance(cursor, i, t, tip, fn, force):
+                return True
+            cursor = i
+            if order == 1:                       # force rose above zero
+                if self.down[k]:
+                    self.pending.pop(k, None)    # chatter: still down
+                else:
+                    self._touchdown(k, self._touch_time(i, k), tip[i])
+            elif order == 0:                     # force fell to zero
+                if self.down[k]:
+                    self.pending[k] = date
+                    self._schedule_liftoff(heap, k, date, i, t, raw, tip)
+            else:                                # confirmed lift-off
+                if self.down[k] and self.pending.get(k) == date:
+                    del self.pending[k]
+                    self._liftoff(k, date, float(t[i]))
+            if self.failure is not None:
+                return True
+        end = len(t) if bad is None else bad[0]
+        if self._advance(cursor, end, t, tip, fn, force):
+            return True
+        if bad is not None:
+            self._fail(bad[1], float(t[bad[0]]), bad[2])
+            return True
+        self.raw = raw[-1].copy()
+        self.t_end = float(t[-1])
+        self.prev_z, self.prev_t = tip[-1, :, 1].copy(), float(t[-1])
+        return False
+
+    def _touch_time(self, i: int, k: int) -> float:
+        """When foot k's tip crossed z = 0 before sample i (linear interpolation)."""
+        t1, z1 = float(self._t[i]), float(self._z[i, k])
+        t0, z0 = ((float(self._t[i - 1]), float(self._z[i - 1, k])) if i > 0
+                  else (self.prev_t, float(self.prev_z[k])))
+        if z0 > 0.0 >= z1 and t1 > t0:
+            return t0 + (t1 - t0) * z0 / (z0 - z1)
+        return t1
+
+    def finish(self, t: float) -> None:
+        """Close the run at time t: no partial step is reported."""
+        self.t_end = t
+
+    # -- internals --------------------------------------------------------------------
+    def _schedule_liftoff(self, heap, k, since, i0, t, raw, tip) -> None:
+        """Push the confirmation of foot k's zero run (started at time ``since``) at the
+        first index >= i0 where it has lasted LIFTOFF_HOLD_S or the tip has risen
+        LIFTOFF_RISE_M, unless the force comes back first."""
+        back = np.flatnonzero(raw[i0 + 1:, k])
+        stop = len(t) if len(back) == 0 else i0 + 1 + int(back[0])
+        seg = slice(i0, stop)
+        ok = (t[seg] - since >= LIFTOFF_HOLD_S) | (tip[seg, k, 1] > LIFTOFF_RISE_M)
+        if ok.any():
+            heapq.heappush(heap, (i0 + int(np.argmax(ok)), 2, k, since))
+
+    def _first_bad(self, t, q, qd, spring_length):
+        """Earliest sample of numerical trouble, rolling back or a collapsed spring."""
+        found = []
+        finite = np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
+        reset = np.concatenate(([t[0] < self.t_end], np.diff(t) <= 0))
+        nb = ~finite | reset
+        if nb.any():
+            i = int(np.argmax(nb))
+            found.append((i, "numerical", "NaN in the state" if not finite[i]
+                          else "MuJoCo reset the state (bad acceleration)"))
+        rate = qd[:, [2, 5, 8, 11]].mean(axis=1)
+        back = rate < -ROLLBACK_RATE
+        if back.any():
+            i = int(np.argmax(back))
+            found.append((i, "rolled_back", f"mean limb rate {rate[i]:.3f} rad/s < "
+                          f"-{ROLLBACK_RATE} rad/s"))
+        hit, self.stop_since = _held_from(t, np.abs(rate) < STOP_RATE, self.stop_since,
+                                          STOP_HOLD_S)
+        if hit is not None:
+            found.append((hit, "stopped", f"|mean limb rate| < {STOP_RATE} rad/s for "
+                          f"{STOP_HOLD_S} s"))
+        if spring_length is not None:
+            short = (spring_length < SPRING_COLLAPSE_M).any(axis=1)
+            if short.any():
+                i = int(np.argmax(short))
+                found.append((i, "spring_collapse", f"a spring is shorter than "
+                              f"{SPRING_COLLAPSE_M} m"))
+        return min(found) if found else None
+
+    def _advance(self, a: int, b: int, t, tip, fn, force) -> bool:
+        """Checks on samples [a, b), over which the debounced contact state is fixed."""
+        if b <= a:
+            return False
+        seg = slice(a, b)
+        for k in np.flatnonzero(self.down):
+            slid = np.abs(tip[seg, k, 0] - self.td_x[k]) > SLIP_DISTANCE_M
+            if slid.any():
+                i = a + int(np.argmax(slid))
+                self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
+                           f"{abs(tip[i, k, 0] - self.td_x[k]) * 1e3:.1f} mm > "
+                           f"{SLIP_DISTANCE_M * 1e3:g} mm")
+                return True
+        if self.flight_since is not None and t[b - 1] - self.flight_since > FLIGHT_MAX_S:
+            self._fail("flight", self.flight_since + FLIGHT_MAX_S,
+                       f"no foot down for more than {FLIGHT_MAX_S} s")
+            return True
+        if t[b - 1] - self.last_new_step > STEP_TIMEOUT_S:
+            self._fail("timeout", self.last_new_step + STEP_TIMEOUT_S,
+                       f"no new step within {STEP_TIMEOUT_S} s")
+            return True
+        if self.step_t0 is not None:
+            f = fn[seg]
+            self.peak_fn = max(self.peak_fn, float(f.max()))
+            checked = f >= RATIO_MIN_WEIGHT_SHARE * self.weight
+            if checked.any():
+                r = np.abs(force[seg, :, 0][checked]) / f[checked]
+                self.peak_ratio = max(self.peak_ratio, float(r.max()))
+        return False
+
+    def _event(self, t: float, kind: str, spoke: str = "", detail: str = "") -> None:
+        if self.keep_events:
+            self.events.append(Event(t, kind, spoke, detail))
+
+    def _touchdown(self, k: int, t: float, tip_now: np.ndarray) -> None:
+        self.down[k] = True
+        self.td_time[k] = t
+        self.td_x[k] = tip_now[k, 0]
+        self._event(t, "touchdown", SPOKES[k])
+        flew = self.flight_since is not None
+        self.flight_since = None
+        nxt = (self.fore + 1) % 8
+        if k == nxt:
+            if self.step_t0 is not None:
+                if flew:
+                    self.step_flags.append("flight")
+                self._close_step(t, tip_now[k, 0] - tip_now[self.fore, 0])
+            elif flew:
+                self.step_flags.append("flight")
+            self.rear, self.fore = self.fore, k
+            self.step_t0, self.step_rear_lift = t, None
+            self.step_touchdowns = 1
+            self.last_new_step = t
+            if not self.down[self.rear]:
+                self.step_rear_lift = t     # landed in flight: no double support
+            return
+        self.step_touchdowns += 1
+        if k == self.fore:
+            self.step_flags.append("fore_bounce")
+            if flew:
+                self.step_flags.append("flight")
+            if self.step_touchdowns > MAX_TOUCHDOWNS_PER_STEP:
+                self._fail("zeno", t, f"more than {MAX_TOUCHDOWNS_PER_STEP} touchdowns "
+                           "in one step")
+            return
+        which = "the rear foot touched again" if k == self.rear else "out of ring order"
+        self._fail("wrong_tip", t, f"foot {SPOKES[k]} touched the floor ({which}); the "
+                   f"next in the ring is {SPOKES[nxt]}")
+
+    def _liftoff(self, k: int, date: float, t_confirm: float) -> None:
+        self.down[k] = False
+        self._event(date, "liftoff", SPOKES[k])
+        if self.step_t0 is not None:
+            if k == self.rear and self.step_rear_lift is None:
+                self.step_rear_lift = date
+            elif k == self.fore:
+                quick = date - self.td_time[k] < IMMEDIATE_LIFTOFF_S
+                flag = "immediate_liftoff" if quick else "fore_lift"
+                if flag not in self.step_flags:
+                    self.step_flags.append(flag)
+                self._event(date, "flag", SPOKES[k], flag)
+        if not self.down.any():
+            self.flight_since = date
+
+    def _close_step(self, t: float, S: float) -> None:
+        T = t - self.step_t0
+        lift = self.step_rear_lift
+        dls = T if lift is None else min(lift, t) - self.step_t0
+        self.steps.append(Step(
+            t0=self.step_t0, T=T, S=float(S), dls_fraction=max(0.0, dls) / T,
+            peak_normal_force=self.peak_fn, peak_friction_ratio=self.peak_ratio,
+            stance=SPOKES[self.fore], flags=list(dict.fromkeys(self.step_flags))))
+        self.step_flags = []
+        self.peak_fn = 0.0
+        self.peak_ratio = 0.0
+
+    def _fail(self, reason: str, t: float, detail: str) -> None:
+        if self.failure is None:
+            contact = tuple(SPOKES[k] for k in np.flatnonzero(self.down))
+            self.failure = Failure(reason, float(t), len(self.steps), contact, detail)
+            self._event(t, "failure", "", f"{reason}: {detail}")
+

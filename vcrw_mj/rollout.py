@@ -1,0 +1,92 @@
+"""Chunked rollouts of many walkers at once through mujoco.rollout (MuJoCo's threads).
+
+A run advances in chunks of CHUNK_S simulated seconds; after each chunk the samples go
+to the run's consumer (event tracking, trajectory recording), and runs whose consumer
+says "done" drop out of the next chunk. One rollout call serves every active run, each
+with its own compiled model (same file, so the same sizes), on ``nthread`` threads.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Callable
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from reference_solver.params import Params
+
+from . import model as vm
+from .names import Layout
+
+#: Simulated time per rollout call [s]: long enough that Python's share is small, short
+#: enough that finished runs stop soon and memory stays small.
+CHUNK_S = 1.0
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass
+class Block:
+    """One chunk of one run, each sample paired with the sensors computed at it."""
+
+    t: np.ndarray          # (N,)
+    q: np.ndarray          # (N, nq) paper coordinates
+    qd: np.ndarray         # (N, nq)
+    force: np.ndarray      # (N, 8, 2) floor force on the feet: tangential, normal
+    spring_length: np.ndarray  # (N, 8)
+    spring_rate: np.ndarray    # (N, 8)
+
+
+Consumer = Callable[[Block], bool]     # returns True when the run is done
+
+
+def initial_state(model: str, m: mujoco.MjModel, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """MuJoCo's full physics state (time 0) from paper coordinates."""
+    d = mujoco.MjData(m)
+    vm.set_paper_state(model, m, d, q, qd)
+    s = np.empty(mujoco.mj_stateSize(m, STATE_SPEC))
+    mujoco.mj_getState(m, d, s, STATE_SPEC)
+    return s
+
+
+def default_threads() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else os.cpu_count() or 1)
+
+
+def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
+             states: list[np.ndarray], consumers: list[Consumer], t_max: float,
+             nthread: int | None = None) -> list[np.ndarray]:
+    """Advance every run until its consumer is done or t_max; returns final states."""
+    nthread = default_threads() if nthread is None else max(1, int(nthread))
+    m0 = models[0]
+    layout = Layout.of(model, m0)
+    nq, nv = m0.nq, m0.nv
+    if mujoco.mj_stateSize(m0, STATE_SPEC) != 1 + nq + nv:
+        raise RuntimeError("unexpected MuJoCo state layout (time, qpos, qvel)")
+    d5 = [p.d5 if model == "vcrw3" else 0.0 for p in params]
+    datas = [mujoco.MjData(m0) for _ in range(min(nthread, len(models)))]
+    state = [s.copy() for s in states]
+    active = list(range(len(models)))
+    nstep = max(1, int(round(CHUNK_S / m0.opt.timestep)))
+    with mj_rollout.Rollout(nthread=len(datas)) as roller:
+        while active:
+            init = np.stack([state[r] for r in active])
+            out_state, out_sens = roller.rollout([models[r] for r in active], datas, init,
+                                                  nstep=nstep)
+            still = []
+            for j, r in enumerate(active):
+                pre = np.vstack([init[j][None], out_state[j, :-1]])  # state each sensor saw
+                qpos, qvel = pre[:, 1:1 + nq], pre[:, 1 + nq:1 + nq + nv]
+                sens = out_sens[j]
+                block = Block(pre[:, 0], vm.paper_from_qpos(model, qpos, d5[j]),
+                              vm.paper_from_qvel(model, qpos, qvel, d5[j]),
+                              layout.foot_forces(sens), layout.spring_lengths(sens),
+                              layout.spring_rates(sens))
+                state[r] = out_state[j, -1].copy()
+                done = consumers[r](block)
+                if not done and state[r][0] < t_max - 0.5 * m0.opt.timestep:
+                    still.append(r)
+            active = still
+    return state
