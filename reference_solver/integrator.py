@@ -1,0 +1,359 @@
+"""One continuous phase of the hybrid system, integrated in a single compiled call.
+
+The integrator is Dormand-Prince 8(5,3) (DOP853, Hairer's coefficients as scipy ships
+them) with its 7th-order dense output, ported to numba so that no Python runs inside
+a phase. After every accepted step the state is projected (M-weighted) back onto the
+constraint manifold of the phase (``dynamics.project``); the next step reuses the
+derivative of the unprojected end point (first-same-as-last), which differs from the
+projected one by the projection, below 1e-12.
+
+A foot's touchdown guard is armed only once the foot is higher than an arming height
+(gpar[4]), so a foot released at the floor is not taken for a landing while it is
+still there.
+
+Events are zero crossings, from positive to <= 0, of guard functions (``G_*``
+below) between two accepted steps, located on the dense output by the Illinois
+variant of regula falsi, with the guard evaluated at the interpolated state (the
+contact-force guards through a fresh solve of Eq. 11 there). The earliest located
+event ends the phase; the caller (``hybrid``) decides what it means.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from scipy.integrate._ivp import dop853_coefficients as _dop
+
+from .dynamics import accel, project
+
+_NS = _dop.N_STAGES                 # 12 stages (+1 FSAL)
+_A = np.ascontiguousarray(_dop.A)   # (16, 16), rows 13..15 for the dense output
+_B = np.ascontiguousarray(_dop.B)
+_C = np.ascontiguousarray(_dop.C)
+_E3 = np.ascontiguousarray(_dop.E3)
+_E5 = np.ascontiguousarray(_dop.E5)
+_D = np.ascontiguousarray(_dop.D)   # (4, 16)
+_SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
+
+# Guard layout (indices into the guard vector):
+G_FOOT = 0      # 0..7: height z of each foot not in contact (touchdown)
+G_NORMAL = 8    # 8, 9: normal force lambda_z of contact 0, 1 (lift-off)
+G_SLIP = 10     # 10, 11: mu lambda_z - |lambda_x| of contact 0, 1 while checked
+G_SPIN = 12     # rotation rate of the lead limb (the wheel stopping)
+G_SPRING = 13   # 13..: spring length minus the collapse length
+
+# Status codes of run_phase.
+ST_END, ST_EVENT, ST_SMALL_STEP, ST_NONFINITE, ST_PENETRATION, ST_MAX_STEPS, ST_BUFFER = range(7)
+STATUS_TEXT = ("reached the end time", "event", "step size underflow",
+               "non-finite state or singular constraints", "a released foot sank below the "
+               "floor deeper than the allowed dip", "too many integration steps",
+               "sample buffer full")
+
+
+@njit(cache=True)
+def _rhs(y, nq, sysa, con, f, lam):
+    for k in range(nq):
+        f[k] = y[nq + k]
+    return accel(y[:nq], y[nq:], sysa, con, f[nq:], lam)
+
+
+@njit(cache=True)
+def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g):
+    """Fill g (see G_*). gpar = (mu, slip check min normal force [N], spring min
+    length [m], released-foot dip limit [m], arming height [m])."""
+    mu, fmin, lmin = gpar[0], gpar[1], gpar[2]
+    for k in range(8):
+        g[G_FOOT + k] = 1.0
+    for k in range(8):
+        inc = False
+        for i in range(nc):
+            if cspk[i] == k:
+                inc = True
+        if not inc:
+            b = foot_body[k]
+            g[G_FOOT + k] = y[3 * b + 1] - foot_r[k] * math.cos(y[3 * b + 2])
+    for i in range(2):
+        g[G_NORMAL + i] = 1.0
+        g[G_SLIP + i] = 1.0
+    for i in range(nc):
+        lx, lz = lam[2 * i], lam[2 * i + 1]
+        g[G_NORMAL + i] = lz
+        if lz > fmin:
+            g[G_SLIP + i] = mu * lz - abs(lx)
+    g[G_SPIN] = y[nq + 3 * lead_body + 2] if lead_body >= 0 else 1.0
+    sp_body, sp_r = sysa[3], sysa[4]
+    for j in range(sp_body.shape[0]):
+        a, b = sp_body[j, 0], sp_body[j, 1]
+        ra, rb = sp_r[j, 0], sp_r[j, 1]
+        dx = y[3 * a] - ra * math.sin(y[3 * a + 2]) - y[3 * b] + rb * math.sin(y[3 * b + 2])
+        dz = (y[3 * a + 1] - ra * math.cos(y[3 * a + 2]) - y[3 * b + 1]
+              + rb * math.cos(y[3 * b + 2]))
+        g[G_SPRING + j] = math.sqrt(dx * dx + dz * dz) - lmin
+
+
+@njit(cache=True)
+def _dense(F, y_old, t_old, h, t, out):
+    x = (t - t_old) / h
+    n = y_old.shape[0]
+    for k in range(n):
+        out[k] = 0.0
+    m = F.shape[0]
+    for i in range(m):
+        row = m - 1 - i
+        fac = x if i % 2 == 0 else 1.0 - x
+        for k in range(n):
+            out[k] = (out[k] + F[row, k]) * fac
+    for k in range(n):
+        out[k] += y_old[k]
+
+
+@njit(cache=True)
+def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
+              foot_body, foot_r, lead_body, gpar, sample_dt, k_sample,
+              s_t, s_y, s_lam, s_idx):
+    """Integrate one phase from (t0, y0) until t_stop or the first event.
+
+    y = [q, qd]. Samples at t = k sample_dt (k >= k_sample, t < event) go to rows
+    s_idx.. of s_t, s_y, s_lam (contact forces, (lambda_x, lambda_z) of contact 0
+    and 1); sample_dt <= 0 disables sampling.
+    Returns (status, guard, t, y, h_next, k_sample, s_idx, peak normal force,
+    peak checked friction ratio, accepted steps, rejected steps, rhs calls,
+    largest constraint residual met before a projection).
+    """
+    n = y0.shape[0]
+    nq = n // 2
+    ncon = 2 * con[0].shape[0] + con[3].shape[0]
+    ng = G_SPRING + sysa[3].shape[0]
+    minv = sysa[0]
+    fmin = gpar[1]
+    y = y0.copy()
+    f = np.empty(n)
+    lam = np.zeros(ncon)
+    K = np.empty((16, n))
+    F = np.empty((7, n))
+    ytmp = np.empty(n)
+    y_new = np.empty(n)
+    f_new = np.empty(n)
+    lam_new = np.zeros(ncon)
+    lam_tmp = np.zeros(ncon)
+    g_old = np.empty(ng)
+    g_new = np.empty(ng)
+    g_tmp = np.empty(ng)
+    armed = np.zeros(ng, np.bool_)
+    y_ev = np.empty(n)
+    scale = np.empty(n)
+    n_acc = 0
+    n_rej = 0
+    n_fev = 0
+    drift = 0.0
+    dip = 0.0
+    peak_n = 0.0
+    peak_r = 0.0
+    sampling = sample_dt > 0.0
+    cap = s_t.shape[0]
+
+    ok = _rhs(y, nq, sysa, con, f, lam)
+    n_fev += 1
+    if not ok:
+        return (ST_NONFINITE, -1, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
+                n_acc, n_rej, n_fev, drift, dip)
+    _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g_old)
+    for i in range(nc):
+        lz = lam[2 * i + 1]
+        peak_n = max(peak_n, lz)
+        if lz > fmin:
+            peak_r = max(peak_r, abs(lam[2 * i]) / lz)
+    for gi in range(ng):
+        if g_old[gi] > (gpar[4] if gi < G_NORMAL else 0.0):
+            armed[gi] = True
+        elif gi >= G_NORMAL:      # a force, spin or length guard violated at the start
+            return (ST_EVENT, gi, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
+                    n_acc, n_rej, n_fev, drift, dip)
+
+    t = t0
+    h_abs = h0
+    while True:
+        if t >= t_stop:
+            return (ST_END, -1, t, y, h_abs, k_sample, s_idx, peak_n, peak_r,
+                    n_acc, n_rej, n_fev, drift, dip)
+        if n_acc >= max_steps:
+            return (ST_MAX_STEPS, -1, t, y, h_abs, k_sample, s_idx, peak_n, peak_r,
+                    n_acc, n_rej, n_fev, drift, dip)
+        min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+        rejected = False
+        while True:
+            if h_abs < min_step:
+                return (ST_SMALL_STEP, -1, t, y, h_abs, k_sample, s_idx, peak_n,
+                        peak_r, n_acc, n_rej, n_fev, drift, dip)
+            t_new = t + h_abs
+            if t_new > t_stop:
+                t_new = t_stop
+            h = t_new - t
+            for k in range(n):
+                K[0, k] = f[k]
+            for s in range(1, _NS):
+                for k in range(n):
+                    acc = 0.0
+                    for j in range(s):
+                        acc += _A[s, j] * K[j, k]
+                    ytmp[k] = y[k] + h * acc
+                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp)
+            for k in range(n):
+                acc = 0.0
+                for j in range(_NS):
+                    acc += _B[j] * K[j, k]
+                y_new[k] = y[k] + h * acc
+            okn = _rhs(y_new, nq, sysa, con, f_new, lam_new)
+            n_fev += _NS
+            for k in range(n):
+                K[_NS, k] = f_new[k]
+            e5 = 0.0
+            e3 = 0.0
+            finite = okn
+            for k in range(n):
+                scale[k] = atol + rtol * max(abs(y[k]), abs(y_new[k]))
+                a5 = 0.0
+                a3 = 0.0
+                for j in range(_NS + 1):
+                    a5 += _E5[j] * K[j, k]
+                    a3 += _E3[j] * K[j, k]
+                a5 /= scale[k]
+                a3 /= scale[k]
+                e5 += a5 * a5
+                e3 += a3 * a3
+                if not math.isfinite(y_new[k]):
+                    finite = False
+            if not finite:
+                if h_abs <= min_step * 2:
+                    return (ST_NONFINITE, -1, t, y, h_abs, k_sample, s_idx, peak_n,
+                            peak_r, n_acc, n_rej, n_fev, drift, dip)
+                h_abs *= _MIN_FACTOR
+                rejected = True
+                n_rej += 1
+                continue
+            if e5 == 0.0 and e3 == 0.0:
+                err = 0.0
+            else:
+                err = h * e5 / math.sqrt((e5 + 0.01 * e3) * n)
+            if err < 1.0:
+                if err == 0.0:
+                    factor = _MAX_FACTOR
+                else:
+                    factor = min(_MAX_FACTOR, _SAFETY * err ** (-1.0 / 8.0))
+                if rejected:
+                    factor = min(1.0, factor)
+                h_next = h_abs * factor
+                break
+            h_abs *= max(_MIN_FACTOR, _SAFETY * err ** (-1.0 / 8.0))
+            rejected = True
+            n_rej += 1
+        n_acc += 1
+
+        _guards(y_new, nq, lam_new, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
+                gpar, g_new)
+        fired = False
+        for gi in range(ng):
+            if armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0:
+                fired = True
+        need_dense = fired or (sampling and k_sample * sample_dt <= t_new)
+        if need_dense:
+            for s in range(_NS + 1, 16):
+                for k in range(n):
+                    acc = 0.0
+                    for j in range(s):
+                        acc += _A[s, j] * K[j, k]
+                    ytmp[k] = y[k] + h * acc
+                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp)
+            n_fev += 3
+            for k in range(n):
+                dy = y_new[k] - y[k]
+                F[0, k] = dy
+                F[1, k] = h * f[k] - dy
+                F[2, k] = 2.0 * dy - h * (f_new[k] + f[k])
+                for i in range(4):
+                    acc = 0.0
+                    for j in range(16):
+                        acc += _D[i, j] * K[j, k]
+                    F[3 + i, k] = h * acc
+        t_ev = np.inf
+        g_ev = -1
+        if fired:
+            for gi in range(ng):
+                if not (armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0):
+                    continue
+                a, b = t, t_new
+                fa, fb = g_old[gi], g_new[gi]
+                side = 0
+                for it in range(200):
+                    if b - a <= 4e-16 * max(1.0, abs(b)) + 1e-15:
+                        break
+                    c = b - fb * (b - a) / (fb - fa)
+                    if not (c > a and c < b):
+                        c = 0.5 * (a + b)
+                    _dense(F, y, t, h, c, ytmp)
+                    if gi >= G_NORMAL:
+                        _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp)
+                        n_fev += 1
+                    _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
+                            lead_body, gpar, g_tmp)
+                    fc = g_tmp[gi]
+                    if fc > 0.0:
+                        if side == -1:
+                            fb *= 0.5
+                        a, fa = c, fc
+                        side = -1
+                    else:
+                        if side == 1:
+                            fa *= 0.5
+                        b, fb = c, fc
+                        side = 1
+                        if fc == 0.0:
+                            break
+                if b < t_ev:
+                    t_ev = b
+                    g_ev = gi
+        if sampling:
+            while True:
+                ts = k_sample * sample_dt
+                if ts > t_new or ts >= t_ev:
+                    break
+                if s_idx >= cap:
+                    return (ST_BUFFER, -1, t, y, h_abs, k_sample, s_idx, peak_n, peak_r,
+                            n_acc, n_rej, n_fev, drift, dip)
+                _dense(F, y, t, h, ts, ytmp)
+                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp)
+                n_fev += 1
+                s_t[s_idx] = ts
+                for k in range(n):
+                    s_y[s_idx, k] = ytmp[k]
+                for k in range(4):
+                    s_lam[s_idx, k] = lam_tmp[k] if k < 2 * nc else 0.0
+                s_idx += 1
+                k_sample += 1
+        if g_ev >= 0:
+            _dense(F, y, t, h, t_ev, y_ev)
+            project(y_ev[:nq], y_ev[nq:], con, minv)
+            return (ST_EVENT, g_ev, t_ev, y_ev, h_next, k_sample, s_idx, peak_n, peak_r,
+                    n_acc, n_rej, n_fev, drift, dip)
+        for i in range(nc):
+            lz = lam_new[2 * i + 1]
+            peak_n = max(peak_n, lz)
+            if lz > fmin:
+                peak_r = max(peak_r, abs(lam_new[2 * i]) / lz)
+        for k in range(8):
+            if not armed[G_FOOT + k]:
+                dip = max(dip, -g_new[G_FOOT + k])
+                if g_new[G_FOOT + k] < -gpar[3]:
+                    return (ST_PENETRATION, G_FOOT + k, t_new, y_new, h_next, k_sample,
+                            s_idx, peak_n, peak_r, n_acc, n_rej, n_fev, drift, dip)
+                if g_new[G_FOOT + k] > gpar[4]:
+                    armed[G_FOOT + k] = True
+        drift = max(drift, project(y_new[:nq], y_new[nq:], con, minv))
+        t = t_new
+        for k in range(n):
+            y[k] = y_new[k]
+            f[k] = f_new[k]
+        for gi in range(ng):
+            g_old[gi] = g_new[gi]
+        h_abs = h_next
