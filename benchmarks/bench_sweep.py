@@ -28,7 +28,8 @@ TARGET_S = {"reference": 60.0, "mujoco": 240.0}
 def run_sweep(engine: str, model: str, jobs: int, b: str, slope: str, folder: str,
               executor: str) -> dict:
     out = os.path.join(folder, f"{engine}_{model}_{executor}_j{jobs}.csv")
-    cmd = [sys.executable, "-m", "vcrw_mj.cli", "sweep", model, "--engine", engine,
+    vcrw = os.path.join(os.path.dirname(sys.executable), "vcrw")  # the installed command
+    cmd = [vcrw, "sweep", model, "--engine", engine,
            "--b", b, "--slope", slope, "--jobs", str(jobs), "--executor", executor,
            "--out", out]
     t0 = time.perf_counter()

@@ -180,7 +180,8 @@ def test_bad_input_one_line_exit_2(argv, word, tmp_path, capsys):
 
 
 def test_bad_input_from_the_shell(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "vcrw_mj.cli", "sweep", "vcrw1", "--grid",
+    vcrw = os.path.join(os.path.dirname(sys.executable), "vcrw")
+    r = subprocess.run([vcrw, "sweep", "vcrw1", "--grid",
                         "mass=1,2", "--out", str(tmp_path / "s.csv")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
