@@ -114,6 +114,7 @@ def test_sites_and_tendons_follow_paper_geometry(model, p):
         lay = Layout.of(model, m)
         np.testing.assert_allclose(d.ten_length[lay.tendon], G.spring_lengths(q, p), atol=1e-12)
         np.testing.assert_allclose(lay.spring_lengths(d.sensordata), G.spring_lengths(q, p), atol=1e-12)
+        np.testing.assert_allclose(lay.tips(d.sensordata), tips, atol=1e-12)
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -52,9 +52,9 @@ def simulate(model: str, p: Params, duration: float,
     def consume(b: Block) -> bool:
         keep = b.t <= duration + 0.5 * m.opt.timestep
         if not keep.all():
-            b = Block(*(a[keep] for a in (b.t, b.q, b.qd, b.force, b.spring_length, b.spring_rate)))
+            b = b.take(keep)
         blocks.append(b)
-        return tracker.feed(b.t, b.q, b.qd, b.force, b.spring_length)
+        return tracker.feed(b)
 
     run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
              t_max=duration + m.opt.timestep, nthread=1)
@@ -99,7 +99,7 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
 
     def consumer(tr: Tracker):
         def consume(b: Block) -> bool:
-            if tr.feed(b.t, b.q, b.qd, b.force, b.spring_length):
+            if tr.feed(b):
                 return True
             return sum(s.t0 >= warmup for s in tr.steps) >= nsteps
         return consume

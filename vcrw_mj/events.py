@@ -21,7 +21,7 @@ import heapq
 
 import numpy as np
 
-from reference_solver.geometry import SPOKES, feet
+from reference_solver.geometry import SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step
 
@@ -113,20 +113,19 @@ class Tracker:
         self.prev_z: np.ndarray | None = None   # tip heights at the last sample seen
 
     # -- public -----------------------------------------------------------------------
-    def feed(self, t: np.ndarray, q: np.ndarray, qd: np.ndarray, force: np.ndarray,
-             spring_length: np.ndarray | None = None) -> bool:
-        """Process a block: t (N,), q, qd (N, nq) paper coordinates, force (N, 8, 2)
-        floor force on each foot (tangential, normal). Returns True once failed."""
-        if self.failure is not None or len(t) == 0:
+    def feed(self, b) -> bool:
+        """Process a block of samples (vcrw_mj.rollout.Block: t, tips, limb_rates,
+        force, finite, spring_length). Returns True once the walk has failed."""
+        if self.failure is not None or len(b.t) == 0:
             return self.failure is not None
-        tip = feet(q[:, :12], self.p)          # (N, 8, 2)
+        t, tip, force = b.t, b.tips, b.force
         if self.prev_z is None:
             self.td_x[:] = tip[0, :, 0]
             self.prev_z, self.prev_t = tip[0, :, 1], float(t[0])
         self._t, self._z = t, tip[..., 1]
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
-        bad = self._first_bad(t, q, qd, spring_length)
+        bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length)
         # contact transitions of every foot, in time order
         prev = np.vstack([self.raw[None], raw[:-1]])
         on_i, on_k = np.nonzero(raw & ~prev)
@@ -144,22 +143,28 @@ class Tracker:
             i, order, k, date = heapq.heappop(heap)
             if bad is not None and bad[0] <= i:
                 break
-            if self._advance(cursor, i, t, tip, fn, force):
-                return True
-            cursor = i
             if order == 1:                       # force rose above zero
                 if self.down[k]:
                     self.pending.pop(k, None)    # chatter: still down
-                else:
-                    self._touchdown(k, self._touch_time(i, k), tip[i])
+                    continue
+                # the debounced state changes here: check the samples before it
+                if self._advance(cursor, i, t, tip, fn, force):
+                    return True
+                cursor = i
+                self._touchdown(k, self._touch_time(i, k), tip[i])
             elif order == 0:                     # force fell to zero
                 if self.down[k]:
                     self.pending[k] = date
                     self._schedule_liftoff(heap, k, date, i, t, raw, tip)
+                continue
             else:                                # confirmed lift-off
-                if self.down[k] and self.pending.get(k) == date:
-                    del self.pending[k]
-                    self._liftoff(k, date, float(t[i]))
+                if not (self.down[k] and self.pending.get(k) == date):
+                    continue
+                if self._advance(cursor, i, t, tip, fn, force):
+                    return True
+                cursor = i
+                del self.pending[k]
+                self._liftoff(k, date)
             if self.failure is not None:
                 return True
         end = len(t) if bad is None else bad[0]
@@ -198,17 +203,16 @@ class Tracker:
         if ok.any():
             heapq.heappush(heap, (i0 + int(np.argmax(ok)), 2, k, since))
 
-    def _first_bad(self, t, q, qd, spring_length):
+    def _first_bad(self, t, finite, limb_rates, spring_length):
         """Earliest sample of numerical trouble, rolling back or a collapsed spring."""
         found = []
-        finite = np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
         reset = np.concatenate(([t[0] < self.t_end], np.diff(t) <= 0))
         nb = ~finite | reset
         if nb.any():
             i = int(np.argmax(nb))
             found.append((i, "numerical", "NaN in the state" if not finite[i]
                           else "MuJoCo reset the state (bad acceleration)"))
-        rate = qd[:, [2, 5, 8, 11]].mean(axis=1)
+        rate = limb_rates.mean(axis=1)
         back = rate < -ROLLBACK_RATE
         if back.any():
             i = int(np.argmax(back))
@@ -219,12 +223,11 @@ class Tracker:
         if hit is not None:
             found.append((hit, "stopped", f"|mean limb rate| < {STOP_RATE} rad/s for "
                           f"{STOP_HOLD_S} s"))
-        if spring_length is not None:
-            short = (spring_length < SPRING_COLLAPSE_M).any(axis=1)
-            if short.any():
-                i = int(np.argmax(short))
-                found.append((i, "spring_collapse", f"a spring is shorter than "
-                              f"{SPRING_COLLAPSE_M} m"))
+        short = (spring_length < SPRING_COLLAPSE_M).any(axis=1)
+        if short.any():
+            i = int(np.argmax(short))
+            found.append((i, "spring_collapse", f"a spring is shorter than "
+                          f"{SPRING_COLLAPSE_M} m"))
         return min(found) if found else None
 
     def _advance(self, a: int, b: int, t, tip, fn, force) -> bool:
@@ -296,7 +299,7 @@ class Tracker:
         self._fail("wrong_tip", t, f"foot {SPOKES[k]} touched the floor ({which}); the "
                    f"next in the ring is {SPOKES[nxt]}")
 
-    def _liftoff(self, k: int, date: float, t_confirm: float) -> None:
+    def _liftoff(self, k: int, date: float) -> None:
         self.down[k] = False
         self._event(date, "liftoff", SPOKES[k])
         if self.step_t0 is not None:

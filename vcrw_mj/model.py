@@ -173,6 +173,17 @@ def paper_from_qvel(model: str, qpos: np.ndarray, qvel: np.ndarray, d5: float = 
     return np.stack(cols, axis=-1)
 
 
+def limb_rates(model: str, qvel: np.ndarray) -> np.ndarray:
+    """(..., 4) angular velocities of limbs 1..4 from qvel [rad/s]."""
+    qvel = np.asarray(qvel, dtype=float)
+    w1 = qvel[..., 2]
+    if model == "vcrw1":
+        w2 = qvel[..., 5]
+        return np.stack([w1, w2, w1, w2], axis=-1)
+    w2 = qvel[..., 6]
+    return np.stack([w1, w2, w1 + qvel[..., 3], w2 + qvel[..., 7]], axis=-1)
+
+
 def paper_from_state(model: str, m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
     """(q, qd) in the paper's coordinates from a model and its data."""
     d5 = _torso_com_distance(model, m)

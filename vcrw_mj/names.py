@@ -59,6 +59,11 @@ def contact_sensor(spoke: str) -> str:
     return f"contact_{spoke}"
 
 
+def tip_sensor(spoke: str) -> str:
+    """World position of a tip (framepos of its foot site)."""
+    return f"tip_{spoke}"
+
+
 def length_sensor(spring: str) -> str:
     return f"length_{spring}"
 
@@ -83,6 +88,7 @@ class Layout:
     qpos: dict[str, int]          # joint name -> qpos address
     qvel: dict[str, int]          # joint name -> qvel address
     contact: np.ndarray           # (8,) sensordata address of each foot's sensor, ring order
+    tip: np.ndarray               # (8,) sensordata address of each tip's position
     length: np.ndarray            # (8,) sensordata address of each spring's length
     rate: np.ndarray              # (8,) sensordata address of each spring's rate
     tendon: np.ndarray            # (8,) tendon ids, geometry.SPRINGS order
@@ -108,6 +114,7 @@ class Layout:
             qpos={j: int(m.jnt_qposadr[i]) for j, i in jid.items()},
             qvel={j: int(m.jnt_dofadr[i]) for j, i in jid.items()},
             contact=np.array([sadr(contact_sensor(s)) for s in SPOKES]),
+            tip=np.array([sadr(tip_sensor(s)) for s in SPOKES]),
             length=np.array([sadr(length_sensor(s)) for s in SPRING_NAMES]),
             rate=np.array([sadr(rate_sensor(s)) for s in SPRING_NAMES]),
             tendon=np.array([_id(m, T, spring_tendon(s)) for s in SPRING_NAMES]),
@@ -132,6 +139,10 @@ class Layout:
     def foot_force(self, d: mujoco.MjData, spoke: str) -> np.ndarray:
         """(tangential, normal) floor force on one foot [N]."""
         return self.foot_forces(d.sensordata)[SPOKES.index(spoke)]
+
+    def tips(self, sensordata: np.ndarray) -> np.ndarray:
+        """(..., 8, 2) tip positions (x along, z normal to the slope) in ring order."""
+        return np.stack([sensordata[..., self.tip], sensordata[..., self.tip + 2]], axis=-1)
 
     def in_contact(self, sensordata: np.ndarray) -> np.ndarray:
         """(..., 8) bool: MuJoCo found a contact for each foot."""

@@ -8,7 +8,7 @@ with its own compiled model (same file, so the same sizes), on ``nthread`` threa
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable
 
 import mujoco
@@ -26,16 +26,58 @@ CHUNK_S = 1.0
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
-@dataclass
 class Block:
-    """One chunk of one run, each sample paired with the sensors computed at it."""
+    """One chunk of one run: each sample is the state before a step with the sensors
+    computed at it. Paper coordinates are derived only when asked for."""
 
-    t: np.ndarray          # (N,)
-    q: np.ndarray          # (N, nq) paper coordinates
-    qd: np.ndarray         # (N, nq)
-    force: np.ndarray      # (N, 8, 2) floor force on the feet: tangential, normal
-    spring_length: np.ndarray  # (N, 8)
-    spring_rate: np.ndarray    # (N, 8)
+    def __init__(self, model: str, layout: Layout, d5: float, nq: int, nv: int,
+                 state: np.ndarray, sensordata: np.ndarray):
+        self.model, self.layout, self.d5 = model, layout, d5
+        self.t = state[:, 0]
+        self.qpos, self.qvel = state[:, 1:1 + nq], state[:, 1 + nq:1 + nq + nv]
+        self.sensordata = sensordata
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def take(self, keep: np.ndarray) -> "Block":
+        state = np.column_stack([self.t, self.qpos, self.qvel])[keep]
+        return Block(self.model, self.layout, self.d5, self.qpos.shape[1],
+                     self.qvel.shape[1], state, self.sensordata[keep])
+
+    @cached_property
+    def q(self) -> np.ndarray:
+        return vm.paper_from_qpos(self.model, self.qpos, self.d5)
+
+    @cached_property
+    def qd(self) -> np.ndarray:
+        return vm.paper_from_qvel(self.model, self.qpos, self.qvel, self.d5)
+
+    @cached_property
+    def limb_rates(self) -> np.ndarray:
+        """(N, 4) angular velocities of limbs 1..4 [rad/s]."""
+        return vm.limb_rates(self.model, self.qvel)
+
+    @cached_property
+    def finite(self) -> np.ndarray:
+        return np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+
+    @cached_property
+    def force(self) -> np.ndarray:
+        """(N, 8, 2) floor force on the feet: tangential, normal [N]."""
+        return self.layout.foot_forces(self.sensordata)
+
+    @cached_property
+    def tips(self) -> np.ndarray:
+        return self.layout.tips(self.sensordata)
+
+    @cached_property
+    def spring_length(self) -> np.ndarray:
+        return self.layout.spring_lengths(self.sensordata)
+
+    @cached_property
+    def spring_rate(self) -> np.ndarray:
+        return self.layout.spring_rates(self.sensordata)
 
 
 Consumer = Callable[[Block], bool]     # returns True when the run is done
@@ -78,12 +120,7 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
             still = []
             for j, r in enumerate(active):
                 pre = np.vstack([init[j][None], out_state[j, :-1]])  # state each sensor saw
-                qpos, qvel = pre[:, 1:1 + nq], pre[:, 1 + nq:1 + nq + nv]
-                sens = out_sens[j]
-                block = Block(pre[:, 0], vm.paper_from_qpos(model, qpos, d5[j]),
-                              vm.paper_from_qvel(model, qpos, qvel, d5[j]),
-                              layout.foot_forces(sens), layout.spring_lengths(sens),
-                              layout.spring_rates(sens))
+                block = Block(model, layout, d5[j], nq, nv, pre, out_sens[j])
                 state[r] = out_state[j, -1].copy()
                 done = consumers[r](block)
                 if not done and state[r][0] < t_max - 0.5 * m0.opt.timestep:
