@@ -6,6 +6,7 @@ numbers come from, only on the Run record's layout.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -96,18 +97,57 @@ def test_round_trip_is_exact(tmp_path, model, failure):
     assert_same_run(run, back)
 
 
-def test_non_finite_values_read_back_as_nan(tmp_path):
-    from vcrw_mj.mcap_log import read_log, write_run
+def test_non_finite_values_round_trip(tmp_path):
+    """Samples are stored as float64 bytes: NaN and inf come back as they went in;
+    the plot channels (JSON) show them as null."""
+    from mcap.reader import make_reader
+    from vcrw_mj.mcap_log import TOPIC_SPRINGS, TOPIC_STATE, read_log, write_run
     run = synthetic_run(duration=0.2)
     tr = run.trajectory
-    tr.q[5, 2] = np.nan
-    tr.spring_force[7, 3] = np.inf
+    tr.q[0, 2] = np.nan
+    tr.spring_force[0, 3] = -np.inf
     write_run(run, tmp_path / "nan.mcap")
     back = read_log(tmp_path / "nan.mcap").trajectory
-    assert np.isnan(back.q[5, 2]) and np.isnan(back.spring_force[7, 3])
-    tr.spring_force[7, 3] = np.nan
     np.testing.assert_array_equal(back.q, tr.q)
     np.testing.assert_array_equal(back.spring_force, tr.spring_force)
+    with open(tmp_path / "nan.mcap", "rb") as f:
+        first = {}
+        for _, channel, message in make_reader(f).iter_messages(topics=[TOPIC_STATE,
+                                                                         TOPIC_SPRINGS]):
+            first.setdefault(channel.topic, json.loads(message.data))
+    assert first[TOPIC_STATE]["q"][2] is None
+    assert first[TOPIC_SPRINGS]["force"][3] is None
+
+
+def test_plot_channels_hold_decimated_samples(tmp_path):
+    """Per-sample JSON for Foxglove's plot panel, at PLOT_RATE_HZ, 9 significant digits."""
+    from mcap.reader import make_reader
+    from vcrw_mj import mcap_log
+    run = synthetic_run("vcrw3", duration=1.0)
+    tr = run.trajectory
+    mcap_log.write_run(run, tmp_path / "plot.mcap")
+    msgs: dict[str, list] = {}
+    with open(tmp_path / "plot.mcap", "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(
+                topics=[mcap_log.TOPIC_STATE, mcap_log.TOPIC_FORCES, mcap_log.TOPIC_SPRINGS,
+                        mcap_log.TOPIC_CONTROL]):
+            msgs.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
+    expected = int(1.0 * mcap_log.PLOT_RATE_HZ) + 1        # t = 0, 1/rate, ..., 1 s
+    assert {k: len(v) for k, v in msgs.items()} == {
+        mcap_log.TOPIC_STATE: expected, mcap_log.TOPIC_FORCES: expected,
+        mcap_log.TOPIC_SPRINGS: expected, mcap_log.TOPIC_CONTROL: expected}
+    rtol = 10.0 ** (1 - mcap_log.PLOT_DIGITS)
+    for ns, m in msgs[mcap_log.TOPIC_STATE]:
+        i = int(np.argmin(abs(tr.t - m["t"])))
+        assert ns == round(tr.t[i] * 1e9)
+        np.testing.assert_allclose(m["q"], tr.q[i], rtol=rtol, atol=1e-300)
+        np.testing.assert_allclose(m["qd"], tr.qd[i], rtol=rtol)
+    _, m = msgs[mcap_log.TOPIC_FORCES][37]
+    i = int(np.argmin(abs(tr.t - m["t"])))
+    np.testing.assert_allclose(m["fz"], tr.foot_force[i, :, 1], rtol=rtol)
+    np.testing.assert_allclose(m["fx"], tr.foot_force[i, :, 0], rtol=rtol)
+    _, m = msgs[mcap_log.TOPIC_CONTROL][37]
+    assert m["u"] == pytest.approx(tr.u[i], rel=rtol)
 
 
 # -- a protobuf wire decoder driven by the file's own schema (no protobuf package) -----
@@ -222,8 +262,8 @@ def test_foxglove_schemas_and_messages_decode(tmp_path):
                 (message.log_time, decode(message.data, schema.name, desc)))
     p = make_params("vcrw1")
     tr = run.trajectory
-    # 60 Hz scene over 1 s of samples: one frame per tick, the first at t = 0.
-    assert len(msgs[mcap_log.TOPIC_TF]) == 61
+    # one scene frame per 1/SCENE_RATE_HZ over 1 s of samples, the first at t = 0
+    assert len(msgs[mcap_log.TOPIC_TF]) == int(mcap_log.SCENE_RATE_HZ) + 1
     t_ns, tf = msgs[mcap_log.TOPIC_TF][10]
     i = int(np.argmin(abs(tr.t - t_ns / 1e9)))
     frames = {x["child_frame_id"][0]: x for x in tf["transforms"]}
@@ -286,7 +326,8 @@ KILLED_WRITER = textwrap.dedent("""
 def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
     """A real writer process, SIGKILLed while logging: the file reads back as an exact
     prefix of what it wrote, and loses no more than a few chunks' worth."""
-    from vcrw_mj.mcap_log import CHUNK_SIZE, LogError, PartialLogWarning, read_log
+    from vcrw_mj.mcap_log import (BLOCK_SAMPLES, CHUNK_SIZE, LogError, PartialLogWarning,
+                                  read_log)
     path = tmp_path / "killed.mcap"
     duration, dt, block = 30.0, 1e-3, 100
     code = KILLED_WRITER.format(tests=os.path.dirname(__file__), duration=duration, dt=dt,
@@ -305,9 +346,9 @@ def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
         back = read_log(path)
     full = synthetic_run(duration=duration, dt=dt).trajectory
     n = len(back.trajectory.t)
-    # bytes of one sample's JSON lines, to express "a chunk" in samples
-    per_sample = 1200
-    assert written - 4 * CHUNK_SIZE // per_sample <= n < len(full.t)
+    # lost: the block being filled, and the chunk being written (base64 rows of
+    # 57 float64 values, about 600 bytes a sample)
+    assert written - BLOCK_SAMPLES - CHUNK_SIZE // 600 - BLOCK_SAMPLES <= n < len(full.t)
     for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
         np.testing.assert_array_equal(getattr(back.trajectory, name), getattr(full, name)[:n])
     with pytest.raises(LogError, match="truncated"):

@@ -19,7 +19,7 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Duration
                                SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
                                Vector3)
 
-from reference_solver.geometry import SPRINGS, attachments
+from reference_solver.geometry import SPRINGS
 from reference_solver.params import Params
 
 #: Drawing sizes [m]: limb bar diameter, foot ball diameter, spring line width,
@@ -40,7 +40,7 @@ FLOOR_COLOUR = (0.75, 0.75, 0.72, 1.0)
 LIMB_FRAMES = ("limb1", "limb2", "limb3", "limb4")
 
 
-def _stamp(t: float) -> Timestamp:
+def stamp(t: float) -> Timestamp:
     ns = int(round(t * 1e9))
     return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
 
@@ -67,7 +67,7 @@ class WalkerScene:
         self.floor_x = floor_x
 
     def transforms(self, t: float, q: np.ndarray) -> FrameTransforms:
-        ts = _stamp(t)
+        ts = stamp(t)
         out = [FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="slope",
                               translation=Vector3(), rotation=_about_y(self.p.slope))]
         for i, name in enumerate(LIMB_FRAMES):
@@ -87,7 +87,7 @@ class WalkerScene:
 
     def bodies(self, t: float) -> SceneUpdate:
         """Limbs with their feet, the upper body and the floor, each fixed to its frame."""
-        p, ts = self.p, _stamp(t)
+        p, ts = self.p, stamp(t)
         entities = []
         for i, name in enumerate(LIMB_FRAMES):
             colour = _colour(FRAME_COLOURS[i % 2])
@@ -116,15 +116,14 @@ class WalkerScene:
                                     frame_locked=True, cubes=[floor]))
         return SceneUpdate(entities=entities)
 
-    def springs(self, t: float, q: np.ndarray) -> SceneUpdate:
-        """The eight elements as one line list between their attachment points."""
-        s = attachments(q[:12], self.p)                     # (8, 2), ring order
-        pts = []
-        for pair in SPRINGS:
-            for j in pair:
-                pts.append(Point3(x=float(s[j, 0]), y=0.0, z=float(s[j, 1])))
+    def springs(self, t: float, s: np.ndarray) -> SceneUpdate:
+        """The eight elements as one line list between their attachment points
+        ``s`` (8, 2), as geometry.attachments gives them (computed for many frames at
+        once by the caller: per-frame numpy calls would cost more than the message)."""
+        pts = [Point3(x=x, y=0.0, z=z) for pair in SPRINGS for (x, z) in
+               (s[pair[0]].tolist(), s[pair[1]].tolist())]
         line = LinePrimitive(type=LinePrimitiveLineType.LineList, pose=_pose(),
                              thickness=SPRING_WIDTH, points=pts, color=_colour(SPRING_COLOUR))
         return SceneUpdate(entities=[SceneEntity(
-            timestamp=_stamp(t), frame_id="slope", id="springs",
+            timestamp=stamp(t), frame_id="slope", id="springs",
             lifetime=Duration(0, 0), lines=[line])])

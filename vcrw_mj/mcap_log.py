@@ -1,53 +1,60 @@
 """MCAP logs of VCRW runs: one writer and one reader for both engines.
 
-A log holds every sample of a Run's Trajectory on named JSON channels (so Foxglove's
-plot and raw-message panels read them), the walker as Foxglove well-known protobuf
-messages (so the 3D panel shows it with no setup; see foxglove_scene), the gait
-events, steps and failure, and the run's description as MCAP metadata. Both engines
-fill the same Run record, hence write the same channels, and ``read_log`` turns any
-log back into a Run.
+A log holds every sample of a Run's Trajectory, the gait events, steps and failure,
+the run's description as MCAP metadata, and views for Foxglove: the walker as
+well-known foxglove.* messages (the 3D panel shows it with no setup; see
+foxglove_scene) and per-sample JSON channels for the plot panel. Both engines fill
+the same Run record, hence write the same channels, and ``read_log`` turns any log
+back into a Run.
 
 Channels (topic: schema, encoding):
 
-- /vcrw/state: vcrw.State (json): t, q, qd in the paper's coordinates
-- /vcrw/foot_forces: vcrw.FootForces (json): floor force on each foot, fx along the
-  slope, fz normal to it, in geometry.SPOKES order
-- /vcrw/springs: vcrw.Springs (json): length and tension of each element, in
-  geometry.SPRINGS order
-- /vcrw/control: vcrw.Control (json): VCRW3's torque u (VCRW3 only)
+- /vcrw/samples: vcrw.SampleBlock (json): every sample, exactly: blocks of up to
+  BLOCK_SAMPLES rows of float64 (base64, the JSON-schema way to carry bytes) with
+  columns t, q, qd, foot_force (8 x [tangential, normal]), spring_length,
+  spring_force (and u for VCRW3); this is what read_log reads
+- /vcrw/state (vcrw.State: t, q, qd), /vcrw/foot_forces (vcrw.FootForces: fx along
+  the slope, fz normal to it, in geometry.SPOKES order), /vcrw/springs (vcrw.Springs:
+  length, tension, in geometry.SPRINGS order), /vcrw/control (vcrw.Control: VCRW3's
+  u): one JSON message per sample at PLOT_RATE_HZ, 9 significant digits, for plots
 - /vcrw/events: vcrw.Event (json): touchdown, liftoff, flag, failure
 - /vcrw/steps: vcrw.Step (json): one per completed step, logged at its end
 - /vcrw/failure: vcrw.Failure (json): why the walk ended, if it failed
-- /vcrw/log: foxglove.Log (protobuf): the events as text lines for the Log panel
-- /tf: foxglove.FrameTransforms (protobuf); /vcrw/scene/bodies and
-  /vcrw/scene/springs: foxglove.SceneUpdate (protobuf), at SCENE_RATE_HZ
+- /vcrw/log: foxglove.Log: the events as text lines for the Log panel
+- /tf: foxglove.FrameTransforms; /vcrw/scene/bodies and /vcrw/scene/springs:
+  foxglove.SceneUpdate (protobuf, encoded by foxglove-sdk), at SCENE_RATE_HZ
 
-Metadata records: vcrw.run (model, engine, package version, log format, coordinate
-and spoke names), vcrw.params (every parameter, repr of the float), vcrw.contact (the
+Why blocks: MuJoCo walks 10 s (20 000 samples) in about 0.2 s, and printing 57
+numbers per sample as JSON costs several times that; base64 blocks cost a tenth,
+so logging stays within 20 % of a rollout (benchmarks/bench_logging.py).
+
+Metadata records: vcrw.run (model, engine, package version, log format, spoke and
+spring names), vcrw.params (every parameter, repr of the float), vcrw.contact (the
 engine's contact settings, when given), and vcrw.end (duration, wall time, samples,
 status), written on close: a log without vcrw.end was cut short.
 
-Samples are written as they come, into zstd chunks of at most CHUNK_SIZE bytes
-(uncompressed), so a writer killed mid-way leaves a file that reads up to its last
-complete chunk. Numbers are printed with 17 significant digits: finite values read
-back bit for bit; NaN and infinities are written as null and read back as NaN.
+Samples go to disk as they come, in chunks of about CHUNK_SIZE bytes, so a writer
+killed mid-way leaves a file that reads up to its last complete chunk. Values read
+back bit for bit (NaN and infinities included).
 """
 from __future__ import annotations
 
+import base64
 import json
 import math
 import os
 import time
 import warnings
-from dataclasses import asdict, fields
+from dataclasses import asdict, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
 
-from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count
+from reference_solver.geometry import SPOKES, SPRING_NAMES, attachments, coordinate_count
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Run, Step, Trajectory
 
+TOPIC_SAMPLES = "/vcrw/samples"
 TOPIC_STATE = "/vcrw/state"
 TOPIC_FORCES = "/vcrw/foot_forces"
 TOPIC_SPRINGS = "/vcrw/springs"
@@ -62,15 +69,23 @@ TOPIC_SPRING_LINES = "/vcrw/scene/springs"
 
 #: Version of this channel layout, stored in vcrw.run; the reader refuses others.
 LOG_FORMAT = "1"
-#: Target uncompressed chunk size [bytes]: a killed writer loses at most about this much.
-CHUNK_SIZE = 256 * 1024
-#: Rate of the 3D-scene messages [Hz]: enough for smooth playback, far below the
-#: sample rate of either engine (the numeric channels keep every sample).
-SCENE_RATE_HZ = 60.0
+#: Samples per vcrw.SampleBlock message (about 300 kB): a killed writer loses at most
+#: the block it was filling and the chunk being written.
+BLOCK_SAMPLES = 500
+#: Target chunk size [bytes]. Chunks are not compressed: float64 samples hardly
+#: compress, and zstd would triple the cost of logging.
+CHUNK_SIZE = 512 * 1024
+#: Rate of the per-sample JSON channels for Foxglove's plots [Hz].
+PLOT_RATE_HZ = 50.0
+#: Rate of the 3D-scene messages [Hz]: a video's frame rate; the exact samples are
+#: on /vcrw/samples.
+SCENE_RATE_HZ = 30.0
 #: Period at which the static bodies are sent again [s], so seeking in Foxglove finds them.
 BODIES_PERIOD_S = 1.0
 #: Floor drawn in the 3D scene when the walk's extent is not known beforehand [m].
 DEFAULT_FLOOR_X = (-2.0, 50.0)
+#: Significant digits of the plot channels (viewing only; /vcrw/samples is exact).
+PLOT_DIGITS = 9
 
 
 class LogError(ValueError):
@@ -81,6 +96,16 @@ class PartialLogWarning(UserWarning):
     """The log ends early (its writer was interrupted); what it holds was read."""
 
 
+def sample_layout(model: str, with_u: bool) -> dict[str, tuple[int, ...]]:
+    """Columns of a sample row, in order, with the Trajectory shape of each field."""
+    nq = coordinate_count(model)
+    layout = {"t": (), "q": (nq,), "qd": (nq,), "foot_force": (8, 2),
+              "spring_length": (8,), "spring_force": (8,)}
+    if with_u:
+        layout["u"] = ()
+    return layout
+
+
 # -- schemas --------------------------------------------------------------------------
 
 def _arr(desc: str) -> dict:
@@ -89,6 +114,15 @@ def _arr(desc: str) -> dict:
 
 _T = {"type": "number", "description": "simulated time [s]"}
 JSON_SCHEMAS: dict[str, tuple[str, dict]] = {
+    TOPIC_SAMPLES: ("vcrw.SampleBlock", {
+        "t_first": _T, "t_last": _T,
+        "n": {"type": "integer", "description": "rows in this block"},
+        "layout": {"type": "object", "description": "column groups in row order: name -> "
+                   "shape (t, q, qd, foot_force [8 spokes x (tangential, normal)], "
+                   "spring_length, spring_force, u)"},
+        "dtype": {"type": "string", "description": "'<f8': little-endian float64"},
+        "data": {"type": "string", "contentEncoding": "base64",
+                 "description": "n rows, row-major"}}),
     TOPIC_STATE: ("vcrw.State", {
         "t": _T,
         "q": _arr("generalised coordinates [x1 z1 th1 ... x4 z4 th4 (x5 z5 th5)], x down "
@@ -139,38 +173,66 @@ def _ns(t: float) -> int:
     return max(0, int(round(t * 1e9)))
 
 
+def _settings(record) -> dict:
+    """Contact settings as a dict, from a dict, a dataclass or an object with as_dict."""
+    if hasattr(record, "as_dict"):
+        return record.as_dict()
+    if is_dataclass(record):
+        return asdict(record)
+    return dict(record)
+
+
+def _strings(record: dict) -> dict[str, str]:
+    """MCAP metadata holds strings: numbers and structures go in as JSON text."""
+    return {str(k): v if isinstance(v, str) else json.dumps(_jsonable(v))
+            for k, v in record.items()}
+
+
+def _ticks(t: np.ndarray, rate: float, last: int) -> tuple[np.ndarray, int]:
+    """Indices of the first sample in each new 1/rate interval after tick ``last``."""
+    k = np.floor(t * rate + 1e-9).astype(np.int64)
+    prev = np.concatenate([[last], k[:-1]])
+    idx = np.nonzero(k > np.maximum.accumulate(prev))[0]
+    return idx, (int(k[idx[-1]]) if len(idx) else last)
+
+
 # -- writer ---------------------------------------------------------------------------
 
 class LogWriter:
     """Streams a run into an MCAP file as it is produced.
 
-    Call ``samples`` with consecutive blocks of samples (any block size), ``event``,
-    ``step`` and ``failure`` as they happen, then ``close``. Usable as a context
-    manager. ``contact`` (the engine's contact settings) and ``metadata`` (more named
-    metadata records) are the hooks for what an engine wants to add.
+    Call ``samples`` with consecutive blocks of samples (any size), ``event``, ``step``
+    and ``failure`` as they happen, then ``close``; or use it as a context manager.
+    ``contact`` (the engine's contact settings: dict or dataclass) and ``metadata``
+    (more named metadata records) are the hooks for what an engine wants to add.
+    ``plot_rate=None`` writes every sample on the plot channels too (slow).
     """
 
     def __init__(self, path: str | Path, model: str, engine: str, params: dict, *,
-                 contact: dict | None = None, metadata: dict[str, dict] | None = None,
+                 with_u: bool | None = None, contact=None,
+                 metadata: dict[str, dict] | None = None,
                  floor_x: tuple[float, float] = DEFAULT_FLOOR_X,
-                 scene_rate: float = SCENE_RATE_HZ, chunk_size: int = CHUNK_SIZE):
+                 plot_rate: float | None = PLOT_RATE_HZ, scene_rate: float = SCENE_RATE_HZ,
+                 chunk_size: int = CHUNK_SIZE):
         import foxglove
         from foxglove.channels import (FrameTransformsChannel, LogChannel,
                                        SceneUpdateChannel)
-        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+        from foxglove.mcap import MCAPWriteOptions
 
         from . import __version__
         from .foxglove_scene import WalkerScene
 
         self.model, self.nq = model, coordinate_count(model)
+        self.with_u = (model == "vcrw3") if with_u is None else with_u
+        self.layout = sample_layout(model, self.with_u)
+        self.ncols = sum(int(np.prod(s)) for s in self.layout.values())
         self._p = Params().with_values(**params)
         self._scene = WalkerScene(model, self._p, floor_x)
-        self._scene_rate = scene_rate
+        self._plot_rate, self._scene_rate = plot_rate, scene_rate
         self._ctx = foxglove.Context()
         self._mcap = foxglove.open_mcap(
             str(path), allow_overwrite=True, context=self._ctx,
-            writer_options=MCAPWriteOptions(compression=MCAPCompression.Zstd,
-                                            chunk_size=chunk_size))
+            writer_options=MCAPWriteOptions(compression=None, chunk_size=chunk_size))
         self._mcap.write_metadata("vcrw.run", {
             "model": model, "engine": engine, "version": __version__,
             "log_format": LOG_FORMAT, "nq": str(self.nq),
@@ -178,24 +240,25 @@ class LogWriter:
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
         self._mcap.write_metadata("vcrw.params",
                                   {k: repr(float(v)) for k, v in self._p.as_dict(model).items()})
-        if contact:
-            self._mcap.write_metadata("vcrw.contact", _strings(contact))
+        if contact is not None:
+            self._mcap.write_metadata("vcrw.contact", _strings(_settings(contact)))
         for name, record in (metadata or {}).items():
             self._mcap.write_metadata(name, _strings(record))
 
-        ch = {t: foxglove.Channel(t, schema=_schema(t), message_encoding="json",
-                                  context=self._ctx) for t in JSON_SCHEMAS}
-        self._ch = ch
+        self._ch = {t: foxglove.Channel(t, schema=_schema(t), message_encoding="json",
+                                        context=self._ctx) for t in JSON_SCHEMAS}
         self._tf = FrameTransformsChannel(TOPIC_TF, context=self._ctx)
         self._bodies = SceneUpdateChannel(TOPIC_BODIES, context=self._ctx)
         self._lines = SceneUpdateChannel(TOPIC_SPRING_LINES, context=self._ctx)
         self._log = LogChannel(TOPIC_LOG, context=self._ctx)
-        self._scene_tick = -1      # last scene tick written (t * scene_rate, floored)
-        self._bodies_tick = -1     # last bodies tick written (t / BODIES_PERIOD_S)
+        self._plot_tick = self._scene_tick = self._bodies_tick = -1
+        self._pending: list[np.ndarray] = []
+        self._n_pending = 0
         self.n_samples = 0
         self.last_t: float | None = None
         self._closed = False
-        self._formats: dict[bool, tuple[str, str]] = {}
+        self._plot_fmt = self._plot_template("%%.%dg" % PLOT_DIGITS)
+        self._plot_fmt_s = self._plot_template("%s")
 
     def __enter__(self) -> "LogWriter":
         return self
@@ -203,22 +266,17 @@ class LogWriter:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _format(self, with_u: bool) -> tuple[str, str]:
-        """printf templates for one sample's JSON lines, joined by newlines: one
-        '%' operation per sample is the cheapest way to print its ~60 numbers."""
-        if with_u not in self._formats:
-            def nums(n, f):
-                return ",".join([f] * n)
-
-            def tmpl(f):
-                lines = ['{"t":%s,"q":[%s],"qd":[%s]}' % (f, nums(self.nq, f), nums(self.nq, f)),
-                         '{"t":%s,"fx":[%s],"fz":[%s]}' % (f, nums(8, f), nums(8, f)),
-                         '{"t":%s,"length":[%s],"force":[%s]}' % (f, nums(8, f), nums(8, f))]
-                if with_u:
-                    lines.append('{"t":%s,"u":%s}' % (f, f))
-                return "\n".join(lines)
-            self._formats[with_u] = (tmpl("%.17g"), tmpl("%s"))
-        return self._formats[with_u]
+    def _plot_template(self, f: str) -> str:
+        """One printf template for a sample's plot messages, joined by newlines, over
+        the sample's row: one '%' operation per sample is the cheapest way to print."""
+        def nums(n):
+            return ",".join([f] * n)
+        lines = ['{"t":%s,"q":[%s],"qd":[%s]}' % (f, nums(self.nq), nums(self.nq)),
+                 '{"t":%s,"fx":[%s],"fz":[%s]}' % (f, nums(8), nums(8)),
+                 '{"t":%s,"length":[%s],"force":[%s]}' % (f, nums(8), nums(8))]
+        if self.with_u:
+            lines.append('{"t":%s,"u":%s}' % (f, f))
+        return "\n".join(lines)
 
     def samples(self, t, q, qd, foot_force, spring_length, spring_force, u=None) -> None:
         """Append a block of consecutive samples (shapes as in Trajectory)."""
@@ -226,55 +284,89 @@ class LogWriter:
         n = len(t)
         if n == 0:
             return
-        q = np.asarray(q, dtype=float).reshape(n, self.nq)
-        qd = np.asarray(qd, dtype=float).reshape(n, self.nq)
-        ff = np.asarray(foot_force, dtype=float).reshape(n, 8, 2)
-        cols = [t[:, None], q, qd, t[:, None], ff[:, :, 0], ff[:, :, 1], t[:, None],
-                np.asarray(spring_length, dtype=float).reshape(n, 8),
-                np.asarray(spring_force, dtype=float).reshape(n, 8)]
+        if (u is not None) != self.with_u:
+            raise ValueError(f"this log {'needs' if self.with_u else 'takes no'} control u")
+        cols = [t[:, None], np.reshape(q, (n, self.nq)), np.reshape(qd, (n, self.nq)),
+                np.reshape(foot_force, (n, 16)), np.reshape(spring_length, (n, 8)),
+                np.reshape(spring_force, (n, 8))]
         if u is not None:
-            cols += [t[:, None], np.asarray(u, dtype=float).reshape(n, 1)]
-        table = np.hstack(cols)
-        bad = ~np.isfinite(table).all(axis=1)
-        fmt, fmt_s = self._format(u is not None)
-        times = [_ns(x) for x in t.tolist()]
-        scene_ticks = np.floor(t * self._scene_rate + 1e-9).astype(np.int64).tolist()
-        topics = [self._ch[TOPIC_STATE], self._ch[TOPIC_FORCES], self._ch[TOPIC_SPRINGS]]
-        if u is not None:
-            topics.append(self._ch[TOPIC_CONTROL])
-        rows = table.tolist()
-        for i, row in enumerate(rows):
-            if bad[i]:
-                text = fmt_s % tuple("%.17g" % v if math.isfinite(v) else "null" for v in row)
-            else:
-                text = fmt % tuple(row)
-            ns = times[i]
-            for channel, line in zip(topics, text.split("\n")):
-                channel.log(line, log_time=ns)
-            if scene_ticks[i] > self._scene_tick:
-                self._scene_tick = scene_ticks[i]
-                self._write_scene(float(t[i]), q[i], ns)
+            cols.append(np.reshape(u, (n, 1)))
+        table = np.hstack(cols).astype("<f8", copy=False)
+        self._pending.append(table)
+        self._n_pending += n
+        while self._n_pending >= BLOCK_SAMPLES:
+            self._flush_block(BLOCK_SAMPLES)
+        if self._plot_rate is None:
+            self._write_plots(table, np.arange(n))
+        else:
+            idx, self._plot_tick = _ticks(t, self._plot_rate, self._plot_tick)
+            self._write_plots(table, idx)
+        idx, self._scene_tick = _ticks(t, self._scene_rate, self._scene_tick)
+        if len(idx):
+            q_sel = table[idx, 1:1 + self.nq]
+            ends = attachments(q_sel[:, :12], self._p)
+            for k, i in enumerate(idx.tolist()):
+                self._write_scene(float(t[i]), q_sel[k], ends[k])
         self.n_samples += n
         self.last_t = float(t[-1])
 
-    def _write_scene(self, t: float, q: np.ndarray, ns: int) -> None:
-        if not np.isfinite(q).all():
+    def _flush_block(self, n: int) -> None:
+        rows = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
+        block, rest = rows[:n], rows[n:]
+        self._pending = [rest] if len(rest) else []
+        self._n_pending = len(rest)
+        head = json.dumps({"t_first": _jsonable(float(block[0, 0])),
+                           "t_last": _jsonable(float(block[-1, 0])), "n": len(block),
+                           "layout": self.layout, "dtype": "<f8"})
+        msg = head[:-1] + ',"data":"' + base64.b64encode(block.tobytes()).decode() + '"}'
+        t0 = block[0, 0]
+        self._ch[TOPIC_SAMPLES].log(msg, log_time=_ns(t0) if math.isfinite(t0) else 0)
+
+    def _write_plots(self, table: np.ndarray, idx: np.ndarray) -> None:
+        nq = self.nq
+        # plot rows: t, q, qd, fx(8), fz(8), length, force (and u), with t repeated
+        ff = table[:, 1 + 2 * nq:17 + 2 * nq].reshape(-1, 8, 2)
+        sel = table[idx]
+        parts = [sel[:, :1 + 2 * nq], sel[:, :1], ff[idx, :, 0], ff[idx, :, 1], sel[:, :1],
+                 sel[:, 17 + 2 * nq:33 + 2 * nq]]
+        if self.with_u:
+            parts += [sel[:, :1], sel[:, 33 + 2 * nq:]]
+        rows = np.hstack(parts)
+        bad = ~np.isfinite(rows).all(axis=1)
+        topics = [self._ch[TOPIC_STATE], self._ch[TOPIC_FORCES], self._ch[TOPIC_SPRINGS]]
+        if self.with_u:
+            topics.append(self._ch[TOPIC_CONTROL])
+        digits = "%%.%dg" % PLOT_DIGITS
+        for row, is_bad in zip(rows.tolist(), bad.tolist()):
+            if is_bad:
+                text = self._plot_fmt_s % tuple(digits % v if math.isfinite(v) else "null"
+                                                for v in row)
+            else:
+                text = self._plot_fmt % tuple(row)
+            ns = _ns(row[0]) if math.isfinite(row[0]) else 0
+            for channel, line in zip(topics, text.split("\n")):
+                channel.log(line, log_time=ns)
+
+    def _write_scene(self, t: float, q: np.ndarray, ends: np.ndarray) -> None:
+        if not (math.isfinite(t) and np.isfinite(q).all()):
             return
+        ns = _ns(t)
         tick = math.floor(t / BODIES_PERIOD_S + 1e-9)
         if tick > self._bodies_tick:
             self._bodies_tick = tick
             self._bodies.log(self._scene.bodies(t), log_time=ns)
         self._tf.log(self._scene.transforms(t, q), log_time=ns)
-        self._lines.log(self._scene.springs(t, q), log_time=ns)
+        self._lines.log(self._scene.springs(t, ends), log_time=ns)
 
     def event(self, ev: Event) -> None:
         from foxglove.messages import Log, LogLevel
+
+        from .foxglove_scene import stamp
         ns = _ns(ev.t)
         self._ch[TOPIC_EVENTS].log(_dumps(asdict(ev)), log_time=ns)
         level = {"failure": LogLevel.Error, "flag": LogLevel.Warning}.get(ev.kind, LogLevel.Info)
         text = f"{ev.kind} {ev.spoke}".strip() + (f": {ev.detail}" if ev.detail else "")
-        from .foxglove_scene import _stamp
-        self._log.log(Log(timestamp=_stamp(ev.t), level=level, message=text, name="vcrw"),
+        self._log.log(Log(timestamp=stamp(ev.t), level=level, message=text, name="vcrw"),
                       log_time=ns)
 
     def step(self, st: Step) -> None:
@@ -285,10 +377,12 @@ class LogWriter:
 
     def close(self, *, duration: float | None = None, wall_time_s: float | None = None,
               status: str | None = None) -> None:
-        """Write vcrw.end and finish the file (summary, index, footer)."""
+        """Write the last block and vcrw.end, and finish the file (summary, footer)."""
         if self._closed:
             return
         self._closed = True
+        if self._n_pending:
+            self._flush_block(self._n_pending)
         end = {"samples": str(self.n_samples),
                "duration": repr(float(duration if duration is not None
                                       else (self.last_t or 0.0)))}
@@ -300,39 +394,35 @@ class LogWriter:
         self._mcap.close()
 
 
-def _strings(record: dict) -> dict[str, str]:
-    """MCAP metadata holds strings: numbers and structures go in as JSON text."""
-    return {str(k): v if isinstance(v, str) else json.dumps(_jsonable(v))
-            for k, v in record.items()}
+#: Samples handed to the writer at a time by write_run (events go in between).
+WRITE_BLOCK = 2000
 
 
-#: Samples per block when writing a finished run (events are merged in between blocks).
-WRITE_BLOCK = 512
-
-
-def write_run(run: Run, path: str | Path, *, contact: dict | None = None,
-              metadata: dict[str, dict] | None = None) -> None:
+def write_run(run: Run, path: str | Path, *, contact=None,
+              metadata: dict[str, dict] | None = None,
+              plot_rate: float | None = PLOT_RATE_HZ) -> None:
     """Write a finished Run (trajectory, events, steps, failure) to ``path``.
 
-    ``contact`` defaults to the run's ``contact`` attribute when an engine sets one.
+    ``contact`` defaults to the run's ``contact`` attribute when an engine sets one;
+    the rest is as for LogWriter.
     """
     tr = run.trajectory
     if tr is None:
         raise ValueError("write_run needs a Run with its trajectory")
     contact = contact if contact is not None else getattr(run, "contact", None)
-    x = tr.q[:, 0:12:3] if len(tr.t) else np.zeros((1, 1))
-    span = float(np.nanmax(x) - np.nanmin(x)) if np.isfinite(x).any() else 0.0
-    lo = float(np.nanmin(x)) if np.isfinite(x).any() else 0.0
-    floor_x = (lo - 2.0, lo + span + 2.0)
+    x = tr.q[:, 0:12:3]
+    finite = x[np.isfinite(x)]
+    floor_x = ((float(finite.min()) - 2.0, float(finite.max()) + 2.0) if finite.size
+               else DEFAULT_FLOOR_X)
     from .progress import progress
     timed = sorted(
         [(e.t, 0, e) for e in tr.events] + [(s.t0 + s.T, 1, s) for s in run.steps]
         + ([(run.failure.t, 2, run.failure)] if run.failure is not None else []),
         key=lambda item: (item[0], item[1]))
-    with LogWriter(path, run.model, run.engine, run.params, contact=contact,
-                   metadata=metadata, floor_x=floor_x) as w:
-        k = 0
-        n = len(tr.t)
+    with LogWriter(path, run.model, run.engine, run.params, with_u=tr.u is not None,
+                   contact=contact, metadata=metadata, floor_x=floor_x,
+                   plot_rate=plot_rate) as w:
+        k, n = 0, len(tr.t)
         with progress(total=n, desc="writing log", unit="sample") as bar:
             for i0 in range(0, n, WRITE_BLOCK):
                 i1 = min(n, i0 + WRITE_BLOCK)
@@ -447,14 +537,22 @@ def _parse(payloads: list[bytes]) -> list[dict]:
     return json.loads(b"[" + b",".join(payloads) + b"]")
 
 
-def _floats(rows, key: str, shape: tuple[int, ...]) -> np.ndarray:
-    """Rows of one field as an array; JSON nulls (non-finite values) become NaN."""
-    a = np.array([r[key] for r in rows], dtype=float) if rows else np.zeros((0,) + shape)
-    return a.reshape((len(rows),) + shape)
-
-
 def _nan(v):
     return math.nan if v is None else v
+
+
+def _sample_table(blocks: list[dict], ncols: int) -> np.ndarray:
+    """The rows of all sample blocks, in order, as one (N, ncols) float64 array."""
+    parts = []
+    for b in blocks:
+        if b.get("dtype") != "<f8":
+            raise LogError(f"sample block has dtype {b.get('dtype')!r}, expected '<f8'")
+        rows = np.frombuffer(base64.b64decode(b["data"], validate=True), dtype="<f8")
+        if rows.size != b["n"] * ncols:
+            raise LogError(f"sample block holds {rows.size} values, expected "
+                           f"{b['n']} x {ncols}")
+        parts.append(rows.reshape(b["n"], ncols))
+    return np.concatenate(parts) if parts else np.zeros((0, ncols))
 
 
 def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
@@ -464,7 +562,7 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
     PartialLogWarning (``allow_partial=False`` makes that a LogError); anything that is
     not a readable VCRW log raises LogError.
     """
-    scan = _scan(path)
+    scan = _scan(path, topics={TOPIC_SAMPLES, TOPIC_EVENTS, TOPIC_STEPS, TOPIC_FAILURE})
     meta = scan.metadata
     if "vcrw.run" not in meta:
         if scan.truncated and not scan.payloads:
@@ -475,61 +573,55 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
     if info.get("log_format") != LOG_FORMAT:
         raise LogError(f"{path} has log format {info.get('log_format')!r}; this version "
                        f"reads format {LOG_FORMAT}")
-    model, engine, nq = info["model"], info["engine"], int(info["nq"])
+    model, engine = info["model"], info["engine"]
     try:
-        state = _parse(scan.payloads.get(TOPIC_STATE, []))
-        forces = _parse(scan.payloads.get(TOPIC_FORCES, []))
-        springs = _parse(scan.payloads.get(TOPIC_SPRINGS, []))
-        control = _parse(scan.payloads.get(TOPIC_CONTROL, []))
+        blocks = _parse(scan.payloads.get(TOPIC_SAMPLES, []))
         events = _parse(scan.payloads.get(TOPIC_EVENTS, []))
         steps = _parse(scan.payloads.get(TOPIC_STEPS, []))
         failures = _parse(scan.payloads.get(TOPIC_FAILURE, []))
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise LogError(f"{path} has a malformed JSON message: {e}") from None
-    # A sample is complete when every per-sample channel has it: a cut can fall
-    # between the messages of one sample.
-    lengths = [len(state), len(forces), len(springs)] + ([len(control)] if control else [])
-    n = min(lengths)
-    if not scan.truncated and len(set(lengths)) > 1:
-        raise LogError(f"{path} is inconsistent: per-sample channels hold {lengths} messages")
-    if scan.truncated and not allow_partial:
-        raise LogError(f"{path} is truncated (its writer was interrupted after {n} samples)")
-    try:
-        t = np.array([_nan(r["t"]) for r in state[:n]], dtype=float)
-        for other in (forces, springs) + ((control,) if control else ()):
-            if not np.array_equal(t, np.array([_nan(r["t"]) for r in other[:n]], dtype=float),
-                                  equal_nan=True):
-                raise LogError(f"{path} is inconsistent: channel times do not match")
-        traj = Trajectory(
-            model=model, engine=engine, t=t,
-            q=_floats(state[:n], "q", (nq,)),
-            qd=_floats(state[:n], "qd", (nq,)),
-            foot_force=np.stack([_floats(forces[:n], "fx", (8,)),
-                                 _floats(forces[:n], "fz", (8,))], axis=-1),
-            spring_length=_floats(springs[:n], "length", (8,)),
-            spring_force=_floats(springs[:n], "force", (8,)),
-            u=(np.array([_nan(r["u"]) for r in control[:n]], dtype=float) if control else None),
-            events=[Event(**e) for e in events])
+        layout = {k: tuple(v) for k, v in blocks[0]["layout"].items()} if blocks else \
+            sample_layout(model, model == "vcrw3")
+        if blocks and any({k: tuple(v) for k, v in b["layout"].items()} != layout
+                          for b in blocks):
+            raise LogError("sample blocks differ in layout")
+        widths = [int(np.prod(s)) for s in layout.values()]
+        table = _sample_table(blocks, sum(widths))
+        cols, at = {}, 0
+        for (name, shape), w in zip(layout.items(), widths):
+            cols[name] = table[:, at:at + w].reshape((len(table),) + shape)
+            at += w
+        traj = Trajectory(model=model, engine=engine, t=cols["t"], q=cols["q"],
+                          qd=cols["qd"], foot_force=cols["foot_force"],
+                          spring_length=cols["spring_length"],
+                          spring_force=cols["spring_force"], u=cols.get("u"),
+                          events=[Event(**e) for e in events])
         step_list = [_step(s) for s in steps]
         failure = None
         if failures:
             fd = failures[-1]
             failure = Failure(reason=fd["reason"], t=_nan(fd["t"]), step=fd["step"],
                               contact=tuple(fd.get("contact", ())), detail=fd.get("detail", ""))
-    except (KeyError, TypeError, ValueError) as e:
-        if isinstance(e, LogError):
-            raise
+    except LogError as e:
+        raise LogError(f"{path}: {e}") from None
+    except (KeyError, TypeError, ValueError, IndexError) as e:
         raise LogError(f"{path} has a message that does not match its schema: {e!r}") from None
-    end = meta.get("vcrw.end", {})
+    n = len(traj.t)
+    expected = meta.get("vcrw.end", {}).get("samples")
+    if expected is not None and int(expected) != n:
+        raise LogError(f"{path} is inconsistent: vcrw.end counts {expected} samples, "
+                       f"the blocks hold {n}")
     if scan.truncated:
+        if not allow_partial:
+            raise LogError(f"{path} is truncated (its writer was interrupted after {n} samples)")
         warnings.warn(PartialLogWarning(
             f"{path} ends early (its writer was interrupted): read {n} samples"
-            + (f" up to t = {t[-1]:.4g} s" if n else "")), stacklevel=2)
+            + (f" up to t = {traj.t[-1]:.4g} s" if n else "")), stacklevel=2)
+    end = meta.get("vcrw.end", {})
     params = {k: float(v) for k, v in meta.get("vcrw.params", {}).items()}
     return Run(model=model, engine=engine, params=params, trajectory=traj, steps=step_list,
                failure=failure,
                duration=float(end["duration"]) if "duration" in end else
-               (float(t[-1]) if n else 0.0),
+               (float(traj.t[-1]) if n else 0.0),
                wall_time_s=float(end.get("wall_time_s", 0.0)))
 
 
