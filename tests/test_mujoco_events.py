@@ -1,0 +1,172 @@
+"""Gait events from contact forces (vcrw_mj.events) on synthetic signals whose answer
+is known: chatter is ignored, lift-offs are debounced and dated, failures are named."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from reference_solver.params import Params
+from vcrw_mj import events as E
+
+DT = 5e-4
+P = Params()
+W = 40.0       # a normal force well above every threshold [N]
+
+
+def blank(duration):
+    """Samples standing on 1A: every other tip high in the air, wheel turning."""
+    t = np.arange(0.0, duration, DT)
+    n = len(t)
+    tips = np.zeros((n, 8, 2))
+    tips[:, :, 1] = 0.2
+    tips[:, 0, :] = 0.0
+    tips[:, :, 0] += np.arange(8) * 0.2
+    force = np.zeros((n, 8, 2))
+    force[:, 0, 1] = W
+    return SimpleNamespace(t=t, tips=tips, force=force, finite=np.ones(n, bool),
+                           limb_rates=np.full((n, 4), 1.5), spring_length=np.full((n, 8), 0.19))
+
+
+def land(b, k, t_on, t_off=None, x=None):
+    """Foot k touches at t_on (tip at z = 0 from then) and leaves at t_off (rising)."""
+    on = b.t >= t_on - 1e-12
+    if t_off is not None:
+        on &= b.t < t_off - 1e-12
+        after = b.t >= t_off - 1e-12
+        b.tips[after, k, 1] = 0.01 * (b.t[after] - t_off) / 0.01
+    b.tips[on, k, 1] = 0.0
+    before = b.t < t_on - 1e-12
+    b.tips[before, k, 1] = np.maximum(1e-4 * (t_on - b.t[before]) / DT, 0)
+    b.force[:, k, 1] = np.where(on, W, 0.0)
+    if x is not None:
+        b.tips[:, k, 0] = x
+
+
+def split(b, parts):
+    idx = np.array_split(np.arange(len(b.t)), parts)
+    return [SimpleNamespace(**{f: getattr(b, f)[i] for f in vars(b)}) for i in idx]
+
+
+def walk(b, parts=1):
+    tr = E.Tracker(P)
+    for piece in split(b, parts):
+        if tr.feed(piece):
+            break
+    return tr
+
+
+def two_steps():
+    b = blank(1.2)
+    land(b, 0, 0.0, 0.36, x=0.0)
+    land(b, 1, 0.30, 0.75, x=0.23)
+    land(b, 2, 0.70, None, x=0.46)
+    return b
+
+
+def test_steps_period_length_and_double_support():
+    tr = walk(two_steps())
+    assert tr.failure is None
+    assert len(tr.steps) == 1          # 2A..3A closed; 3A's step is still open
+    s = tr.steps[0]
+    assert s.stance == "2A"
+    assert s.T == pytest.approx(0.40, abs=DT)
+    assert s.S == pytest.approx(0.23, abs=1e-12)
+    assert s.dls_fraction == pytest.approx(0.06 / 0.40, abs=2 * DT / 0.4)
+    assert s.peak_normal_force == pytest.approx(W)
+    assert s.flags == []
+
+
+def test_touchdown_time_is_interpolated_between_samples():
+    b = blank(0.6)
+    land(b, 1, 0.30, None)
+    # the tip crosses zero a quarter step before the first sample with force
+    i = int(np.argmax(b.t >= 0.30 - 1e-12))
+    b.tips[i - 1, 1, 1] = 1e-6
+    b.tips[i, 1, 1] = -3e-6
+    tr = walk(b)
+    td = [e for e in tr.events if e.kind == "touchdown"]
+    assert td[0].t == pytest.approx(b.t[i - 1] + 0.25 * DT, abs=1e-12)
+
+
+def test_chatter_is_not_a_liftoff_and_the_liftoff_is_dated():
+    b = two_steps()
+    # 1A flickers: zero for 10 ms at a time (< LIFTOFF_HOLD_S), tip micrometres up
+    for start in (0.31, 0.325, 0.34):
+        gap = (b.t >= start) & (b.t < start + 0.010)
+        b.force[gap, 0, 1] = 0.0
+        b.tips[gap, 0, 1] = 2e-6
+    tr = walk(b)
+    lifts = [e for e in tr.events if e.kind == "liftoff" and e.spoke == "1A"]
+    assert len(lifts) == 1
+    assert lifts[0].t == pytest.approx(0.36, abs=DT)
+    assert tr.steps[0].dls_fraction == pytest.approx(0.06 / 0.40, abs=2 * DT / 0.4)
+
+
+@pytest.mark.parametrize("parts", [1, 3, 7, 50])
+def test_blocks_of_any_length_give_the_same_answer(parts):
+    b = two_steps()
+    for start in (0.32, 0.335):
+        gap = (b.t >= start) & (b.t < start + 0.010)
+        b.force[gap, 0, 1] = 0.0
+    whole, pieces = walk(b), walk(b, parts)
+    assert [s.to_json() for s in pieces.steps] == [s.to_json() for s in whole.steps]
+    assert [(e.t, e.kind, e.spoke) for e in pieces.events] == \
+        [(e.t, e.kind, e.spoke) for e in whole.events]
+
+
+def test_wrong_tip():
+    b = blank(0.6)
+    land(b, 2, 0.30, None)          # 3A lands while 2A is the next in the ring
+    tr = walk(b)
+    assert tr.failure.reason == "wrong_tip"
+    assert tr.failure.t == pytest.approx(0.30, abs=DT)
+    assert "3A" in tr.failure.detail
+
+
+def test_slip_beyond_the_stated_distance():
+    b = blank(0.6)
+    b.tips[:, 0, 0] = np.where(b.t > 0.2, (b.t - 0.2) * 0.1, 0.0)   # 0.1 m/s slide
+    tr = walk(b)
+    assert tr.failure.reason == "slip"
+    assert tr.failure.t == pytest.approx(0.2 + E.SLIP_DISTANCE_M / 0.1, abs=2 * DT)
+
+
+def test_short_flight_is_flagged_long_flight_fails():
+    b = two_steps()
+    b.force[(b.t >= 0.25), 0, 1] = 0.0           # 1A leaves early: 20 ms of flight ...
+    b.tips[(b.t >= 0.25), 0, 1] = 0.01
+    land(b, 1, 0.27, 0.75, x=0.23)
+    tr = walk(b)
+    assert tr.failure is None
+    assert "flight" in tr.steps[0].flags or "flight" in tr.step_flags
+    b = blank(0.6)
+    b.force[(b.t >= 0.2), 0, 1] = 0.0            # ... and one that never lands
+    b.tips[(b.t >= 0.2), 0, 1] = 0.01
+    tr = walk(b)
+    assert tr.failure.reason == "flight"
+    assert tr.failure.t == pytest.approx(0.2 + E.FLIGHT_MAX_S, abs=2 * DT)
+
+
+def test_rolling_back_stopping_and_numerical_trouble():
+    b = blank(1.0)
+    b.limb_rates[b.t >= 0.4] = -0.5
+    assert walk(b).failure.reason == "rolled_back"
+    b = blank(1.0)
+    b.limb_rates[b.t >= 0.2] = 0.0
+    f = walk(b).failure
+    assert f.reason == "stopped" and f.t == pytest.approx(0.2 + E.STOP_HOLD_S, abs=2 * DT)
+    b = blank(1.0)
+    b.finite[b.t >= 0.3] = False
+    assert walk(b).failure.reason == "numerical"
+    b = blank(1.0)
+    b.spring_length[b.t >= 0.3, 3] = 0.0
+    assert walk(b).failure.reason == "spring_collapse"
+
+
+def test_friction_ratio_ignores_an_unloading_foot():
+    b = two_steps()
+    b.force[:, 0, 0] = 0.5 * W                    # ratio 0.5 while loaded
+    tail = (b.t > 0.355) & (b.t < 0.36)
+    b.force[tail, 0, 1] = 0.5 * E.RATIO_MIN_WEIGHT_SHARE * 4 * P.m * P.g   # ratio huge
+    tr = walk(b)
+    assert tr.steps[0].peak_friction_ratio == pytest.approx(0.5)
