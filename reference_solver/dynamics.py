@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .control import feedback
 from .geometry import FRAMES, SPRINGS, coordinate_count, spoke_limb, spoke_sign
 from .params import Params
 
@@ -296,6 +297,8 @@ def accel(q, qd, sysa, con, qdd, lam):
         for i in range(n):
             s += J[i, k] * lam[i]
         qdd[k] = minv[k] * s
+    if ok and sysa[8].shape[0] > nq:   # hook: VCRW3's feedback torque (control.py)
+        ok = feedback(q, qd, sysa[8], minv, J, A, qdd, lam)
     return ok
 
 

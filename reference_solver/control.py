@@ -1,0 +1,81 @@
+"""VCRW3's controller inside the constrained dynamics: input-output linearisation.
+
+The torque u enters the core as the generalized force u e (e = +1 on theta1, -1 on
+theta5: +u on limb 1, -u on the upper body). With lambda from Eq. (11) the
+accelerations are affine in u,
+
+    qdd(u) = qdd(0) + u N e,   N e = M^-1 (e - J^T z),   z = (J M^-1 J^T)^-1 J M^-1 e,
+    lambda(u) = lambda(0) - u z,
+
+so theta5'' = A u - B holds exactly in every contact phase with A = (N e)[th5] and
+B = -qdd(0)[th5] (N is the phase's constrained inverse inertia; A > 0). The law
+u = (v + B) / A with v = KP (theta5d - theta5) - KD theta5' (MODEL.md's stable sign)
+then gives theta5'' = v.
+
+Encoding (so the compiled core needs no new argument): sysa's tau of a controlled
+walker is [tau_0 (nq, zeros), e (nq), KP, KD, theta5d, index of theta5]; the core
+reads only its first nq entries as a fixed input and calls ``feedback`` when tau is
+longer (dynamics.accel). ``dynamics.cholesky_solve`` leaves the Cholesky factor of
+J M^-1 J^T in the lower triangle of its matrix, which ``feedback`` reuses.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+def encode(nq: int, e: np.ndarray, KP: float, KD: float, theta5d: float, i5: int) -> np.ndarray:
+    """The tau array of a controlled walker (see the module docstring)."""
+    return np.concatenate([np.zeros(nq), e, [KP, KD, theta5d, float(i5)]])
+
+
+@njit(cache=True)
+def io_terms(q, qd, tau, minv, J, Lfac, qdd0, z, Ne):
+    """(u, A, B) at a state; fills z and N e. qdd0: accelerations with u = 0."""
+    nq = q.shape[0]
+    n = J.shape[0]
+    KP, KD, th5d = tau[2 * nq], tau[2 * nq + 1], tau[2 * nq + 2]
+    i5 = int(tau[2 * nq + 3])
+    w = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(nq):
+            s += J[i, k] * minv[k] * tau[nq + k]
+        w[i] = s
+    for i in range(n):            # L L^T z = w, L in the lower triangle of Lfac
+        s = w[i]
+        for k in range(i):
+            s -= Lfac[i, k] * z[k]
+        z[i] = s / Lfac[i, i]
+    for i in range(n - 1, -1, -1):
+        s = z[i]
+        for k in range(i + 1, n):
+            s -= Lfac[k, i] * z[k]
+        z[i] = s / Lfac[i, i]
+    for k in range(nq):
+        s = tau[nq + k]
+        for i in range(n):
+            s -= J[i, k] * z[i]
+        Ne[k] = minv[k] * s
+    A = Ne[i5]
+    B = -qdd0[i5]
+    v = KP * (th5d - q[i5]) - KD * qd[i5]
+    u = (v + B) / A
+    return u, A, B
+
+
+@njit(cache=True)
+def feedback(q, qd, tau, minv, J, Lfac, qdd, lam):
+    """Add the linearising torque's effect to qdd and lam in place (see module doc)."""
+    nq = q.shape[0]
+    n = J.shape[0]
+    z = np.empty(n)
+    Ne = np.empty(nq)
+    u, A, B = io_terms(q, qd, tau, minv, J, Lfac, qdd, z, Ne)
+    for k in range(nq):
+        qdd[k] += u * Ne[k]
+    for i in range(n):
+        lam[i] -= u * z[i]
+    return math.isfinite(u)

@@ -1,0 +1,384 @@
+"""VCRW3 in the exact rigid-impact model: the 15-coordinate walker, its steps with the
+input energy, its limit cycle and Floquet multipliers, and the engine interface.
+
+The walker is VCRW2's four limbs plus body 4 = (x5, z5, theta5), the upper body,
+pinned to limb 1's centre: x5 - d5 sin th5 = x1, z5 - d5 cos th5 = z1 (a point
+constraint of the shared core: the hinge lies at r = d5 along the body's
+(-sin, -cos) axis). The torque u acts +u on limb 1 and -u on the upper body; it is
+computed inside the constrained dynamics of the current contact phase (control.py),
+so the hybrid walker (hybrid.walk: events, impacts, flags, failures) and its
+integrator are the same code as for VCRW1/2.
+
+Limit cycle. The torque acts on limb 1 alone and the upper body sits on frame 1, so
+the VCRW2 relabelling by one spoke (or two) does not map the VCRW3 equations onto
+themselves; the smallest relabelling that does is four spokes: every limb keeps its
+number and turns by pi (theta_i - pi, i = 1..4; theta5 unchanged), which swaps the
+A and B ends (1B -> 1A). The Poincare map is therefore taken over four steps, from
+just after the touchdown of 1A (rear 4B) to just after that of 1B (rear 4A). Reduced
+state on the section (11 numbers): z = (theta1..theta5, d, theta1'..theta5'), d = x
+of foot 1A minus x of foot 4B. Whether the four steps repeat in pairs (the paper's
+"period-2") is reported from the cycle's own steps (``Gait3.pair_difference``).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from . import control
+from .dynamics import System, accel
+from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
+from .hybrid import STEP_TIMEOUT, Options, walk
+from .params import Params
+from .records import Failure, GaitResult, Run, Step, Trajectory
+
+MODEL = "vcrw3"
+#: Body index of the upper body; coordinates of theta1 and theta5.
+UPPER = 4
+TH1, TH5 = 2, 14
+#: Section of the 4-step Poincare map: rear foot 4B (spoke 7), fore foot 1A (spoke 0).
+REAR, FORE = 7, 0
+#: Steps of the Poincare map (see the module docstring).
+MAP_STEPS = 4
+#: Integrator tolerances of the map and its differencing.
+CYCLE_RTOL, CYCLE_ATOL = 1e-11, 1e-13
+#: Sample interval for the energy integral [s]: the trapezoid rule between samples and
+#: the event instants (impacts, lift-offs) is then accurate to about 1e-6 of the energy.
+ENERGY_SAMPLE_DT = 2e-4
+#: Steps walked from the default start before Newton (a first guess).
+WARMUP_STEPS = 40
+NEWTON_TOL, NEWTON_MAX_IT = 1e-10, 15
+FD_STEP = 1e-6
+
+
+def build_system(p: Params) -> System:
+    """The VCRW3 walker with its controller for the shared core."""
+    nq = coordinate_count(MODEL)
+    mass = np.array([p.m] * 4 + [p.m5])
+    minv = np.empty(nq)
+    for b in range(4):
+        minv[3 * b:3 * b + 3] = (1 / p.m, 1 / p.m, 1 / p.inertia)
+    minv[12:15] = (1 / p.m5, 1 / p.m5, 1 / p.I5)
+    grav = np.array([p.g * math.sin(p.slope), -p.g * math.cos(p.slope)])
+    ns = len(SPRINGS)
+    sp_body = np.array([[spoke_limb(i), spoke_limb(j)] for i, j in SPRINGS], np.int64)
+    sp_r = np.array([[spoke_sign(i) * p.b, spoke_sign(j) * p.b] for i, j in SPRINGS])
+    tau = control.encode(nq, torque_direction(), p.KP, p.KD, p.theta5d, TH5)
+    sysa = (minv, mass, grav, sp_body, sp_r, np.full(ns, p.k), np.full(ns, p.c),
+            np.full(ns, p.L0), tau)
+    pin_body = np.array(list(FRAMES) + [(0, UPPER)], np.int64)
+    pin_r = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, p.d5]])
+    foot_body = np.array([spoke_limb(k) for k in range(8)], np.int64)
+    foot_r = np.array([spoke_sign(k) * p.L for k in range(8)])
+    return System(MODEL, nq, sysa, pin_body, pin_r, np.zeros((0, 2), np.int64),
+                  np.zeros(0), foot_body, foot_r)
+
+
+def torque_direction() -> np.ndarray:
+    """e: the generalized force of a unit torque, +1 on theta1, -1 on theta5."""
+    e = np.zeros(coordinate_count(MODEL))
+    e[TH1], e[TH5] = 1.0, -1.0
+    return e
+
+
+def _open_loop(sys: System, tau: np.ndarray) -> tuple:
+    return sys.sysa[:8] + (tau,)
+
+
+@njit(cache=True)
+def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
+    """A, B (columns 1, 2 of out) at each sample by two open-loop evaluations of the
+    constrained dynamics (tau = 0 and tau = e)."""
+    nq = q.shape[1]
+    qdd0 = np.empty(nq)
+    qdd1 = np.empty(nq)
+    for i in range(q.shape[0]):
+        nc = n_held[i]
+        cb = con_b[i, :nc + 3]
+        cr = con_r[i, :nc + 3]
+        cx = con_x[i, :nc + 3]
+        con = (cb, cr, cx, lb, lo)
+        n = 2 * (nc + 3)
+        lam = np.empty(n)
+        accel(q[i], qd[i], sysa0, con, qdd0, lam)
+        accel(q[i], qd[i], sysa1, con, qdd1, lam)
+        out[i, 1] = qdd1[14] - qdd0[14]
+        out[i, 2] = -qdd0[14]
+
+
+def io_coefficients(sys: System, p: Params, q, qd, ff) -> np.ndarray:
+    """(N, 3): u, A, B of theta5'' = A u - B at samples (q, qd, floor forces ff), the
+    contact set read from the forces (a foot with a nonzero force is held), A and B
+    from two open-loop evaluations of the constrained dynamics (tau = 0, tau = e)."""
+    q, qd = np.atleast_2d(q), np.atleast_2d(qd)
+    ff = np.asarray(ff).reshape(len(q), 8, 2)
+    N = len(q)
+    held = np.abs(ff).sum(axis=2) > 0
+    nc = held.sum(axis=1)
+    width = 2 + 3
+    cb = np.zeros((N, width, 2), np.int64)
+    cr = np.zeros((N, width, 2))
+    cx = np.zeros((N, width))
+    for i in range(N):
+        ks = np.flatnonzero(held[i])
+        rows = [(sys.foot_body[k], -1) for k in ks] + [tuple(b) for b in sys.pin_body]
+        cb[i, :len(rows)] = rows
+        cr[i, :len(ks), 0] = sys.foot_r[ks]
+        cr[i, len(ks):len(rows)] = sys.pin_r
+    e = torque_direction()
+    nq = sys.nq
+    s0 = _open_loop(sys, np.zeros(nq))
+    s1 = _open_loop(sys, e)
+    out = np.zeros((N, 3))
+    _io_series(np.ascontiguousarray(q), np.ascontiguousarray(qd), nc.astype(np.int64),
+               s0, s1, cb, cr, cx, sys.lock_body, sys.lock_off, out)
+    v = p.KP * (p.theta5d - q[:, TH5]) - p.KD * qd[:, TH5]
+    out[:, 0] = (v + out[:, 2]) / out[:, 1]
+    return out
+
+
+def input_power(sys: System, p: Params, q, qd, ff) -> tuple[np.ndarray, np.ndarray]:
+    """(u, |u (theta1' - theta5')|) at samples."""
+    u = io_coefficients(sys, p, q, qd, ff)[:, 0]
+    return u, np.abs(u * (qd[:, TH1] - qd[:, TH5]))
+
+
+def fill_energy(steps: list[Step], t: np.ndarray, power: np.ndarray) -> None:
+    """Step.energy_input = trapezoid integral of the power over each step [J]. Samples
+    at equal times (both sides of an impact) bound zero-width intervals."""
+    seg = 0.5 * (power[1:] + power[:-1]) * np.diff(t)
+    cum = np.concatenate(([0.0], np.cumsum(seg)))
+    for s in steps:
+        a = int(np.searchsorted(t, s.t0, side="left"))
+        b = int(np.searchsorted(t, s.t0 + s.T, side="right")) - 1
+        s.energy_input = float(cum[b] - cum[a])
+
+
+def specific_resistance(steps: list[Step], p: Params) -> float:
+    """SR = p / (M g V) over whole steps = sum(energy) / (M g sum(S))."""
+    return (sum(s.energy_input for s in steps)
+            / (p.total_mass(MODEL) * p.g * sum(s.S for s in steps)))
+
+
+# -- walking from the default start ---------------------------------------------------
+def run_walk(p: Params, duration: float, sample_dt: float = ENERGY_SAMPLE_DT,
+             opts: Options | None = None):
+    """(WalkResult with samples, System, u at the samples): walk from the default start,
+    every step's energy_input filled."""
+    sys = build_system(p)
+    opts = (opts or Options()).with_values(sample_dt=sample_dt)
+    q, qd = default_start(MODEL, p)
+    r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=duration, opts=opts,
+             record=True)
+    s = r.samples
+    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+    fill_energy(r.steps, s["t"], power)
+    return r, sys, u
+
+
+def simulate(p: Params, duration: float) -> Run:
+    """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u)."""
+    wall = time.perf_counter()
+    r, sys, u = run_walk(p, duration)
+    s = r.samples
+    from .dynamics import spring_series
+    ln, f = spring_series(sys, s["q"], s["qd"])
+    traj = Trajectory(MODEL, "reference", s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
+                      u, list(r.events))
+    return Run(MODEL, "reference", p.as_dict(MODEL), traj, r.steps, r.failure,
+               float(r.t), time.perf_counter() - wall)
+
+
+# -- the Poincare map over four steps -------------------------------------------------
+def section_state(p: Params, z) -> tuple[np.ndarray, np.ndarray]:
+    """Full post-impact state of reduced z: foot 4B at x = 0, foot 1A at x = d."""
+    th, d, w = np.asarray(z[0:5], float), float(z[5]), np.asarray(z[6:11], float)
+    L = p.L
+    q, qd = np.zeros(15), np.zeros(15)
+    g2 = -L * np.array([math.sin(th[3]), math.cos(th[3])])            # from foot 4B
+    v2 = L * w[3] * np.array([-math.cos(th[3]), math.sin(th[3])])
+    g1 = np.array([d + L * math.sin(th[0]), L * math.cos(th[0])])     # from foot 1A
+    v1 = L * w[0] * np.array([math.cos(th[0]), -math.sin(th[0])])
+    g5 = g1 + p.d5 * np.array([math.sin(th[4]), math.cos(th[4])])
+    v5 = v1 + p.d5 * w[4] * np.array([math.cos(th[4]), -math.sin(th[4])])
+    for b, (g, v) in enumerate((( g1, v1), (g2, v2), (g1, v1), (g2, v2), (g5, v5))):
+        q[3 * b:3 * b + 3] = (g[0], g[1], th[b])
+        qd[3 * b:3 * b + 3] = (v[0], v[1], w[b])
+    return q, qd
+
+
+def foot_x(sys: System, q, k: int) -> float:
+    b = sys.foot_body[k]
+    return float(q[3 * b] - sys.foot_r[k] * math.sin(q[3 * b + 2]))
+
+
+def reduce(sys: System, q, qd, fore: int) -> np.ndarray:
+    """Reduced state of a post-impact state whose fore foot is 1A (fore = 0) or 1B
+    (fore = 4: relabelled by four spokes, theta_i - pi for the limbs)."""
+    q = np.array(q, float)
+    rear = (fore - 1) % 8
+    d = foot_x(sys, q, fore) - foot_x(sys, q, rear)
+    th = q[2::3].copy()
+    if fore == 4:
+        th[:4] -= math.pi
+    th[:4] -= 2 * math.pi * math.floor((th[0] + math.pi) / (2 * math.pi))
+    return np.concatenate([th, [d], np.asarray(qd, float)[2::3]])
+
+
+@dataclass
+class MapValue:
+    z: np.ndarray | None
+    steps: list[Step]
+    failure: Failure | None
+
+
+def poincare(sys: System, p: Params, z, opts: Options | None = None) -> MapValue:
+    """P(z): four steps from the section state z, relabelled back onto the section."""
+    opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
+    q, qd = section_state(p, z)
+    r = walk(sys, p, q, qd, contacts=[(REAR, 0.0), (FORE, float(z[5]))], lead=FORE,
+             t_end=(MAP_STEPS + 1) * STEP_TIMEOUT, stop_after=MAP_STEPS, opts=opts,
+             open_step=True)
+    if r.failure is not None or len(r.touchdowns) < MAP_STEPS:
+        return MapValue(None, r.steps, r.failure or Failure(
+            "timeout", r.t, len(r.steps), (), "fewer than four steps"))
+    td = r.touchdowns[-1]
+    if td.fore != 4 or td.rear != 3:
+        return MapValue(None, r.steps, Failure(
+            "flight", td.t, len(r.steps), (), "the fourth step did not end with 1B landing "
+            "while 4A stood (off the Poincare section)"))
+    return MapValue(reduce(sys, td.q, td.qd, 4), r.steps, None)
+
+
+def _jacobian(sys, p, z, opts, central, f0=None):
+    m = len(z)
+    Jm = np.empty((m, m))
+    for j in range(m):
+        e = FD_STEP * max(1.0, abs(z[j]))
+        zp = z.copy()
+        zp[j] += e
+        vp = poincare(sys, p, zp, opts)
+        if vp.z is None:
+            return None
+        if central:
+            zm = z.copy()
+            zm[j] -= e
+            vm = poincare(sys, p, zm, opts)
+            if vm.z is None:
+                return None
+            Jm[:, j] = (vp.z - vm.z) / (2 * e)
+        else:
+            Jm[:, j] = (vp.z - f0) / e
+    return Jm
+
+
+@dataclass
+class Cycle3:
+    """A fixed point of the 4-step map (see the module docstring)."""
+
+    converged: bool
+    z: np.ndarray | None = None
+    multipliers: np.ndarray | None = None
+    steps: list[Step] = field(default_factory=list)
+    residual: float = math.inf
+    iterations: int = 0
+    failure: Failure | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def floquet_max(self) -> float | None:
+        return None if self.multipliers is None else float(np.max(np.abs(self.multipliers)))
+
+    @property
+    def stable(self) -> bool:
+        return self.converged and self.floquet_max is not None and self.floquet_max < 1.0
+
+
+def warmup(p: Params, steps: int = WARMUP_STEPS, opts: Options | None = None):
+    """Walk from the default start; (last section state reached, WalkResult)."""
+    sys = build_system(p)
+    opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
+    q, qd = default_start(MODEL, p)
+    r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,
+             t_end=(steps + 2) * STEP_TIMEOUT, stop_after=steps, opts=opts)
+    zs = [reduce(sys, td.q, td.qd, td.fore) for td in r.touchdowns
+          if td.fore in (0, 4) and td.rear == (td.fore - 1) % 8]
+    return (zs[-1] if zs else None), r
+
+
+def find_cycle(p: Params, z0=None, multipliers: bool = True,
+               opts: Options | None = None) -> Cycle3:
+    """Newton on P(z) = z from z0 (default: the state after WARMUP_STEPS steps from the
+    default start), with the Floquet multipliers from a central-difference Jacobian."""
+    sys = build_system(p)
+    opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
+    if z0 is None:
+        z0, r = warmup(p, opts=opts)
+        if z0 is None or r.failure is not None:
+            return Cycle3(False, failure=r.failure, steps=r.steps,
+                          notes=["the walk from the default start failed during the "
+                                 "warm-up"])
+    z = np.array(z0, float)
+    eye = np.eye(len(z))
+    v = poincare(sys, p, z, opts)
+    res = math.inf
+    for it in range(NEWTON_MAX_IT + 1):
+        if v.z is None:
+            return Cycle3(False, z, failure=v.failure, steps=v.steps, iterations=it,
+                          notes=[f"the map failed at Newton iteration {it}"])
+        F = v.z - z
+        res = float(np.max(np.abs(F)))
+        if res < NEWTON_TOL:
+            break
+        if it == NEWTON_MAX_IT:
+            return Cycle3(False, z, residual=res, iterations=it,
+                          notes=[f"no convergence in {it} iterations (residual {res:.3g})"])
+        Jm = _jacobian(sys, p, z, opts, central=False, f0=v.z)
+        if Jm is None:
+            return Cycle3(False, z, residual=res, iterations=it,
+                          notes=["the map failed near the iterate"])
+        dz = np.linalg.solve(Jm - eye, -F)
+        alpha = 1.0
+        for _ in range(6):
+            zt = z + alpha * dz
+            vt = poincare(sys, p, zt, opts)
+            if vt.z is not None and np.max(np.abs(vt.z - zt)) < res:
+                break
+            alpha *= 0.5
+        z, v = zt, vt
+    cyc = Cycle3(True, z, residual=res, iterations=it, steps=v.steps)
+    if multipliers:
+        Jm = _jacobian(sys, p, z, opts, central=True)
+        if Jm is None:
+            cyc.notes.append("the map failed while differencing at the fixed point")
+        else:
+            ev = np.linalg.eigvals(Jm)
+            cyc.multipliers = ev[np.argsort(-np.abs(ev))]
+    return cyc
+
+
+def cycle_steps(p: Params, z, sample_dt: float = ENERGY_SAMPLE_DT) -> tuple[list[Step], dict]:
+    """The cycle's four steps with energy_input, walked once more with samples."""
+    sys = build_system(p)
+    q, qd = section_state(p, z)
+    opts = Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL, sample_dt=sample_dt)
+    r = walk(sys, p, q, qd, contacts=[(REAR, 0.0), (FORE, float(z[5]))], lead=FORE,
+             t_end=(MAP_STEPS + 1) * STEP_TIMEOUT, stop_after=MAP_STEPS, opts=opts,
+             open_step=True, record=True)
+    s = r.samples
+    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+    fill_energy(r.steps, s["t"], power)
+    return r.steps, dict(s, u=u)
+
+
+def pair_difference(steps: list[Step]) -> float:
+    """Largest relative difference of T and S between steps i and i + 2 of a 4-step
+    cycle: zero would mean the descriptors repeat every two steps."""
+    d = 0.0
+    for a, b in ((0, 2), (1, 3)):
+        d = max(d, abs(steps[a].T - steps[b].T) / steps[a].T,
+                abs(steps[a].S - steps[b].S) / abs(steps[a].S))
+    return d
