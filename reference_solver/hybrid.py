@@ -26,8 +26,8 @@ Friction near lift-off: the tangential force of the rear foot does not vanish wi
 its normal force, so |lambda_x / lambda_z| diverges in the last instants of every
 double support. The exact model holds the foot (no slip) until lambda_z = 0; the slip
 check, and the reported peak friction ratio, count only while the foot's normal force
-exceeds ``SLIP_CHECK_MIN_NORMAL_FRACTION`` of the walker's weight (default 2 %, about
-0.8 N for Table I), so the divergence of the final instants is left out. A
+exceeds ``SLIP_CHECK_MIN_NORMAL_FRACTION`` of the walker's weight (default 10 %,
+3.9 N for Table I), so the divergence of the final instants is left out. A
 finite-friction engine will show a short slide there instead.
 
 Lift-off (the paper's reading): at lambda_z = 0 the foot is released in both
@@ -58,7 +58,7 @@ from .records import Event, Failure, Step
 
 #: Slip is checked (and the friction ratio reported) only while a foot's normal force
 #: exceeds this fraction of the walker's weight: see the module docstring.
-SLIP_CHECK_MIN_NORMAL_FRACTION = 0.02
+SLIP_CHECK_MIN_NORMAL_FRACTION = 0.10
 #: Relative and absolute local error tolerances of the DOP853 integrator.
 RTOL, ATOL = 1e-10, 1e-12
 #: Sample interval of recorded trajectories [s].
@@ -157,8 +157,8 @@ def _shift(q, dx):
 
 
 def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
-         stop_after=None, opts: Options | None = None, record=False,
-         open_step=False) -> WalkResult:
+         stop_after=None, count_from=-math.inf, opts: Options | None = None,
+         record=False, open_step=False) -> WalkResult:
     """Follow the hybrid dynamics from (t0, q, qd).
 
     contacts: list of (spoke, floor x) held at the start, rear first; lead: the spoke
@@ -171,7 +171,7 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
     opts = opts or Options()
     w = _Walker(sys, p, opts, record, t_end)
     return w.run(t0, np.array(q, float), np.array(qd, float), contacts, lead,
-                 stop_after, open_step)
+                 stop_after, open_step, count_from)
 
 
 class _Walker:
@@ -266,7 +266,7 @@ class _Walker:
                 self.step_flag("flight", k)
 
     # -- the main loop ----------------------------------------------------------------
-    def run(self, t0, q, qd, contacts, lead, stop_after, open_step):
+    def run(self, t0, q, qd, contacts, lead, stop_after, open_step, count_from):
         sys, opts = self.sys, self.opts
         self.t, self.q, self.qd = t0, q, qd
         self.contacts = [(int(k), float(x)) for k, x in contacts]
@@ -336,7 +336,7 @@ class _Walker:
                 break
             if self.advanced:
                 self.advanced = False
-                advances += 1
+                advances += self.t >= count_from
                 if stop_after is not None and advances >= stop_after:
                     break
             self.resolve()

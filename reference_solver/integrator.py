@@ -41,7 +41,9 @@ G_FOOT = 0      # 0..7: height z of each foot not in contact (touchdown)
 G_NORMAL = 8    # 8, 9: normal force lambda_z of contact 0, 1 (lift-off)
 G_SLIP = 10     # 10, 11: mu lambda_z - |lambda_x| of contact 0, 1 while checked
 G_SPIN = 12     # rotation rate of the lead limb (the wheel stopping)
-G_SPRING = 13   # 13..: spring length minus the collapse length
+G_CHECK = 13    # 13, 14: lambda_z - slip check threshold of contact 0, 1 (not terminal:
+#                 where the friction ratio is largest inside the checked region)
+G_SPRING = 15   # 15..: spring length minus the collapse length
 
 # Status codes of run_phase.
 ST_END, ST_EVENT, ST_SMALL_STEP, ST_NONFINITE, ST_PENETRATION, ST_MAX_STEPS, ST_BUFFER = range(7)
@@ -76,11 +78,13 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
     for i in range(2):
         g[G_NORMAL + i] = 1.0
         g[G_SLIP + i] = 1.0
+        g[G_CHECK + i] = 1.0
     for i in range(nc):
         lx, lz = lam[2 * i], lam[2 * i + 1]
         g[G_NORMAL + i] = lz
-        if lz > fmin:
-            g[G_SLIP + i] = mu * lz - abs(lx)
+        g[G_CHECK + i] = lz - fmin
+        # <= 0 exactly when the ratio exceeds mu while lz is at least the threshold
+        g[G_SLIP + i] = max(mu * lz - abs(lx), fmin - lz)
     g[G_SPIN] = y[nq + 3 * lead_body + 2] if lead_body >= 0 else 1.0
     sp_body, sp_r = sysa[3], sysa[4]
     for j in range(sp_body.shape[0]):
@@ -90,6 +94,55 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
         dz = (y[3 * a + 1] - ra * math.cos(y[3 * a + 2]) - y[3 * b + 1]
               + rb * math.cos(y[3 * b + 2]))
         g[G_SPRING + j] = math.sqrt(dx * dx + dz * dz) - lmin
+
+
+@njit(cache=True)
+def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, foot_r,
+            lead_body, gpar, ytmp, fscr, lam_tmp, g_tmp):
+    """Bracket the zero of guard gi in [a, b] (ga > 0 >= gb) on the dense output of the
+    step from (t, y) (Illinois regula falsi); returns (a, b, rhs calls), b on the <= 0
+    side."""
+    side = 0
+    nf = 0
+    for it in range(200):
+        if b - a <= 4e-16 * max(1.0, abs(b)) + 1e-15:
+            break
+        c = b - fb * (b - a) / (fb - fa)
+        if not (c > a and c < b):
+            c = 0.5 * (a + b)
+        _dense(F, y, t, h, c, ytmp)
+        if gi >= G_NORMAL:
+            _rhs(ytmp, nq, sysa, con, fscr, lam_tmp)
+            nf += 1
+        _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
+                gpar, g_tmp)
+        fc = g_tmp[gi]
+        if fc > 0.0:
+            if side == -1:
+                fb *= 0.5
+            a, fa = c, fc
+            side = -1
+        else:
+            if side == 1:
+                fa *= 0.5
+            b, fb = c, fc
+            side = 1
+            if fc == 0.0:
+                break
+    return a, b, nf
+
+
+@njit(cache=True)
+def _vertex(t0, t1, t2, f0, f1, f2):
+    """Largest value of the parabola through three points (f1 if degenerate)."""
+    d1 = (f1 - f0) / (t1 - t0) if t1 > t0 else 0.0
+    d2 = (f2 - f1) / (t2 - t1) if t2 > t1 else 0.0
+    c2 = (d2 - d1) / (t2 - t0) if t2 > t0 else 0.0
+    if c2 >= 0.0 or t1 <= t0:
+        return f1
+    # f(t) = f1 + b (t - t1) + c2 (t - t1)^2 with b the slope at t1
+    b = d1 + c2 * (t1 - t0)
+    return f1 - b * b / (4.0 * c2)
 
 
 @njit(cache=True)
@@ -167,10 +220,16 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     for gi in range(ng):
         if g_old[gi] > (gpar[4] if gi < G_NORMAL else 0.0):
             armed[gi] = True
-        elif gi >= G_NORMAL:      # a force, spin or length guard violated at the start
+        elif gi >= G_NORMAL and not (gi == G_CHECK or gi == G_CHECK + 1):
+            # a force, spin or length guard violated at the start
             return (ST_EVENT, gi, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
                     n_acc, n_rej, n_fev, drift, dip)
 
+    hist_t = np.array([t0, t0])
+    hist_n = np.zeros((2, 2))
+    for i in range(nc):
+        hist_n[i, 0] = lam[2 * i + 1]
+        hist_n[i, 1] = lam[2 * i + 1]
     t = t0
     h_abs = h0
     while True:
@@ -278,41 +337,48 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     F[3 + i, k] = h * acc
         t_ev = np.inf
         g_ev = -1
+        pend_r = 0.0
+        pend_t = np.inf
         if fired:
             for gi in range(ng):
                 if not (armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0):
                     continue
-                a, b = t, t_new
-                fa, fb = g_old[gi], g_new[gi]
-                side = 0
-                for it in range(200):
-                    if b - a <= 4e-16 * max(1.0, abs(b)) + 1e-15:
-                        break
-                    c = b - fb * (b - a) / (fb - fa)
-                    if not (c > a and c < b):
-                        c = 0.5 * (a + b)
-                    _dense(F, y, t, h, c, ytmp)
-                    if gi >= G_NORMAL:
-                        _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp)
-                        n_fev += 1
-                    _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
-                            lead_body, gpar, g_tmp)
-                    fc = g_tmp[gi]
-                    if fc > 0.0:
-                        if side == -1:
-                            fb *= 0.5
-                        a, fa = c, fc
-                        side = -1
-                    else:
-                        if side == 1:
-                            fa *= 0.5
-                        b, fb = c, fc
-                        side = 1
-                        if fc == 0.0:
-                            break
-                if b < t_ev:
-                    t_ev = b
-                    g_ev = gi
+                a, b, nf = _locate(gi, t, t, t_new, g_old[gi], g_new[gi], F, y, h, nq, sysa,
+                                   con, nc, cspk, foot_body, foot_r, lead_body, gpar,
+                                   ytmp, y_ev, lam_tmp, g_tmp)
+                n_fev += nf
+                if gi != G_CHECK and gi != G_CHECK + 1:
+                    if b < t_ev:
+                        t_ev = b
+                        g_ev = gi
+                    continue
+                # lambda_z reached the slip check threshold from above: the friction
+                # ratio there is the largest inside the checked region
+                i = gi - G_CHECK
+                _dense(F, y, t, h, a, ytmp)
+                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp)
+                _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
+                        lead_body, gpar, g_tmp)
+                n_fev += 1
+                if a >= t_ev or lam_tmp[2 * i + 1] <= 0.0:
+                    continue
+                ratio = abs(lam_tmp[2 * i]) / lam_tmp[2 * i + 1]
+                gs = G_SLIP + i
+                if ratio <= gpar[0]:
+                    pend_r = max(pend_r, ratio)
+                    pend_t = min(pend_t, a)
+                elif g_old[gs] > 0.0 and g_tmp[gs] <= 0.0:
+                    # the slip margin crossed zero inside this step: locate it
+                    a2, b2, nf = _locate(gs, t, t, a, g_old[gs], g_tmp[gs], F, y, h, nq, sysa,
+                                         con, nc, cspk, foot_body, foot_r, lead_body,
+                                         gpar, ytmp, y_ev, lam_tmp, g_tmp)
+                    n_fev += nf
+                    if b2 < t_ev:
+                        t_ev = b2
+                        g_ev = gs
+                elif a < t_ev:
+                    t_ev = a
+                    g_ev = gs
         if sampling:
             while True:
                 ts = k_sample * sample_dt
@@ -331,6 +397,8 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     s_lam[s_idx, k] = lam_tmp[k] if k < 2 * nc else 0.0
                 s_idx += 1
                 k_sample += 1
+        if pend_t < t_ev:
+            peak_r = max(peak_r, pend_r)
         if g_ev >= 0:
             _dense(F, y, t, h, t_ev, y_ev)
             project(y_ev[:nq], y_ev[nq:], con, minv)
@@ -341,6 +409,15 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
             peak_n = max(peak_n, lz)
             if lz > fmin:
                 peak_r = max(peak_r, abs(lam_new[2 * i]) / lz)
+            # a local maximum of lambda_z between steps: the vertex of the parabola
+            # through the last three step values
+            if n_acc >= 2 and hist_n[i, 1] >= hist_n[i, 0] and hist_n[i, 1] >= lz:
+                peak_n = max(peak_n, _vertex(hist_t[0], hist_t[1], t_new,
+                                             hist_n[i, 0], hist_n[i, 1], lz))
+            hist_n[i, 0] = hist_n[i, 1]
+            hist_n[i, 1] = lz
+        hist_t[0] = hist_t[1]
+        hist_t[1] = t_new
         for k in range(8):
             if not armed[G_FOOT + k]:
                 dip = max(dip, -g_new[G_FOOT + k])
@@ -349,6 +426,9 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                             s_idx, peak_n, peak_r, n_acc, n_rej, n_fev, drift, dip)
                 if g_new[G_FOOT + k] > gpar[4]:
                     armed[G_FOOT + k] = True
+        for gi in range(G_CHECK, G_CHECK + 2):
+            if g_new[gi] > 0.0:
+                armed[gi] = True
         drift = max(drift, project(y_new[:nq], y_new[nq:], con, minv))
         t = t_new
         for k in range(n):

@@ -1,0 +1,118 @@
+"""Continuation of the limit cycle in any Params field, and the gait's edges along it.
+
+    results, edges = follow("vcrw2", make_params("vcrw2"), "slope", [0.06, 0.08, 0.1])
+
+Each value starts Newton (``cycle.find_cycle``) from the fixed point converged at the
+previous value (same period); if that fails it retries from the default start. One
+GaitResult per value comes back (method "cycle"; ``failure`` set where no cycle was
+found, with the reason of the failed walk or of Newton). Between two neighbours
+
+* one with a cycle and one without -> an Edge of kind ``exists_until``;
+* both with cycles, max |Floquet multiplier| on both sides of 1 -> kind ``stability``;
+
+each located by bisection (Newton always starting from the nearest converged state on
+the existing side) to ``tol`` (default: the neighbours' spacing / 2**8).
+Edge.side says on which side of Edge.value the gait exists ("exists_until") or is
+stable ("stability"): "below" (for smaller values) or "above".
+Values are used in the order given; sweeps pass them sorted.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cycle import Cycle, find_cycle
+from .engine import gait_from_cycle
+from .params import Params
+from .records import Failure, GaitResult
+
+#: Bisection halvings between two neighbours when no tolerance is given.
+BISECTIONS = 8
+
+
+@dataclass
+class Edge:
+    name: str      # the Params field followed
+    value: float   # where the edge lies (the last value on the existing/stable side)
+    kind: str      # "exists_until" | "stability"
+    side: str      # "below" | "above": where the gait exists / is stable
+    detail: str    # what happens beyond, with numbers
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "value": self.value, "kind": self.kind,
+                "side": self.side, "detail": self.detail}
+
+
+def _solve(model, p, seed: Cycle | None) -> Cycle:
+    try:
+        if seed is not None and seed.converged:
+            c = find_cycle(model, p, z0=seed.z, period=seed.period)
+            if c.converged:
+                return c
+        return find_cycle(model, p)
+    except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
+        return Cycle(model, False, 1, failure=Failure("numerical", 0.0, 0, (),
+                                                      f"{type(e).__name__}: {e}"))
+
+
+def _stable(c: Cycle) -> bool:
+    return c.floquet_max is not None and c.floquet_max < 1.0
+
+
+def follow(model: str, base: Params, name: str, values: list[float], tol: float | None = None
+           ) -> tuple[list[GaitResult], list[Edge]]:
+    """Limit cycles of ``model`` at base with ``name`` set to each of ``values``, and
+    the edges (existence, stability) between them. See the module docstring."""
+    results: list[GaitResult] = []
+    cycles: list[Cycle] = []
+    prev = None
+    for v in values:
+        t0 = time.perf_counter()
+        p = base.with_values(**{name: v})
+        c = _solve(model, p, prev)
+        results.append(gait_from_cycle(model, p, c, time.perf_counter() - t0))
+        cycles.append(c)
+        if c.converged:
+            prev = c
+    edges = []
+    for i in range(len(values) - 1):
+        a, b = cycles[i], cycles[i + 1]
+        va, vb = values[i], values[i + 1]
+        step_tol = tol if tol is not None else abs(vb - va) / 2 ** BISECTIONS
+        if a.converged != b.converged:
+            good, bad = (a, b) if a.converged else (b, a)
+            vg, vbad = (va, vb) if a.converged else (vb, va)
+            edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
+                                 lambda c: c.converged, "exists_until"))
+        elif a.converged and _stable(a) != _stable(b):
+            good, vg, vbad = (a, va, vb) if _stable(a) else (b, vb, va)
+            edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
+                                 lambda c: c.converged and _stable(c), "stability"))
+    return results, edges
+
+
+def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind) -> Edge:
+    bad_c = None
+    while abs(vb - vg) > tol:
+        vm = 0.5 * (vg + vb)
+        c = _solve(model, base.with_values(**{name: vm}), good)
+        if ok(c):
+            good, vg = c, vm
+        else:
+            bad_c, vb = c, vm
+    side = "below" if vg < vb else "above"
+    if kind == "exists_until":
+        why = "no limit cycle"
+        if bad_c is not None and bad_c.failure is not None:
+            why += f" ({bad_c.failure.reason}: {bad_c.failure.detail})"
+        detail = (f"{name} = {vg:.6g}: cycle with max |multiplier| "
+                  f"{good.floquet_max:.4g}; {name} = {vb:.6g}: {why}")
+    else:
+        fm = None if bad_c is None else bad_c.floquet_max
+        detail = (f"max |Floquet multiplier| {good.floquet_max:.4g} at {name} = {vg:.6g}, "
+                  f"{'-' if fm is None else f'{fm:.4g}'} at {name} = {vb:.6g}")
+    value = vg if not math.isnan(vg) else vb
+    return Edge(name, float(value), kind, side, detail)

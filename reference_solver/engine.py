@@ -1,0 +1,115 @@
+"""Engine interface of the exact rigid-impact solver (docs/CONTRIBUTING_HELPERS.md).
+
+    gait(model, p, method) -> GaitResult     method "cycle" | "simulate"
+    simulate(model, p, duration) -> Run      Run.trajectory filled
+
+"cycle" finds the limit cycle by Newton on the Poincare map (``cycle.find_cycle``)
+and reports its steps (one per step of the period) and Floquet multipliers;
+"simulate" walks ``PAPER_SETTLE_TIME`` from the default start and averages the
+``PAPER_MEAN_STEPS`` steps that start after it, as the paper does. A walker that
+fails gives a result with ``failure`` set, never an exception (VCRW3 is not
+implemented yet: NotImplementedError).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .cycle import Cycle, find_cycle, reduced_names
+from .dynamics import build_system, spring_series
+from .geometry import default_start
+from .hybrid import STEP_TIMEOUT, Options, walk
+from .params import Params
+from .records import Failure, GaitResult, Run, Trajectory
+
+ENGINE = "reference"
+#: The paper's averaging: 20 steps after 100 s of walking (Section III-B).
+PAPER_SETTLE_TIME, PAPER_MEAN_STEPS = 100.0, 20
+
+
+def _numerical(e: Exception) -> Failure:
+    return Failure("numerical", 0.0, 0, (), f"{type(e).__name__}: {e}")
+
+
+def _period_of(steps, tol=1e-7) -> int:
+    """Smallest n in (1, 2, 4) with T_k = T_{k-n} for all steps (relative tol)."""
+    Ts = np.array([s.T for s in steps])
+    for n in (1, 2, 4):
+        if len(Ts) > n and np.all(np.abs(Ts[n:] - Ts[:-n]) <= tol * Ts[n:]):
+            return n
+    return 0
+
+
+def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float) -> GaitResult:
+    """A GaitResult (method "cycle") from a ``cycle.Cycle``."""
+    res = GaitResult(model, ENGINE, "cycle", p.as_dict(model), [], wall_time_s=wall_time_s)
+    res.notes += c.notes
+    res.period = c.period
+    if not c.converged:
+        res.failure = c.failure
+        return res
+    res.steps = c.steps
+    if c.multipliers is not None:
+        res.multipliers = [complex(m) for m in c.multipliers]
+    res.notes.append(
+        f"fixed point of the {c.period}-step Poincare map, |P(z) - z| = {c.residual:.2g} "
+        f"after {c.iterations} Newton iteration(s); z = ("
+        + ", ".join(f"{n}={v:.6g}" for n, v in zip(reduced_names(model), c.z)) + ")")
+    return res
+
+
+def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None) -> GaitResult:
+    """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate")."""
+    if method not in ("cycle", "simulate"):
+        raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
+    if model == "vcrw3":
+        raise NotImplementedError("the reference solver does not model VCRW3 yet")
+    t0 = time.perf_counter()
+    res = GaitResult(model, ENGINE, method, p.as_dict(model), [])
+    try:
+        if method == "cycle":
+            res = gait_from_cycle(model, p, find_cycle(model, p, opts=opts), 0.0)
+        else:
+            sys = build_system(model, p)
+            q, qd = default_start(model, p)
+            r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,
+                     t_end=PAPER_SETTLE_TIME + (PAPER_MEAN_STEPS + 2) * STEP_TIMEOUT,
+                     stop_after=PAPER_MEAN_STEPS + 1, count_from=PAPER_SETTLE_TIME,
+                     opts=opts)
+            res.steps = [s for s in r.steps if s.t0 >= PAPER_SETTLE_TIME][:PAPER_MEAN_STEPS]
+            res.failure = r.failure
+            if r.failure is None:
+                res.period = _period_of(res.steps) or 1
+                res.notes.append(f"mean of the {len(res.steps)} steps after "
+                                 f"{PAPER_SETTLE_TIME:g} s from the default start")
+    except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
+        res.failure = _numerical(e)
+    res.wall_time_s = time.perf_counter() - t0
+    return res
+
+
+def simulate(model: str, p: Params, duration: float, opts: Options | None = None) -> Run:
+    """Walk ``duration`` seconds from the default start, sampling the trajectory.
+
+    Samples every ``Options.sample_dt`` (2 ms) plus the event instants (an impact
+    appears twice at one time: before and after). foot_force[:, k] is the floor's
+    force (lambda_x, lambda_z) on spoke k in ring order, zero off the floor.
+    """
+    if model == "vcrw3":
+        raise NotImplementedError("the reference solver does not model VCRW3 yet")
+    t0 = time.perf_counter()
+    sys = build_system(model, p)
+    q, qd = default_start(model, p)
+    try:
+        r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=float(duration),
+                 opts=opts, record=True)
+    except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
+        return Run(model, ENGINE, p.as_dict(model), None, [], _numerical(e), 0.0,
+                   time.perf_counter() - t0)
+    s = r.samples
+    ln, f = spring_series(sys, s["q"], s["qd"])
+    traj = Trajectory(model, ENGINE, s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
+                      None, r.events)
+    return Run(model, ENGINE, p.as_dict(model), traj, r.steps, r.failure, float(r.t),
+               time.perf_counter() - t0)
