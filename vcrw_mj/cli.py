@@ -39,8 +39,21 @@ def engine_module(name: str):
 
 
 def params_from_args(args):
-    values = dict(parse_assignment(s) for s in (args.set or []))
+    from .contact import is_setting
+    values = dict(parse_assignment(s) for s in (args.set or []) if not is_setting(s))
     return make_params(args.model, preset=args.preset, slope=args.slope, **values)
+
+
+def contact_from_args(args) -> dict:
+    """MuJoCo contact settings given with --set (vcrw_mj.contact), as engine keywords."""
+    from .contact import from_assignments
+    c = from_assignments(args.set or [])
+    if c is None:
+        return {}
+    if args.engine != "mujoco":
+        raise InputError(f"contact settings ({c.version.partition('+')[2]}) apply only to "
+                         "--engine mujoco")
+    return {"contact": c}
 
 
 def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "reference"):
@@ -106,7 +119,7 @@ def cmd_gait(args) -> int:
     method = args.method or ("cycle" if args.engine == "reference" else "simulate")
     if method == "cycle" and args.engine != "reference":
         raise InputError("--method cycle needs --engine reference (MuJoCo has no Poincare map)")
-    result = engine_module(args.engine).gait(args.model, p, method)
+    result = engine_module(args.engine).gait(args.model, p, method, **contact_from_args(args))
     if args.json:
         print(json.dumps(result.to_json()))
     else:
@@ -123,7 +136,8 @@ def cmd_simulate(args) -> int:
     for path in (args.log, args.video):
         if path:
             check_writable(path)
-    run = engine_module(args.engine).simulate(args.model, p, args.duration)
+    run = engine_module(args.engine).simulate(args.model, p, args.duration,
+                                              **contact_from_args(args))
     if args.log:
         from .mcap_log import write_run
         write_run(run, args.log)

@@ -119,3 +119,15 @@ def parse_setting(text: str) -> tuple[str, object]:
         return name, float(value)
     except ValueError:
         raise ParameterError(f"contact setting {name}: {value!r} is not a number") from None
+
+
+def is_setting(assignment: str) -> bool:
+    """Whether a ``--set NAME=VALUE`` names a contact setting rather than a parameter."""
+    name = assignment.partition("=")[0].strip()
+    return name in {f.name for f in fields(ContactSettings)} - {"version"}
+
+
+def from_assignments(assignments: list[str]) -> ContactSettings | None:
+    """DEFAULT changed by the contact settings among ``--set`` values (None if none)."""
+    mine = [parse_setting(a) for a in assignments if is_setting(a)]
+    return DEFAULT.with_values(**dict(mine)) if mine else None
