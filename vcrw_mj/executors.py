@@ -32,7 +32,7 @@ def available_cores() -> int:
 
 
 class SerialExecutor:
-    """Tasks one after another in this process (jobs = 1, or engines that thread)."""
+    """Tasks one after another in this process (jobs = 1)."""
 
     def map_unordered(self, fn: Callable, tasks: Iterable) -> Iterator:
         for task in tasks:
@@ -110,12 +110,11 @@ class DaskExecutor:
             self.cluster.close()
 
 
-def make_executor(kind: str, jobs: int, in_process: bool = False,
-                  address: str | None = None):
-    """``local``: this process when jobs is 1 or the engine threads itself
-    (``in_process``), else a process pool; ``dask``: a Dask cluster."""
+def make_executor(kind: str, jobs: int, address: str | None = None):
+    """``local``: this process when jobs is 1, else a pool of ``jobs`` processes;
+    ``dask``: a Dask cluster."""
     if kind == "dask":
         return DaskExecutor(jobs, address)
-    if in_process or jobs == 1:
+    if jobs == 1:
         return SerialExecutor()
     return ProcessExecutor(jobs)

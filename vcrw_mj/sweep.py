@@ -10,7 +10,7 @@ The two engines are used the way each is best at:
   continuation of the limit cycle, which also locates where the gait stops existing or
   loses stability (the edges, written to FILE.edges.csv);
 - mujoco: the paper's method, 100 s from the default start and the mean of the 20 steps
-  after, in batches through MuJoCo's threaded rollout (``gait_batch``).
+  after, in small batches through ``gait_batch`` (MuJoCo's rollout), one per core.
 
 Rows go to the CSV as each task returns; re-running the same command skips the points
 already there. Parquet (rows and edges) is rebuilt from the CSV on resume and at the end,
@@ -35,11 +35,11 @@ from .executors import ExecutorError, available_cores, make_executor
 METHODS = {"reference": "cycle", "mujoco": "simulate"}
 #: Models that walk passively down a slope; the others sweep at their preset's slope.
 PASSIVE_MODELS = ("vcrw1", "vcrw2")
-#: MuJoCo points per gait_batch call and thread: small batches stream rows often,
-#: two per thread keep every thread busy when some points fail early.
-MUJOCO_BATCH_PER_THREAD = 2
-#: MuJoCo points per Dask task (each task one thread on its worker).
-DASK_MUJOCO_BATCH = 2
+#: MuJoCo points per task (one gait_batch call on one thread). Tasks run on a pool of
+#: --jobs processes: on 2 cores that measured 1.8x over one core, against 1.5x for
+#: one process whose gait_batch runs 2 MuJoCo threads (its event tracking is Python,
+#: serial between rollout chunks). Small batches stream rows often.
+MUJOCO_BATCH = 2
 
 
 # -- the grid ------------------------------------------------------------------------
@@ -148,7 +148,7 @@ class CurveTask:
 
 @dataclass(frozen=True)
 class BatchTask:
-    """MuJoCo: independent points, one threaded rollout of ``nthread`` threads."""
+    """MuJoCo: independent points, one rollout on ``nthread`` MuJoCo threads."""
     model: str
     points: tuple
     nthread: int
@@ -186,7 +186,7 @@ def execute(task) -> dict:
     return {"rows": rows, "edges": edges}
 
 
-def make_tasks(plan: Plan, done: set, executor: str, jobs: int) -> list:
+def make_tasks(plan: Plan, done: set) -> list:
     """Tasks for the points not in ``done``. A reference curve with any point missing
     is followed again whole (continuation needs its neighbours); its rows already
     written are not written twice."""
@@ -200,10 +200,8 @@ def make_tasks(plan: Plan, done: set, executor: str, jobs: int) -> list:
                                        ENGINE_CALLS["reference"]))
         return tasks
     todo = [p for p in plan.points() if plan.key(p) not in done]
-    size, nthread = ((DASK_MUJOCO_BATCH, 1) if executor == "dask"
-                     else (MUJOCO_BATCH_PER_THREAD * jobs, jobs))
-    return [BatchTask(plan.model, tuple(todo[i:i + size]), nthread, ENGINE_CALLS["mujoco"])
-            for i in range(0, len(todo), size)]
+    return [BatchTask(plan.model, tuple(todo[i:i + MUJOCO_BATCH]), 1, ENGINE_CALLS["mujoco"])
+            for i in range(0, len(todo), MUJOCO_BATCH)]
 
 
 # -- output paths and the command ----------------------------------------------------
@@ -256,14 +254,13 @@ def main(args) -> int:
     status = {store.point_key(plan.model, plan.engine, r): r["status"] for r in existing}
     done = set(status)
     failed = sum(1 for k, s in status.items() if k in planned and s != "walking")
-    tasks = make_tasks(plan, done, args.executor, jobs)
+    tasks = make_tasks(plan, done)
     if existing:
         store.write_parquet(rows_t, paths.parquet)
     rows_t.open()
     edges_t.open(fresh=not existing)
     try:
-        executor = make_executor(args.executor, jobs, in_process=plan.engine == "mujoco",
-                                 address=args.scheduler)
+        executor = make_executor(args.executor, jobs, address=args.scheduler)
     except ExecutorError as e:
         rows_t.close(), edges_t.close()
         raise InputError(str(e)) from None
