@@ -1,0 +1,120 @@
+"""The hybrid walker: energy in continuous phases, impacts, drift, failures, flags."""
+import numpy as np
+import pytest
+
+from reference_solver import engine
+from reference_solver.cycle import find_cycle, section_state
+from reference_solver.dynamics import apply_impact, build_system, mechanical_energy
+from reference_solver.geometry import default_start, feet
+from reference_solver.hybrid import Options, walk
+from reference_solver.params import make_params
+from reference_solver.records import FAILURE_REASONS, STEP_FLAGS
+
+TIGHT = Options(rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+def test_energy_is_conserved_without_dampers_in_single_and_double_support(model):
+    p = make_params(model, c=0.0)
+    sys = build_system(model, p)
+    q, qd = default_start(model, p)
+    # single support on 1A until before the first touchdown (about 0.15 s with c = 0)
+    r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=0.12, opts=TIGHT, record=True)
+    assert r.failure is None and not r.touchdowns
+    e = [mechanical_energy(sys, a, b) for a, b in zip(r.samples["q"], r.samples["qd"])]
+    assert np.ptp(e) / abs(e[0]) < 1e-9
+    # double support on 1A and 2A from a touchdown state, shorter than the DLS
+    c = find_cycle(model, make_params(model))
+    q, qd = section_state(model, p, c.z)
+    r = walk(sys, p, q, qd, contacts=[(0, 0.0), (1, float(c.z[-5 if model == "vcrw2" else 2]))],
+             lead=1, t_end=0.005, opts=TIGHT, record=True)
+    assert r.failure is None and len(r.samples["t"]) > 2
+    e = [mechanical_energy(sys, a, b) for a, b in zip(r.samples["q"], r.samples["qd"])]
+    assert np.ptp(e) / abs(e[0]) < 1e-9
+
+
+@pytest.fixture(scope="module")
+def long_runs():
+    return {m: engine.simulate(m, make_params(m), 100.0) for m in ("vcrw1", "vcrw2")}
+
+
+def test_touchdown_impact_in_a_run_matches_the_closed_form(long_runs):
+    run = long_runs["vcrw2"]
+    tr = run.trajectory
+    p = make_params("vcrw2")
+    sys = build_system("vcrw2", p)
+    td = [e for e in tr.events if e.kind == "touchdown"][3]
+    rows = np.flatnonzero(tr.t == td.t)
+    pre, post = rows[0], rows[-1]
+    q, qm, qp = tr.q[pre], tr.qd[pre], tr.qd[post]
+    f = feet(q, p)
+    stance = [k for k in range(8) if tr.foot_force[pre, k, 1] != 0]
+    k_new = ["1A", "2A", "3A", "4A", "1B", "2B", "3B", "4B"].index(td.spoke)
+    contacts = [(stance[0], f[stance[0], 0]), (k_new, f[k_new, 0])]
+    qd_plus, imp = apply_impact(sys, q, qm, contacts)
+    assert np.max(np.abs(qd_plus - qp)) < 1e-12
+    M = 1 / sys.minv
+    loss = 0.5 * (np.sum(M * qm ** 2) - np.sum(M * qp ** 2))
+    assert loss > 0 and abs(loss - 0.5 * np.sum(M * (qm - qp) ** 2)) < 1e-12
+    # the standing frame (the one holding the rear foot) is untouched
+    limb = stance[0] % 4
+    frame = [limb, (limb + 2) % 4]
+    idx = [3 * b + j for b in frame for j in range(3)]
+    assert np.max(np.abs(qm[idx] - qp[idx])) < 1e-12
+    assert np.max(np.abs(imp[:2])) < 1e-9
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+def test_constraints_hold_to_1e_9_over_100_s(long_runs, model):
+    run = long_runs[model]
+    assert run.failure is None and run.duration == 100.0 and len(run.steps) > 150
+    tr = run.trajectory
+    p = make_params(model)
+    q, qd = tr.q, tr.qd
+    pins = np.concatenate([q[:, 0:2] - q[:, 6:8], q[:, 3:5] - q[:, 9:11]], axis=1)
+    assert np.max(np.abs(pins)) < 1e-9
+    if model == "vcrw1":
+        locks = np.stack([q[:, 2] - q[:, 8], q[:, 5] - q[:, 11]], axis=1) - np.pi / 2
+        assert np.max(np.abs(locks)) < 1e-9
+    f = feet(q, p)
+    down = tr.foot_force[:, :, 1] != 0
+    assert down.any(axis=1).all()                     # no flight at slope 0.1
+    assert np.max(np.abs(f[..., 1][down])) < 1e-9
+    # feet in contact do not move: foot velocity along x and z
+    th, w = q[:, 2::3], qd[:, 2::3]
+    for k in range(8):
+        b, s = k % 4, (1 if k < 4 else -1)
+        vx = qd[:, 3 * b] - s * p.L * np.cos(th[:, b]) * w[:, b]
+        vz = qd[:, 3 * b + 1] + s * p.L * np.sin(th[:, b]) * w[:, b]
+        assert np.max(np.abs(vx[down[:, k]]), initial=0) < 1e-9
+        assert np.max(np.abs(vz[down[:, k]]), initial=0) < 1e-9
+    # spring outputs are filled and in tension
+    assert tr.spring_force.shape == (len(tr.t), 8) and np.all(tr.spring_force.min() > 0)
+
+
+def test_vcrw2_neighbour_angles_stay_near_a_quarter_pi(long_runs):
+    q = long_runs["vcrw2"].trajectory.q
+    th = q[:, 2::3]
+    rel = np.stack([th[:, 0] - th[:, 1], th[:, 1] - th[:, 2], th[:, 2] - th[:, 3],
+                    th[:, 3] - (th[:, 0] - np.pi)], axis=1)
+    assert np.max(np.abs(rel - np.pi / 4)) < 0.1          # rad, about 6 degrees
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@pytest.mark.parametrize("slope", [0.0, 0.01])
+def test_too_shallow_slope_fails_cleanly(model, slope):
+    p = make_params(model, slope=slope)
+    for r in (engine.gait(model, p, "cycle"), engine.simulate(model, p, 10.0)):
+        assert r.failure is not None
+        assert r.failure.reason in ("stopped", "rolled_back")
+        assert r.failure.detail and r.failure.contact
+
+
+def test_steep_slope_flights_are_flagged_not_fatal():
+    p = make_params("vcrw2", slope=0.3)
+    run = engine.simulate("vcrw2", p, 3.0)
+    assert run.failure is None
+    assert any("flight" in s.flags for s in run.steps)
+    assert all(set(s.flags) <= set(STEP_FLAGS) for s in run.steps)
+    g = engine.gait("vcrw2", p, "cycle")       # the touchdown section needs a held rear foot
+    assert g.failure is not None and g.failure.reason in FAILURE_REASONS
