@@ -611,6 +611,9 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
         raise LogError(f"{path} is inconsistent: vcrw.end counts {expected} samples, "
                        f"the blocks hold {n}")
     if scan.truncated:
+        if n == 0:
+            raise LogError(f"{path} is truncated before its first complete block of samples "
+                           "(its writer was interrupted at the start)")
         if not allow_partial:
             raise LogError(f"{path} is truncated (its writer was interrupted after {n} samples)")
         warnings.warn(PartialLogWarning(
