@@ -2,7 +2,8 @@
 
 The bar goes to stderr, so stdout (JSON, tables) stays clean. It appears only on a
 terminal, and only once the job has run for ``delay`` seconds, so short commands and
-piped or captured output see nothing. ``VCRW_PROGRESS=1`` forces it on, ``0`` off.
+piped or captured output see nothing. ``VCRW_PROGRESS=1`` forces it on, ``0`` off;
+``VCRW_PROGRESS_DELAY`` (seconds) overrides the delay.
 """
 from __future__ import annotations
 
@@ -31,5 +32,9 @@ def progress(iterable: Iterable | None = None, *, total: float | None = None,
     """A tqdm bar: iterate over it, or call ``.update(n)`` and ``.close()``
     (or use it as a context manager). Disabled bars cost next to nothing."""
     stream = sys.stderr if file is None else file
+    try:
+        delay = float(os.environ.get("VCRW_PROGRESS_DELAY", delay))
+    except ValueError:
+        pass
     return tqdm(iterable, total=total, desc=desc, unit=unit, delay=delay, file=stream,
                 disable=not enabled(stream), dynamic_ncols=True, leave=False)

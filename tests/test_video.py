@@ -1,0 +1,154 @@
+"""Videos: valid H.264 MP4 of the right size and length, the slope visible, the camera
+following the walker, and the render command on good and bad logs."""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from test_mcap_log import synthetic_run
+
+
+def read_video(path):
+    """(metadata, frames) of an MP4 through imageio-ffmpeg."""
+    import imageio_ffmpeg
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = next(gen)
+    w, h = meta["size"]
+    frames = [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in gen]
+    return meta, frames
+
+
+def horizon_slope(frame) -> float:
+    """Slope (rows per column, down to the right) of the far edge of the floor."""
+    lum = frame.astype(int).sum(axis=2)
+    top = 80                                    # below the time overlay
+
+    def edge(col):
+        return top + np.nonzero(lum[top:, col] > 150)[0][0]
+    return (edge(620) - edge(20)) / 600
+
+
+def walker_pixels(frame):
+    """Columns of the limbs' colours (blue frame 1, orange frame 2)."""
+    f = frame.astype(int)
+    r, g, b = f[..., 0], f[..., 1], f[..., 2]
+    blue = (b > 150) & (r < 120)
+    orange = (r > 180) & (b < 120) & (g < 170)
+    return np.nonzero(blue | orange)
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory):
+    from vcrw_mj.video import render_run
+    run = synthetic_run(duration=2.0)
+    path = tmp_path_factory.mktemp("video") / "walk.mp4"
+    stats = render_run(run, path, fps=15)
+    return run, path, stats
+
+
+def test_video_is_h264_mp4_with_right_frames_and_size(clip):
+    run, path, stats = clip
+    with open(path, "rb") as f:
+        assert f.read(12)[4:8] == b"ftyp"              # an ISO-BMFF (MP4) file
+    meta, frames = read_video(path)
+    assert meta["codec"] == "h264"
+    assert meta["size"] == (640, 480)
+    assert meta["fps"] == 15
+    expected = math.floor(run.trajectory.t[-1] * 15 + 1e-9) + 1     # 0, 1/15, ..., 2 s
+    assert stats.frames == expected == len(frames)
+
+
+def test_camera_follows_walker_and_slope_shows(clip):
+    run, _, _ = clip
+    _, frames = read_video(clip[1])
+    x_travel = run.trajectory.q[-1, 0] - run.trajectory.q[0, 0]
+    assert x_travel > 0.5                                # the wheel moved
+    for frame in (frames[0], frames[-1]):
+        rows, cols = walker_pixels(frame)
+        assert len(cols) > 500                           # it is on screen ...
+        assert abs(np.median(cols) - 320) < 100          # ... and near the middle
+    # The floor's far edge is inclined by the slope: rows per column = tan(phi).
+    slope = run.params["slope"]
+    assert horizon_slope(frames[0]) == pytest.approx(math.tan(slope), abs=0.02)
+    assert not np.array_equal(frames[0][:40, :200], frames[-1][:40, :200])   # time overlay
+
+
+def test_level_ground_has_level_horizon(tmp_path):
+    from vcrw_mj.video import render_run
+    run = synthetic_run("vcrw3", duration=0.2)
+    run.params["slope"] = 0.0
+    render_run(run, tmp_path / "level.mp4")
+    _, frames = read_video(tmp_path / "level.mp4")
+    assert abs(horizon_slope(frames[0])) < 0.01
+
+
+def test_render_command_from_log(tmp_path, capsys):
+    from vcrw_mj.cli import main
+    from vcrw_mj.mcap_log import write_run
+    write_run(synthetic_run(duration=1.0), tmp_path / "run.mcap")
+    assert main(["render", str(tmp_path / "run.mcap"), "-o", str(tmp_path / "r.mp4")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1 and "31 frames" in out
+    meta, frames = read_video(tmp_path / "r.mp4")
+    assert len(frames) == 31 and meta["codec"] == "h264"
+
+
+@pytest.mark.parametrize("content,message", [
+    (b"", "is empty"),
+    (b"not a log at all", "not an MCAP file"),
+    (None, "cannot read log"),
+])
+def test_render_command_refuses_bad_logs(tmp_path, capsys, content, message):
+    from vcrw_mj.cli import main
+    log = tmp_path / "bad.mcap"
+    if content is not None:
+        log.write_bytes(content)
+    assert main(["render", str(log), "-o", str(tmp_path / "r.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert not (tmp_path / "r.mp4").exists()
+
+
+def test_render_command_on_truncated_log(tmp_path, capsys):
+    from vcrw_mj.cli import main
+    from vcrw_mj.mcap_log import write_run
+    write_run(synthetic_run(duration=3.0), tmp_path / "run.mcap")
+    data = (tmp_path / "run.mcap").read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[:len(data) // 2])
+    assert main(["render", str(tmp_path / "cut.mcap"), "-o", str(tmp_path / "r.mp4")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "ends early" in err
+    _, frames = read_video(tmp_path / "r.mp4")
+    assert 1 < len(frames) < 91
+    (tmp_path / "tiny.mcap").write_bytes(data[:100])
+    assert main(["render", str(tmp_path / "tiny.mcap"), "-o", str(tmp_path / "t.mp4")]) == 2
+    assert "truncated" in capsys.readouterr().err
+
+
+def test_progress_bar_keeps_piped_output_clean(tmp_path):
+    """Non-tty: no bar at all. Forced on: the bar goes to stderr, stdout stays one line."""
+    from vcrw_mj.mcap_log import write_run
+    write_run(synthetic_run(duration=1.0), tmp_path / "run.mcap")
+    cmd = [sys.executable, "-m", "vcrw_mj.cli", "render", str(tmp_path / "run.mcap"),
+           "-o", str(tmp_path / "r.mp4")]
+    env = {k: v for k, v in os.environ.items() if k != "VCRW_PROGRESS"}
+    plain = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60)
+    assert plain.returncode == 0 and plain.stderr == ""
+    assert plain.stdout.startswith("wrote ") and plain.stdout.count("\n") == 1
+    forced = subprocess.run(cmd, capture_output=True, text=True, timeout=60,
+                            env={**env, "VCRW_PROGRESS": "1", "VCRW_PROGRESS_DELAY": "0"})
+    assert forced.returncode == 0 and forced.stdout.count("\n") == 1
+    assert "rendering" in forced.stderr
+
+
+def test_progress_helper():
+    import io
+    from vcrw_mj.progress import enabled, progress
+    assert not enabled(io.StringIO())                   # not a terminal
+    buf = io.StringIO()
+    assert sum(progress(range(5), file=buf)) == 10 and buf.getvalue() == ""
