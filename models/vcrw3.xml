@@ -140,8 +140,8 @@
     <motor name="hip" joint="th5" gear="-1" ctrllimited="false"/>
   </actuator>
 
-  <!-- Floor force on each foot (found flag, then force in the contact frame), and the
-       length and rate of each spring. -->
+  <!-- Floor force on each foot (found flag, then the net force in world coordinates),
+       each tip's position, and the length and rate of each spring. -->
   <sensor>
     <contact name="contact_1A" geom1="foot_1A" geom2="floor" data="found force" reduce="netforce"/>
     <contact name="contact_2A" geom1="foot_2A" geom2="floor" data="found force" reduce="netforce"/>
@@ -151,6 +151,14 @@
     <contact name="contact_2B" geom1="foot_2B" geom2="floor" data="found force" reduce="netforce"/>
     <contact name="contact_3B" geom1="foot_3B" geom2="floor" data="found force" reduce="netforce"/>
     <contact name="contact_4B" geom1="foot_4B" geom2="floor" data="found force" reduce="netforce"/>
+    <framepos name="tip_1A" objtype="site" objname="foot_1A"/>
+    <framepos name="tip_2A" objtype="site" objname="foot_2A"/>
+    <framepos name="tip_3A" objtype="site" objname="foot_3A"/>
+    <framepos name="tip_4A" objtype="site" objname="foot_4A"/>
+    <framepos name="tip_1B" objtype="site" objname="foot_1B"/>
+    <framepos name="tip_2B" objtype="site" objname="foot_2B"/>
+    <framepos name="tip_3B" objtype="site" objname="foot_3B"/>
+    <framepos name="tip_4B" objtype="site" objname="foot_4B"/>
     <tendonpos name="length_1A-2A" tendon="spring_1A-2A"/>
     <tendonpos name="length_2A-3A" tendon="spring_2A-3A"/>
     <tendonpos name="length_3A-4A" tendon="spring_3A-4A"/>

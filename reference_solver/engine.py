@@ -7,8 +7,8 @@
 and reports its steps (one per step of the period) and Floquet multipliers;
 "simulate" walks ``PAPER_SETTLE_TIME`` from the default start and averages the
 ``PAPER_MEAN_STEPS`` steps that start after it, as the paper does. A walker that
-fails gives a result with ``failure`` set, never an exception (VCRW3 is not
-implemented yet: NotImplementedError).
+fails gives a result with ``failure`` set, never an exception. VCRW3 is delegated
+to reference_solver.vcrw3.
 """
 from __future__ import annotations
 
@@ -63,8 +63,9 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
     """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate")."""
     if method not in ("cycle", "simulate"):
         raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
-    if model == "vcrw3":
-        raise NotImplementedError("the reference solver does not model VCRW3 yet")
+    if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
+        from . import vcrw3
+        return vcrw3.gait(p, method, opts)
     t0 = time.perf_counter()
     res = GaitResult(model, ENGINE, method, p.as_dict(model), [])
     try:
@@ -96,8 +97,9 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
     appears twice at one time: before and after). foot_force[:, k] is the floor's
     force (lambda_x, lambda_z) on spoke k in ring order, zero off the floor.
     """
-    if model == "vcrw3":
-        raise NotImplementedError("the reference solver does not model VCRW3 yet")
+    if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
+        from . import vcrw3
+        return vcrw3.simulate(p, duration)
     t0 = time.perf_counter()
     sys = build_system(model, p)
     q, qd = default_start(model, p)

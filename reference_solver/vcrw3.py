@@ -382,3 +382,73 @@ def pair_difference(steps: list[Step]) -> float:
         d = max(d, abs(steps[a].T - steps[b].T) / steps[a].T,
                 abs(steps[a].S - steps[b].S) / abs(steps[a].S))
     return d
+
+
+# -- the engine interface --------------------------------------------------------------
+#: The paper's averaging: 20 steps (five 4-step cycles) after 100 s of walking.
+SETTLE_TIME, MEAN_STEPS = 100.0, 20
+
+
+def preset_note(p: Params) -> str | None:
+    """Which named VCRW3 preset ``p`` is (all its values equal), for GaitResult.notes."""
+    from .params import PRESETS
+    base = Params()
+    for name, values in PRESETS[MODEL].items():
+        if p == base.with_values(**values):
+            return f"parameters: preset {name!r} ({', '.join(f'{k}={v:g}' for k, v in values.items())})"
+    return None
+
+
+def gait(p: Params, method: str = "cycle", opts: Options | None = None) -> GaitResult:
+    """VCRW3's steady gait: the 4-step cycle by Newton ("cycle") or the mean of
+    MEAN_STEPS steps after SETTLE_TIME from the default start ("simulate")."""
+    if method not in ("cycle", "simulate"):
+        raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
+    wall = time.perf_counter()
+    res = GaitResult(MODEL, "reference", method, p.as_dict(MODEL), [], period=MAP_STEPS)
+    note = preset_note(p)
+    if note:
+        res.notes.append(note)
+    if method == "cycle":
+        c = find_cycle(p, opts=opts)
+        res.notes += c.notes
+        if not c.converged:
+            res.failure = c.failure or Failure("numerical", 0.0, 0, (), "; ".join(c.notes))
+        else:
+            res.steps, _ = cycle_steps(p, c.z)
+            if c.multipliers is not None:
+                res.multipliers = [complex(m) for m in c.multipliers]
+            res.notes.append(
+                f"fixed point of the 4-step Poincare map (relabelling theta_i - pi, the "
+                f"smallest symmetry of VCRW3), |P(z) - z| = {c.residual:.2g}; steps i and "
+                f"i + 2 differ by {pair_difference(res.steps):.3g} (relative), so the "
+                "gait does not repeat every two steps")
+    else:
+        sys = build_system(p)
+        q, qd = default_start(MODEL, p)
+        o = opts or Options()
+        r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,
+                 t_end=SETTLE_TIME + 2 * STEP_TIMEOUT, stop_after=1,
+                 count_from=SETTLE_TIME, opts=o)
+        if r.failure is not None or not r.touchdowns:
+            res.failure = r.failure
+        else:
+            td = r.touchdowns[-1]
+            contacts = ([(td.rear, td.x_rear)] if td.rear >= 0 else []) + [(td.fore, td.x_fore)]
+            # the recorded part restarts the clock (samples are taken at k sample_dt)
+            r2 = walk(sys, p, td.q, td.qd, contacts=contacts, lead=td.fore,
+                      t_end=(MEAN_STEPS + 1) * STEP_TIMEOUT, stop_after=MEAN_STEPS,
+                      opts=o.with_values(sample_dt=ENERGY_SAMPLE_DT), record=True,
+                      open_step=True)
+            s = r2.samples
+            _, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+            fill_energy(r2.steps, s["t"], power)
+            for st in r2.steps:
+                st.t0 += td.t
+            res.steps, res.failure = r2.steps, r2.failure
+            res.notes.append(f"mean of the {len(res.steps)} steps after {td.t:.4g} s "
+                             "from the default start")
+    if res.failure is None and res.steps:
+        res.sr = specific_resistance(res.steps, p)
+    res.wall_time_s = time.perf_counter() - wall
+    return res

@@ -180,8 +180,9 @@ def limb_rates(model: str, qvel: np.ndarray) -> np.ndarray:
     if model == "vcrw1":
         w2 = qvel[..., 5]
         return np.stack([w1, w2, w1, w2], axis=-1)
-    w2 = qvel[..., 6]
-    return np.stack([w1, w2, w1 + qvel[..., 3], w2 + qvel[..., 7]], axis=-1)
+    f2 = _FRAME2_QPOS[model]
+    w2 = qvel[..., f2 + 2]
+    return np.stack([w1, w2, w1 + qvel[..., 3], w2 + qvel[..., f2 + 3]], axis=-1)
 
 
 def paper_from_state(model: str, m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:

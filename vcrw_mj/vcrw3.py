@@ -26,6 +26,7 @@ from . import model as vm
 from .contact import ContactSettings
 from .events import Tracker
 from .names import Layout
+from .rollout import Block
 
 MODEL = "vcrw3"
 #: Samples per block handed to the event tracker.
@@ -116,18 +117,15 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
         n_done += 1
         if k == BLOCK or n_done == nstep or not np.isfinite(d.qacc).all():
             sl = slice(0, k)
-            qpos, qvel = blk_qpos[sl], blk_qvel[sl]
-            q = vm.paper_from_qpos(MODEL, qpos, p.d5)
-            qd = vm.paper_from_qvel(MODEL, qpos, qvel, p.d5)
-            force = lay.foot_forces(blk_sens[sl])
-            length = lay.spring_lengths(blk_sens[sl])
-            done = tracker.feed(blk_t[sl].copy(), q, qd, force, length)
+            state = np.column_stack([blk_t[sl], blk_qpos[sl], blk_qvel[sl]])
+            b = Block(MODEL, lay, p.d5, nq, nv, state, blk_sens[sl].copy())
+            done = tracker.feed(b)
             # the hinge rate is theta5' - theta1': power |u (theta1' - theta5')|
-            power_t.append(blk_t[sl].copy())
-            power.append(np.abs(blk_u[sl] * qvel[:, i5]))
+            power_t.append(b.t)
+            power.append(np.abs(blk_u[sl] * b.qvel[:, i5]))
             if record:
-                chunks.append(dict(t=blk_t[sl].copy(), q=q, qd=qd, f=force, l=length,
-                                   r=lay.spring_rates(blk_sens[sl]), u=blk_u[sl].copy()))
+                chunks.append(dict(t=b.t, q=b.q, qd=b.qd, f=b.force, l=b.spring_length,
+                                   r=b.spring_rate, u=blk_u[sl].copy()))
             if stop_after is not None:
                 t_after, n_after = stop_after
                 if sum(1 for s in tracker.steps if s.t0 >= t_after) >= n_after:
