@@ -32,8 +32,6 @@ PERIOD_RTOL = 5e-3
 
 def _check(model: str) -> None:
     check_model(model)
-    if model == "vcrw3":
-        raise ParameterError("the MuJoCo engine does not model vcrw3 in this version")
 
 
 def simulate(model: str, p: Params, duration: float,
@@ -42,6 +40,9 @@ def simulate(model: str, p: Params, duration: float,
     _check(model)
     if not duration > 0:
         raise ParameterError(f"duration must be positive, got {duration!r}")
+    if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.vcrw3)
+        from . import vcrw3
+        return vcrw3.simulate(p, duration, contact)
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
     m = vm.build(model, p, c)
@@ -81,6 +82,9 @@ def gait(model: str, p: Params, method: str = "simulate",
     if method != "simulate":
         raise ParameterError(f"method {method!r} is not supported by the MuJoCo engine "
                              "(it has no Poincare map); use 'simulate'")
+    if check_model(model) == "vcrw3":
+        from . import vcrw3
+        return vcrw3.gait(p, method, contact)
     return gait_batch(model, [p], nthread=1, contact=contact)[0]
 
 
@@ -88,8 +92,13 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
                contact: ContactSettings | None = None,
                warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS) -> list[GaitResult]:
     """``gait`` for many parameter sets (initial states follow each set's omega0,
-    theta1), on ``nthread`` threads (default: all cores) through mujoco.rollout."""
+    theta1), on ``nthread`` threads (default: all cores) through mujoco.rollout.
+    VCRW3's controller needs the state at every step, so its runs go one by one."""
     _check(model)
+    if model == "vcrw3":
+        from . import vcrw3
+        return [vcrw3.gait(p, "simulate", contact, settle=warmup, n_steps=nsteps)
+                for p in params_list]
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
     models = [vm.build(model, p, c) for p in params_list]
