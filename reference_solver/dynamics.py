@@ -129,8 +129,9 @@ def point_velocity(q, qd, b, r):
 
 
 @njit(cache=True)
-def spring_forces(q, qd, sysa, h, lengths, tensions):
+def _springs(q, qd, sn, cs, sysa, h, lengths, tensions):
     """Add dP_e/dq + dR/dqdot of every spring-damper to h; fill lengths, tensions.
+    sn, cs: sin and cos of every body's angle.
 
     Tension f = k (l - L0) + c dl/dt acts along the unit vector u between the points,
     and enters h as f dl/dq (dl/dq = +-u . dP/dq).
@@ -139,8 +140,8 @@ def spring_forces(q, qd, sysa, h, lengths, tensions):
     for j in range(sp_body.shape[0]):
         a, b = sp_body[j, 0], sp_body[j, 1]
         ra, rb = sp_r[j, 0], sp_r[j, 1]
-        sa, ca = math.sin(q[3 * a + 2]), math.cos(q[3 * a + 2])
-        sb, cb = math.sin(q[3 * b + 2]), math.cos(q[3 * b + 2])
+        sa, ca = sn[a], cs[a]
+        sb, cb = sn[b], cs[b]
         dx = q[3 * a] - ra * sa - q[3 * b] + rb * sb
         dz = q[3 * a + 1] - ra * ca - q[3 * b + 1] + rb * cb
         ln = math.sqrt(dx * dx + dz * dz)
@@ -162,15 +163,39 @@ def spring_forces(q, qd, sysa, h, lengths, tensions):
 
 
 @njit(cache=True)
+def _trig(q):
+    nb = q.shape[0] // 3
+    sn = np.empty(nb)
+    cs = np.empty(nb)
+    for b in range(nb):
+        sn[b] = math.sin(q[3 * b + 2])
+        cs[b] = math.cos(q[3 * b + 2])
+    return sn, cs
+
+
+@njit(cache=True)
+def spring_forces(q, qd, sysa, h, lengths, tensions):
+    """Add the spring-damper terms to h (see ``_springs``)."""
+    sn, cs = _trig(q)
+    _springs(q, qd, sn, cs, sysa, h, lengths, tensions)
+
+
+@njit(cache=True)
 def generalized_forces(q, qd, sysa, h, lengths, tensions):
     """h = dP_g/dq + dP_e/dq + dR/dqdot - tau (the paper's h, less the input)."""
+    sn, cs = _trig(q)
+    _forces(q, qd, sn, cs, sysa, h, lengths, tensions)
+
+
+@njit(cache=True)
+def _forces(q, qd, sn, cs, sysa, h, lengths, tensions):
     mass, grav, tau = sysa[1], sysa[2], sysa[8]
     for i in range(h.shape[0]):
         h[i] = -tau[i]
     for b in range(mass.shape[0]):
         h[3 * b] -= mass[b] * grav[0]
         h[3 * b + 1] -= mass[b] * grav[1]
-    spring_forces(q, qd, sysa, h, lengths, tensions)
+    _springs(q, qd, sn, cs, sysa, h, lengths, tensions)
 
 
 @njit(cache=True)
@@ -181,6 +206,12 @@ def n_rows(con):
 @njit(cache=True)
 def constraint_rows(q, qd, con, J, jdqd, phi):
     """J (n x nq), Jdot qdot (n) and the position residual phi (n) of ``con``."""
+    sn, cs = _trig(q)
+    _rows(q, qd, sn, cs, con, J, jdqd, phi)
+
+
+@njit(cache=True)
+def _rows(q, qd, sn, cs, con, J, jdqd, phi):
     cb, cr, cx, lb, lo = con
     J[:, :] = 0.0
     npt = cb.shape[0]
@@ -195,8 +226,8 @@ def constraint_rows(q, qd, con, J, jdqd, phi):
                 px -= cx[i]
                 continue
             r = cr[i, side]
-            th, w = q[3 * b + 2], qd[3 * b + 2]
-            s, c = math.sin(th), math.cos(th)
+            w = qd[3 * b + 2]
+            s, c = sn[b], cs[b]
             J[rx, 3 * b] += sg
             J[rz, 3 * b + 1] += sg
             J[rx, 3 * b + 2] += -sg * r * c
@@ -264,6 +295,14 @@ def _gram(J, minv, A):
 
 
 @njit(cache=True)
+def workspace(nq, ns, n):
+    """Scratch arrays for ``accel_ws`` (n: rows of the largest constraint set)."""
+    nb = nq // 3
+    return (np.empty(nq), np.empty(ns), np.empty(ns), np.empty(nb), np.empty(nb),
+            np.empty((n, nq)), np.empty(n), np.empty(n), np.empty(n), np.empty((n, n)))
+
+
+@njit(cache=True)
 def accel(q, qd, sysa, con, qdd, lam):
     """Constrained accelerations qdd and multipliers lambda (paper Eq. 11).
 
@@ -271,21 +310,26 @@ def accel(q, qd, sysa, con, qdd, lam):
     force on each foot), then the pin forces and lock torques. Returns False when
     J M^-1 J^T is singular.
     """
+    ws = workspace(q.shape[0], sysa[3].shape[0], n_rows(con))
+    return accel_ws(q, qd, sysa, con, qdd, lam, ws)
+
+
+@njit(cache=True)
+def accel_ws(q, qd, sysa, con, qdd, lam, ws):
+    """``accel`` with caller-owned scratch arrays (no allocation: the inner loop)."""
     minv = sysa[0]
     nq = q.shape[0]
     n = n_rows(con)
-    h = np.empty(nq)
-    ns = sysa[3].shape[0]
-    lengths = np.empty(ns)
-    tensions = np.empty(ns)
-    generalized_forces(q, qd, sysa, h, lengths, tensions)
-    J = np.empty((n, nq))
-    jdqd = np.empty(n)
-    phi = np.empty(n)
-    constraint_rows(q, qd, con, J, jdqd, phi)
-    A = np.empty((n, n))
+    h, lengths, tensions, sn, cs = ws[0], ws[1], ws[2], ws[3], ws[4]
+    J = ws[5][:n]
+    jdqd, phi, rhs = ws[6][:n], ws[7][:n], ws[8][:n]
+    A = ws[9][:n, :n]
+    for b in range(sn.shape[0]):
+        sn[b] = math.sin(q[3 * b + 2])
+        cs[b] = math.cos(q[3 * b + 2])
+    _forces(q, qd, sn, cs, sysa, h, lengths, tensions)
+    _rows(q, qd, sn, cs, con, J, jdqd, phi)
     _gram(J, minv, A)
-    rhs = np.empty(n)
     for i in range(n):
         s = -jdqd[i]
         for k in range(nq):

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
-from .dynamics import accel, project
+from .dynamics import accel_ws, project, workspace
 
 _NS = _dop.N_STAGES                 # 12 stages (+1 FSAL)
 _A = np.ascontiguousarray(_dop.A)   # (16, 16), rows 13..15 for the dense output
@@ -54,10 +54,10 @@ STATUS_TEXT = ("reached the end time", "event", "step size underflow",
 
 
 @njit(cache=True)
-def _rhs(y, nq, sysa, con, f, lam):
+def _rhs(y, nq, sysa, con, f, lam, ws):
     for k in range(nq):
         f[k] = y[nq + k]
-    return accel(y[:nq], y[nq:], sysa, con, f[nq:], lam)
+    return accel_ws(y[:nq], y[nq:], sysa, con, f[nq:], lam, ws)
 
 
 @njit(cache=True)
@@ -98,7 +98,7 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
 
 @njit(cache=True)
 def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, foot_r,
-            lead_body, gpar, ytmp, fscr, lam_tmp, g_tmp):
+            lead_body, gpar, ytmp, fscr, lam_tmp, g_tmp, ws):
     """Bracket the zero of guard gi in [a, b] (ga > 0 >= gb) on the dense output of the
     step from (t, y) (Illinois regula falsi); returns (a, b, rhs calls), b on the <= 0
     side."""
@@ -112,7 +112,7 @@ def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, fo
             c = 0.5 * (a + b)
         _dense(F, y, t, h, c, ytmp)
         if gi >= G_NORMAL:
-            _rhs(ytmp, nq, sysa, con, fscr, lam_tmp)
+            _rhs(ytmp, nq, sysa, con, fscr, lam_tmp, ws)
             nf += 1
         _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
                 gpar, g_tmp)
@@ -190,6 +190,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     f_new = np.empty(n)
     lam_new = np.zeros(ncon)
     lam_tmp = np.zeros(ncon)
+    ws = workspace(nq, sysa[3].shape[0], ncon)
     g_old = np.empty(ng)
     g_new = np.empty(ng)
     g_tmp = np.empty(ng)
@@ -206,7 +207,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     sampling = sample_dt > 0.0
     cap = s_t.shape[0]
 
-    ok = _rhs(y, nq, sysa, con, f, lam)
+    ok = _rhs(y, nq, sysa, con, f, lam, ws)
     n_fev += 1
     if not ok:
         return (ST_NONFINITE, -1, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
@@ -257,13 +258,13 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     for j in range(s):
                         acc += _A[s, j] * K[j, k]
                     ytmp[k] = y[k] + h * acc
-                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp)
+                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp, ws)
             for k in range(n):
                 acc = 0.0
                 for j in range(_NS):
                     acc += _B[j] * K[j, k]
                 y_new[k] = y[k] + h * acc
-            okn = _rhs(y_new, nq, sysa, con, f_new, lam_new)
+            okn = _rhs(y_new, nq, sysa, con, f_new, lam_new, ws)
             n_fev += _NS
             for k in range(n):
                 K[_NS, k] = f_new[k]
@@ -323,7 +324,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     for j in range(s):
                         acc += _A[s, j] * K[j, k]
                     ytmp[k] = y[k] + h * acc
-                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp)
+                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp, ws)
             n_fev += 3
             for k in range(n):
                 dy = y_new[k] - y[k]
@@ -345,7 +346,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     continue
                 a, b, nf = _locate(gi, t, t, t_new, g_old[gi], g_new[gi], F, y, h, nq, sysa,
                                    con, nc, cspk, foot_body, foot_r, lead_body, gpar,
-                                   ytmp, y_ev, lam_tmp, g_tmp)
+                                   ytmp, y_ev, lam_tmp, g_tmp, ws)
                 n_fev += nf
                 if gi != G_CHECK and gi != G_CHECK + 1:
                     if b < t_ev:
@@ -356,7 +357,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 # ratio there is the largest inside the checked region
                 i = gi - G_CHECK
                 _dense(F, y, t, h, a, ytmp)
-                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp)
+                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp, ws)
                 _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
                         lead_body, gpar, g_tmp)
                 n_fev += 1
@@ -371,7 +372,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     # the slip margin crossed zero inside this step: locate it
                     a2, b2, nf = _locate(gs, t, t, a, g_old[gs], g_tmp[gs], F, y, h, nq, sysa,
                                          con, nc, cspk, foot_body, foot_r, lead_body,
-                                         gpar, ytmp, y_ev, lam_tmp, g_tmp)
+                                         gpar, ytmp, y_ev, lam_tmp, g_tmp, ws)
                     n_fev += nf
                     if b2 < t_ev:
                         t_ev = b2
@@ -388,7 +389,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     return (ST_BUFFER, -1, t, y, h_abs, k_sample, s_idx, peak_n, peak_r,
                             n_acc, n_rej, n_fev, drift, dip)
                 _dense(F, y, t, h, ts, ytmp)
-                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp)
+                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp, ws)
                 n_fev += 1
                 s_t[s_idx] = ts
                 for k in range(n):
