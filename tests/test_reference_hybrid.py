@@ -118,3 +118,33 @@ def test_steep_slope_flights_are_flagged_not_fatal():
     assert all(set(s.flags) <= set(STEP_FLAGS) for s in run.steps)
     g = engine.gait("vcrw2", p, "cycle")       # the touchdown section needs a held rear foot
     assert g.failure is not None and g.failure.reason in FAILURE_REASONS
+
+
+@pytest.mark.parametrize("spin, tilt, flag", [(2.5, -0.2, "fore_lift"),
+                                              (3.0, -0.05, "fore_bounce")])
+def test_fore_foot_leaving_again_is_followed_and_flagged(spin, tilt, flag):
+    """Touchdown states with frame 2 (the landing frame) spun up and tilted back:
+    its foot leaves again (in double support, or right after its impact), lands
+    again, and the walker goes on to a normal gait."""
+    p = make_params("vcrw2")
+    sys = build_system("vcrw2", p)
+    z = find_cycle("vcrw2", p).z.copy()
+    z[[5, 7]] = 0.5                    # frame 1 (rear) rad/s
+    z[[6, 8]] = spin                   # frame 2 (fore) rad/s
+    z[[1, 3]] += tilt                  # rad
+    q, qd = section_state("vcrw2", p, z)
+    r = walk(sys, p, q, qd, contacts=[(0, 0.0), (1, float(z[4]))], lead=1, t_end=3.0,
+             open_step=True)
+    assert r.failure is None and len(r.steps) >= 4
+    assert r.steps[0].flags == [flag] and all(s.flags == [] for s in r.steps[2:])
+    kinds = [(e.kind, e.spoke, e.detail) for e in r.events[:3]]
+    assert ("touchdown", "2A", "re-landing") in kinds
+    assert r.max_dip < 1e-3            # m: released feet rise after a short dip
+
+
+def test_low_friction_ends_in_a_slip_failure_with_numbers():
+    p = make_params("vcrw2", mu=0.2)
+    run = engine.simulate("vcrw2", p, 5.0)
+    f = run.failure
+    assert f is not None and f.reason == "slip" and "mu = 0.2" in f.detail
+    assert f.contact and f.t < 5.0
