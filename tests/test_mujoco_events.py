@@ -44,7 +44,8 @@ def land(b, k, t_on, t_off=None, x=None):
 
 def split(b, parts):
     idx = np.array_split(np.arange(len(b.t)), parts)
-    return [SimpleNamespace(**{f: getattr(b, f)[i] for f in vars(b)}) for i in idx]
+    return [SimpleNamespace(**{f: v[i] if isinstance(v, np.ndarray) else v
+                               for f, v in vars(b).items()}) for i in idx]
 
 
 def walk(b, parts=1):
@@ -170,3 +171,10 @@ def test_friction_ratio_ignores_an_unloading_foot():
     b.force[tail, 0, 1] = 0.5 * E.RATIO_MIN_WEIGHT_SHARE * 4 * P.m * P.g   # ratio huge
     tr = walk(b)
     assert tr.steps[0].peak_friction_ratio == pytest.approx(0.5)
+
+
+def test_a_mujoco_warning_ends_the_walk():
+    b = blank(0.5)
+    b.warnings = ("mjWARN_BADQACC",)
+    f = walk(b).failure
+    assert f.reason == "numerical" and "mjWARN_BADQACC" in f.detail

@@ -34,8 +34,10 @@ LIFTOFF_HOLD_S = 30e-3
 LIFTOFF_RISE_M = 0.5e-3
 #: A fore foot that leaves within this time of its touchdown "lifts off at once" [s].
 IMMEDIATE_LIFTOFF_S = 5e-3
-#: A foot sliding farther than this along x while down is a slip failure [m].
-SLIP_DISTANCE_M = 5e-3
+#: A foot sliding farther than this along x while down is a slip failure [m]. Walking
+#: gaits slide at most 0.2 mm per stance (Table I, mu = 2 or 10: the unloading rear
+#: foot), so this is ten times that.
+SLIP_DISTANCE_M = 2e-3
 #: The wheel rolling back: mean limb angular velocity below minus this [rad/s].
 ROLLBACK_RATE = 0.1
 #: The wheel stopped: |mean limb angular velocity| below this ...[rad/s]
@@ -125,7 +127,8 @@ class Tracker:
         self._t, self._z = t, tip[..., 1]
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
-        bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length)
+        bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length,
+                              getattr(b, "warnings", ()))
         # contact transitions of every foot, in time order
         prev = np.vstack([self.raw[None], raw[:-1]])
         on_i, on_k = np.nonzero(raw & ~prev)
@@ -203,9 +206,12 @@ class Tracker:
         if ok.any():
             heapq.heappush(heap, (i0 + int(np.argmax(ok)), 2, k, since))
 
-    def _first_bad(self, t, finite, limb_rates, spring_length):
-        """Earliest sample of numerical trouble, rolling back or a collapsed spring."""
+    def _first_bad(self, t, finite, limb_rates, spring_length, warnings=()):
+        """Earliest sample of numerical trouble, rolling back or a collapsed spring.
+        A MuJoCo warning is dated at the end of its block (MuJoCo does not say when)."""
         found = []
+        if warnings:
+            found.append((len(t) - 1, "numerical", f"MuJoCo warning {', '.join(warnings)}"))
         reset = np.concatenate(([t[0] < self.t_end], np.diff(t) <= 0))
         nb = ~finite | reset
         if nb.any():

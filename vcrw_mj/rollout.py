@@ -36,6 +36,10 @@ class Block:
         self.t = state[:, 0]
         self.qpos, self.qvel = state[:, 1:1 + nq], state[:, 1 + nq:1 + nq + nv]
         self.sensordata = sensordata
+        #: MuJoCo warnings raised during this chunk, when they can be told apart (one
+        #: run in the rollout call; in a batch a warning's run is unknown, and the
+        #: tracker relies on MuJoCo's reset after bad accelerations and on NaN checks).
+        self.warnings: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.t)
@@ -117,13 +121,27 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
             init = np.stack([state[r] for r in active])
             out_state, out_sens = roller.rollout([models[r] for r in active], datas, init,
                                                   nstep=nstep)
+            raised = _take_warnings(datas)
             still = []
             for j, r in enumerate(active):
                 pre = np.vstack([init[j][None], out_state[j, :-1]])  # state each sensor saw
                 block = Block(model, layout, d5[j], nq, nv, pre, out_sens[j])
+                if len(active) == 1:
+                    block.warnings = raised
                 state[r] = out_state[j, -1].copy()
                 done = consumers[r](block)
                 if not done and state[r][0] < t_max - 0.5 * m0.opt.timestep:
                     still.append(r)
             active = still
     return state
+
+
+def _take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
+    """Names of the MuJoCo warnings counted in ``datas`` since the last call (reset)."""
+    names = []
+    for d in datas:
+        for i in range(int(mujoco.mjtWarning.mjNWARNING)):
+            if d.warning[i].number:
+                names.append(mujoco.mjtWarning(i).name)
+                d.warning[i].number = 0
+    return tuple(dict.fromkeys(names))
