@@ -142,11 +142,11 @@ def test_plot_channels_hold_decimated_samples(tmp_path):
         assert ns == round(tr.t[i] * 1e9)
         np.testing.assert_allclose(m["q"], tr.q[i], rtol=rtol, atol=1e-300)
         np.testing.assert_allclose(m["qd"], tr.qd[i], rtol=rtol)
-    _, m = msgs[mcap_log.TOPIC_FORCES][37]
+    _, m = msgs[mcap_log.TOPIC_FORCES][17]
     i = int(np.argmin(abs(tr.t - m["t"])))
     np.testing.assert_allclose(m["fz"], tr.foot_force[i, :, 1], rtol=rtol)
     np.testing.assert_allclose(m["fx"], tr.foot_force[i, :, 0], rtol=rtol)
-    _, m = msgs[mcap_log.TOPIC_CONTROL][37]
+    _, m = msgs[mcap_log.TOPIC_CONTROL][17]
     assert m["u"] == pytest.approx(tr.u[i], rel=rtol)
 
 
@@ -262,13 +262,20 @@ def test_foxglove_schemas_and_messages_decode(tmp_path):
                 (message.log_time, decode(message.data, schema.name, desc)))
     p = make_params("vcrw1")
     tr = run.trajectory
-    # one scene frame per 1/SCENE_RATE_HZ over 1 s of samples, the first at t = 0
-    assert len(msgs[mcap_log.TOPIC_TF]) == int(mcap_log.SCENE_RATE_HZ) + 1
-    t_ns, tf = msgs[mcap_log.TOPIC_TF][10]
+    # one pose per 1/SCENE_RATE_HZ over 1 s of samples, the first at t = 0; the
+    # constant world -> slope transform once a second, with the bodies
+    tfs = [(ns, {x["child_frame_id"][0]: x for x in m["transforms"]})
+           for ns, m in msgs[mcap_log.TOPIC_TF]]
+    static = [f for _, f in tfs if "slope" in f]
+    poses = [(ns, f) for ns, f in tfs if "slope" not in f]
+    assert len(poses) == int(mcap_log.SCENE_RATE_HZ) + 1 and len(static) == 2
+    assert static[0]["slope"]["parent_frame_id"] == ["world"]
+    qy, qw = static[0]["slope"]["rotation"][0]["y"][0], static[0]["slope"]["rotation"][0]["w"][0]
+    assert 2 * math.atan2(qy, qw) == pytest.approx(p.slope, abs=1e-12)
+    t_ns, frames = poses[10]
     i = int(np.argmin(abs(tr.t - t_ns / 1e9)))
-    frames = {x["child_frame_id"][0]: x for x in tf["transforms"]}
-    assert set(frames) == {"slope", "limb1", "limb2", "limb3", "limb4", "centre"}
-    assert frames["slope"]["parent_frame_id"] == ["world"]
+    assert set(frames) == {"limb1", "limb2", "limb3", "limb4"}
+    assert all(f["parent_frame_id"] == ["slope"] for f in frames.values())
     limb2 = frames["limb2"]
     assert limb2["translation"][0]["x"] == [tr.q[i, 3]]
     assert limb2["translation"][0]["z"] == [tr.q[i, 4]]

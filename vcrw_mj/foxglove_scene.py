@@ -2,9 +2,9 @@
 
 Frames: ``world`` (z up, gravity down) -> ``slope`` (the paper's x-z plane: x down the
 slope, z normal to it, tilted by phi about y) -> ``limb1`` .. ``limb4`` (origin at the
-limb's centre, +z towards its B end, so the A foot is at z = -L), ``centre`` (frame 1's
-centre, not rotating: pick it as display frame to follow the walker) and, for VCRW3,
-``upper_body`` (origin at the hinge, +z along the link). Limbs, feet and the floor are
+limb's centre, +z towards its B end, so the A foot is at z = -L; to follow the
+walker, follow ``limb1`` by position) and, for VCRW3, ``upper_body`` (origin at the
+hinge, +z along the link). The slope frame is constant and sent with the bodies. Limbs, feet and the floor are
 fixed to their frames and sent once a second; the springs change shape every sample,
 so they are a line list in the slope frame of their own.
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Duration,
+from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                FrameTransform, FrameTransforms, LinePrimitive,
                                LinePrimitiveLineType, Point3, Pose, Quaternion,
                                SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
@@ -65,24 +65,26 @@ class WalkerScene:
     def __init__(self, model: str, p: Params, floor_x: tuple[float, float]):
         self.model, self.p = model, p
         self.floor_x = floor_x
+        self._origin = _pose()
+        self._spring_colour = _colour(SPRING_COLOUR)
 
-    def transforms(self, t: float, q: np.ndarray) -> FrameTransforms:
+    def static_transforms(self, t: float) -> FrameTransforms:
+        """world -> slope: constant, so sent with the bodies, not with every pose."""
+        return FrameTransforms(transforms=[FrameTransform(
+            timestamp=stamp(t), parent_frame_id="world", child_frame_id="slope",
+            translation=Vector3(), rotation=_about_y(self.p.slope))])
+
+    def transforms(self, t: float, q) -> FrameTransforms:
+        """slope -> each limb (and the upper body) at one sample; q a sequence of floats."""
         ts = stamp(t)
-        out = [FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="slope",
-                              translation=Vector3(), rotation=_about_y(self.p.slope))]
-        for i, name in enumerate(LIMB_FRAMES):
-            out.append(FrameTransform(
-                timestamp=ts, parent_frame_id="slope", child_frame_id=name,
-                translation=Vector3(x=float(q[3 * i]), y=0.0, z=float(q[3 * i + 1])),
-                rotation=_about_y(float(q[3 * i + 2]))))
-        out.append(FrameTransform(timestamp=ts, parent_frame_id="slope", child_frame_id="centre",
-                                  translation=Vector3(x=float(q[0]), y=0.0, z=float(q[1])),
-                                  rotation=Quaternion(w=1.0)))
+        out = [FrameTransform(timestamp=ts, parent_frame_id="slope", child_frame_id=name,
+                              translation=Vector3(x=q[3 * i], y=0.0, z=q[3 * i + 1]),
+                              rotation=_about_y(q[3 * i + 2]))
+               for i, name in enumerate(LIMB_FRAMES)]
         if self.model == "vcrw3":
             out.append(FrameTransform(
                 timestamp=ts, parent_frame_id="slope", child_frame_id="upper_body",
-                translation=Vector3(x=float(q[0]), y=0.0, z=float(q[1])),
-                rotation=_about_y(float(q[14]))))
+                translation=Vector3(x=q[0], y=0.0, z=q[1]), rotation=_about_y(q[14])))
         return FrameTransforms(transforms=out)
 
     def bodies(self, t: float) -> SceneUpdate:
@@ -116,14 +118,11 @@ class WalkerScene:
                                     frame_locked=True, cubes=[floor]))
         return SceneUpdate(entities=entities)
 
-    def springs(self, t: float, s: np.ndarray) -> SceneUpdate:
-        """The eight elements as one line list between their attachment points
-        ``s`` (8, 2), as geometry.attachments gives them (computed for many frames at
-        once by the caller: per-frame numpy calls would cost more than the message)."""
-        pts = [Point3(x=x, y=0.0, z=z) for pair in SPRINGS for (x, z) in
-               (s[pair[0]].tolist(), s[pair[1]].tolist())]
-        line = LinePrimitive(type=LinePrimitiveLineType.LineList, pose=_pose(),
-                             thickness=SPRING_WIDTH, points=pts, color=_colour(SPRING_COLOUR))
-        return SceneUpdate(entities=[SceneEntity(
-            timestamp=stamp(t), frame_id="slope", id="springs",
-            lifetime=Duration(0, 0), lines=[line])])
+    def springs(self, t: float, s) -> SceneUpdate:
+        """The eight elements as one line list between their attachment points ``s``
+        (8 x [x, z] floats, as geometry.attachments gives them)."""
+        pts = [Point3(x=s[j][0], y=0.0, z=s[j][1]) for pair in SPRINGS for j in pair]
+        line = LinePrimitive(type=LinePrimitiveLineType.LineList, pose=self._origin,
+                             thickness=SPRING_WIDTH, points=pts, color=self._spring_colour)
+        return SceneUpdate(entities=[SceneEntity(timestamp=stamp(t), frame_id="slope",
+                                                 id="springs", lines=[line])])

@@ -40,6 +40,7 @@ back bit for bit (NaN and infinities included).
 from __future__ import annotations
 
 import base64
+import binascii
 import json
 import math
 import os
@@ -75,8 +76,9 @@ BLOCK_SAMPLES = 500
 #: Target chunk size [bytes]. Chunks are not compressed: float64 samples hardly
 #: compress, and zstd would triple the cost of logging.
 CHUNK_SIZE = 512 * 1024
-#: Rate of the per-sample JSON channels for Foxglove's plots [Hz].
-PLOT_RATE_HZ = 50.0
+#: Rate of the per-sample JSON channels for Foxglove's plots [Hz] (the exact samples
+#: are on /vcrw/samples; printing numbers is what logging costs).
+PLOT_RATE_HZ = 30.0
 #: Rate of the 3D-scene messages [Hz]: a video's frame rate; the exact samples are
 #: on /vcrw/samples.
 SCENE_RATE_HZ = 30.0
@@ -268,7 +270,7 @@ class LogWriter:
 
     def _plot_template(self, f: str) -> str:
         """One printf template for a sample's plot messages, joined by newlines, over
-        the sample's row: one '%' operation per sample is the cheapest way to print."""
+        the sample's row."""
         def nums(n):
             return ",".join([f] * n)
         lines = ['{"t":%s,"q":[%s],"qd":[%s]}' % (f, nums(self.nq), nums(self.nq)),
@@ -302,11 +304,13 @@ class LogWriter:
             idx, self._plot_tick = _ticks(t, self._plot_rate, self._plot_tick)
             self._write_plots(table, idx)
         idx, self._scene_tick = _ticks(t, self._scene_rate, self._scene_tick)
-        if len(idx):
-            q_sel = table[idx, 1:1 + self.nq]
-            ends = attachments(q_sel[:, :12], self._p)
-            for k, i in enumerate(idx.tolist()):
-                self._write_scene(float(t[i]), q_sel[k], ends[k])
+        if len(idx):   # python floats and one vectorised geometry call: per-frame
+            q_sel, t_sel = table[idx, 1:1 + self.nq], t[idx]    # numpy costs add up
+            ok = (np.isfinite(q_sel).all(axis=1) & np.isfinite(t_sel)).tolist()
+            ends = attachments(q_sel[:, :12], self._p).tolist()
+            for k, (tk, qk) in enumerate(zip(t_sel.tolist(), q_sel.tolist())):
+                if ok[k]:
+                    self._write_scene(tk, qk, ends[k])
         self.n_samples += n
         self.last_t = float(t[-1])
 
@@ -318,7 +322,9 @@ class LogWriter:
         head = json.dumps({"t_first": _jsonable(float(block[0, 0])),
                            "t_last": _jsonable(float(block[-1, 0])), "n": len(block),
                            "layout": self.layout, "dtype": "<f8"})
-        msg = head[:-1] + ',"data":"' + base64.b64encode(block.tobytes()).decode() + '"}'
+        data = binascii.b2a_base64(memoryview(np.ascontiguousarray(block)).cast("B"),
+                                   newline=False)
+        msg = b"".join((head[:-1].encode(), b',"data":"', data, b'"}'))
         t0 = block[0, 0]
         self._ch[TOPIC_SAMPLES].log(msg, log_time=_ns(t0) if math.isfinite(t0) else 0)
 
@@ -332,29 +338,29 @@ class LogWriter:
         if self.with_u:
             parts += [sel[:, :1], sel[:, 33 + 2 * nq:]]
         rows = np.hstack(parts)
-        bad = ~np.isfinite(rows).all(axis=1)
         topics = [self._ch[TOPIC_STATE], self._ch[TOPIC_FORCES], self._ch[TOPIC_SPRINGS]]
         if self.with_u:
             topics.append(self._ch[TOPIC_CONTROL])
-        digits = "%%.%dg" % PLOT_DIGITS
-        for row, is_bad in zip(rows.tolist(), bad.tolist()):
-            if is_bad:
-                text = self._plot_fmt_s % tuple(digits % v if math.isfinite(v) else "null"
-                                                for v in row)
-            else:
-                text = self._plot_fmt % tuple(row)
-            ns = _ns(row[0]) if math.isfinite(row[0]) else 0
-            for channel, line in zip(topics, text.split("\n")):
-                channel.log(line, log_time=ns)
+        if np.isfinite(rows).all():        # one '%' for all rows: printing is the cost
+            text = "\n".join([self._plot_fmt] * len(rows)) % tuple(rows.ravel().tolist())
+        else:
+            digits = "%%.%dg" % PLOT_DIGITS
+            text = "\n".join(self._plot_fmt_s % tuple(
+                digits % v if math.isfinite(v) else "null" for v in row) for row in rows.tolist())
+        lines = text.split("\n")
+        nt = len(topics)
+        for i, t in enumerate(rows[:, 0].tolist()):
+            ns = _ns(t) if math.isfinite(t) else 0
+            for k in range(nt):
+                topics[k].log(lines[i * nt + k], log_time=ns)
 
-    def _write_scene(self, t: float, q: np.ndarray, ends: np.ndarray) -> None:
-        if not (math.isfinite(t) and np.isfinite(q).all()):
-            return
+    def _write_scene(self, t: float, q: list[float], ends: list[list[float]]) -> None:
         ns = _ns(t)
         tick = math.floor(t / BODIES_PERIOD_S + 1e-9)
         if tick > self._bodies_tick:
             self._bodies_tick = tick
             self._bodies.log(self._scene.bodies(t), log_time=ns)
+            self._tf.log(self._scene.static_transforms(t), log_time=ns)
         self._tf.log(self._scene.transforms(t, q), log_time=ns)
         self._lines.log(self._scene.springs(t, ends), log_time=ns)
 
@@ -363,7 +369,8 @@ class LogWriter:
 
         from .foxglove_scene import stamp
         ns = _ns(ev.t)
-        self._ch[TOPIC_EVENTS].log(_dumps(asdict(ev)), log_time=ns)
+        self._ch[TOPIC_EVENTS].log(_dumps({"t": ev.t, "kind": ev.kind, "spoke": ev.spoke,
+                                           "detail": ev.detail}), log_time=ns)
         level = {"failure": LogLevel.Error, "flag": LogLevel.Warning}.get(ev.kind, LogLevel.Info)
         text = f"{ev.kind} {ev.spoke}".strip() + (f": {ev.detail}" if ev.detail else "")
         self._log.log(Log(timestamp=stamp(ev.t), level=level, message=text, name="vcrw"),
