@@ -433,3 +433,11 @@ def test_mcap_that_is_not_a_vcrw_log(tmp_path):
         w.finish()
     with pytest.raises(LogError, match="not a VCRW log"):
         read_log(path)
+
+
+def test_json_schemas_cover_the_records():
+    """The step and failure schemas name every field of the shared records."""
+    from dataclasses import fields
+    from vcrw_mj.mcap_log import JSON_SCHEMAS, TOPIC_FAILURE, TOPIC_STEPS
+    assert set(JSON_SCHEMAS[TOPIC_STEPS][1]) == {f.name for f in fields(Step)}
+    assert set(JSON_SCHEMAS[TOPIC_FAILURE][1]) == {f.name for f in fields(Failure)}

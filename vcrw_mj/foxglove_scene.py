@@ -4,15 +4,14 @@ Frames: ``world`` (z up, gravity down) -> ``slope`` (the paper's x-z plane: x do
 slope, z normal to it, tilted by phi about y) -> ``limb1`` .. ``limb4`` (origin at the
 limb's centre, +z towards its B end, so the A foot is at z = -L; to follow the
 walker, follow ``limb1`` by position) and, for VCRW3, ``upper_body`` (origin at the
-hinge, +z along the link). The slope frame is constant and sent with the bodies. Limbs, feet and the floor are
-fixed to their frames and sent once a second; the springs change shape every sample,
-so they are a line list in the slope frame of their own.
+hinge, +z along the link). The slope frame is constant: it is sent once a second,
+with the limbs, feet and floor, which are fixed to their frames. The springs change
+shape every sample, so they are a line list in the slope frame of their own.
 """
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                FrameTransform, FrameTransforms, LinePrimitive,
                                LinePrimitiveLineType, Point3, Pose, Quaternion,

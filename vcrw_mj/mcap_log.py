@@ -16,7 +16,8 @@ Channels (topic: schema, encoding):
 - /vcrw/state (vcrw.State: t, q, qd), /vcrw/foot_forces (vcrw.FootForces: fx along
   the slope, fz normal to it, in geometry.SPOKES order), /vcrw/springs (vcrw.Springs:
   length, tension, in geometry.SPRINGS order), /vcrw/control (vcrw.Control: VCRW3's
-  u): one JSON message per sample at PLOT_RATE_HZ, 9 significant digits, for plots
+  u): one JSON message per sample at PLOT_RATE_HZ, PLOT_DIGITS significant digits,
+  for plots (non-finite values as null)
 - /vcrw/events: vcrw.Event (json): touchdown, liftoff, flag, failure
 - /vcrw/steps: vcrw.Step (json): one per completed step, logged at its end
 - /vcrw/failure: vcrw.Failure (json): why the walk ended, if it failed
@@ -24,9 +25,10 @@ Channels (topic: schema, encoding):
 - /tf: foxglove.FrameTransforms; /vcrw/scene/bodies and /vcrw/scene/springs:
   foxglove.SceneUpdate (protobuf, encoded by foxglove-sdk), at SCENE_RATE_HZ
 
-Why blocks: MuJoCo walks 10 s (20 000 samples) in about 0.2 s, and printing 57
-numbers per sample as JSON costs several times that; base64 blocks cost a tenth,
-so logging stays within 20 % of a rollout (benchmarks/bench_logging.py).
+Why blocks: MuJoCo walks 10 s (20 000 samples) in about 0.2 s, and printing the 57
+numbers of every sample as JSON costs about three times that; base64 blocks cost a
+tenth of it. The Foxglove views are what logging costs now: they are built in Python
+at a fixed rate per simulated second (benchmarks/bench_logging.py measures it).
 
 Metadata records: vcrw.run (model, engine, package version, log format, spoke and
 spring names), vcrw.params (every parameter, repr of the float), vcrw.contact (the
@@ -46,7 +48,7 @@ import math
 import os
 import time
 import warnings
-from dataclasses import asdict, fields, is_dataclass
+from dataclasses import asdict, is_dataclass
 from pathlib import Path
 
 import numpy as np
@@ -110,8 +112,16 @@ def sample_layout(model: str, with_u: bool) -> dict[str, tuple[int, ...]]:
 
 # -- schemas --------------------------------------------------------------------------
 
-def _arr(desc: str) -> dict:
-    return {"type": "array", "items": {"type": ["number", "null"]}, "description": desc}
+def _arr(desc: str, item: str = "number") -> dict:
+    return {"type": "array", "items": {"type": item}, "description": desc}
+
+
+def _num(desc: str) -> dict:
+    return {"type": "number", "description": desc}
+
+
+def _str(desc: str = "") -> dict:
+    return {"type": "string", "description": desc}
 
 
 _T = {"type": "number", "description": "simulated time [s]"}
@@ -139,14 +149,23 @@ JSON_SCHEMAS: dict[str, tuple[str, dict]] = {
         "t": _T,
         "length": _arr("length of each element, " + " ".join(SPRING_NAMES) + " [m]"),
         "force": _arr("tension of each element (spring plus damper) [N]")}),
-    TOPIC_CONTROL: ("vcrw.Control", {
-        "t": _T, "u": {"type": ["number", "null"], "description": "VCRW3 torque [N m]"}}),
+    TOPIC_CONTROL: ("vcrw.Control", {"t": _T, "u": _num("VCRW3 torque [N m]")}),
     TOPIC_EVENTS: ("vcrw.Event", {
-        "t": _T, "kind": {"type": "string", "description": "touchdown|liftoff|flag|failure"},
-        "spoke": {"type": "string"}, "detail": {"type": "string"}}),
-    TOPIC_STEPS: ("vcrw.Step", {f.name: {} for f in fields(Step)}),
-    TOPIC_FAILURE: ("vcrw.Failure", {f.name: {} for f in fields(Failure)}),
+        "t": _T, "kind": _str("touchdown, liftoff, flag or failure"),
+        "spoke": _str("the foot concerned, if any"), "detail": _str()}),
+    TOPIC_STEPS: ("vcrw.Step", {
+        "t0": _num("touchdown that starts the step [s]"), "T": _num("step period [s]"),
+        "S": _num("step length along x [m]"), "dls_fraction": _num("double support share"),
+        "peak_normal_force": _num("[N]"), "peak_friction_ratio": _num("|F_t/F_n|"),
+        "stance": _str("spoke that landed at t0"),
+        "flags": _arr("departures from the nominal sequence", "string"),
+        "energy_input": _num("VCRW3: integral of |u (th1' - th5')| dt [J]")}),
+    TOPIC_FAILURE: ("vcrw.Failure", {
+        "reason": _str("records.FAILURE_REASONS"), "t": _T,
+        "step": {"type": "integer", "description": "steps completed before it"},
+        "contact": _arr("spokes in contact", "string"), "detail": _str()}),
 }
+#: Non-finite numbers are written as null on the JSON channels (JSON has no NaN).
 
 
 def _schema(topic: str):
