@@ -120,6 +120,7 @@ class MapValue:
     z: np.ndarray | None
     steps: list[Step]
     failure: Failure | None
+    max_dip: float = 0.0      # deepest a released foot went below the floor [m]
 
 
 def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None) -> MapValue:
@@ -137,7 +138,7 @@ def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None)
             "flight", td.t, len(r.steps), (), "the step ended by a landing from a flight, "
             "off the Poincare section (no rear foot held)"))
     q1, qd1 = relabel(td.q, td.qd, td.rear)
-    return MapValue(reduce(sys.model, p, q1, qd1), r.steps, None)
+    return MapValue(reduce(sys.model, p, q1, qd1), r.steps, None, r.max_dip)
 
 
 def _jacobian(sys, p, z, n, opts, central: bool, f0=None):
@@ -179,6 +180,7 @@ class Cycle:
     iterations: int = 0
     failure: Failure | None = None
     notes: list[str] = field(default_factory=list)
+    max_dip: float = 0.0                        # released feet below the floor [m]
 
     @property
     def floquet_max(self) -> float | None:
@@ -222,7 +224,8 @@ def newton(sys: System, p: Params, z0, n: int, opts: Options | None = None,
                 break
             alpha *= 0.5
         z, v = zt, vt
-    cyc = Cycle(sys.model, True, n, z, residual=res, iterations=it, steps=v.steps)
+    cyc = Cycle(sys.model, True, n, z, residual=res, iterations=it, steps=v.steps,
+                max_dip=v.max_dip)
     cyc.q, cyc.qd = section_state(sys.model, p, z)
     if multipliers:
         Jm, fail = _jacobian(sys, p, z, n, opts, central=True)

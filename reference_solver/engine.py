@@ -56,7 +56,13 @@ def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float) -> Gait
         f"fixed point of the {c.period}-step Poincare map, |P(z) - z| = {c.residual:.2g} "
         f"after {c.iterations} Newton iteration(s); z = ("
         + ", ".join(f"{n}={v:.6g}" for n, v in zip(reduced_names(model), c.z)) + ")")
+    res.notes.append(_dip_note(c.max_dip))
     return res
+
+
+def _dip_note(dip: float) -> str:
+    return (f"released feet dipped up to {dip * 1e3:.3g} mm below the floor after "
+            "lift-off (exact no-slip reading; see reference_solver.hybrid)")
 
 
 def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None) -> GaitResult:
@@ -84,6 +90,7 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
                 res.period = _period_of(res.steps) or 1
                 res.notes.append(f"mean of the {len(res.steps)} steps after "
                                  f"{PAPER_SETTLE_TIME:g} s from the default start")
+                res.notes.append(_dip_note(r.max_dip))
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         res.failure = _numerical(e)
     res.wall_time_s = time.perf_counter() - t0

@@ -36,7 +36,10 @@ the accelerations discontinuously, and the released rear foot typically sinks a 
 micrometres below the floor before the wheel's rotation lifts it (the exact model has
 no state "touching but sliding" for it to enter). Such a released foot is not a
 touchdown candidate until it has risen above the floor; its depth is reported
-(``WalkResult.max_dip``) and ``RELEASE_DIP_MAX`` bounds it.
+(``WalkResult.max_dip``, and in the notes of a gait) and ``RELEASE_DIP_MAX`` bounds
+it: a foot that sinks deeper (it keeps being pushed into the floor, a case where the
+no-slip lift-off has no consistent continuation and a real foot would slide) ends the
+walk as ``slip``.
 
 Steps run from one touchdown that advances the ring to the next; a re-landing of
 the same foot (after ``fore_lift``, ``fore_bounce`` or a flight) stays within the
@@ -325,6 +328,16 @@ class _Walker:
                 else:
                     self.fail("timeout", f"no touchdown within {opts.step_timeout:g} s "
                                          f"of the previous one")
+                break
+            if status == ig.ST_PENETRATION:
+                k = gi - ig.G_FOOT
+                depth = -(self.q[3 * sys.foot_body[k] + 1]
+                          - sys.foot_r[k] * math.cos(self.q[3 * sys.foot_body[k] + 2]))
+                self.fail("slip", f"released foot {SPOKES[k]} sank {depth * 1e3:.3g} mm below "
+                                  f"the floor (limit {opts.release_dip_max * 1e3:g} mm): its "
+                                  "tangential force did not vanish with the normal force, so "
+                                  "the no-slip lift-off is inconsistent here (the foot would "
+                                  "slide)")
                 break
             if status != ig.ST_EVENT:
                 self.fail("numerical", f"{ig.STATUS_TEXT[status]} at t = {self.t:.6g} s "
