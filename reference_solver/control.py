@@ -14,7 +14,8 @@ u = (v + B) / A with v = KP (theta5d - theta5) - KD theta5' (MODEL.md's stable s
 then gives theta5'' = v.
 
 Encoding (so the compiled core needs no new argument): sysa's tau of a controlled
-walker is [tau_0 (nq, zeros), e (nq), KP, KD, theta5d, index of theta5]; the core
+walker is [tau_0 (nq, zeros), e (nq), KP, KD, theta5d, index of theta5, lift-off
+reading (release.py)]; the core
 reads only its first nq entries as a fixed input and calls ``feedback`` when tau is
 longer (dynamics.accel). ``dynamics.cholesky_solve`` leaves the Cholesky factor of
 J M^-1 J^T in the lower triangle of its matrix, which ``feedback`` reuses.
@@ -27,9 +28,11 @@ import numpy as np
 from numba import njit
 
 
-def encode(nq: int, e: np.ndarray, KP: float, KD: float, theta5d: float, i5: int) -> np.ndarray:
-    """The tau array of a controlled walker (see the module docstring)."""
-    return np.concatenate([np.zeros(nq), e, [KP, KD, theta5d, float(i5)]])
+def encode(nq: int, e: np.ndarray, KP: float, KD: float, theta5d: float, i5: int,
+           release: bool = False) -> np.ndarray:
+    """The tau array of a controlled walker (see the module docstring); ``release``
+    selects the lift-off reading of release.py (the last entry, 1.0)."""
+    return np.concatenate([np.zeros(nq), e, [KP, KD, theta5d, float(i5), float(release)]])
 
 
 @njit(cache=True)

@@ -26,6 +26,7 @@ from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from .dynamics import accel_ws, project, workspace
+from .release import released_lift, wants_release
 
 _NS = _dop.N_STAGES                 # 12 stages (+1 FSAL)
 _A = np.ascontiguousarray(_dop.A)   # (16, 16), rows 13..15 for the dense output
@@ -85,6 +86,9 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
         g[G_CHECK + i] = lz - fmin
         # <= 0 exactly when the ratio exceeds mu while lz is at least the threshold
         g[G_SLIP + i] = max(mu * lz - abs(lx), fmin - lz)
+    if nc == 2 and wants_release(sysa, nq):   # hook: VCRW3's reading (release.py)
+        for i in range(2):
+            g[G_NORMAL + i] = min(g[G_NORMAL + i], -released_lift(y, nq, sysa, con, i))
     g[G_SPIN] = y[nq + 3 * lead_body + 2] if lead_body >= 0 else 1.0
     sp_body, sp_r = sysa[3], sysa[4]
     for j in range(sp_body.shape[0]):

@@ -54,8 +54,15 @@ NEWTON_TOL, NEWTON_MAX_IT = 1e-10, 15
 FD_STEP = 1e-6
 
 
-def build_system(p: Params) -> System:
+#: Lift-off readings (docs/vcrw3.md): MODEL.md's (held until lambda_z = 0), and release
+#: as soon as the released phase is consistent (release.py; what MuJoCo does).
+READINGS = ("normal_force", "consistent_release")
+
+
+def build_system(p: Params, reading: str = "normal_force") -> System:
     """The VCRW3 walker with its controller for the shared core."""
+    if reading not in READINGS:
+        raise ValueError(f"unknown lift-off reading {reading!r}; known: {', '.join(READINGS)}")
     nq = coordinate_count(MODEL)
     mass = np.array([p.m] * 4 + [p.m5])
     minv = np.empty(nq)
@@ -66,7 +73,8 @@ def build_system(p: Params) -> System:
     ns = len(SPRINGS)
     sp_body = np.array([[spoke_limb(i), spoke_limb(j)] for i, j in SPRINGS], np.int64)
     sp_r = np.array([[spoke_sign(i) * p.b, spoke_sign(j) * p.b] for i, j in SPRINGS])
-    tau = control.encode(nq, torque_direction(), p.KP, p.KD, p.theta5d, TH5)
+    tau = control.encode(nq, torque_direction(), p.KP, p.KD, p.theta5d, TH5,
+                         release=reading == "consistent_release")
     sysa = (minv, mass, grav, sp_body, sp_r, np.full(ns, p.k), np.full(ns, p.c),
             np.full(ns, p.L0), tau)
     pin_body = np.array(list(FRAMES) + [(0, UPPER)], np.int64)
@@ -165,10 +173,10 @@ def specific_resistance(steps: list[Step], p: Params) -> float:
 
 # -- walking from the default start ---------------------------------------------------
 def run_walk(p: Params, duration: float, sample_dt: float = ENERGY_SAMPLE_DT,
-             opts: Options | None = None):
+             opts: Options | None = None, reading: str = "normal_force"):
     """(WalkResult with samples, System, u at the samples): walk from the default start,
     every step's energy_input filled."""
-    sys = build_system(p)
+    sys = build_system(p, reading)
     opts = (opts or Options()).with_values(sample_dt=sample_dt)
     q, qd = default_start(MODEL, p)
     r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=duration, opts=opts,
@@ -179,10 +187,10 @@ def run_walk(p: Params, duration: float, sample_dt: float = ENERGY_SAMPLE_DT,
     return r, sys, u
 
 
-def simulate(p: Params, duration: float) -> Run:
+def simulate(p: Params, duration: float, reading: str = "normal_force") -> Run:
     """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u)."""
     wall = time.perf_counter()
-    r, sys, u = run_walk(p, duration)
+    r, sys, u = run_walk(p, duration, reading=reading)
     s = r.samples
     from .dynamics import spring_series
     ln, f = spring_series(sys, s["q"], s["qd"])
@@ -297,9 +305,10 @@ class Cycle3:
         return self.converged and self.floquet_max is not None and self.floquet_max < 1.0
 
 
-def warmup(p: Params, steps: int = WARMUP_STEPS, opts: Options | None = None):
+def warmup(p: Params, steps: int = WARMUP_STEPS, opts: Options | None = None,
+           reading: str = "normal_force"):
     """Walk from the default start; (last section state reached, WalkResult)."""
-    sys = build_system(p)
+    sys = build_system(p, reading)
     opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
     q, qd = default_start(MODEL, p)
     r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,
@@ -310,13 +319,13 @@ def warmup(p: Params, steps: int = WARMUP_STEPS, opts: Options | None = None):
 
 
 def find_cycle(p: Params, z0=None, multipliers: bool = True,
-               opts: Options | None = None) -> Cycle3:
+               opts: Options | None = None, reading: str = "normal_force") -> Cycle3:
     """Newton on P(z) = z from z0 (default: the state after WARMUP_STEPS steps from the
     default start), with the Floquet multipliers from a central-difference Jacobian."""
-    sys = build_system(p)
+    sys = build_system(p, reading)
     opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
     if z0 is None:
-        z0, r = warmup(p, opts=opts)
+        z0, r = warmup(p, opts=opts, reading=reading)
         if z0 is None or r.failure is not None:
             return Cycle3(False, failure=r.failure, steps=r.steps,
                           notes=["the walk from the default start failed during the "
@@ -360,9 +369,10 @@ def find_cycle(p: Params, z0=None, multipliers: bool = True,
     return cyc
 
 
-def cycle_steps(p: Params, z, sample_dt: float = ENERGY_SAMPLE_DT) -> tuple[list[Step], dict]:
+def cycle_steps(p: Params, z, sample_dt: float = ENERGY_SAMPLE_DT,
+                reading: str = "normal_force") -> tuple[list[Step], dict]:
     """The cycle's four steps with energy_input, walked once more with samples."""
-    sys = build_system(p)
+    sys = build_system(p, reading)
     q, qd = section_state(p, z)
     opts = Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL, sample_dt=sample_dt)
     r = walk(sys, p, q, qd, contacts=[(REAR, 0.0), (FORE, float(z[5]))], lead=FORE,
@@ -399,7 +409,8 @@ def preset_note(p: Params) -> str | None:
     return None
 
 
-def gait(p: Params, method: str = "cycle", opts: Options | None = None) -> GaitResult:
+def gait(p: Params, method: str = "cycle", opts: Options | None = None,
+         reading: str = "normal_force") -> GaitResult:
     """VCRW3's steady gait: the 4-step cycle by Newton ("cycle") or the mean of
     MEAN_STEPS steps after SETTLE_TIME from the default start ("simulate")."""
     if method not in ("cycle", "simulate"):
@@ -409,13 +420,14 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None) -> GaitR
     note = preset_note(p)
     if note:
         res.notes.append(note)
+    res.notes.append(f"lift-off reading: {reading} (docs/vcrw3.md)")
     if method == "cycle":
-        c = find_cycle(p, opts=opts)
+        c = find_cycle(p, opts=opts, reading=reading)
         res.notes += c.notes
         if not c.converged:
             res.failure = c.failure or Failure("numerical", 0.0, 0, (), "; ".join(c.notes))
         else:
-            res.steps, _ = cycle_steps(p, c.z)
+            res.steps, _ = cycle_steps(p, c.z, reading=reading)
             if c.multipliers is not None:
                 res.multipliers = [complex(m) for m in c.multipliers]
             res.notes.append(
@@ -424,7 +436,7 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None) -> GaitR
                 f"i + 2 differ by {pair_difference(res.steps):.3g} (relative), so the "
                 "gait does not repeat every two steps")
     else:
-        sys = build_system(p)
+        sys = build_system(p, reading)
         q, qd = default_start(MODEL, p)
         o = opts or Options()
         r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,

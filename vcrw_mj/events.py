@@ -242,7 +242,10 @@ class Tracker:
             return False
         seg = slice(a, b)
         for k in np.flatnonzero(self.down):
-            slid = np.abs(tip[seg, k, 0] - self.td_x[k]) > SLIP_DISTANCE_M
+            # only while loaded: a released foot moves freely until its lift-off is
+            # confirmed (VCRW3's torque swings it fast within LIFTOFF_HOLD_S)
+            slid = ((np.abs(tip[seg, k, 0] - self.td_x[k]) > SLIP_DISTANCE_M)
+                    & (fn[seg, k] > CONTACT_FORCE_EPS))
             if slid.any():
                 i = a + int(np.argmax(slid))
                 self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "

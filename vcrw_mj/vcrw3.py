@@ -23,7 +23,7 @@ from reference_solver.params import Params
 from reference_solver.records import GaitResult, Run, Step, Trajectory
 
 from . import model as vm
-from .contact import ContactSettings
+from .contact import DEFAULT, ContactSettings
 from .events import Tracker
 from .names import Layout
 from .rollout import Block
@@ -39,15 +39,29 @@ AVERAGED_STEPS = 20
 
 
 class Controller:
-    """theta5 -> theta5d by input-output linearisation on MuJoCo's dynamics."""
+    """theta5 -> theta5d by input-output linearisation on MuJoCo's dynamics.
 
-    def __init__(self, m: mujoco.MjModel, layout: Layout, p: Params):
+    Impacts: the exact model's impact is instantaneous and carries no torque impulse
+    (u stays finite through it, theta5' jumps with frame 1's velocity). MuJoCo's
+    impact lasts a few timesteps; linearising through it would cancel the impact on the
+    upper body with a torque of hundreds of N m on limb 1. So for ``impact_hold`` after
+    a foot enters MuJoCo's contact set (default: the contact time constant, solref[0],
+    over which MuJoCo's impact is done) the torque is held at its last value, and the
+    linearisation resumes on the state the impact left. Holds from 0.5 to 2 ms give
+    the same gait within 0.2 % (docs/vcrw3.md); 0 reproduces the impulsive torque.
+    """
+
+    def __init__(self, m: mujoco.MjModel, layout: Layout, p: Params, impact_hold: float):
         self.m, self.p = m, p
         self.i1 = layout.qvel["th1"]
         self.i5 = layout.qvel["th5"]
         self.j5 = layout.qpos["th5"]
         self.a = layout.motor
+        self.feet = {int(g) for g in layout.foot}
+        self.hold = impact_hold
         self.u = 0.0
+        self.down: set[int] = set()
+        self.hold_until = -1.0
 
     def theta5(self, d: mujoco.MjData) -> tuple[float, float]:
         """(theta5, theta5') from the root and hinge joints."""
@@ -66,8 +80,21 @@ class Controller:
         A = acc[1] - acc[0]
         return A, A * self.u - acc[0]
 
+    def _feet_down(self, d: mujoco.MjData) -> set[int]:
+        n = d.ncon
+        c = d.contact
+        return ({int(g) for g in c.geom1[:n]} | {int(g) for g in c.geom2[:n]}) & self.feet
+
     def torque(self, d: mujoco.MjData) -> float:
-        """u = (v + B) / A, written to ctrl."""
+        """u = (v + B) / A, written to ctrl (held through impacts, see the class doc)."""
+        if self.hold > 0:
+            now = self._feet_down(d)
+            if now - self.down and d.time > 0:
+                self.hold_until = d.time + self.hold
+            self.down = now
+            if d.time < self.hold_until:
+                d.ctrl[self.a] = self.u
+                return self.u
         A, B = self.coefficients(d)
         th5, w5 = self.theta5(d)
         v = self.p.KP * (self.p.theta5d - th5) - self.p.KD * w5
@@ -85,12 +112,13 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     """Walk VCRW3 from the default start for ``duration`` s (or, with stop_after =
     (t, n), until n steps have closed after time t). Steps carry energy_input."""
     wall = time.perf_counter()
+    contact = DEFAULT if contact is None else contact
     m = vm.build(MODEL, p, contact)
     d = mujoco.MjData(m)
     lay = Layout.of(MODEL, m)
     q0, qd0 = default_start(MODEL, p)
     vm.set_paper_state(MODEL, m, d, q0, qd0)
-    ctl = Controller(m, lay, p)
+    ctl = Controller(m, lay, p, impact_hold=contact.timeconst)
     tracker = Tracker(p)
     dt = m.opt.timestep
     nstep = int(round(duration / dt))

@@ -1,0 +1,58 @@
+"""VCRW3's alternative lift-off reading: release a foot as soon as releasing it is
+consistent (docs/vcrw3.md, "Which foot lifts when").
+
+With the input-output linearising torque, the torque depends on the contact phase,
+so a loaded foot in double support can have two consistent continuations: held
+(lambda_z > 0, MODEL.md's reading: held until lambda_z falls through zero) and
+released (under the other phase's torque the free foot accelerates upward). Any
+compliant contact (MuJoCo's) leaves the held branch where the released one becomes
+consistent. Under the reading "consistent_release" (control.encode(..., release=1))
+the lift-off guard of each foot in double support is min(lambda_z, -M z''_free),
+z''_free the foot's vertical acceleration in the phase without it (controlled), M the
+walker's mass: it fires at whichever comes first.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .dynamics import accel
+
+
+@njit(cache=True)
+def released_lift(y, nq, sysa, con, i):
+    """M z''_free of contact i: its foot's vertical acceleration [m/s^2] times the
+    total mass, in the controlled phase without that contact."""
+    cb, cr, cx, lb, lo = con
+    npt = cb.shape[0]
+    cb2 = np.empty((npt - 1, 2), np.int64)
+    cr2 = np.empty((npt - 1, 2))
+    cx2 = np.empty(npt - 1)
+    j = 0
+    for r in range(npt):
+        if r != i:
+            cb2[j] = cb[r]
+            cr2[j] = cr[r]
+            cx2[j] = cx[r]
+            j += 1
+    q = y[:nq]
+    qd = y[nq:2 * nq]
+    qdd = np.empty(nq)
+    lam = np.empty(2 * (npt - 1) + lb.shape[0])
+    accel(q, qd, sysa, (cb2, cr2, cx2, lb, lo), qdd, lam)
+    b = cb[i, 0]
+    r = cr[i, 0]
+    th, w = q[3 * b + 2], qd[3 * b + 2]
+    zdd = qdd[3 * b + 1] + r * math.sin(th) * qdd[3 * b + 2] + r * math.cos(th) * w * w
+    mass = 0.0
+    for k in range(sysa[1].shape[0]):
+        mass += sysa[1][k]
+    return mass * zdd
+
+
+@njit(cache=True)
+def wants_release(sysa, nq):
+    tau = sysa[8]
+    return tau.shape[0] > 2 * nq + 4 and tau[2 * nq + 4] > 0.0
