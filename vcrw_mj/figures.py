@@ -149,3 +149,72 @@ def fig_stick(run: Run, p, out_dir: str, name: str, title: str, t_max: float = 3
     ax.set_title(title)
     return save(fig, out_dir, name)
 
+#: Simulated time of the runs behind the time-series figures [s]; the plots show the
+#: first TIME_SERIES_WINDOW seconds, the step figure all steps.
+RUN_DURATION = 20.0
+TIME_SERIES_WINDOW = 4.0
+ENGINES = ("reference", "mujoco")
+
+
+def engine_run(model: str, engine: str, p, duration: float = RUN_DURATION) -> Run:
+    from .cli import engine_module
+    return engine_module(engine).simulate(model, p, duration)
+
+
+def slope_sweep_figure(model: str, out_dir: str, name: str) -> list[str]:
+    """Figs. 3.03 / 3.04: the reference sweep of ``vcrw sweep`` over the default b grid
+    and slope range (continuation, with existence edges), drawn by its plot."""
+    import shutil
+
+    from .cli import main as cli_main
+    sweep_dir = os.path.join(out_dir, "sweeps")
+    os.makedirs(sweep_dir, exist_ok=True)
+    csv = os.path.join(sweep_dir, f"{model}_reference.csv")
+    rc = cli_main(["sweep", model, "--engine", "reference", "--out", csv])
+    if rc not in (0, 3):
+        raise RuntimeError(f"the {model} sweep ended with exit code {rc}")
+    paths = []
+    for ext in ("png", "pdf"):
+        dst = os.path.join(out_dir, f"{name}.{ext}")
+        shutil.copyfile(os.path.splitext(csv)[0] + f".{ext}", dst)
+        paths.append(dst)
+    return paths
+
+
+def all_figures(out_dir: str, runs: dict | None = None, sweeps: bool = True) -> list[str]:
+    """Every figure of the paper; ``runs`` maps (model, engine) to Runs already made
+    (the demo passes its own), missing ones are run here."""
+    from reference_solver.params import make_params
+
+    from .progress import progress
+
+    os.makedirs(out_dir, exist_ok=True)
+    runs = dict(runs or {})
+    needed = [(m, e) for m in ("vcrw1", "vcrw2", "vcrw3") for e in ENGINES
+              if (m, e) not in runs]
+    for m, e in progress(needed, desc="runs for figures", unit="run"):
+        runs[m, e] = engine_run(m, e, make_params(m))
+    paths = []
+    for model, name in (("vcrw1", "fig3_01"), ("vcrw2", "fig3_02"), ("vcrw3", "fig4_01")):
+        pair = [runs[model, e] for e in ENGINES]
+        paths += fig_time_series(pair, out_dir, name, model.upper(),
+                                 t_max=TIME_SERIES_WINDOW)
+    p3 = make_params("vcrw3")
+    paths += fig_steps([runs["vcrw3", e] for e in ENGINES], out_dir, "fig4_02",
+                       "VCRW3 gait descriptors over steps", p3.total_mass("vcrw3"), p3.g)
+    paths += fig_stick(runs["vcrw3", "reference"], p3, out_dir, "fig4_03",
+                       "VCRW3 stick diagram (reference)")
+    if sweeps:
+        for model, name in (("vcrw1", "fig3_03"), ("vcrw2", "fig3_04")):
+            paths += slope_sweep_figure(model, out_dir, name)
+    return paths
+
+
+def main(args) -> int:
+    from .outputs import ensure_dir
+    ensure_dir(args.out)
+    paths = all_figures(args.out)
+    print(f"vcrw figures: {len(paths)} files in {args.out}")
+    for p in paths:
+        print(f"  {p}")
+    return 0

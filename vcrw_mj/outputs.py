@@ -14,3 +14,14 @@ def check_writable(path: str) -> None:
         raise InputError(f"cannot write {path}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
         raise InputError(f"cannot write {path}: permission denied")
+
+
+def ensure_dir(path: str) -> None:
+    """Create an output folder (and parents), or raise InputError saying why not."""
+    from .cli import InputError
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"cannot create folder {path}: {e.strerror}") from None
+    if not os.access(path, os.W_OK):
+        raise InputError(f"cannot write into folder {path}: permission denied")
