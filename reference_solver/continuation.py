@@ -3,7 +3,9 @@
     results, edges = follow("vcrw2", make_params("vcrw2"), "slope", [0.06, 0.08, 0.1])
 
 Each value starts Newton (``cycle.find_cycle``) from the fixed point converged at the
-previous value (same period); if that fails it retries from the default start. One
+previous value (same period); if that fails it retries from the default start, and a
+value still without a cycle next to one with a cycle is retried from that neighbour
+(so the result does not depend on the direction of the sweep). One
 GaitResult per value comes back (method "cycle"; ``failure`` set where no cycle was
 found, with the reason of the failed walk or of Newton). Between two neighbours
 
@@ -18,7 +20,6 @@ Values are used in the order given; sweeps pass them sorted.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -46,11 +47,12 @@ class Edge:
                 "side": self.side, "detail": self.detail}
 
 
-def _solve(model, p, seed: Cycle | None) -> Cycle:
+def _solve(model, p, seed: Cycle | None, fallback: bool = True) -> Cycle:
+    """Newton from ``seed``; if that fails (and ``fallback``), from the default start."""
     try:
         if seed is not None and seed.converged:
             c = find_cycle(model, p, z0=seed.z, period=seed.period)
-            if c.converged:
+            if c.converged or not fallback:
                 return c
         return find_cycle(model, p)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
@@ -62,13 +64,15 @@ def _stable(c: Cycle) -> bool:
     return c.floquet_max is not None and c.floquet_max < 1.0
 
 
-def follow(model: str, base: Params, name: str, values: list[float], tol: float | None = None
-           ) -> tuple[list[GaitResult], list[Edge]]:
+def follow(model: str, base: Params, name: str, values: list[float], tol: float | None = None,
+           seed: Cycle | None = None) -> tuple[list[GaitResult], list[Edge]]:
     """Limit cycles of ``model`` at base with ``name`` set to each of ``values``, and
-    the edges (existence, stability) between them. See the module docstring."""
+    the edges (existence, stability) between them. See the module docstring.
+    seed: a converged cycle near the first value (else the first value starts from
+    the default start); tol: bisection tolerance in units of ``name``."""
     results: list[GaitResult] = []
     cycles: list[Cycle] = []
-    prev = None
+    prev = seed
     for v in values:
         t0 = time.perf_counter()
         p = base.with_values(**{name: v})
@@ -77,6 +81,15 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
         cycles.append(c)
         if c.converged:
             prev = c
+    # a value that failed next to a converged one gets a second try from that side
+    for i in range(len(values) - 2, -1, -1):
+        if not cycles[i].converged and cycles[i + 1].converged:
+            t0 = time.perf_counter()
+            p = base.with_values(**{name: values[i]})
+            c = _solve(model, p, cycles[i + 1], fallback=False)
+            if c.converged:
+                cycles[i] = c
+                results[i] = gait_from_cycle(model, p, c, time.perf_counter() - t0)
     edges = []
     for i in range(len(values) - 1):
         a, b = cycles[i], cycles[i + 1]
@@ -86,16 +99,15 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
             good, bad = (a, b) if a.converged else (b, a)
             vg, vbad = (va, vb) if a.converged else (vb, va)
             edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
-                                 lambda c: c.converged, "exists_until"))
+                                 lambda c: c.converged, "exists_until", bad))
         elif a.converged and _stable(a) != _stable(b):
-            good, vg, vbad = (a, va, vb) if _stable(a) else (b, vb, va)
+            good, vg, vbad, bad = (a, va, vb, b) if _stable(a) else (b, vb, va, a)
             edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
-                                 lambda c: c.converged and _stable(c), "stability"))
+                                 lambda c: c.converged and _stable(c), "stability", bad))
     return results, edges
 
 
-def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind) -> Edge:
-    bad_c = None
+def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind, bad_c: Cycle) -> Edge:
     while abs(vb - vg) > tol:
         vm = 0.5 * (vg + vb)
         c = _solve(model, base.with_values(**{name: vm}), good)
@@ -109,10 +121,9 @@ def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind) -> Edge:
         if bad_c is not None and bad_c.failure is not None:
             why += f" ({bad_c.failure.reason}: {bad_c.failure.detail})"
         detail = (f"{name} = {vg:.6g}: cycle with max |multiplier| "
-                  f"{good.floquet_max:.4g}; {name} = {vb:.6g}: {why}")
+                  f"{good.floquet_max:.6g}; {name} = {vb:.6g}: {why}")
     else:
         fm = None if bad_c is None else bad_c.floquet_max
-        detail = (f"max |Floquet multiplier| {good.floquet_max:.4g} at {name} = {vg:.6g}, "
-                  f"{'-' if fm is None else f'{fm:.4g}'} at {name} = {vb:.6g}")
-    value = vg if not math.isnan(vg) else vb
-    return Edge(name, float(value), kind, side, detail)
+        detail = (f"max |Floquet multiplier| {good.floquet_max:.6g} at {name} = {vg:.6g}, "
+                  f"{'-' if fm is None else f'{fm:.6g}'} at {name} = {vb:.6g}")
+    return Edge(name, float(vg), kind, side, detail)

@@ -35,8 +35,9 @@ from .records import Failure, Step
 
 #: Newton stops when max |P_n(z) - z| falls below this (rad, m, rad/s mixed) ...
 NEWTON_TOL = 1e-10
-#: ... or after this many iterations.
-NEWTON_MAX_IT = 12
+#: ... or gives up after this many iterations, or when the residual has not halved
+#: over the last NEWTON_STALL iterations.
+NEWTON_MAX_IT, NEWTON_STALL = 12, 4
 #: Finite-difference step of the Jacobians, relative to max(1, |z_j|).
 FD_STEP = 1e-6
 #: Integrator tolerances for the map (tighter than a plain simulation: the
@@ -194,6 +195,7 @@ def newton(sys: System, p: Params, z0, n: int, opts: Options | None = None,
     z = np.array(z0, float)
     eye = np.eye(len(z))
     res = math.inf
+    history = []
     v = poincare(sys, p, z, n, opts)
     for it in range(NEWTON_MAX_IT + 1):
         if v.z is None:
@@ -203,10 +205,12 @@ def newton(sys: System, p: Params, z0, n: int, opts: Options | None = None,
         res = float(np.max(np.abs(F)))
         if res < NEWTON_TOL:
             break
-        if it == NEWTON_MAX_IT:
+        history.append(res)
+        stalled = len(history) > NEWTON_STALL and res > 0.5 * history[-1 - NEWTON_STALL]
+        if it == NEWTON_MAX_IT or stalled:
             return Cycle(sys.model, False, n, z, residual=res, iterations=it,
                          notes=[f"period {n}: no convergence in {it} iterations "
-                                f"(residual {res:.3g})"])
+                                f"(residual {res:.3g}{', stalled' if stalled else ''})"])
         Jm, fail = _jacobian(sys, p, z, n, opts, central=False, f0=v.z)
         if Jm is None:
             return Cycle(sys.model, False, n, z, failure=fail, iterations=it,

@@ -69,8 +69,10 @@ SAMPLE_DT = 2e-3
 #: A spring-damper shorter than this counts as collapsed [m].
 SPRING_MIN_LENGTH = 1e-4
 #: A released foot (see "Lift-off" in the module docstring) may dip this far below
-#: the floor before it rises; deeper is a numerical failure [m].
-RELEASE_DIP_MAX = 1e-3
+#: the floor before it rises [m]; deeper ends the walk as slip. Steady Table I gaits
+#: dip about 0.02 mm, transients from the default start up to about 2 mm; feet that
+#: are pushed on into the floor pass 50 mm.
+RELEASE_DIP_MAX = 5e-3
 #: A foot counts as off the floor (its touchdown guard armed) above this height [m].
 ARM_HEIGHT = 1e-9
 #: Longest step (touchdown to touchdown) before giving up [s].

@@ -104,3 +104,14 @@ def test_cli_gait_json_and_simulate_method():
     out = subprocess.run([str(VCRW), "gait", "vcrw1", "--slope", "0.01", "--json"],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 3 and json.loads(out.stdout)["failure"]["reason"] == "stopped"
+
+
+def test_continuation_locates_a_loss_of_stability_in_the_damping():
+    """With weaker dampers (c) the cycle survives but its largest Floquet multiplier
+    crosses 1 (about c = 0.48 N s/m at slope 0.1); reached from c = 3."""
+    seed = find_cycle("vcrw2", make_params("vcrw2", c=3.0))
+    res, edges = follow("vcrw2", make_params("vcrw2"), "c", [0.6, 0.35], tol=2e-3, seed=seed)
+    assert [r.failure for r in res] == [None, None]
+    assert res[0].floquet_max < 1 < res[1].floquet_max
+    (e,) = edges
+    assert e.kind == "stability" and e.side == "above" and 0.35 < e.value < 0.6
