@@ -20,7 +20,7 @@
     <light name="sun" pos="0 -2 4" dir="0 0.45 -0.9" directional="true"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="floor"
           contype="1" conaffinity="0" condim="3" friction="2 0 0"
-          solref="0.001 1" solimp="0.9 0.95 0.001 0.5 2"/>
+          solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"/>
     <!-- Follows the walker's centre of mass from the side (looking along +y). -->
     <camera name="track" mode="trackcom" pos="0 -2.2 0.35" xyaxes="1 0 0 0 0 1"/>
   </worldbody>

@@ -26,21 +26,22 @@ class ContactSettings:
     """Foot-floor contact and integrator settings (SI units).
 
     timeconst is the contact's time constant (solref[0]): the stiffest that stays stable
-    is about two timesteps; dampratio 1 is critical damping, the closest MuJoCo gets to
-    the reference's perfectly inelastic impact. foot_radius is the colliding sphere at
-    each tip: the exact model has point feet, and each millimetre of radius shortens T
-    by about 1 %. The floor is lowered by the radius so that a tip touches at z = 0.
-    The friction coefficient is Params.mu, not a contact setting.
+    is two timesteps (MuJoCo clamps anything shorter to that); dampratio 1 is critical
+    damping, the closest MuJoCo gets to the reference's perfectly inelastic impact.
+    foot_radius is the colliding sphere at each tip: the exact model has point feet, and
+    each millimetre of radius shortens T by about 0.7 %. The floor is lowered by the
+    radius so that a tip touches at z = 0. The friction coefficient is Params.mu, not a
+    contact setting. The field defaults are version mj-contact-2 (DEFAULT below).
     """
 
-    version: str = "mj-contact-1"
-    timestep: float = 5e-4               # [s]
-    timeconst: float = 1e-3              # solref[0] [s]
+    version: str = "mj-contact-2"
+    timestep: float = 1e-3               # [s]
+    timeconst: float = 2e-3              # solref[0] [s]
     dampratio: float = 1.0               # solref[1] [-]
     solimp: tuple[float, ...] = (0.9, 0.95, 1e-3, 0.5, 2.0)
     foot_radius: float = 5e-6            # [m]
     cone: str = "elliptic"
-    integrator: str = "implicitfast"
+    integrator: str = "rk4"
     impratio: float = 1.0
     noslip_iterations: int = 0
     iterations: int = 100                # solver iterations per step
@@ -90,8 +91,18 @@ class ContactSettings:
         opt.tolerance = self.tolerance
 
 
-#: The settings every command uses unless told otherwise.
+#: The settings every command uses unless told otherwise (docs/contact_settings.md):
+#: RK4 at 1 ms, within 1.04 % of the reference on the whole validation grid.
 DEFAULT = ContactSettings()
+
+#: The first published settings: implicitfast at 0.5 ms, as fast per simulated second
+#: but 3 % off near the lower slope limit (b = 0.16, slope 0.09, VCRW2).
+CONTACT_V1 = ContactSettings(version="mj-contact-1", timestep=5e-4, timeconst=1e-3,
+                             integrator="implicitfast")
+
+#: For closed loops stepping with mj_step1 / mj_step2 (VCRW3's controller): MuJoCo's
+#: split step cannot run RK4 (it falls back to Euler), so they keep mj-contact-1.
+CLOSED_LOOP_DEFAULT = CONTACT_V1
 
 #: MuJoCo's own defaults on the same model, for comparison tables.
 MUJOCO_DEFAULT = ContactSettings(version="mujoco-default", timestep=2e-3, timeconst=0.02,

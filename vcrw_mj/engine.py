@@ -16,7 +16,7 @@ from reference_solver.params import Params, ParameterError, check_model
 from reference_solver.records import GaitResult, Run, Trajectory
 
 from . import model as vm
-from .contact import DEFAULT, ContactSettings
+from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings
 from .events import Tracker
 from .rollout import Block, initial_state, run_many
 
@@ -42,7 +42,7 @@ def simulate(model: str, p: Params, duration: float,
         raise ParameterError(f"duration must be positive, got {duration!r}")
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.vcrw3)
         from . import vcrw3
-        return vcrw3.simulate(p, duration, contact)
+        return vcrw3.simulate(p, duration, CLOSED_LOOP_DEFAULT if contact is None else contact)
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
     m = vm.build(model, p, c)
@@ -84,7 +84,7 @@ def gait(model: str, p: Params, method: str = "simulate",
                              "(it has no Poincare map); use 'simulate'")
     if check_model(model) == "vcrw3":
         from . import vcrw3
-        return vcrw3.gait(p, method, contact)
+        return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact)
     return gait_batch(model, [p], nthread=1, contact=contact)[0]
 
 
@@ -97,7 +97,8 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     _check(model)
     if model == "vcrw3":
         from . import vcrw3
-        return [vcrw3.gait(p, "simulate", contact, settle=warmup, n_steps=nsteps)
+        c = CLOSED_LOOP_DEFAULT if contact is None else contact
+        return [vcrw3.gait(p, "simulate", c, settle=warmup, n_steps=nsteps)
                 for p in params_list]
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
