@@ -2,7 +2,8 @@
 
 For each engine: a 10-s `simulate` of VCRW1 with the paper's parameters, then
 `write_run` of its Run, interleaved REPEATS times so both see the same machine load;
-the overhead is the median log time over the median rollout time. Also the read-back
+the overhead is the median log time over the median rollout time (after a warm-up
+run: the reference solver compiles with numba on first use). Also the read-back
 time and the file size. Prints one JSON object.
 """
 from __future__ import annotations
@@ -27,6 +28,7 @@ def bench(engine: str, folder: str) -> dict:
     mod = importlib.import_module(ENGINES[engine])
     p = make_params("vcrw1")
     path = os.path.join(folder, f"{engine}.mcap")
+    mod.simulate("vcrw1", p, 1.0)          # warm-up: JIT compilation, model caches
     sims, logs, reads = [], [], []
     for _ in range(REPEATS[engine]):
         t = time.perf_counter()
