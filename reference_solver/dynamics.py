@@ -116,19 +116,6 @@ def build_system(model: str, p: Params) -> System:
 # compiled core
 # --------------------------------------------------------------------------------------
 @njit(cache=True)
-def point(q, b, r):
-    """Position of the point at distance r along body b's axis (-sin, -cos)."""
-    th = q[3 * b + 2]
-    return q[3 * b] - r * math.sin(th), q[3 * b + 1] - r * math.cos(th)
-
-
-@njit(cache=True)
-def point_velocity(q, qd, b, r):
-    th, w = q[3 * b + 2], qd[3 * b + 2]
-    return qd[3 * b] - r * math.cos(th) * w, qd[3 * b + 1] + r * math.sin(th) * w
-
-
-@njit(cache=True)
 def _springs(q, qd, sn, cs, sysa, h, lengths, tensions):
     """Add dP_e/dq + dR/dqdot of every spring-damper to h; fill lengths, tensions.
     sn, cs: sin and cos of every body's angle.
@@ -171,13 +158,6 @@ def _trig(q):
         sn[b] = math.sin(q[3 * b + 2])
         cs[b] = math.cos(q[3 * b + 2])
     return sn, cs
-
-
-@njit(cache=True)
-def spring_forces(q, qd, sysa, h, lengths, tensions):
-    """Add the spring-damper terms to h (see ``_springs``)."""
-    sn, cs = _trig(q)
-    _springs(q, qd, sn, cs, sysa, h, lengths, tensions)
 
 
 @njit(cache=True)

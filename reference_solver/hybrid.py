@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -132,7 +132,6 @@ class WalkResult:
     max_dip: float = 0.0              # deepest a released foot went below the floor [m]
     n_steps_integrator: int = 0
     n_rhs: int = 0
-    notes: list[str] = field(default_factory=list)
 
 
 class _OpenStep:
