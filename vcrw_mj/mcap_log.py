@@ -246,7 +246,6 @@ class LogWriter:
         self.model, self.nq = model, coordinate_count(model)
         self.with_u = (model == "vcrw3") if with_u is None else with_u
         self.layout = sample_layout(model, self.with_u)
-        self.ncols = sum(int(np.prod(s)) for s in self.layout.values())
         self._p = Params().with_values(**params)
         self._scene = WalkerScene(model, self._p, floor_x)
         self._plot_rate, self._scene_rate = plot_rate, scene_rate
@@ -501,17 +500,15 @@ class _Scan:
     def __init__(self):
         self.metadata: dict[str, dict[str, str]] = {}
         self.payloads: dict[str, list[bytes]] = {}
-        self.schemas: dict[str, str] = {}
         self.truncated = False
 
 
 def _scan(path: str | Path, topics: set[str] | None = None) -> _Scan:
     from mcap.exceptions import EndOfFile
-    from mcap.records import Channel, Footer, Message, Metadata, Schema
+    from mcap.records import Channel, Footer, Message, Metadata
     from mcap.stream_reader import StreamReader
 
     out = _Scan()
-    schema_names: dict[int, str] = {}
     channel_topic: dict[int, str] = {}
     try:
         f = open(path, "rb")
@@ -534,9 +531,6 @@ def _scan(path: str | Path, topics: set[str] | None = None) -> _Scan:
                         out.payloads.setdefault(topic, []).append(rec.data)
                 elif isinstance(rec, Channel):
                     channel_topic[rec.id] = rec.topic
-                    out.schemas[rec.topic] = schema_names.get(rec.schema_id, "")
-                elif isinstance(rec, Schema):
-                    schema_names[rec.id] = rec.name
                 elif isinstance(rec, Metadata):
                     out.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, Footer):
@@ -614,7 +608,7 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
         table = _sample_table(blocks, sum(widths))
         cols, at = {}, 0
         for (name, shape), w in zip(layout.items(), widths):
-            cols[name] = table[:, at:at + w].reshape((len(table),) + shape)
+            cols[name] = np.ascontiguousarray(table[:, at:at + w]).reshape((len(table),) + shape)
             at += w
         traj = Trajectory(model=model, engine=engine, t=cols["t"], q=cols["q"],
                           qd=cols["qd"], foot_force=cols["foot_force"],
@@ -627,15 +621,19 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
             fd = failures[-1]
             failure = Failure(reason=fd["reason"], t=_nan(fd["t"]), step=fd["step"],
                               contact=tuple(fd.get("contact", ())), detail=fd.get("detail", ""))
+        end = meta.get("vcrw.end", {})
+        params = {k: float(v) for k, v in meta.get("vcrw.params", {}).items()}
+        n = len(traj.t)
+        duration = float(end["duration"]) if "duration" in end else \
+            (float(traj.t[-1]) if n else 0.0)
+        wall = float(end.get("wall_time_s", 0.0))
+        if "samples" in end and int(end["samples"]) != n:
+            raise LogError(f"inconsistent: vcrw.end counts {end['samples']} samples, "
+                           f"the blocks hold {n}")
     except LogError as e:
         raise LogError(f"{path}: {e}") from None
     except (KeyError, TypeError, ValueError, IndexError) as e:
-        raise LogError(f"{path} has a message that does not match its schema: {e!r}") from None
-    n = len(traj.t)
-    expected = meta.get("vcrw.end", {}).get("samples")
-    if expected is not None and int(expected) != n:
-        raise LogError(f"{path} is inconsistent: vcrw.end counts {expected} samples, "
-                       f"the blocks hold {n}")
+        raise LogError(f"{path} has a record that does not match its schema: {e!r}") from None
     if scan.truncated:
         if n == 0:
             raise LogError(f"{path} is truncated before its first complete block of samples "
@@ -643,15 +641,10 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
         if not allow_partial:
             raise LogError(f"{path} is truncated (its writer was interrupted after {n} samples)")
         warnings.warn(PartialLogWarning(
-            f"{path} ends early (its writer was interrupted): read {n} samples"
-            + (f" up to t = {traj.t[-1]:.4g} s" if n else "")), stacklevel=2)
-    end = meta.get("vcrw.end", {})
-    params = {k: float(v) for k, v in meta.get("vcrw.params", {}).items()}
+            f"{path} ends early (its writer was interrupted): read {n} samples up to "
+            f"t = {traj.t[-1]:.4g} s"), stacklevel=2)
     return Run(model=model, engine=engine, params=params, trajectory=traj, steps=step_list,
-               failure=failure,
-               duration=float(end["duration"]) if "duration" in end else
-               (float(traj.t[-1]) if n else 0.0),
-               wall_time_s=float(end.get("wall_time_s", 0.0)))
+               failure=failure, duration=duration, wall_time_s=wall)
 
 
 def _step(d: dict) -> Step:
