@@ -58,6 +58,8 @@ def test_newton_fixed_point_equals_the_state_after_a_long_walk(cycles, model):
     sys = build_system(model, p)
     q, qd = default_start(model, p)
     r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=100.0)
+    assert r.failure is None
+    assert r.max_drift < 1e-9      # constraint residual met before any projection
     z_sim = touchdown_to_reduced(model, p, r.touchdowns[-1])
     assert np.max(np.abs(z_sim - cycles[model].z)) < 1e-8
     g = engine.gait(model, p, "simulate")
