@@ -152,3 +152,30 @@ def test_progress_helper():
     assert not enabled(io.StringIO())                   # not a terminal
     buf = io.StringIO()
     assert sum(progress(range(5), file=buf)) == 10 and buf.getvalue() == ""
+
+
+def test_non_finite_samples_render_the_last_finite_pose(tmp_path):
+    """A run that broke down numerically still renders, holding the last good pose."""
+    from vcrw_mj.video import render_run
+    run = synthetic_run(duration=0.5)
+    run.trajectory.q[:5] = np.nan          # first frame
+    run.trajectory.q[300:] = np.inf        # the end
+    stats = render_run(run, tmp_path / "nan.mp4", fps=10)
+    meta, frames = read_video(tmp_path / "nan.mp4")
+    assert len(frames) == stats.frames == 6
+    def change(i, j):
+        return np.abs(frames[i][80:].astype(int) - frames[j][80:].astype(int)).mean()
+    # frozen at the last finite pose (only the lagging camera still moves a little)
+    assert change(-2, -1) < 0.5 * change(1, 2)
+
+
+def test_bad_video_requests_raise_video_error(tmp_path):
+    from vcrw_mj.video import VideoError, render_run
+    run = synthetic_run(duration=0.2)
+    with pytest.raises(VideoError, match="mp4"):
+        render_run(run, tmp_path / "walk.avi")
+    with pytest.raises(VideoError, match="even sizes"):
+        render_run(run, tmp_path / "walk.mp4", width=641)
+    run.trajectory.q[:] = np.nan
+    with pytest.raises(VideoError, match="no finite state"):
+        render_run(run, tmp_path / "walk.mp4")

@@ -181,8 +181,9 @@ def render_run(run: Run, path: str | Path, *, fps: float = FPS, width: int = WID
     ok = np.isfinite(q).all(axis=1)
     if not ok.any():
         raise VideoError("the run has no finite state to render")
-    # Non-finite samples (a numerical failure) show the last finite pose.
-    last_ok = np.maximum.accumulate(np.where(ok, np.arange(len(q)), 0))
+    # Non-finite samples (a numerical failure) show the last finite pose before them
+    # (the first finite one, for frames before it).
+    last_ok = np.maximum.accumulate(np.where(ok, np.arange(len(q)), int(np.argmax(ok))))
     q = q[last_ok]
     qpos = vm.qpos_from_paper(run.model, q)
     centre_x = _follow(0.5 * (q[:, 0] + q[:, 3]), fps, CAMERA_LAG_S)
