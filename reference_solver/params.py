@@ -164,11 +164,21 @@ SPECS: dict[str, Spec] = {
 PRESETS: dict[str, dict[str, dict[str, float]]] = {
     "vcrw1": {"paper": {}},
     "vcrw2": {"paper": {}},
-    "vcrw3": {"paper": {"slope": 0.0}},
+    # VCRW3 (docs/vcrw3.md; `python -m reference_solver.vcrw3_study` prints the numbers):
+    # the paper's theta5d = 0.3 gives no level gait in the exact model under MODEL.md's
+    # readings, so beside `paper` there are, per reading of the upper body's COM, the
+    # smallest theta5d with a stable 4-step cycle (bisection to 1e-4 rad, rounded into
+    # the walking side) and the theta5d whose SR equals PAPER_VCRW3_SR.
+    "vcrw3": {"paper": {"slope": 0.0},
+              "walk_min": {"slope": 0.0, "theta5d": 0.3407},
+              "paper_sr": {"slope": 0.0, "theta5d": 0.4808},
+              "walk_min_d5_half": {"slope": 0.0, "d5": 0.15, "theta5d": 0.7882},
+              "paper_sr_d5_half": {"slope": 0.0, "d5": 0.15, "theta5d": 1.3392}},
 }
 
-#: The preset a command uses when none is named.
-DEFAULT_PRESET = {"vcrw1": "paper", "vcrw2": "paper", "vcrw3": "paper"}
+#: The preset a command uses when none is named (VCRW3: the paper's values do not walk;
+#: `paper_sr` walks and reproduces the paper's specific resistance, docs/vcrw3.md).
+DEFAULT_PRESET = {"vcrw1": "paper", "vcrw2": "paper", "vcrw3": "paper_sr"}
 
 
 def check_model(model: str) -> str:

@@ -46,7 +46,7 @@ MAP_STEPS = 4
 #: Integrator tolerances of the map and its differencing.
 CYCLE_RTOL, CYCLE_ATOL = 1e-11, 1e-13
 #: Sample interval for the energy integral [s]: the trapezoid rule between samples and
-#: the event instants (impacts, lift-offs) is then accurate to about 1e-6 of the energy.
+#: the event instants (impacts, lift-offs) is then accurate to about 2e-5 of the energy.
 ENERGY_SAMPLE_DT = 2e-4
 #: Steps walked from the default start before Newton (a first guess).
 WARMUP_STEPS = 40

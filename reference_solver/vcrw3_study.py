@@ -43,13 +43,17 @@ class Point:
     sr: float
 
 
+#: Lift-off reading of every computation here (vcrw3.READINGS; main's --reading).
+READING = ["normal_force"]
+
+
 def cycle_at(d5: float, theta5d: float, z0=None) -> Point | None:
     """The stable 4-step cycle at (d5, theta5d) from guess z0 (None: warm-up walk)."""
     p = make_params("vcrw3", d5=d5, theta5d=theta5d)
-    c = vcrw3.find_cycle(p, z0=z0)
+    c = vcrw3.find_cycle(p, z0=z0, reading=READING[0])
     if not c.stable:
         return None
-    steps, _ = vcrw3.cycle_steps(p, c.z)
+    steps, _ = vcrw3.cycle_steps(p, c.z, reading=READING[0])
     T = sum(s.T for s in steps)
     S = sum(s.S for s in steps)
     return Point(theta5d, c.z, c.floquet_max, T / len(steps), S / len(steps), S / T,
@@ -118,7 +122,7 @@ def sr_match(d5: float, a: Point, b: Point, target: float = PAPER_VCRW3_SR) -> P
 def from_default_start(d5: float, theta5d: float, duration: float = 100.0) -> dict:
     """Walk from the default start: how it ends (Run summary)."""
     p = make_params("vcrw3", d5=d5, theta5d=theta5d)
-    r, _, _ = vcrw3.run_walk(p, duration, sample_dt=1e-2)
+    r, _, _ = vcrw3.run_walk(p, duration, sample_dt=1e-2, reading=READING[0])
     f = r.failure
     return {"walking": f is None, "steps": len(r.steps),
             "failure": None if f is None else f"{f.reason} at t = {f.t:.3f} s: {f.detail}"}
@@ -143,7 +147,7 @@ def study(d5: float) -> dict:
         "theta5d": q.theta5d, "T": q.T, "S": q.S, "V": q.V, "sr": q.sr,
         "floquet_max": q.floquet_max}
     return {
-        "d5": d5,
+        "d5": d5, "reading": READING[0],
         "paper_theta5d": {"theta5d": PAPER_THETA5D, "cycle": pt(paper),
                           "from_default_start": from_default_start(d5, PAPER_THETA5D)},
         "smallest_walking": pt(lo_pt), "first_without_cycle": lo_bad,
@@ -157,16 +161,19 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m reference_solver.vcrw3_study",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--reading", choices=vcrw3.READINGS, default="normal_force",
+                    help="lift-off reading (docs/vcrw3.md)")
     ap.add_argument("--d5", type=float, action="append",
                     help="COM distance(s) from the hinge [m] (default: L5 and L5/2)")
     a = ap.parse_args(argv)
     L5 = Params().L5
+    READING[0] = a.reading
     out = [study(d5) for d5 in (a.d5 or [L5, L5 / 2])]
     if a.json:
         print(json.dumps(out, indent=1))
         return 0
     for r in out:
-        print(f"d5 = {r['d5']:g} m")
+        print(f"d5 = {r['d5']:g} m, lift-off reading {r['reading']}")
         ps = r["paper_theta5d"]
         print(f"  theta5d = 0.3: cycle {'none' if ps['cycle'] is None else ps['cycle']}; "
               f"default start: {ps['from_default_start']}")
