@@ -154,9 +154,11 @@ def test_progress_helper():
     assert sum(progress(range(5), file=buf)) == 10 and buf.getvalue() == ""
 
 
-def test_non_finite_samples_render_the_last_finite_pose(tmp_path):
+def test_non_finite_samples_render_the_last_finite_pose(tmp_path, monkeypatch):
     """A run that broke down numerically still renders, holding the last good pose."""
+    from vcrw_mj import video
     from vcrw_mj.video import render_run
+    monkeypatch.setattr(video, "CAMERA_LAG_S", 0.0)     # the camera stops with the walker
     run = synthetic_run(duration=0.5)
     run.trajectory.q[:5] = np.nan          # first frame
     run.trajectory.q[300:] = np.inf        # the end
@@ -165,8 +167,8 @@ def test_non_finite_samples_render_the_last_finite_pose(tmp_path):
     assert len(frames) == stats.frames == 6
     def change(i, j):
         return np.abs(frames[i][80:].astype(int) - frames[j][80:].astype(int)).mean()
-    # frozen at the last finite pose (only the lagging camera still moves a little)
-    assert change(-2, -1) < 0.5 * change(1, 2)
+    assert change(-2, -1) < 0.1 * change(1, 2)           # frozen at the last finite pose
+    assert change(0, 1) < 0.1 * change(1, 2)             # the first finite pose before it
 
 
 def test_bad_video_requests_raise_video_error(tmp_path):
