@@ -18,6 +18,7 @@ from reference_solver.geometry import default_start
 from reference_solver.params import Params
 from vcrw_mj import engine
 from vcrw_mj import model as vm
+from vcrw_mj.contact import CONTACT_V1, DEFAULT
 from vcrw_mj.events import Tracker
 from vcrw_mj.rollout import initial_state, run_many
 
@@ -59,6 +60,12 @@ def main() -> int:
         runs.append(_package(m, p, q0, qd0, nstep))
         bare_py.append(_bare(m, d, q0, qd0, nstep, True))
     bare_c, bare_py, pkg = max(bare_c), max(bare_py), max(r[0] for r in runs)
+    # simulated seconds per wall second through the package, default against v1
+    speed = {}
+    for c in (DEFAULT, CONTACT_V1):
+        mc = vm.build(MODEL, p, c)
+        n = int(round(WALK_S / mc.opt.timestep))
+        speed[c.version] = max(_package(mc, p, q0, qd0, n)[0] for _ in range(REPEATS)) * mc.opt.timestep
     grid = [p.with_values(b=b, slope=s) for b in np.linspace(0.2, 0.3, 4)
             for s in (0.08, 0.09, 0.1, 0.11)]
     kw = dict(warmup=10.0, nsteps=5)
@@ -77,6 +84,8 @@ def main() -> int:
         "package_vs_bare_nstep": pkg / bare_c,
         "package_vs_bare_python_loop": pkg / bare_py,
         "gait_steps_in_walk": runs[0][1],
+        "contact_settings": DEFAULT.version,
+        "simulated_s_per_wall_s": speed,
         "batch_runs": len(grid), "batch_simulated_s_each": kw["warmup"],
         "batch_1_thread_s": t_seq, "batch_2_threads_s": t_par,
         "batch_speedup": t_seq / t_par,
