@@ -28,7 +28,7 @@ TABLE_I_TOL = 0.01
 GRID_TOL = 0.02
 #: The grid: b [m] x slope [rad] (Table I otherwise).
 GRID_B = (0.16, 0.20, 0.25, 0.30)
-GRID_SLOPES = (0.06, 0.10, 0.14)
+GRID_SLOPES = (0.06, 0.09, 0.10, 0.14, 0.20)
 #: MuJoCo's walk before averaging [s]; the paper's 100 s (transients decay as the
 #: largest Floquet multiplier, about 0.6 per step, so far less would do).
 WARMUP_S = mj.GAIT_WARMUP_S
