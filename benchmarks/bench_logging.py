@@ -3,7 +3,8 @@
 For each engine: a 10-s `simulate` of VCRW1 with the paper's parameters, then
 `write_run` of its Run, interleaved REPEATS times so both see the same machine load;
 the overhead is the median log time over the median rollout time (after a warm-up
-run: the reference solver compiles with numba on first use). Also the read-back
+run: the reference solver compiles with numba on first use), in wall-clock time and
+in process CPU time (less sensitive to other load on a shared machine). Also the read-back
 time and the file size. Prints one JSON object.
 """
 from __future__ import annotations
@@ -29,14 +30,16 @@ def bench(engine: str, folder: str) -> dict:
     p = make_params("vcrw1")
     path = os.path.join(folder, f"{engine}.mcap")
     mod.simulate("vcrw1", p, 1.0)          # warm-up: JIT compilation, model caches
-    sims, logs, reads = [], [], []
+    sims, logs, reads, sims_cpu, logs_cpu = [], [], [], [], []
     for _ in range(REPEATS[engine]):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         run = mod.simulate("vcrw1", p, DURATION_S)
         sims.append(time.perf_counter() - t)
-        t = time.perf_counter()
+        sims_cpu.append(time.process_time() - c)
+        t, c = time.perf_counter(), time.process_time()
         write_run(run, path)
         logs.append(time.perf_counter() - t)
+        logs_cpu.append(time.process_time() - c)
         t = time.perf_counter()
         read_log(path)
         reads.append(time.perf_counter() - t)
@@ -46,6 +49,8 @@ def bench(engine: str, folder: str) -> dict:
             "rollout_s_median": round(sim, 4), "log_s_median": round(log, 4),
             "overhead_percent": round(100 * log / sim, 1),
             "overhead_percent_per_pair_max": round(max(100 * b / a for a, b in zip(sims, logs)), 1),
+            "overhead_percent_cpu_time": round(
+                100 * statistics.median(logs_cpu) / statistics.median(sims_cpu), 1),
             "read_s_median": round(statistics.median(reads), 4),
             "file_mb": round(os.path.getsize(path) / 1e6, 2)}
 
@@ -55,7 +60,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as folder:
         results = [bench(e, folder) for e in engines]
     print(json.dumps({"benchmark": "logging", "target_overhead_percent": 20,
-                      "cpu_count": os.cpu_count(), "results": results}))
+                      "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
+                      "results": results}))
     return 0
 
 

@@ -48,6 +48,7 @@ def main() -> int:
             return 1
     print(json.dumps({
         "benchmark": "video", "gl": os.environ.get("MUJOCO_GL"), "cpu_count": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0],
         "size": [WIDTH, HEIGHT], "fps": FPS,
         "render_only": {"frames": len(qpos), "frames_per_s": round(len(qpos) / wall, 1),
                         "cpu_ms_per_frame": round(1e3 * cpu / len(qpos), 2)},

@@ -441,3 +441,17 @@ def test_json_schemas_cover_the_records():
     from vcrw_mj.mcap_log import JSON_SCHEMAS, TOPIC_FAILURE, TOPIC_STEPS
     assert set(JSON_SCHEMAS[TOPIC_STEPS][1]) == {f.name for f in fields(Step)}
     assert set(JSON_SCHEMAS[TOPIC_FAILURE][1]) == {f.name for f in fields(Failure)}
+
+
+def test_views_can_be_left_out(tmp_path):
+    """Without plot channels and 3D scene the log still reads back the same run."""
+    from vcrw_mj import mcap_log
+    run = synthetic_run(duration=1.5, failure=True)
+    path = tmp_path / "lean.mcap"
+    mcap_log.write_run(run, path, plot_rate=0, scene_rate=0)
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert topics == {mcap_log.TOPIC_SAMPLES, mcap_log.TOPIC_EVENTS, mcap_log.TOPIC_STEPS,
+                      mcap_log.TOPIC_FAILURE, mcap_log.TOPIC_LOG}
+    assert_same_run(run, mcap_log.read_log(path))

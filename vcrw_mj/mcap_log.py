@@ -226,7 +226,9 @@ class LogWriter:
     and ``failure`` as they happen, then ``close``; or use it as a context manager.
     ``contact`` (the engine's contact settings: dict or dataclass) and ``metadata``
     (more named metadata records) are the hooks for what an engine wants to add.
-    ``plot_rate=None`` writes every sample on the plot channels too (slow).
+    ``plot_rate=None`` writes every sample on the plot channels too (slow);
+    ``plot_rate=0`` and ``scene_rate=0`` leave out the plot channels and the 3D scene,
+    the two views that cost most to build (the log then reads back the same).
     """
 
     def __init__(self, path: str | Path, model: str, engine: str, params: dict, *,
@@ -318,10 +320,12 @@ class LogWriter:
             self._flush_block(BLOCK_SAMPLES)
         if self._plot_rate is None:
             self._write_plots(table, np.arange(n))
-        else:
+        elif self._plot_rate > 0:
             idx, self._plot_tick = _ticks(t, self._plot_rate, self._plot_tick)
             self._write_plots(table, idx)
-        idx, self._scene_tick = _ticks(t, self._scene_rate, self._scene_tick)
+        idx = []
+        if self._scene_rate > 0:
+            idx, self._scene_tick = _ticks(t, self._scene_rate, self._scene_tick)
         if len(idx):   # python floats and one vectorised geometry call: per-frame
             q_sel, t_sel = table[idx, 1:1 + self.nq], t[idx]    # numpy costs add up
             ok = (np.isfinite(q_sel).all(axis=1) & np.isfinite(t_sel)).tolist()
@@ -425,7 +429,8 @@ WRITE_BLOCK = 2000
 
 def write_run(run: Run, path: str | Path, *, contact=None,
               metadata: dict[str, dict] | None = None,
-              plot_rate: float | None = PLOT_RATE_HZ) -> None:
+              plot_rate: float | None = PLOT_RATE_HZ,
+              scene_rate: float = SCENE_RATE_HZ) -> None:
     """Write a finished Run (trajectory, events, steps, failure) to ``path``.
 
     ``contact`` defaults to the run's ``contact`` attribute when an engine sets one;
@@ -446,7 +451,7 @@ def write_run(run: Run, path: str | Path, *, contact=None,
         key=lambda item: (item[0], item[1]))
     with LogWriter(path, run.model, run.engine, run.params, with_u=tr.u is not None,
                    contact=contact, metadata=metadata, floor_x=floor_x,
-                   plot_rate=plot_rate) as w:
+                   plot_rate=plot_rate, scene_rate=scene_rate) as w:
         k, n = 0, len(tr.t)
         with progress(total=n, desc="writing log", unit="sample") as bar:
             for i0 in range(0, n, WRITE_BLOCK):
