@@ -410,10 +410,16 @@ class _Walker:
             if k == (front - 1) % 8:
                 return self.fail("rolled_back", f"foot {SPOKES[k]} behind the stance foot "
                                                 f"{SPOKES[front]} touched the floor")
-            if k != (front + 1) % 8 or len(self.contacts) == 2:
+            if k != (front + 1) % 8:
                 return self.fail("wrong_tip", f"foot {SPOKES[k]} touched the floor while "
                                               f"{'+'.join(self.names())} stood; expected "
                                               f"{SPOKES[(front + 1) % 8]}")
+            if len(self.contacts) == 2:
+                rear = self.contacts[0][0]
+                return self.fail("wrong_tip", f"foot {SPOKES[k]}, the next in the ring, "
+                                              f"touched the floor before the rear foot "
+                                              f"{SPOKES[rear]} had lifted (three feet down "
+                                              f"is outside the model)")
             advance = k == (self.lead + 1) % 8
             if not advance and k != self.lead:
                 return self.fail("wrong_tip", f"foot {SPOKES[k]} touched the floor; "

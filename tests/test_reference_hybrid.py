@@ -148,3 +148,12 @@ def test_low_friction_ends_in_a_slip_failure_with_numbers():
     f = run.failure
     assert f is not None and f.reason == "slip" and "mu = 0.2" in f.detail
     assert f.contact and f.t < 5.0
+
+
+def test_soft_springs_end_in_a_wrong_tip_failure():
+    """With k = 20 N/m the frames drift apart and the next foot lands while the rear
+    one is still down: a clean wrong_tip failure, not an exception."""
+    run = engine.simulate("vcrw2", make_params("vcrw2", k=20.0), 5.0)
+    f = run.failure
+    assert f is not None and f.reason == "wrong_tip" and len(f.contact) == 2
+    assert "3A" in f.detail
