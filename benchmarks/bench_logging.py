@@ -5,7 +5,8 @@ For each engine: a 10-s `simulate` of VCRW1 with the paper's parameters, then
 the overhead is the median log time over the median rollout time (after a warm-up
 run: the reference solver compiles with numba on first use), in wall-clock time and
 in process CPU time (less sensitive to other load on a shared machine). Also the read-back
-time and the file size. Prints one JSON object.
+time, the file size, and the overhead without the Foxglove views (plot channels and
+3D scene: write_run(..., plot_rate=0, scene_rate=0)). Prints one JSON object.
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ def bench(engine: str, folder: str) -> dict:
     p = make_params("vcrw1")
     path = os.path.join(folder, f"{engine}.mcap")
     mod.simulate("vcrw1", p, 1.0)          # warm-up: JIT compilation, model caches
-    sims, logs, reads, sims_cpu, logs_cpu = [], [], [], [], []
+    sims, logs, reads, sims_cpu, logs_cpu, leans = [], [], [], [], [], []
     for _ in range(REPEATS[engine]):
         t, c = time.perf_counter(), time.process_time()
         run = mod.simulate("vcrw1", p, DURATION_S)
@@ -43,6 +44,9 @@ def bench(engine: str, folder: str) -> dict:
         t = time.perf_counter()
         read_log(path)
         reads.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        write_run(run, path + ".lean", plot_rate=0, scene_rate=0)
+        leans.append(time.perf_counter() - t)
     sim, log = statistics.median(sims), statistics.median(logs)
     return {"engine": engine, "model": "vcrw1", "simulated_s": DURATION_S,
             "samples": len(run.trajectory.t), "repeats": len(sims),
@@ -51,6 +55,7 @@ def bench(engine: str, folder: str) -> dict:
             "overhead_percent_per_pair_max": round(max(100 * b / a for a, b in zip(sims, logs)), 1),
             "overhead_percent_cpu_time": round(
                 100 * statistics.median(logs_cpu) / statistics.median(sims_cpu), 1),
+            "overhead_percent_without_views": round(100 * statistics.median(leans) / sim, 1),
             "read_s_median": round(statistics.median(reads), 4),
             "file_mb": round(os.path.getsize(path) / 1e6, 2)}
 
