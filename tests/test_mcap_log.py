@@ -19,8 +19,7 @@ import warnings
 import numpy as np
 import pytest
 
-from reference_solver.geometry import (SPOKES, coordinate_count, default_start, feet,
-                                       spring_lengths)
+from reference_solver.geometry import SPOKES, default_start, feet, spring_lengths
 from reference_solver.params import make_params
 from reference_solver.records import Event, Failure, Run, Step, Trajectory
 
