@@ -32,8 +32,9 @@ finite-friction engine will show a short slide there instead.
 
 Lift-off (the paper's reading): at lambda_z = 0 the foot is released in both
 directions. Its tangential force lambda_x is not zero then, so releasing it changes
-the accelerations discontinuously, and the released rear foot typically sinks a few
-micrometres below the floor before the wheel's rotation lifts it (the exact model has
+the accelerations discontinuously, and the released rear foot typically sinks some
+micrometres below the floor (about 0.02 mm for Table I) before the wheel's rotation
+lifts it (the exact model has
 no state "touching but sliding" for it to enter). Such a released foot is not a
 touchdown candidate until it has risen above the floor; its depth is reported
 (``WalkResult.max_dip``, and in the notes of a gait) and ``RELEASE_DIP_MAX`` bounds
