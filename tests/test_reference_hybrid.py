@@ -157,3 +157,14 @@ def test_soft_springs_end_in_a_wrong_tip_failure():
     f = run.failure
     assert f is not None and f.reason == "wrong_tip" and len(f.contact) == 2
     assert "3A" in f.detail
+
+
+@pytest.mark.parametrize("slope, opts, reason", [
+    (0.1, Options(zeno_impacts=3, zeno_window=5.0), "zeno"),       # 3 impacts in 5 s
+    (0.1, Options(step_timeout=0.3), "timeout"),                   # T is about 0.5 s
+    (0.3, Options(flight_max=1e-3), "flight"),                     # hops last longer
+])
+def test_guards_end_the_walk_with_their_reason(slope, opts, reason):
+    run = engine.simulate("vcrw2", make_params("vcrw2", slope=slope), 5.0, opts=opts)
+    assert run.failure is not None and run.failure.reason == reason
+    assert run.failure.detail and run.duration < 5.0
