@@ -34,6 +34,10 @@ BLOCK = 4000
 #: ``gait`` walks this long from the default start, then averages the next steps [s]
 #: (the paper's Figs. 3-4 procedure, CLI.md).
 SETTLE_S = 100.0
+#: VCRW3's contact settings unless told otherwise: implicitfast at 0.5 ms (splits a
+#: step around the controller, mj_step1/2) with the contact time constant at two
+#: timesteps; the cross-validation of docs/vcrw3.md was measured with these.
+CONTACT = DEFAULT.with_values(timestep=5e-4, timeconst=1e-3, integrator="implicitfast")
 #: Steps averaged by ``gait`` after SETTLE_S: five whole 4-step cycles.
 AVERAGED_STEPS = 20
 
@@ -112,8 +116,9 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     """Walk VCRW3 from the default start for ``duration`` s (or, with stop_after =
     (t, n), until n steps have closed after time t). Steps carry energy_input."""
     wall = time.perf_counter()
-    contact = DEFAULT if contact is None else contact
+    contact = CONTACT if contact is None else contact
     m = vm.build(MODEL, p, contact)
+    rk4 = m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     d = mujoco.MjData(m)
     lay = Layout.of(MODEL, m)
     q0, qd0 = default_start(MODEL, p)
@@ -137,10 +142,18 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
         blk_t[k] = d.time
         blk_qpos[k] = d.qpos
         blk_qvel[k] = d.qvel
-        mujoco.mj_step1(m, d)
-        blk_u[k] = ctl.torque(d)
-        mujoco.mj_step2(m, d)
-        blk_sens[k] = d.sensordata     # sensors of the state before the step
+        if rk4:      # mj_step1/2 cannot split RK4: the torque is held over the step
+            mujoco.mj_fwdPosition(m, d)
+            mujoco.mj_fwdVelocity(m, d)
+            blk_u[k] = ctl.torque(d)
+            mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+            blk_sens[k] = d.sensordata
+            mujoco.mj_step(m, d)
+        else:
+            mujoco.mj_step1(m, d)
+            blk_u[k] = ctl.torque(d)
+            mujoco.mj_step2(m, d)
+            blk_sens[k] = d.sensordata     # sensors of the state before the step
         k += 1
         n_done += 1
         if k == BLOCK or n_done == nstep or not np.isfinite(d.qacc).all():
