@@ -19,7 +19,7 @@
   <include file="scene.xml"/>
 
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.0005" gravity="0.979 0 -9.761" cone="elliptic" integrator="implicitfast"/>
+  <option timestep="0.001" gravity="0.979 0 -9.761" cone="elliptic" integrator="RK4"/>
 
   <default>
     <default class="walker">
@@ -32,7 +32,7 @@
       <!-- A foot: the only geom that collides, and only with the floor. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              friction="2 0 0" solref="0.001 1" solimp="0.9 0.95 0.001 0.5 2"
+              friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->
