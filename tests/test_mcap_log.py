@@ -289,7 +289,8 @@ def test_foxglove_schemas_and_messages_decode(tmp_path):
     _, springs = msgs[mcap_log.TOPIC_SPRING_LINES][10]
     pts = springs["entities"][0]["lines"][0]["points"]
     xz = np.array([[pt.get("x", [0.0])[0], pt.get("z", [0.0])[0]] for pt in pts])
-    seg = np.linalg.norm(xz[0::2] - xz[1::2], axis=1)
+    assert springs["entities"][0]["lines"][0]["type"] == [1]      # LINE_LOOP
+    seg = np.linalg.norm(xz - np.roll(xz, -1, axis=0), axis=1)
     np.testing.assert_allclose(seg, tr.spring_length[i], rtol=1e-12)
 
 

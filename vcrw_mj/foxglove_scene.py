@@ -6,7 +6,7 @@ limb's centre, +z towards its B end, so the A foot is at z = -L; to follow the
 walker, follow ``limb1`` by position) and, for VCRW3, ``upper_body`` (origin at the
 hinge, +z along the link). The slope frame is constant: it is sent once a second,
 with the limbs, feet and floor, which are fixed to their frames. The springs change
-shape every sample, so they are a line list in the slope frame of their own.
+shape every sample, so they are a closed line in the slope frame of their own.
 """
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
                                Vector3)
 
-from reference_solver.geometry import SPRINGS
 from reference_solver.params import Params
 
 #: Drawing sizes [m]: limb bar diameter, foot ball diameter, spring line width,
@@ -118,10 +117,11 @@ class WalkerScene:
         return SceneUpdate(entities=entities)
 
     def springs(self, t: float, s) -> SceneUpdate:
-        """The eight elements as one line list between their attachment points ``s``
-        (8 x [x, z] floats, as geometry.attachments gives them)."""
-        pts = [Point3(x=s[j][0], y=0.0, z=s[j][1]) for pair in SPRINGS for j in pair]
-        line = LinePrimitive(type=LinePrimitiveLineType.LineList, pose=self._origin,
+        """The eight elements: they join neighbours in the ring (geometry.SPRINGS), so
+        one closed line through the attachment points ``s`` (8 x [x, z] floats, ring
+        order, as geometry.attachments gives them) draws them all."""
+        pts = [Point3(x=x, y=0.0, z=z) for x, z in s]
+        line = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=self._origin,
                              thickness=SPRING_WIDTH, points=pts, color=self._spring_colour)
         return SceneUpdate(entities=[SceneEntity(timestamp=stamp(t), frame_id="slope",
                                                  id="springs", lines=[line])])
