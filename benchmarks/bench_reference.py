@@ -10,7 +10,8 @@ Wall times (``*_s``) and, because the machine may be shared, process CPU times
 * scipy: the same compiled right-hand side (``dynamics.accel``) integrated by
   ``scipy.integrate.solve_ivp`` (DOP853, same tolerances, a touchdown event, dense
   output for the same 2 ms samples) over the first single-support phase, repeated,
-  scaled up to 100 s, against our integrator over the same phase in the same run.
+  scaled up to 100 s, against our integrator over the same phase in the same run
+  (CPU times, best of N).
 
 Usage: .venv/bin/python benchmarks/bench_reference.py [--repeat N]
 """
@@ -89,9 +90,11 @@ def main():
         sys = build_system(model, p)
         q, qd = default_start(model, p)
         t_ours, r = best_of(lambda: walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,
-                                         t_end=100.0, stop_after=1, record=True), 20)
+                                         t_end=100.0, stop_after=1, record=True), 20,
+                            time.process_time)
         t_phase = r.touchdowns[0].t
-        t_sp, (_, t_ev) = best_of(lambda: scipy_phase(model, p, t_phase), args.repeat)
+        t_sp, (_, t_ev) = best_of(lambda: scipy_phase(model, p, t_phase), args.repeat,
+                                  time.process_time)
         out[model] = {
             "sim_100s_s": t_sim,
             "sim_100s_cpu_s": c_sim,
