@@ -160,9 +160,11 @@ class Run:
     failure: Failure | None
     duration: float          # simulated time actually covered [s]
     wall_time_s: float = 0.0
+    contact: dict | None = None   # the engine's contact settings (MuJoCo), for logs
 
     def to_json(self) -> dict:
         return {"model": self.model, "engine": self.engine, "params": self.params,
+                "contact": self.contact,
                 "status": "failed" if self.failure else "walking",
                 "failure": None if self.failure is None else self.failure.to_json(),
                 "steps": [s.to_json() for s in self.steps],

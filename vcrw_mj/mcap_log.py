@@ -439,7 +439,7 @@ def write_run(run: Run, path: str | Path, *, contact=None,
     tr = run.trajectory
     if tr is None:
         raise ValueError("write_run needs a Run with its trajectory")
-    contact = contact if contact is not None else getattr(run, "contact", None)
+    contact = contact if contact is not None else run.contact
     x = tr.q[:, 0:12:3]
     finite = x[np.isfinite(x)]
     floor_x = ((float(finite.min()) - 2.0, float(finite.max()) + 2.0) if finite.size
