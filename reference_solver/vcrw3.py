@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from . import control
-from .dynamics import System, accel
+from .dynamics import System, accel, spring_series
 from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
@@ -192,7 +192,6 @@ def simulate(p: Params, duration: float, reading: str = "normal_force") -> Run:
     wall = time.perf_counter()
     r, sys, u = run_walk(p, duration, reading=reading)
     s = r.samples
-    from .dynamics import spring_series
     ln, f = spring_series(sys, s["q"], s["qd"])
     traj = Trajectory(MODEL, "reference", s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
                       u, list(r.events))

@@ -43,26 +43,23 @@ class Point:
     sr: float
 
 
-#: Lift-off reading of every computation here (vcrw3.READINGS; main's --reading).
-READING = ["normal_force"]
-
-
-def cycle_at(d5: float, theta5d: float, z0=None) -> Point | None:
-    """The stable 4-step cycle at (d5, theta5d) from guess z0 (None: warm-up walk)."""
+def cycle_at(d5: float, theta5d: float, z0, reading: str) -> Point | None:
+    """The stable 4-step cycle at (d5, theta5d) from guess z0 (None: warm-up walk),
+    under a lift-off reading of vcrw3.READINGS."""
     p = make_params("vcrw3", d5=d5, theta5d=theta5d)
-    c = vcrw3.find_cycle(p, z0=z0, reading=READING[0])
+    c = vcrw3.find_cycle(p, z0=z0, reading=reading)
     if not c.stable:
         return None
-    steps, _ = vcrw3.cycle_steps(p, c.z, reading=READING[0])
+    steps, _ = vcrw3.cycle_steps(p, c.z, reading=reading)
     T = sum(s.T for s in steps)
     S = sum(s.S for s in steps)
     return Point(theta5d, c.z, c.floquet_max, T / len(steps), S / len(steps), S / T,
                  vcrw3.specific_resistance(steps, p))
 
 
-def seed(d5: float) -> Point:
+def seed(d5: float, reading: str) -> Point:
     for th in SEEDS:
-        pt = cycle_at(d5, th)
+        pt = cycle_at(d5, th, None, reading)
         if pt is not None:
             return pt
     raise RuntimeError(f"no VCRW3 gait from the default start at d5 = {d5} for theta5d in {SEEDS}")
@@ -74,7 +71,7 @@ def _guess(a: Point, b: Point | None, th: float):
     return a.z + (a.z - b.z) * (th - a.theta5d) / (a.theta5d - b.theta5d)
 
 
-def continue_branch(d5: float, start: Point, direction: float, until=None,
+def continue_branch(d5: float, start: Point, direction: float, reading: str, until=None,
                     limit: float = math.pi / 2 - 1e-3):
     """Points from ``start`` stepping by STEP in ``direction`` until no stable cycle is
     found (or ``until(point)`` holds). Returns (points, first failing theta5d or None)."""
@@ -83,7 +80,7 @@ def continue_branch(d5: float, start: Point, direction: float, until=None,
         th = round(pts[-1].theta5d + direction * STEP, 10)
         if not -limit < th < limit:
             return pts, None
-        pt = cycle_at(d5, th, _guess(pts[-1], prev, th))
+        pt = cycle_at(d5, th, _guess(pts[-1], prev, th), reading)
         if pt is None:
             return pts, th
         prev = pts[-1]
@@ -92,11 +89,11 @@ def continue_branch(d5: float, start: Point, direction: float, until=None,
             return pts, None
 
 
-def lower_end(d5: float, good: Point, bad: float) -> tuple[Point, float]:
+def lower_end(d5: float, good: Point, bad: float, reading: str) -> tuple[Point, float]:
     """Bisection between a stable cycle and a theta5d without one."""
     while abs(good.theta5d - bad) > TOL:
         mid = 0.5 * (good.theta5d + bad)
-        pt = cycle_at(d5, mid, good.z)
+        pt = cycle_at(d5, mid, good.z, reading)
         if pt is None:
             bad = mid
         else:
@@ -104,12 +101,13 @@ def lower_end(d5: float, good: Point, bad: float) -> tuple[Point, float]:
     return good, bad
 
 
-def sr_match(d5: float, a: Point, b: Point, target: float = PAPER_VCRW3_SR) -> Point:
+def sr_match(d5: float, a: Point, b: Point, reading: str,
+             target: float = PAPER_VCRW3_SR) -> Point:
     """Bisection on SR(theta5d) - target between branch points a and b (bracketing)."""
     lo, hi = (a, b) if a.sr < target else (b, a)
     while abs(hi.theta5d - lo.theta5d) > TOL:
         mid = 0.5 * (lo.theta5d + hi.theta5d)
-        pt = cycle_at(d5, mid, lo.z)
+        pt = cycle_at(d5, mid, lo.z, reading)
         if pt is None:
             raise RuntimeError(f"the branch broke at theta5d = {mid} while matching SR")
         if pt.sr < target:
@@ -119,37 +117,40 @@ def sr_match(d5: float, a: Point, b: Point, target: float = PAPER_VCRW3_SR) -> P
     return lo if abs(lo.sr - target) < abs(hi.sr - target) else hi
 
 
-def from_default_start(d5: float, theta5d: float, duration: float = 100.0) -> dict:
+def from_default_start(d5: float, theta5d: float, reading: str,
+                       duration: float = 100.0) -> dict:
     """Walk from the default start: how it ends (Run summary)."""
     p = make_params("vcrw3", d5=d5, theta5d=theta5d)
-    r, _, _ = vcrw3.run_walk(p, duration, sample_dt=1e-2, reading=READING[0])
+    r, _, _ = vcrw3.run_walk(p, duration, sample_dt=1e-2, reading=reading)
     f = r.failure
     return {"walking": f is None, "steps": len(r.steps),
             "failure": None if f is None else f"{f.reason} at t = {f.t:.3f} s: {f.detail}"}
 
 
-def study(d5: float) -> dict:
+def study(d5: float, reading: str = "normal_force") -> dict:
     wall = time.perf_counter()
-    s = seed(d5)
-    down, bad = continue_branch(d5, s, -1.0)
-    lo_pt, lo_bad = lower_end(d5, down[-1], bad) if bad is not None else (down[-1], None)
+    s = seed(d5, reading)
+    down, bad = continue_branch(d5, s, -1.0, reading)
+    lo_pt, lo_bad = (lower_end(d5, down[-1], bad, reading) if bad is not None
+                     else (down[-1], None))
     target = PAPER_VCRW3_SR
     branch = sorted(down, key=lambda q: q.theta5d)
     if s.sr < target:
-        up, _ = continue_branch(d5, s, +1.0, until=lambda q: q.sr >= target)
+        up, _ = continue_branch(d5, s, +1.0, reading, until=lambda q: q.sr >= target)
         branch = sorted(down + up[1:], key=lambda q: q.theta5d)
     pair = next(((a, b) for a, b in zip(branch, branch[1:])
                  if (a.sr - target) * (b.sr - target) <= 0), None)
-    match = sr_match(d5, *pair) if pair else None
-    paper = cycle_at(d5, PAPER_THETA5D, _guess(lo_pt, None, PAPER_THETA5D)) \
-        if PAPER_THETA5D >= lo_pt.theta5d else None
+    match = sr_match(d5, *pair, reading) if pair else None
+    paper = (cycle_at(d5, PAPER_THETA5D, lo_pt.z, reading)
+             if PAPER_THETA5D >= lo_pt.theta5d else None)
     pt = lambda q: None if q is None else {  # noqa: E731
         "theta5d": q.theta5d, "T": q.T, "S": q.S, "V": q.V, "sr": q.sr,
         "floquet_max": q.floquet_max}
     return {
-        "d5": d5, "reading": READING[0],
+        "d5": d5, "reading": reading,
         "paper_theta5d": {"theta5d": PAPER_THETA5D, "cycle": pt(paper),
-                          "from_default_start": from_default_start(d5, PAPER_THETA5D)},
+                          "from_default_start": from_default_start(d5, PAPER_THETA5D,
+                                                                   reading)},
         "smallest_walking": pt(lo_pt), "first_without_cycle": lo_bad,
         "paper_sr_target": target, "sr_match": pt(match),
         "branch": [pt(q) for q in branch],
@@ -167,8 +168,7 @@ def main(argv=None) -> int:
                     help="COM distance(s) from the hinge [m] (default: L5 and L5/2)")
     a = ap.parse_args(argv)
     L5 = Params().L5
-    READING[0] = a.reading
-    out = [study(d5) for d5 in (a.d5 or [L5, L5 / 2])]
+    out = [study(d5, a.reading) for d5 in (a.d5 or [L5, L5 / 2])]
     if a.json:
         print(json.dumps(out, indent=1))
         return 0

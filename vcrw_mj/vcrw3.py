@@ -21,10 +21,11 @@ import numpy as np
 from reference_solver.geometry import default_start
 from reference_solver.params import Params
 from reference_solver.records import GaitResult, Run, Step, Trajectory
+from reference_solver.vcrw3 import preset_note
 
 from . import model as vm
 from .contact import DEFAULT, ContactSettings
-from .events import Tracker
+from .events import STEP_TIMEOUT_S, Tracker
 from .names import Layout
 from .rollout import Block
 
@@ -212,16 +213,19 @@ def gait(p: Params, method: str = "simulate", contact: ContactSettings | None = 
     if method != "simulate":
         raise ValueError("MuJoCo finds gaits by simulation only (method 'simulate')")
     wall = time.perf_counter()
-    est_step = 1.0      # generous bound on a step period [s], only to size the walk
-    run = walk(p, settle + (n_steps + 2) * est_step * 10, contact, record=False,
+    # the walk's length is only a bound: it stops once n_steps have closed after settle
+    run = walk(p, settle + (n_steps + 2) * STEP_TIMEOUT_S, contact, record=False,
                stop_after=(settle, n_steps))
     steps = [s for s in run.steps if s.t0 >= settle][:n_steps]
     res = GaitResult(MODEL, "mujoco", "simulate", p.as_dict(MODEL), steps, run.failure,
                      period=4, wall_time_s=time.perf_counter() - wall)
+    note = preset_note(p)
+    if note:
+        res.notes.append(note)
     if run.failure is None and len(steps) < n_steps:
         res.notes.append(f"only {len(steps)} steps after {settle:g} s")
     if steps and run.failure is None:
         res.sr = specific_resistance(steps, p)
-    res.notes.append(f"steps averaged: {len(steps)} after {settle:g} s of walking; "
-                     "period 4 = the torque acts on limb 1 only (MODEL.md)")
+    res.notes.append(f"mean of {len(steps)} steps after {settle:g} s of walking; period 4: "
+                     "the torque acts on limb 1 only (docs/vcrw3.md)")
     return res
