@@ -125,6 +125,10 @@ def main(args=None) -> int:
     ok = all(r.verdict[0] for r in rows)
     print(f"{sum(r.verdict[0] for r in rows)}/{len(rows)} rows pass "
           f"({time.perf_counter() - wall:.0f} s wall)")
+    from . import vcrw3_validate          # hook: VCRW3's rows (T, S, V, SR; 3 %)
+    rows3 = vcrw3_validate.rows()
+    print(vcrw3_validate.format_rows(rows3))
+    ok = ok and all(r.passed for r in rows3)
     return 0 if ok else 1
 
 
