@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import sys
 
 from reference_solver.params import (DEFAULT_SLOPE_RANGE, MODELS, ParameterError,
@@ -129,8 +130,9 @@ def cmd_gait(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    if args.duration <= 0:
-        raise InputError(f"--duration must be positive, got {args.duration:g}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration must be a positive finite number of seconds, "
+                         f"got {args.duration:g}")
     p = params_from_args(args)
     from .outputs import check_writable
     for path in (args.log, args.video):
