@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 
 
 def check_writable(path: str) -> None:
@@ -14,6 +15,12 @@ def check_writable(path: str) -> None:
         raise InputError(f"cannot write {path}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
         raise InputError(f"cannot write {path}: permission denied")
+    try:   # os.access says yes to root and on read-only file systems: try for real
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".vcrw-write-check-")
+    except OSError as e:
+        raise InputError(f"cannot write {path}: {e.strerror}") from None
+    os.close(fd)
+    os.remove(probe)
 
 
 def ensure_dir(path: str) -> None:
