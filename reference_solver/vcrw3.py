@@ -17,7 +17,12 @@ A and B ends (1B -> 1A). The Poincare map is therefore taken over four steps, fr
 just after the touchdown of 1A (rear 4B) to just after that of 1B (rear 4A). Reduced
 state on the section (11 numbers): z = (theta1..theta5, d, theta1'..theta5'), d = x
 of foot 1A minus x of foot 4B. Whether the four steps repeat in pairs (the paper's
-"period-2") is reported from the cycle's own steps (``Gait3.pair_difference``).
+"period-2") is reported from the cycle's own steps (``pair_difference``).
+
+Lift-off: the torque depends on the contact phase, so a loaded foot in double support
+can have two consistent continuations (docs/vcrw3.md). ``READINGS`` names the two
+rules: MODEL.md's (held until lambda_z = 0, the default) and release as soon as the
+released phase is consistent (release.py), which is what a compliant contact does.
 """
 from __future__ import annotations
 
@@ -113,8 +118,8 @@ def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
         lam = np.empty(n)
         accel(q[i], qd[i], sysa0, con, qdd0, lam)
         accel(q[i], qd[i], sysa1, con, qdd1, lam)
-        out[i, 1] = qdd1[14] - qdd0[14]
-        out[i, 2] = -qdd0[14]
+        out[i, 1] = qdd1[TH5] - qdd0[TH5]
+        out[i, 2] = -qdd0[TH5]
 
 
 def io_coefficients(sys: System, p: Params, q, qd, ff) -> np.ndarray:
