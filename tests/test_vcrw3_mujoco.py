@@ -94,3 +94,22 @@ def test_cross_validation_within_3_percent(gaits):
     assert mj.step_length == pytest.approx(g.step_length, rel=0.03)
     assert mj.speed == pytest.approx(g.speed, rel=0.03)
     assert mj.sr == pytest.approx(g.sr, rel=0.03)
+
+
+def test_no_torque_impulse_at_impacts(p):
+    """Linearising through MuJoCo's few-step impact would put hundreds of N m on limb 1
+    as frame 1 lands; the controller holds u for one contact time constant instead,
+    so the torque stays of the exact model's size (a few N m)."""
+    held = m3.walk(p, 1.5)
+    assert np.max(np.abs(held.trajectory.u)) < 10.0
+    m = vm.build("vcrw3", p, m3.CONTACT)
+    d = mujoco.MjData(m)
+    lay = Layout.of("vcrw3", m)
+    vm.set_paper_state("vcrw3", m, d, *default_start("vcrw3", p))
+    ctl = m3.Controller(m, lay, p, impact_hold=0.0)
+    peak = 0.0
+    while d.time < 1.5:
+        mujoco.mj_step1(m, d)
+        peak = max(peak, abs(ctl.torque(d)))
+        mujoco.mj_step2(m, d)
+    assert peak > 50.0

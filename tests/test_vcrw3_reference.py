@@ -126,3 +126,24 @@ def test_smallest_walking_preset_walks(preset):
     p = make_params("vcrw3", preset=preset)
     c = r3.find_cycle(p)
     assert c.stable, c.notes
+
+
+def test_consistent_release_lifts_a_loaded_foot_when_release_is_consistent():
+    """Under the reading 'consistent_release' the rear foot of the first double support
+    leaves while its held normal force is still well positive, exactly where the
+    released foot's vertical acceleration crosses zero; MODEL.md's reading holds it
+    until lambda_z = 0 (docs/vcrw3.md)."""
+    p = make_params("vcrw3", preset="paper")
+    lift = {}
+    for rd in r3.READINGS:
+        r, sys, _ = r3.run_walk(p, 0.3, reading=rd)
+        lift[rd] = next(e.t for e in r.events if e.kind == "liftoff")
+    assert lift["consistent_release"] < lift["normal_force"] - 0.02
+    r, sys, _ = r3.run_walk(p, lift["consistent_release"], reading="normal_force")
+    q, qd = r.q, r.qd
+    x = [q[3 * (k % 4)] - sys.foot_r[k] * math.sin(q[3 * (k % 4) + 2]) for k in range(8)]
+    _, lam = solve_accel(sys, q, qd, [(0, x[0]), (1, x[1])])
+    assert lam[1] > 10.0                             # held: 1A still carries > 10 N
+    qdd, _ = solve_accel(sys, q, qd, [(1, x[1])])    # released
+    zdd = qdd[1] + p.L * math.sin(q[2]) * qdd[2] + p.L * math.cos(q[2]) * qd[2] ** 2
+    assert abs(zdd) < 1e-6
