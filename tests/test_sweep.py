@@ -44,7 +44,7 @@ def fake_curve(model, base, axis, values):
     _log_call()
     results = [_fake_gait(model, base.with_values(**{axis: v}), "reference", "cycle")
                for v in values]
-    edge = SimpleNamespace(name=axis, value=FAKE_EDGE, kind="existence", side="low",
+    edge = SimpleNamespace(name=axis, value=FAKE_EDGE, kind="exists_until", side="above",
                            detail="fake")
     return results, [edge]
 
@@ -219,3 +219,20 @@ def test_dask_scheduler_address(fake_engines, tmp_path):
                          "--executor", "dask", "--scheduler", cluster.scheduler_address,
                          "--out", str(out)]) == 0
     assert len(_read_csv(out)) == 4
+
+
+def test_reference_curve_cut_short_is_followed_again_once(fake_engines, tmp_path):
+    out = tmp_path / "s.csv"
+    argv = ["sweep", "vcrw1", "--b", "0.2,0.3", "--slope", "0.02:0.1:5", "--jobs", "1",
+            "--out", str(out)]
+    assert cli.main(argv) == 0
+    full = sorted(out.read_text().splitlines())
+    lines = out.read_text().splitlines(keepends=True)
+    out.write_text("".join(lines[:8]))  # the second curve cut after 2 of its 5 points
+    fake_engines.clear()
+    assert cli.main(argv) == 0
+    assert fake_engines.get() == [7]    # only the second curve, followed again whole
+    assert sorted(out.read_text().splitlines()) == full
+    edges = _read_csv(tmp_path / "s.edges.csv")
+    assert sorted(float(e["b"]) for e in edges) == [0.2, 0.3]  # not written twice
+    assert len(pq.read_table(tmp_path / "s.edges.parquet")) == 2

@@ -19,6 +19,9 @@ GRIDS = {
     "reference": ["--b", "0.2,0.25,0.3", "--slope", "0.06:0.14:3"],
     "mujoco": ["--b", "0.2,0.25,0.3", "--slope", "0.04,0.1"],
 }
+#: Points in each grid, and the tasks of a whole sweep (3 curves; 3 batches of 2).
+POINTS = {"reference": 9, "mujoco": 6}
+TASKS = 3
 #: Columns that differ between two runs of the same point (timings).
 VOLATILE = ("wall_time_s",)
 ENV = {**os.environ, "VCRW_PROGRESS": "0"}
@@ -63,7 +66,7 @@ def uninterrupted(tmp_path_factory):
                                capture_output=True, text=True, timeout=120)
             assert r.returncode == 0, r.stderr
             tables[engine] = _table(out)
-            assert len(tables[engine]) == 6
+            assert len(tables[engine]) == POINTS[engine]
         return tables[engine]
     return table
 
@@ -77,15 +80,15 @@ def test_sigkill_then_resume_gives_the_uninterrupted_table(engine, tmp_path, uni
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     kept = _data_rows(out)
-    assert 2 <= kept < 6
+    assert 2 <= kept < POINTS[engine]
     r = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     # the resumed run did not redo the curves (reference) or batches (mujoco) on disk
     tasks = int(re.search(r"(\d+) tasks", r.stdout).group(1))
-    assert tasks < (3 if engine == "reference" else 3)
+    assert tasks < TASKS
     assert _table(out) == uninterrupted(engine)
     parquet = pq.read_table(tmp_path / "s.parquet").to_pylist()
-    assert len(parquet) == 6
+    assert len(parquet) == POINTS[engine]
     assert (tmp_path / "s.png").stat().st_size > 1000
 
 
@@ -98,7 +101,7 @@ def test_sigterm_leaves_a_valid_csv(tmp_path):
     assert proc.returncode == 130, err
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
-    assert 2 <= len(rows) < 6 and all(r["status"] in ("walking", "failed") for r in rows)
+    assert 2 <= len(rows) < POINTS["mujoco"] and all(r["status"] in ("walking", "failed") for r in rows)
     assert len(pq.read_table(tmp_path / "s.parquet")) == len(rows)
 
 

@@ -262,7 +262,8 @@ def main(args) -> int:
     try:
         executor = make_executor(args.executor, jobs, address=args.scheduler)
     except ExecutorError as e:
-        rows_t.close(), edges_t.close()
+        rows_t.close()
+        edges_t.close()
         raise InputError(str(e)) from None
 
     before = len(planned & done)
@@ -305,12 +306,11 @@ def main(args) -> int:
     from .sweep_plot import plot_sweep
     rows = rows_t.read()
     if plan.engine == "mujoco":  # no continuation: the edges are the grid's brackets
-        edges_t.open(fresh=True)
-        for e in store.bracket_edges(rows, plan.model, plan.axis):
-            edges_t.append(e)
-        edges_t.close()
-        store.write_parquet(edges_t, paths.edges_parquet)
-    edges = store.unique_edges(edges_t.read())
+        edges = store.bracket_edges(rows, plan.model, plan.axis)
+    else:                        # a curve followed again on resume wrote its edges twice
+        edges = store.unique_edges(edges_t.read())
+    edges_t.rewrite(edges)
+    store.write_parquet(edges_t, paths.edges_parquet)
     plot_sweep(rows, edges, plan.axis, [paths.png, paths.pdf],
                title=f"{plan.model}, {plan.engine} ({plan.method})")
     walking = sum(1 for r in rows if r["status"] == "walking"

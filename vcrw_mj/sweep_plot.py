@@ -16,7 +16,7 @@ from .sweep_store import param_names
 
 PANELS = (("T", "step period", "s"), ("S", "step length", "m"), ("V", "speed", "m/s"))
 #: Edge kinds drawn, with their line style.
-EDGE_STYLE = {"existence": ":", "stability": "-.", "bracket": (0, (1, 3))}
+EDGE_STYLE = {"exists_until": ":", "stability": "-.", "bracket": (0, (1, 3))}
 
 
 def _plt():

@@ -95,7 +95,8 @@ def edge_row(model: str, engine: str, base: Params, edge) -> dict:
 def bracket_edges(rows: list[dict], model: str, axis: str) -> list[dict]:
     """Existence edges bracketed by the grid (MuJoCo, which has no continuation): at
     the midpoint between neighbouring axis values where a curve starts or stops
-    walking. ``side`` is low when the gait lies above the edge, high when below."""
+    walking. ``side`` says where the gait exists, as continuation.Edge: "below" (for
+    smaller values) or "above"."""
     names = param_names(model)
     curves: dict[tuple, list[dict]] = {}
     for r in rows:
@@ -111,7 +112,7 @@ def bracket_edges(rows: list[dict], model: str, axis: str) -> list[dict]:
             row = {k: lo[k] for k in ("model", "engine", *names)}
             row[axis] = None
             row.update(axis=axis, value=0.5 * (lo[axis] + hi[axis]), kind="bracket",
-                       side="high" if walks_lo else "low",
+                       side="below" if walks_lo else "above",
                        detail=f"bracketed by the grid: walks at {axis}="
                               f"{(lo if walks_lo else hi)[axis]:g}, "
                               f"{bad['failure_reason'] or bad['status']} at {bad[axis]:g}")
@@ -183,6 +184,18 @@ class Table:
 
     def append(self, row: dict) -> None:
         self._write_line([_fmt(row.get(c)) for c in self.columns])
+
+    def rewrite(self, rows: list[dict]) -> None:
+        """Replace the whole file by ``rows`` (atomically: temp file, then rename)."""
+        final, self.path = self.path, self.path + ".tmp"
+        try:
+            self.open(fresh=True)
+            for row in rows:
+                self.append(row)
+            self.close()
+            os.replace(self.path, final)
+        finally:
+            self.path = final
 
     def close(self) -> None:
         if self._f is not None:
