@@ -353,7 +353,11 @@ def find_cycle(p: Params, z0=None, multipliers: bool = True,
         if Jm is None:
             return Cycle3(False, z, residual=res, iterations=it,
                           notes=["the map failed near the iterate"])
-        dz = np.linalg.solve(Jm - eye, -F)
+        try:
+            dz = np.linalg.solve(Jm - eye, -F)
+        except np.linalg.LinAlgError:
+            return Cycle3(False, z, residual=res, iterations=it,
+                          notes=["singular Newton matrix"])
         alpha = 1.0
         for _ in range(6):
             zt = z + alpha * dz
