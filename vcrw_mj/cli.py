@@ -42,7 +42,10 @@ def engine_module(name: str):
 def params_from_args(args):
     from .contact import is_setting
     values = dict(parse_assignment(s) for s in (args.set or []) if not is_setting(s))
-    return make_params(args.model, preset=args.preset, slope=args.slope, **values)
+    if "slope" in values and args.slope is not None:
+        raise InputError("the slope is given twice (--slope and --set slope=...)")
+    slope = values.pop("slope", args.slope)
+    return make_params(args.model, preset=args.preset, slope=slope, **values)
 
 
 def contact_from_args(args) -> dict:
