@@ -183,7 +183,7 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
                           length, _spring_force(p, length, rate), cat("u"),
                           list(tracker.events))
     return Run(MODEL, "mujoco", p.as_dict(MODEL), traj, steps, tracker.failure,
-               float(d.time), time.perf_counter() - wall)
+               float(d.time), time.perf_counter() - wall, contact=contact.as_dict())
 
 
 def _with_energy(steps: list[Step], t: np.ndarray, power: np.ndarray, dt: float) -> list[Step]:
