@@ -59,6 +59,10 @@ def main() -> int:
         bare_c.append(_bare(m, d, q0, qd0, nstep, False))
         runs.append(_package(m, p, q0, qd0, nstep))
         bare_py.append(_bare(m, d, q0, qd0, nstep, True))
+    # the box is shared: ratios are taken within a repeat (measured back to back), and
+    # the median over repeats is the figure; best-of throughputs are shown beside it
+    ratio_c = [r[0] / b for r, b in zip(runs, bare_c)]
+    ratio_py = [r[0] / b for r, b in zip(runs, bare_py)]
     bare_c, bare_py, pkg = max(bare_c), max(bare_py), max(r[0] for r in runs)
     # simulated seconds per wall second through the package, default against v1
     speed = {}
@@ -81,8 +85,9 @@ def main() -> int:
         "bare_mj_step_nstep_steps_per_s": bare_c,
         "bare_python_mj_step_loop_steps_per_s": bare_py,
         "package_walk_steps_per_s": pkg,
-        "package_vs_bare_nstep": pkg / bare_c,
-        "package_vs_bare_python_loop": pkg / bare_py,
+        "package_vs_bare_nstep_median": float(np.median(ratio_c)),
+        "package_vs_bare_nstep_per_repeat": ratio_c,
+        "package_vs_bare_python_loop_median": float(np.median(ratio_py)),
         "gait_steps_in_walk": runs[0][1],
         "contact_settings": DEFAULT.version,
         "simulated_s_per_wall_s": speed,

@@ -100,6 +100,8 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
         c = CLOSED_LOOP_DEFAULT if contact is None else contact
         return [vcrw3.gait(p, "simulate", c, settle=warmup, n_steps=nsteps)
                 for p in params_list]
+    if not params_list:
+        return []
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
     models = [vm.build(model, p, c) for p in params_list]
