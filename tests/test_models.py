@@ -52,6 +52,10 @@ def test_physical_values_match_params(model, p):
         assert m.body_inertia[b][1] == pytest.approx(p.m * p.a ** 2, abs=TOL)
         np.testing.assert_allclose(m.body_ipos[b], 0.0, atol=TOL)
     assert sum(m.body_mass) == pytest.approx(p.total_mass(model), abs=1e-12)
+    for bar in names.BAR_GEOMS:       # the drawn bar: half length L about the centre
+        g = _id(m, Gm, bar)
+        assert m.geom_size[g][1] == pytest.approx(p.L, abs=TOL)
+        np.testing.assert_allclose(m.geom_pos[g], 0.0, atol=TOL)
     for k, spoke in enumerate(G.SPOKES):
         z = -G.spoke_sign(k)
         np.testing.assert_allclose(m.site_pos[_id(m, S, names.foot_site(spoke))], [0, 0, z * p.L], atol=TOL)
