@@ -49,6 +49,17 @@ def fake_curve(model, base, axis, values):
     return results, [edge]
 
 
+def fake_points(model, base, axis, values):
+    return [_fake_gait(model, base.with_values(**{axis: v}), "reference", "cycle")
+            for v in values]
+
+
+def fake_curve_that_raises_at_b_03(model, base, axis, values):
+    if base.b == 0.3:
+        raise TypeError("broken continuation")
+    return fake_curve(model, base, axis, values)
+
+
 def fake_batch(model, params, nthread):
     _log_call()
     return [_fake_gait(model, p, "mujoco", "simulate") for p in params]
@@ -71,6 +82,7 @@ def fake_engines(monkeypatch, tmp_path):
     """Both engines replaced by stand-ins; returns the log of their calls."""
     monkeypatch.setitem(sweep.ENGINE_CALLS, "reference", fake_curve)
     monkeypatch.setitem(sweep.ENGINE_CALLS, "mujoco", fake_batch)
+    monkeypatch.setitem(sweep.ENGINE_CALLS, "reference_points", fake_points)
     monkeypatch.setenv("VCRW_PROGRESS", "0")
     monkeypatch.setenv("FAKE_SWEEP_CSV", str(tmp_path / "s.csv"))
     monkeypatch.setenv("FAKE_SWEEP_LOG", str(tmp_path / "calls.log"))
@@ -236,3 +248,19 @@ def test_reference_curve_cut_short_is_followed_again_once(fake_engines, tmp_path
     edges = _read_csv(tmp_path / "s.edges.csv")
     assert sorted(float(e["b"]) for e in edges) == [0.2, 0.3]  # not written twice
     assert len(pq.read_table(tmp_path / "s.edges.parquet")) == 2
+
+
+def test_curve_whose_continuation_raises_is_solved_point_by_point(
+        fake_engines, monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sweep.ENGINE_CALLS, "reference", fake_curve_that_raises_at_b_03)
+    out = tmp_path / "s.csv"
+    assert cli.main(["sweep", "vcrw1", "--b", "0.2,0.3", "--slope", "0.02:0.1:5",
+                     "--jobs", "1", "--out", str(out)]) == 0
+    rows = _read_csv(out)
+    assert len(rows) == 10 and all(r["status"] in ("walking", "failed") for r in rows)
+    assert sum(r["status"] == "walking" and r["b"] == "0.3" for r in rows) == 3
+    edges = _read_csv(tmp_path / "s.edges.csv")
+    assert sorted((e["b"], e["kind"]) for e in edges) == [("0.2", "exists_until"),
+                                                           ("0.3", "continuation_error")]
+    assert "broken continuation" in edges[-1]["detail"]
+    assert "continuation raised on 1 curve" in capsys.readouterr().err

@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import os
 import signal
+import sys
 import time
 from dataclasses import dataclass
 
@@ -126,6 +127,13 @@ def _reference_curve(model: str, base: Params, axis: str, values: list[float]):
     return follow(model, base, axis, list(values))
 
 
+def _reference_points(model: str, base: Params, axis: str, values: list[float]):
+    """The points of a curve one by one (Newton from the default start each), for a
+    curve whose continuation raised: its points are kept, its edges are not located."""
+    from reference_solver.engine import gait
+    return [gait(model, base.with_values(**{axis: v}), "cycle") for v in values]
+
+
 def _mujoco_batch(model: str, params: list[Params], nthread: int):
     from vcrw_mj.engine import gait_batch
     return gait_batch(model, list(params), nthread=nthread)
@@ -133,7 +141,10 @@ def _mujoco_batch(model: str, params: list[Params], nthread: int):
 
 #: The engine calls behind the tasks. A task carries its call (pickled by name), so a
 #: replacement put here (a stand-in engine in the tests) reaches pool and Dask workers.
-ENGINE_CALLS = {"reference": _reference_curve, "mujoco": _mujoco_batch}
+ENGINE_CALLS = {"reference": _reference_curve, "mujoco": _mujoco_batch,
+                "reference_points": _reference_points}
+#: Edge kind recording that a curve's continuation raised (its edges are unknown).
+CONTINUATION_ERROR = "continuation_error"
 
 
 @dataclass(frozen=True)
@@ -144,6 +155,7 @@ class CurveTask:
     axis: str
     values: tuple
     call: object = _reference_curve
+    fallback: object = _reference_points
 
 
 @dataclass(frozen=True)
@@ -153,6 +165,16 @@ class BatchTask:
     points: tuple
     nthread: int
     call: object = _mujoco_batch
+
+
+@dataclass(frozen=True)
+class _ContinuationError:
+    """An edge row's worth of "this curve's edges are unknown" (see execute)."""
+    name: str
+    detail: str
+    value: None = None
+    kind: str = CONTINUATION_ERROR
+    side: str = ""
 
 
 def _error_text(e: BaseException) -> str:
@@ -171,7 +193,20 @@ def execute(task) -> dict:
         except ImportError:
             raise  # no engine at all: the sweep stops, see main
         except Exception as e:  # a broken curve is recorded, not fatal to the sweep
-            results, errors = [None] * len(points), [_error_text(e)] * len(points)
+            edges = [store.edge_row(task.model, engine, task.base, _ContinuationError(
+                task.axis, f"continuation raised {_error_text(e)}; points solved one by "
+                           "one, edges not located"))]
+            results, errors = [], []
+            for p in points:
+                try:
+                    results.append(task.fallback(task.model, task.base, task.axis,
+                                                 [getattr(p, task.axis)])[0])
+                    errors.append(None)
+                except ImportError:
+                    raise
+                except Exception as e2:
+                    results.append(None)
+                    errors.append(_error_text(e2))
     else:
         points, engine, edges = list(task.points), "mujoco", []
         try:
@@ -197,7 +232,8 @@ def make_tasks(plan: Plan, done: set) -> list:
             pts = [base.with_values(**{plan.axis: v}) for v in values]
             if any(plan.key(p) not in done for p in pts):
                 tasks.append(CurveTask(plan.model, base, plan.axis, tuple(values),
-                                       ENGINE_CALLS["reference"]))
+                                       ENGINE_CALLS["reference"],
+                                       ENGINE_CALLS["reference_points"]))
         return tasks
     todo = [p for p in plan.points() if plan.key(p) not in done]
     return [BatchTask(plan.model, tuple(todo[i:i + MUJOCO_BATCH]), 1, ENGINE_CALLS["mujoco"])
@@ -315,6 +351,11 @@ def main(args) -> int:
                title=f"{plan.model}, {plan.engine} ({plan.method})")
     walking = sum(1 for r in rows if r["status"] == "walking"
                   and store.point_key(plan.model, plan.engine, r) in planned)
+    broken = sum(1 for e in edges if e["kind"] == CONTINUATION_ERROR)
+    if broken:
+        print(f"vcrw sweep: warning: the continuation raised on {broken} curve(s); their "
+              f"points were solved one by one, their edges not located (see {paths.edges})",
+              file=sys.stderr)
     print(f"vcrw sweep: {len(points)} points ({len(points) - walking} not walking), "
           f"{len(tasks)} tasks in {wall:.1f} s -> {paths.csv}, {paths.parquet}, "
           f"{paths.edges}, {paths.png}, {paths.pdf}")

@@ -64,11 +64,11 @@ def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
                         ms=5, clip_on=False, transform=ax.get_xaxis_transform())
     for e in edges:
         key = tuple(e[n] for n in varying)
-        if e["axis"] != axis or key not in colour:
+        if e["axis"] != axis or key not in colour or e["kind"] not in EDGE_STYLE:
             continue
         for ax in axes:
             ax.axvline(e["value"], color=colour[key], lw=0.8,
-                       ls=EDGE_STYLE.get(e["kind"], "--"))
+                       ls=EDGE_STYLE[e["kind"]])
     for ax, (_, name, unit) in zip(axes, PANELS):
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)

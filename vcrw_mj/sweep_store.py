@@ -87,7 +87,8 @@ def edge_row(model: str, engine: str, base: Params, edge) -> dict:
     """A located edge of a continuation (reference_solver.continuation.Edge)."""
     row = {"model": model, "engine": engine, **base.as_dict(model)}
     row[edge.name] = None  # the axis varies along the chain
-    row.update(axis=edge.name, value=float(edge.value), kind=str(edge.kind),
+    row.update(axis=edge.name, value=None if edge.value is None else float(edge.value),
+               kind=str(edge.kind),
                side=str(edge.side), detail=_one_line(getattr(edge, "detail", "")))
     return row
 
