@@ -1,0 +1,221 @@
+"""Hardening: property-based tests over the parameter space (hypothesis).
+
+1. Any valid parameter set gives, in both engines, either a gait with finite
+   descriptors or a failure classified by one of records.FAILURE_REASONS: never an
+   exception, a NaN, or a hang (each draw runs under an alarm, ALARM_S).
+2. The exact reference conserves energy as the model says: over every step,
+   Delta(kinetic + gravity + spring) = - (damper dissipation) - (impact losses),
+   with the damper power sum c (dl/dt)^2 integrated from the recorded samples and
+   each impact's loss 1/2 dqd^T M dqd (Kelvin's theorem for an inelastic impact
+   against workless constraints), to ENERGY_RTOL of the energy turned over.
+
+Budgets are modest (max_examples, deadlines) so the file fits CI on 2 cores.
+"""
+from __future__ import annotations
+
+import math
+import signal
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from reference_solver import engine as ref
+from reference_solver.dynamics import build_system, mechanical_energy, spring_series
+from reference_solver.hybrid import Options
+from reference_solver.params import MAX_STANDING_SLOPE, Params, make_params
+from reference_solver.records import FAILURE_REASONS
+from vcrw_mj import engine as mj
+
+#: Wall-clock limit for one draw [s]: far above the slowest draw seen (about 3 s).
+ALARM_S = 60
+#: Sample interval for the energy balance [s]: the trapezoid rule's error on the
+#: damper integral is then far below ENERGY_RTOL.
+ENERGY_SAMPLE_DT = 2e-4
+#: Relative tolerance of the energy balance per step, of the energy turned over
+#: (dissipation + impact loss), plus ENERGY_ATOL [J] for steps with almost none.
+ENERGY_RTOL, ENERGY_ATOL = 1e-4, 1e-9
+
+SETTINGS = dict(deadline=None, derandomize=True, database=None,
+                suppress_health_check=[HealthCheck.too_slow])
+
+
+@contextmanager
+def alarm(seconds: int):
+    """Raise TimeoutError if the block runs longer than ``seconds`` (a hang)."""
+    def on_alarm(signum, frame):
+        raise TimeoutError(f"no answer within {seconds} s")
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _frac(lo: float, hi: float):
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def wide_params(draw) -> dict[str, float]:
+    """Anywhere in the valid ranges a physical walker could have (SI units)."""
+    L = draw(_frac(0.1, 0.6))
+    return dict(m=draw(_frac(0.1, 10.0)), a=draw(_frac(0.02, 0.4)), L=L,
+                b=draw(_frac(0.05, 1.0)) * L, k=draw(_frac(0.0, 2000.0)),
+                c=draw(_frac(0.0, 60.0)), L0=draw(_frac(0.005, 0.5)),
+                g=draw(_frac(0.5, 25.0)), mu=draw(_frac(0.0, 5.0)),
+                omega0=draw(_frac(-5.0, 8.0)),
+                theta1=draw(_frac(-0.9, 0.9)) * math.pi / 8,
+                slope=draw(_frac(-0.95, 0.95)) * MAX_STANDING_SLOPE)
+
+
+@st.composite
+def near_table1(draw) -> dict[str, float]:
+    """Within a factor of about 2 of Table I on a walking slope: mostly gaits."""
+    d = Params()
+    f = lambda lo, hi: draw(_frac(lo, hi))  # noqa: E731
+    return dict(m=d.m * f(0.5, 2), a=d.a * f(0.6, 1.5), b=d.b * f(0.64, 1.2),
+                k=d.k * f(0.5, 2), c=d.c * f(0.3, 2), L0=d.L0 * f(0.5, 1.5),
+                mu=f(1.0, 5.0), omega0=f(0.8, 2.5), slope=f(0.06, 0.2))
+
+
+def params_strategy():
+    return st.one_of(near_table1(), wide_params())
+
+
+def _check_gait(res) -> str:
+    """The gait or failure contract of one GaitResult; returns the status or reason."""
+    if res.failure is not None:
+        assert res.failure.reason in FAILURE_REASONS, res.failure
+        assert res.steps == []
+        return res.failure.reason
+    assert res.steps, "walking but no steps"
+    for s in res.steps:
+        assert s.T > 0 and math.isfinite(s.T) and math.isfinite(s.S), s
+        assert math.isfinite(s.dls_fraction) and 0 <= s.dls_fraction <= 1, s
+        assert math.isfinite(s.peak_normal_force) and math.isfinite(s.peak_friction_ratio)
+    assert math.isfinite(res.speed)
+    if res.multipliers is not None:
+        assert all(math.isfinite(abs(m)) for m in res.multipliers)
+    return "walking"
+
+
+OUTCOMES: dict[str, dict[str, int]] = {}
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=100, **SETTINGS)
+@given(values=params_strategy())
+def test_reference_gait_or_classified_failure(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = ref.gait(model, p, "cycle")
+    out = _check_gait(res)
+    OUTCOMES.setdefault(f"reference {model}", {}).setdefault(out, 0)
+    OUTCOMES[f"reference {model}"][out] += 1
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=25, **SETTINGS)
+@given(values=params_strategy())
+def test_mujoco_gait_or_classified_failure(model, values):
+    """MuJoCo's gait after a short warm-up (4 s, 3 steps: the contract, not the paper's
+    100 s average), and the samples of a 3 s walk: finite up to any failure."""
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = mj.gait_batch(model, [p], nthread=1, warmup=4.0, nsteps=3)[0]
+        run = mj.simulate(model, p, 3.0)
+    _check_gait(res)
+    if run.failure is not None:
+        assert run.failure.reason in FAILURE_REASONS
+    tr = run.trajectory
+    if run.failure is None or run.failure.reason != "numerical":
+        for name in ("q", "qd", "foot_force", "spring_length", "spring_force"):
+            assert np.isfinite(getattr(tr, name)).all(), name
+    for s in run.steps:
+        assert s.T > 0 and math.isfinite(s.S)
+
+
+#: Corners of the valid ranges: no springs, no dampers, no friction, at rest, rolling
+#: backwards, uphill, level, b = L, very stiff, steepest standing slope.
+CORNERS = {"no_springs": dict(k=0.0), "no_dampers": dict(c=0.0), "frictionless": dict(mu=0.0),
+           "at_rest": dict(omega0=0.0), "backwards": dict(omega0=-2.0),
+           "uphill": dict(slope=-0.1), "level": dict(slope=0.0), "b_equals_L": dict(b=0.3),
+           "stiff": dict(k=2e4, c=0.0), "steep": dict(slope=0.99 * MAX_STANDING_SLOPE),
+           "fast": dict(omega0=10.0), "heavy_light": dict(m=100.0, a=0.01)}
+
+
+@pytest.mark.parametrize("corner", CORNERS)
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+def test_corners_in_both_engines(model, corner):
+    p = make_params(model, **CORNERS[corner])
+    with alarm(ALARM_S):
+        _check_gait(ref.gait(model, p, "cycle"))
+        _check_gait(mj.gait_batch(model, [p], nthread=1, warmup=4.0, nsteps=3)[0])
+
+
+@pytest.mark.parametrize("model", ["vcrw3"])
+@settings(max_examples=6, **SETTINGS)
+@given(theta5d=_frac(0.2, 0.9), KP=_frac(30.0, 300.0), d5=_frac(0.05, 0.3),
+       slope=_frac(-0.05, 0.05))
+def test_vcrw3_gait_or_classified_failure(model, theta5d, KP, d5, slope):
+    """The activated walker in both engines (reference cycle; MuJoCo 3 s walk)."""
+    p = make_params(model, theta5d=theta5d, KP=KP, KD=2 * math.sqrt(KP), d5=d5,
+                    slope=slope)
+    with alarm(ALARM_S):
+        _check_gait(ref.gait(model, p, "cycle"))
+        run = mj.simulate(model, p, 3.0)
+    if run.failure is not None:
+        assert run.failure.reason in FAILURE_REASONS
+
+
+# -- energy balance of the exact model -------------------------------------------------
+def energy_balance(model: str, p: Params, duration: float):
+    """Per completed step: (residual, turnover) [J] of the energy balance."""
+    run = ref.simulate(model, p, duration, opts=Options(sample_dt=ENERGY_SAMPLE_DT))
+    tr = run.trajectory
+    sys = build_system(model, p)
+    M = 1.0 / sys.minv
+    E = np.array([mechanical_energy(sys, q, qd) for q, qd in zip(tr.q, tr.qd)])
+    length, tension = spring_series(sys, tr.q, tr.qd)
+    damper = tension - p.k * (length - p.L0)          # c dl/dt per element [N]
+    power = (damper ** 2).sum(axis=1) / p.c if p.c > 0 else np.zeros(len(tr.t))
+    dt = np.diff(tr.t)
+    diss = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * dt)])
+    jump = np.where(dt == 0.0,                          # before/after pairs of an event
+                    0.5 * (((tr.qd[1:] - tr.qd[:-1]) ** 2) * M).sum(axis=1), 0.0)
+    loss = np.concatenate([[0.0], np.cumsum(jump)])
+    out = []
+    for s in run.steps:
+        i0 = int(np.searchsorted(tr.t, s.t0, side="right")) - 1    # after the impact
+        i1 = int(np.searchsorted(tr.t, s.t0 + s.T, side="right")) - 1
+        turnover = (diss[i1] - diss[i0]) + (loss[i1] - loss[i0])
+        resid = (E[i1] - E[i0]) + turnover
+        out.append((resid, turnover, loss[i1] - loss[i0]))
+    return run, out
+
+
+def test_energy_balance_at_table_i():
+    """The balance itself, and that both terms matter at Table I (so the check bites)."""
+    for model in ("vcrw1", "vcrw2"):
+        run, steps = energy_balance(model, make_params(model), 2.0)
+        assert len(steps) >= 3
+        for resid, turnover, impact in steps:
+            assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL, (resid, turnover)
+            assert 0.05 * turnover < impact < 0.95 * turnover
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=30, **SETTINGS)
+@given(values=params_strategy())
+def test_energy_balance_over_every_step(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        run, steps = energy_balance(model, p, 1.5)
+    for resid, turnover, impact in steps:
+        assert impact >= 0.0
+        assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL, (resid, turnover, p)
