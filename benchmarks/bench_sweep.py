@@ -15,7 +15,6 @@ import csv
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -26,13 +25,6 @@ from reference_solver.params import DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE
 TARGET_S = {"reference": 60.0, "mujoco": 240.0}
 
 
-def _children_cpu() -> float:
-    """CPU seconds (user + system) of finished child processes and their children:
-    with the wall time it shows whether other load on the machine slowed a run."""
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
-
-
 def run_sweep(engine: str, model: str, jobs: int, b: str, slope: str, folder: str,
               executor: str) -> dict:
     out = os.path.join(folder, f"{engine}_{model}_{executor}_j{jobs}.csv")
@@ -40,10 +32,10 @@ def run_sweep(engine: str, model: str, jobs: int, b: str, slope: str, folder: st
     cmd = [vcrw, "sweep", model, "--engine", engine,
            "--b", b, "--slope", slope, "--jobs", str(jobs), "--executor", executor,
            "--out", out]
-    t0, cpu0 = time.perf_counter(), _children_cpu()
+    t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True,
                           env={**os.environ, "VCRW_PROGRESS": "0"})
-    wall, cpu = time.perf_counter() - t0, _children_cpu() - cpu0
+    wall = time.perf_counter() - t0
     rows = list(csv.DictReader(open(out))) if os.path.exists(out) else []
     edges_path = out[:-4] + ".edges.csv"
     edges = list(csv.DictReader(open(edges_path))) if os.path.exists(edges_path) else []
@@ -51,7 +43,8 @@ def run_sweep(engine: str, model: str, jobs: int, b: str, slope: str, folder: st
     for r in rows:
         status[r["status"]] = status.get(r["status"], 0) + 1
     return {"engine": engine, "model": model, "jobs": jobs, "executor": executor,
-            "rc": proc.returncode, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+            "rc": proc.returncode, "wall_s": round(wall, 2),
+            # other work on the machine slows a run: the load says how busy it was
             "load_avg_1min_after": round(os.getloadavg()[0], 2), "points": len(rows),
             "status_counts": status, "edges": len(edges),
             "stderr_tail": proc.stderr.strip().splitlines()[-1:] if proc.returncode else []}

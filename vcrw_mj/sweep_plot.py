@@ -3,7 +3,7 @@ sweep axis (slope), one curve per b (or per combination of the other swept value
 
 Walking points are joined by a line; a point that walks on an unstable cycle (largest
 Floquet multiplier outside the unit circle) is drawn hollow; a point that failed is a
-cross on the panel's lower edge, so the band where the gait exists reads at a glance.
+cross near the panel's lower edge (one row of crosses per curve), so the band where the gait exists reads at a glance.
 Edges are vertical lines in the curve's colour: located by the reference continuation
 (dotted: existence, dash-dot: stability) or, for MuJoCo, bracketed by the grid (sparse
 dots at the midpoint of the last walking and first failed value).
@@ -15,6 +15,8 @@ from reference_solver.params import SPECS
 from .sweep_store import param_names
 
 PANELS = (("T", "step period", "s"), ("S", "step length", "m"), ("V", "speed", "m/s"))
+#: Height of each curve's row of failure crosses, in axes fractions (one row a curve).
+FAIL_ROW = 0.025
 #: Edge kinds drawn, with their line style.
 EDGE_STYLE = {"exists_until": ":", "stability": "-.", "bracket": (0, (1, 3))}
 
@@ -46,7 +48,7 @@ def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
     colour = {k: cmap(i / max(len(keys) - 1, 1)) for i, k in enumerate(keys)}
 
     fig, axes = plt.subplots(3, 1, figsize=(6.0, 8.0), sharex=True, layout="constrained")
-    for key in keys:
+    for i, key in enumerate(keys):
         pts = sorted(curves[key], key=lambda r: r[axis])
         ok = [r for r in pts if r["status"] == "walking" and r["T"] is not None]
         bad = [r for r in pts if r not in ok]
@@ -60,7 +62,8 @@ def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
             ax.plot([r[axis] for r in unstable], [r[col] for r in unstable], "o",
                     mfc="none", color=colour[key], ms=4)
             if bad:  # an empty unclipped line has no extent and breaks the layout
-                ax.plot([r[axis] for r in bad], [0.0] * len(bad), "x", color=colour[key],
+                ax.plot([r[axis] for r in bad], [FAIL_ROW * (i + 1)] * len(bad), "x",
+                        color=colour[key],
                         ms=5, clip_on=False, transform=ax.get_xaxis_transform())
     for e in edges:
         key = tuple(e[n] for n in varying)
