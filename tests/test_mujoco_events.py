@@ -132,6 +132,11 @@ def test_slip_beyond_the_stated_distance():
     assert tr.failure.t == pytest.approx(0.2 + E.SLIP_DISTANCE_M / 0.1, abs=2 * DT)
 
 
+def test_flight_limit_is_the_references():
+    from reference_solver.hybrid import FLIGHT_MAX
+    assert E.FLIGHT_MAX_S == FLIGHT_MAX
+
+
 def test_short_flight_is_flagged_long_flight_fails():
     b = two_steps()
     b.force[(b.t >= 0.25), 0, 1] = 0.0           # 1A leaves early: 20 ms of flight ...

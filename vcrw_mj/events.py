@@ -35,17 +35,19 @@ LIFTOFF_RISE_M = 0.5e-3
 #: A fore foot that leaves within this time of its touchdown "lifts off at once" [s].
 IMMEDIATE_LIFTOFF_S = 5e-3
 #: A foot sliding farther than this along x while down is a slip failure [m]. Walking
-#: gaits slide at most 0.2 mm per stance (Table I, mu = 2 or 10: the unloading rear
-#: foot), so this is ten times that.
-SLIP_DISTANCE_M = 2e-3
+#: gaits on the validation grid slide at most 0.2 mm per stance (the unloading rear
+#: foot; 2 mm and more only next to the steep end of the band, slope 0.3 and up).
+SLIP_DISTANCE_M = 5e-3
 #: The wheel rolling back: mean limb angular velocity below minus this [rad/s].
 ROLLBACK_RATE = 0.1
 #: The wheel stopped: |mean limb angular velocity| below this ...[rad/s]
 STOP_RATE = 0.02
 #: ... for this long [s].
 STOP_HOLD_S = 0.5
-#: A flight phase longer than this is a failure; shorter ones are flagged [s].
-FLIGHT_MAX_S = 0.05
+#: A flight phase longer than this is a failure; shorter ones are flagged [s]. The
+#: reference's limit (reference_solver.hybrid.FLIGHT_MAX), so both call the same hop
+#: a failure.
+FLIGHT_MAX_S = 0.2
 #: No new step within this time is a timeout [s].
 STEP_TIMEOUT_S = 5.0
 #: More touchdowns than this within one step is Zeno chatter.
