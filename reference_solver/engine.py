@@ -65,13 +65,15 @@ def _dip_note(dip: float) -> str:
             "lift-off (exact no-slip reading; see reference_solver.hybrid)")
 
 
-def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None) -> GaitResult:
-    """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate")."""
+def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None,
+         liftoff: str | None = None) -> GaitResult:
+    """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate").
+    ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default)."""
     if method not in ("cycle", "simulate"):
         raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
-        return vcrw3.gait(p, method, opts)
+        return vcrw3.gait(p, method, opts, reading=liftoff or vcrw3.DEFAULT_READING)
     t0 = time.perf_counter()
     res = GaitResult(model, ENGINE, method, p.as_dict(model), [])
     try:
@@ -97,7 +99,8 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
     return res
 
 
-def simulate(model: str, p: Params, duration: float, opts: Options | None = None) -> Run:
+def simulate(model: str, p: Params, duration: float, opts: Options | None = None,
+             liftoff: str | None = None) -> Run:
     """Walk ``duration`` seconds from the default start, sampling the trajectory.
 
     Samples every ``Options.sample_dt`` (2 ms) plus the event instants (an impact
@@ -106,7 +109,7 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
     """
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
-        return vcrw3.simulate(p, duration)
+        return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING)
     t0 = time.perf_counter()
     sys = build_system(model, p)
     q, qd = default_start(model, p)

@@ -62,6 +62,8 @@ FD_STEP = 1e-6
 #: Lift-off readings (docs/vcrw3.md): MODEL.md's (held until lambda_z = 0), and release
 #: as soon as the released phase is consistent (release.py; what MuJoCo does).
 READINGS = ("normal_force", "consistent_release")
+#: MODEL.md's rule is the project's default reading.
+DEFAULT_READING = READINGS[0]
 
 
 def build_system(p: Params, reading: str = "normal_force") -> System:
@@ -192,7 +194,7 @@ def run_walk(p: Params, duration: float, sample_dt: float = ENERGY_SAMPLE_DT,
     return r, sys, u
 
 
-def simulate(p: Params, duration: float, reading: str = "normal_force") -> Run:
+def simulate(p: Params, duration: float, reading: str = DEFAULT_READING) -> Run:
     """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u)."""
     wall = time.perf_counter()
     r, sys, u = run_walk(p, duration, reading=reading)
@@ -418,7 +420,7 @@ def preset_note(p: Params) -> str | None:
 
 
 def gait(p: Params, method: str = "cycle", opts: Options | None = None,
-         reading: str = "normal_force") -> GaitResult:
+         reading: str = DEFAULT_READING) -> GaitResult:
     """VCRW3's steady gait: the 4-step cycle by Newton ("cycle") or the mean of
     MEAN_STEPS steps after SETTLE_TIME from the default start ("simulate")."""
     if method not in ("cycle", "simulate"):

@@ -16,6 +16,8 @@ from reference_solver.params import (DEFAULT_SLOPE_RANGE, MODELS, ParameterError
                                       make_params, parse_assignment)
 
 ENGINES = ("reference", "mujoco")
+#: VCRW3's two lift-off readings (reference_solver.vcrw3.READINGS; docs/vcrw3.md).
+LIFTOFF_READINGS = ("normal_force", "consistent_release")
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_GAIT = 0, 2, 3
 
 
@@ -60,6 +62,17 @@ def contact_from_args(args) -> dict:
     return {"contact": c}
 
 
+def engine_options(args) -> dict:
+    """Keywords for the engine call: MuJoCo contact settings, VCRW3's lift-off reading."""
+    opts = contact_from_args(args)
+    if args.liftoff is not None:
+        if args.engine != "reference" or args.model != "vcrw3":
+            raise InputError("--liftoff applies only to vcrw3 with --engine reference "
+                             "(docs/vcrw3.md)")
+        opts["liftoff"] = args.liftoff
+    return opts
+
+
 def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "reference"):
     p.add_argument("model", choices=MODELS, metavar="MODEL", help="vcrw1, vcrw2 or vcrw3")
     p.add_argument("--engine", choices=ENGINES, default=engine_default,
@@ -68,6 +81,10 @@ def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "re
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="set a parameter of MODEL.md (repeatable)")
     p.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
+    p.add_argument("--liftoff", choices=LIFTOFF_READINGS, default=None,
+                   help="VCRW3 reference only: when a rear foot leaves in double support "
+                        "(normal_force: MODEL.md, the default; consistent_release: as "
+                        "soon as leaving is consistent, what compliant contact does)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -123,7 +140,7 @@ def cmd_gait(args) -> int:
     method = args.method or ("cycle" if args.engine == "reference" else "simulate")
     if method == "cycle" and args.engine != "reference":
         raise InputError("--method cycle needs --engine reference (MuJoCo has no Poincare map)")
-    result = engine_module(args.engine).gait(args.model, p, method, **contact_from_args(args))
+    result = engine_module(args.engine).gait(args.model, p, method, **engine_options(args))
     if args.json:
         print(json.dumps(result.to_json()))
     else:
@@ -142,7 +159,7 @@ def cmd_simulate(args) -> int:
         if path:
             check_writable(path)
     run = engine_module(args.engine).simulate(args.model, p, args.duration,
-                                              **contact_from_args(args))
+                                              **engine_options(args))
     if args.log:
         from .mcap_log import write_run
         write_run(run, args.log)
