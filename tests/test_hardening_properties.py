@@ -19,6 +19,7 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from scipy.integrate import simpson
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -31,11 +32,11 @@ from vcrw_mj import engine as mj
 
 #: Wall-clock limit for one draw [s]: far above the slowest draw seen (about 3 s).
 ALARM_S = 60
-#: Sample interval for the energy balance [s]: the trapezoid rule's error on the
-#: damper integral is then far below ENERGY_RTOL.
-ENERGY_SAMPLE_DT = 2e-4
+#: Sample interval for the energy balance [s] (damper_integral: Simpson's rule).
+ENERGY_SAMPLE_DT = 1e-4
 #: Relative tolerance of the energy balance per step, of the energy turned over
 #: (dissipation + impact loss), plus ENERGY_ATOL [J] for steps with almost none.
+#: Seen: about 1e-6 at Table I; up to 2e-5 for stiff, light draws with many impacts.
 ENERGY_RTOL, ENERGY_ATOL = 1e-4, 1e-9
 
 SETTINGS = dict(deadline=None, derandomize=True, database=None,
@@ -174,35 +175,81 @@ def test_vcrw3_gait_or_classified_failure(model, theta5d, KP, d5, slope):
 
 
 # -- energy balance of the exact model -------------------------------------------------
+def energy_series(sys, p: Params, q, qd, length) -> np.ndarray:
+    """Kinetic + gravitational + elastic energy along samples [J]; the vectorised
+    form of dynamics.mechanical_energy (checked against it)."""
+    minv, mass, grav = sys.sysa[0], sys.sysa[1], sys.sysa[2]
+    ke = 0.5 * (qd * qd / minv).sum(axis=1)
+    nb = len(mass)
+    pg = -sum(mass[b] * (grav[0] * q[:, 3 * b] + grav[1] * q[:, 3 * b + 1]) for b in range(nb))
+    pe = 0.5 * p.k * ((length - p.L0) ** 2).sum(axis=1)
+    return ke + pg + pe
+
+
+def damper_integral(t: np.ndarray, power: np.ndarray, event_t) -> np.ndarray:
+    """Cumulative integral of the damper power [J] at the samples that bound smooth
+    stretches (events, impacts' before/after pairs, the ends; NaN elsewhere): Simpson's
+    rule on each stretch, so the quadrature error (fourth order) stays far below
+    ENERGY_RTOL even for fast, heavily damped draws."""
+    n = len(t)
+    cut = {0, n - 1}
+    same = np.nonzero(np.diff(t) == 0.0)[0]
+    cut.update(same.tolist())
+    cut.update((same + 1).tolist())
+    for te in event_t:
+        i = int(np.searchsorted(t, te, side="left"))
+        if i < n and t[i] == te:
+            cut.add(i)
+    cut = sorted(cut)
+    out = np.full(n, np.nan)
+    out[0] = 0.0
+    for a, b in zip(cut[:-1], cut[1:]):
+        if t[b] == t[a]:
+            seg = 0.0
+        elif b - a == 1:
+            seg = 0.5 * (power[a] + power[b]) * (t[b] - t[a])
+        else:
+            seg = float(simpson(power[a:b + 1], x=t[a:b + 1]))
+        out[b] = out[a] + seg
+    return out
+
+
 def energy_balance(model: str, p: Params, duration: float):
-    """Per completed step: (residual, turnover) [J] of the energy balance."""
+    """(run, per completed step, whole walk up to its end or failure): each a
+    (residual, turnover, impact loss) [J] of the energy balance."""
     run = ref.simulate(model, p, duration, opts=Options(sample_dt=ENERGY_SAMPLE_DT))
     tr = run.trajectory
     sys = build_system(model, p)
     M = 1.0 / sys.minv
-    E = np.array([mechanical_energy(sys, q, qd) for q, qd in zip(tr.q, tr.qd)])
     length, tension = spring_series(sys, tr.q, tr.qd)
+    E = energy_series(sys, p, tr.q, tr.qd, length)
+    for i in (0, len(tr.t) // 2, len(tr.t) - 1):      # the same as the reference's own
+        assert abs(E[i] - mechanical_energy(sys, tr.q[i], tr.qd[i])) <= 1e-12 * (1 + abs(E[i]))
     damper = tension - p.k * (length - p.L0)          # c dl/dt per element [N]
     power = (damper ** 2).sum(axis=1) / p.c if p.c > 0 else np.zeros(len(tr.t))
     dt = np.diff(tr.t)
-    diss = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * dt)])
+    diss = damper_integral(tr.t, power, [e.t for e in tr.events])
     jump = np.where(dt == 0.0,                          # before/after pairs of an event
                     0.5 * (((tr.qd[1:] - tr.qd[:-1]) ** 2) * M).sum(axis=1), 0.0)
     loss = np.concatenate([[0.0], np.cumsum(jump)])
     out = []
     for s in run.steps:
-        i0 = int(np.searchsorted(tr.t, s.t0, side="right")) - 1    # after the impact
-        i1 = int(np.searchsorted(tr.t, s.t0 + s.T, side="right")) - 1
+        # just after the impact that starts the step, and the one that ends it
+        # (t0 + T may miss the event's time by a rounding error: 1 ns is far below dt)
+        i0 = int(np.searchsorted(tr.t, s.t0 + 1e-9, side="right")) - 1
+        i1 = int(np.searchsorted(tr.t, s.t0 + s.T + 1e-9, side="right")) - 1
+        assert np.isfinite(diss[i0]) and np.isfinite(diss[i1]), "step ends off an event"
         turnover = (diss[i1] - diss[i0]) + (loss[i1] - loss[i0])
         resid = (E[i1] - E[i0]) + turnover
         out.append((resid, turnover, loss[i1] - loss[i0]))
-    return run, out
+    whole = ((E[-1] - E[0]) + diss[-1] + loss[-1], diss[-1] + loss[-1], loss[-1])
+    return run, out, whole
 
 
 def test_energy_balance_at_table_i():
     """The balance itself, and that both terms matter at Table I (so the check bites)."""
     for model in ("vcrw1", "vcrw2"):
-        run, steps = energy_balance(model, make_params(model), 2.0)
+        run, steps, _ = energy_balance(model, make_params(model), 2.0)
         assert len(steps) >= 3
         for resid, turnover, impact in steps:
             assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL, (resid, turnover)
@@ -215,7 +262,12 @@ def test_energy_balance_at_table_i():
 def test_energy_balance_over_every_step(model, values):
     p = make_params(model, **values)
     with alarm(ALARM_S):
-        run, steps = energy_balance(model, p, 1.5)
+        run, steps, whole = energy_balance(model, p, 1.5)
+    # also failing walks, up to their failure; not up to a spring collapse: as a
+    # length nears zero its rate dl/dt swings fast and the damper integral converges
+    # only slowly with the sample interval (a quadrature limit, not the model's)
+    if run.failure is None or run.failure.reason not in ("numerical", "spring_collapse"):
+        steps.append(whole)
     for resid, turnover, impact in steps:
         assert impact >= 0.0
         assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL, (resid, turnover, p)
