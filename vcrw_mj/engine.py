@@ -73,7 +73,7 @@ def simulate(model: str, p: Params, duration: float,
     covered = float(traj.t[-1]) if len(traj.t) else 0.0
     return Run(model=model, engine=ENGINE, params=p.as_dict(model), trajectory=traj,
                steps=tracker.steps, failure=tracker.failure, duration=covered,
-               wall_time_s=time.perf_counter() - wall)
+               wall_time_s=time.perf_counter() - wall, contact=c.as_dict())
 
 
 def gait(model: str, p: Params, method: str = "simulate",
