@@ -81,6 +81,9 @@ def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "re
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="set a parameter of MODEL.md (repeatable)")
     p.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
+
+
+def _add_liftoff_arg(p: argparse.ArgumentParser):
     p.add_argument("--liftoff", choices=LIFTOFF_READINGS, default=None,
                    help="VCRW3 reference only: when a rear foot leaves in double support "
                         "(normal_force: MODEL.md, the default; consistent_release: as "
@@ -93,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     g = sub.add_parser("gait", help="the steady gait and its descriptors")
     _add_model_args(g)
+    _add_liftoff_arg(g)
     g.add_argument("--method", choices=("cycle", "simulate"), default=None,
                    help="cycle: Newton on the Poincare map (reference default); "
                         "simulate: 100 s from the default start, mean of 20 steps")
@@ -100,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="walk from the default start")
     _add_model_args(s)
+    _add_liftoff_arg(s)
     s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
     s.add_argument("--log", metavar="FILE.mcap", help="write every sample to MCAP")
     s.add_argument("--video", metavar="FILE.mp4", help="render a video")
