@@ -1,5 +1,6 @@
-"""The ``vcrw`` command line (shared/CLI.md).
+"""vcrw: walk, analyse and compare the viscoelastically-combined rimless wheels.
 
+The command line of shared/CLI.md.
 Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 the walker
 did not produce a gait. Each subcommand's work lives in its own module; this file
 only parses arguments and turns errors into exit codes.
