@@ -90,6 +90,7 @@ BAD_PARAMS = [
     (["vcrw3", "--set", "theta5d=3"], ["theta5d=3"]),
     (["vcrw1", "--engine", "mujoco", "--method", "cycle"], ["cycle"]),
     (["vcrw1", "--method", "newton"], ["newton"]),
+    (["vcrw3", "--liftoff", "bogus"], ["bogus"]),
 ]
 
 
