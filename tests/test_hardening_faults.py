@@ -1,0 +1,63 @@
+"""Hardening: the real ``vcrw simulate --log`` killed with SIGKILL while it writes.
+
+The writer's own kill test (tests/test_mcap_log.py::
+test_killed_writer_is_readable_up_to_last_chunk) logs a synthetic run from a
+script; the sweep's (tests/test_sweep_engines.py::
+test_sigkill_then_resume_gives_the_uninterrupted_table) kills and resumes real
+sweeps. This one kills the installed command on a real MuJoCo walk: what the log
+holds must be, bit for bit, the start of the same walk run again uninterrupted.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from reference_solver.params import make_params
+from vcrw_mj import engine as mj
+
+VCRW = Path(sys.executable).with_name("vcrw")
+#: Long enough that the log takes a few seconds to write [s of walking].
+DURATION_S = 200.0
+#: Kill once the log holds this much [bytes] (a few chunks; the whole log is ~130 MB).
+KILL_AT_BYTES = 8 * 1024 * 1024
+
+
+def test_killed_simulate_leaves_a_prefix_of_the_walk(tmp_path):
+    from vcrw_mj.mcap_log import PartialLogWarning, read_log
+    log = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([str(VCRW), "simulate", "vcrw2", "--engine", "mujoco",
+                             "--duration", str(DURATION_S), "--log", str(log)],
+                            env={**os.environ, "VCRW_PROGRESS": "0"},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        if log.exists() and log.stat().st_size >= KILL_AT_BYTES:
+            break
+        time.sleep(0.005)
+    assert proc.poll() is None, "the command ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        back = read_log(log)
+    assert any(issubclass(w.category, PartialLogWarning) for w in caught)
+    tr = back.trajectory
+    n = len(tr.t)
+    assert n > 1000 and tr.t[-1] < DURATION_S
+    full = mj.simulate("vcrw2", make_params("vcrw2"), float(tr.t[-1]) + 0.01)
+    again = full.trajectory
+    assert len(again.t) > n
+    for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
+        a, b = getattr(tr, name), getattr(again, name)[:n]
+        assert a.shape == b.shape and a.tobytes() == b.tobytes(), name
+    # the steps logged so far are the uninterrupted walk's first steps
+    logged = [(s.t0, s.T, s.S) for s in back.steps]
+    assert logged and logged == [(s.t0, s.T, s.S) for s in full.steps[:len(logged)]]
+    assert np.isfinite(tr.q).all()
