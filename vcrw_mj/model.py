@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count, spoke_sign
-from reference_solver.params import Params, check_model
+from reference_solver.params import ParameterError, Params, check_model
 
 from . import names
 from .contact import DEFAULT, ContactSettings
@@ -89,8 +89,14 @@ def _upper_body(s: mujoco.MjSpec, p: Params) -> None:
 
 
 def build(model: str, p: Params, contact: ContactSettings | None = None) -> mujoco.MjModel:
-    """The compiled model of ``model`` with parameters ``p`` and contact settings."""
-    return spec(model, p, contact).compile()
+    """The compiled model of ``model`` with parameters ``p`` and contact settings.
+    Values MuJoCo refuses (e.g. an inertia m a^2 below its mjMINVAL) are bad input."""
+    s = spec(model, p, contact)
+    try:
+        return s.compile()
+    except ValueError as e:
+        raise ParameterError(f"MuJoCo cannot build {model} with these parameters: "
+                             f"{' '.join(str(e).split())}") from None
 
 
 # -- the paper's coordinates <-> MuJoCo's state ---------------------------------------
