@@ -92,7 +92,7 @@ class DaskExecutor:
                                             processes=True, dashboard_address=None,
                                             silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
-        except (OSError, TimeoutError) as e:
+        except (OSError, TimeoutError, ValueError) as e:   # ValueError: a malformed address
             raise ExecutorError(f"cannot reach the Dask scheduler at {address}: {e}") from None
 
     def map_unordered(self, fn: Callable, tasks: Iterable) -> Iterator:
