@@ -291,16 +291,18 @@ def main(args) -> int:
     done = set(status)
     failed = sum(1 for k, s in status.items() if k in planned and s != "walking")
     tasks = make_tasks(plan, done)
-    if existing:
-        store.write_parquet(rows_t, paths.parquet)
-    rows_t.open()
-    edges_t.open(fresh=not existing)
-    try:
+    try:   # before any file is touched: an unreachable scheduler writes nothing
         executor = make_executor(args.executor, jobs, address=args.scheduler)
     except ExecutorError as e:
-        rows_t.close()
-        edges_t.close()
         raise InputError(str(e)) from None
+    try:
+        if existing:
+            store.write_parquet(rows_t, paths.parquet)
+        rows_t.open()
+        edges_t.open(fresh=not existing)
+    except BaseException:
+        executor.close(cancel=True)
+        raise
 
     before = len(planned & done)
     bar = progress(total=len(points) - before, unit="pt",
