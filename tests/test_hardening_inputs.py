@@ -91,6 +91,10 @@ BAD_PARAMS = [
     (["vcrw1", "--engine", "mujoco", "--method", "cycle"], ["cycle"]),
     (["vcrw1", "--method", "newton"], ["newton"]),
     (["vcrw3", "--liftoff", "bogus"], ["bogus"]),
+    # valid for the exact model, refused by MuJoCo's compiler (inertia below mjMINVAL)
+    (["vcrw2", "--engine", "mujoco", "--set", "a=1e-9"], ["MuJoCo", "inertia"]),
+    (["vcrw1", "--engine", "mujoco", "--set", "m=1e-16"], ["MuJoCo", "mass"]),
+    (["vcrw3", "--engine", "mujoco", "--set", "m5=1e-16"], ["MuJoCo", "mass"]),
 ]
 
 
@@ -200,6 +204,22 @@ def test_sweep_bad_ranges_leave_the_table_unchanged(extra, word, tmp_path, capsy
     _bad(argv, capsys, word)
     assert out.read_bytes() == OLD
     assert sorted(os.listdir(tmp_path)) == ["table.csv"]
+
+
+@pytest.mark.parametrize("address,env", [("nonsense", None), ("tcp://", None),
+                                          (None, "no-port-here"),
+                                          ("tcp://127.0.0.1:1", None)],   # refused: 10 s
+                         ids=["malformed", "empty_host", "env_malformed", "unreachable"])
+def test_sweep_bad_dask_scheduler_writes_nothing(address, env, tmp_path, capsys, monkeypatch):
+    from vcrw_mj.executors import SCHEDULER_ENV
+    if env is not None:
+        monkeypatch.setenv(SCHEDULER_ENV, env)
+    argv = ["sweep", "vcrw2", "--b", "0.2", "--slope", "0.1", "--executor", "dask",
+            "--out", str(tmp_path / "t.csv")]
+    if address is not None:
+        argv += ["--scheduler", address]
+    _bad(argv, capsys, "Dask scheduler")
+    assert os.listdir(tmp_path) == []
 
 
 @pytest.mark.parametrize("where", ["missing_folder", "file_as_folder", "directory", "proc"])

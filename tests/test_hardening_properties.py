@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 from reference_solver import engine as ref
 from reference_solver.dynamics import build_system, mechanical_energy, spring_series
 from reference_solver.hybrid import Options
-from reference_solver.params import MAX_STANDING_SLOPE, Params, make_params
+from reference_solver.params import MAX_STANDING_SLOPE, ParameterError, Params, make_params
 from reference_solver.records import FAILURE_REASONS
 from vcrw_mj import engine as mj
 
@@ -157,6 +157,30 @@ def test_corners_in_both_engines(model, corner):
     with alarm(ALARM_S):
         _check_gait(ref.gait(model, p, "cycle"))
         _check_gait(mj.gait_batch(model, [p], nthread=1, warmup=4.0, nsteps=3)[0])
+
+
+#: Extreme values inside the ranges, many decades away from Table I.
+EXTREMES = {"huge_mass": dict(m=1e300), "huge_k": dict(k=1e300), "huge_c": dict(c=1e300),
+            "no_gravity": dict(g=1e-300), "huge_gravity": dict(g=1e300),
+            "tiny_inertia": dict(a=1e-300), "tiny_mass": dict(m=1e-300),
+            "long_limbs": dict(L=1e6), "long_springs": dict(L0=1e6),
+            "huge_friction": dict(mu=1e300)}
+
+
+@pytest.mark.parametrize("extreme", EXTREMES)
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+def test_extremes_are_classified(model, extreme):
+    """The reference classifies every extreme; MuJoCo either classifies it or refuses
+    to build the model (a ParameterError: bad input, exit 2 on the command line)."""
+    p = make_params(model, **EXTREMES[extreme])
+    with alarm(ALARM_S):
+        _check_gait(ref.gait(model, p, "cycle"))
+        try:
+            res = mj.gait_batch(model, [p], nthread=1, warmup=4.0, nsteps=3)[0]
+        except ParameterError as e:
+            assert "MuJoCo cannot build" in str(e)
+        else:
+            _check_gait(res)
 
 
 @pytest.mark.parametrize("model", ["vcrw3"])
