@@ -111,9 +111,9 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
         from . import vcrw3
         return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING)
     t0 = time.perf_counter()
-    sys = build_system(model, p)
-    q, qd = default_start(model, p)
     try:
+        sys = build_system(model, p)
+        q, qd = default_start(model, p)
         r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=float(duration),
                  opts=opts, record=True)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
