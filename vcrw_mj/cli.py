@@ -164,12 +164,18 @@ def cmd_simulate(args) -> int:
     for path in (args.log, args.video):
         if path:
             check_writable(path)
+    if args.video and not args.video.lower().endswith(".mp4"):   # video.render_run's rule
+        raise InputError(f"cannot write {args.video}: the video must be an .mp4 file")
     run = engine_module(args.engine).simulate(args.model, p, args.duration,
                                               **engine_options(args))
-    if args.log:
+    sampled = run.trajectory is not None    # None: it broke down before its first sample
+    if not sampled and (args.log or args.video):
+        print("vcrw: warning: the run ended before its first sample; no log or video "
+              "written", file=sys.stderr)
+    if args.log and sampled:
         from .mcap_log import write_run
         write_run(run, args.log)
-    if args.video:
+    if args.video and sampled:
         from .video import render_run
         render_run(run, args.video)
     if args.json:
