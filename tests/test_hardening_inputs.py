@@ -148,6 +148,35 @@ def test_simulate_unwritable_output(option, where, tmp_path, capsys):
     assert not target.is_file()
 
 
+@pytest.mark.parametrize("name", ["v.txt", "v", "v.gif"])
+def test_simulate_video_must_be_mp4_before_any_work(name, tmp_path, capsys):
+    log = tmp_path / "run.mcap"
+    _bad(["simulate", "vcrw1", "--duration", "0.2", "--log", str(log),
+          "--video", str(tmp_path / name)], capsys, ".mp4")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("value", ["a=1e-300", "k=1e300", "mu=1e300", "c=1e300"])
+@pytest.mark.parametrize("engine", ["reference", "mujoco"])
+def test_simulate_extremes_with_outputs_never_crash(engine, value, tmp_path, capsys):
+    """Valid but extreme values, with --log and --video: a walk (0), a classified
+    failure (3, log and video of what there was, or a warning line when there was no
+    sample at all) or MuJoCo's refusal to build (2, nothing written); no traceback."""
+    log, video = tmp_path / "run.mcap", tmp_path / "run.mp4"
+    rc = main(["simulate", "vcrw2", "--engine", engine, "--set", value, "--duration", "0.3",
+               "--log", str(log), "--video", str(video)])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.splitlines()) <= 1, err
+    assert rc in (0, 2, 3), err
+    if rc == 2:
+        _one_error_line(err)
+    if rc == 2 or "no log or video" in err:
+        assert os.listdir(tmp_path) == []
+    else:
+        from vcrw_mj.mcap_log import read_log
+        assert read_log(log).trajectory is not None and video.stat().st_size > 0
+
+
 def test_bad_input_leaves_an_existing_log_unchanged(tmp_path, capsys):
     log, video = tmp_path / "old.mcap", tmp_path / "old.mp4"
     log.write_bytes(OLD)
