@@ -210,6 +210,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, InputError) as e:
         print(f"vcrw: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except MemoryError as e:   # e.g. --duration 1e9: the samples cannot be held
+        print(f"vcrw: error: not enough memory for this request ({e}); ask for less "
+              "(a shorter --duration, a smaller grid)", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("vcrw: interrupted", file=sys.stderr)
         return 130
