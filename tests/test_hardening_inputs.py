@@ -148,6 +148,13 @@ def test_simulate_unwritable_output(option, where, tmp_path, capsys):
     assert not target.is_file()
 
 
+def test_simulate_duration_too_large_for_memory(tmp_path, capsys):
+    """The reference preallocates its samples: 1e9 s would need terabytes."""
+    log = tmp_path / "run.mcap"
+    _bad(["simulate", "vcrw2", "--duration", "1e9", "--log", str(log)], capsys, "memory")
+    assert not log.exists()
+
+
 @pytest.mark.parametrize("name", ["v.txt", "v", "v.gif"])
 def test_simulate_video_must_be_mp4_before_any_work(name, tmp_path, capsys):
     log = tmp_path / "run.mcap"
