@@ -276,6 +276,13 @@ def test_figures_unwritable_out(where, tmp_path, capsys):
     assert (tmp_path / "plain").read_bytes() == OLD
 
 
+def test_demo_unwritable_out(tmp_path, capsys):
+    (tmp_path / "plain").write_bytes(OLD)
+    _bad(["demo", "--out", str(tmp_path / "plain" / "demo")], capsys, "plain")
+    _bad(["demo", "--out", "/proc/vcrw-hardening"], capsys, "/proc")
+    assert (tmp_path / "plain").read_bytes() == OLD
+
+
 # -- render and the log reader: missing, corrupt and truncated MCAP ---------------------
 @pytest.fixture(scope="module")
 def small_log(tmp_path_factory) -> Path:
