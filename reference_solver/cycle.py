@@ -142,20 +142,23 @@ def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None)
     return MapValue(reduce(sys.model, p, q1, qd1), r.steps, None, r.max_dip)
 
 
-def _jacobian(sys, p, z, n, opts, central: bool, f0=None):
+def map_jacobian(pmap, z, central: bool, f0=None):
+    """Finite-difference Jacobian of a Poincare map ``pmap(z) -> MapValue``: forward
+    differences against ``f0`` = P(z) for Newton, central ones for the multipliers.
+    Returns (J, None), or (None, failure) when a perturbed state leaves the section."""
     m = len(z)
     Jm = np.empty((m, m))
     for j in range(m):
         e = FD_STEP * max(1.0, abs(z[j]))
         zp = z.copy()
         zp[j] += e
-        vp = poincare(sys, p, zp, n, opts)
+        vp = pmap(zp)
         if vp.z is None:
             return None, vp.failure
         if central:
             zm = z.copy()
             zm[j] -= e
-            vm = poincare(sys, p, zm, n, opts)
+            vm = pmap(zm)
             if vm.z is None:
                 return None, vm.failure
             Jm[:, j] = (vp.z - vm.z) / (2 * e)
@@ -211,7 +214,7 @@ def newton(sys: System, p: Params, z0, n: int, opts: Options | None = None,
             return Cycle(sys.model, False, n, z, residual=res, iterations=it,
                          notes=[f"period {n}: no convergence in {it} iterations "
                                 f"(residual {res:.3g}{', stalled' if stalled else ''})"])
-        Jm, fail = _jacobian(sys, p, z, n, opts, central=False, f0=v.z)
+        Jm, fail = map_jacobian(lambda y: poincare(sys, p, y, n, opts), z, False, v.z)
         if Jm is None:
             return Cycle(sys.model, False, n, z, failure=fail, iterations=it,
                          notes=[f"period {n}: the map failed near the iterate"])
@@ -232,7 +235,7 @@ def newton(sys: System, p: Params, z0, n: int, opts: Options | None = None,
                 max_dip=v.max_dip)
     cyc.q, cyc.qd = section_state(sys.model, p, z)
     if multipliers:
-        Jm, fail = _jacobian(sys, p, z, n, opts, central=True)
+        Jm, fail = map_jacobian(lambda y: poincare(sys, p, y, n, opts), z, True)
         if Jm is not None:
             cyc.jacobian = Jm
             ev = np.linalg.eigvals(Jm)

@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from . import control
+from .cycle import MapValue, map_jacobian
 from .dynamics import System, accel, spring_series
 from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
 from .hybrid import STEP_TIMEOUT, Options, walk
@@ -56,7 +57,6 @@ ENERGY_SAMPLE_DT = 2e-4
 #: Steps walked from the default start before Newton (a first guess).
 WARMUP_STEPS = 40
 NEWTON_TOL, NEWTON_MAX_IT = 1e-10, 15
-FD_STEP = 1e-6
 
 
 #: Lift-off readings (docs/vcrw3.md): MODEL.md's (held until lambda_z = 0), and release
@@ -242,13 +242,6 @@ def reduce(sys: System, q, qd, fore: int) -> np.ndarray:
     return np.concatenate([th, [d], np.asarray(qd, float)[2::3]])
 
 
-@dataclass
-class MapValue:
-    z: np.ndarray | None
-    steps: list[Step]
-    failure: Failure | None
-
-
 def poincare(sys: System, p: Params, z, opts: Options | None = None) -> MapValue:
     """P(z): four steps from the section state z, relabelled back onto the section."""
     opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
@@ -265,28 +258,6 @@ def poincare(sys: System, p: Params, z, opts: Options | None = None) -> MapValue
             "flight", td.t, len(r.steps), (), "the fourth step did not end with 1B landing "
             "while 4A stood (off the Poincare section)"))
     return MapValue(reduce(sys, td.q, td.qd, 4), r.steps, None)
-
-
-def _jacobian(sys, p, z, opts, central, f0=None):
-    m = len(z)
-    Jm = np.empty((m, m))
-    for j in range(m):
-        e = FD_STEP * max(1.0, abs(z[j]))
-        zp = z.copy()
-        zp[j] += e
-        vp = poincare(sys, p, zp, opts)
-        if vp.z is None:
-            return None
-        if central:
-            zm = z.copy()
-            zm[j] -= e
-            vm = poincare(sys, p, zm, opts)
-            if vm.z is None:
-                return None
-            Jm[:, j] = (vp.z - vm.z) / (2 * e)
-        else:
-            Jm[:, j] = (vp.z - f0) / e
-    return Jm
 
 
 @dataclass
@@ -351,7 +322,7 @@ def find_cycle(p: Params, z0=None, multipliers: bool = True,
         if it == NEWTON_MAX_IT:
             return Cycle3(False, z, residual=res, iterations=it,
                           notes=[f"no convergence in {it} iterations (residual {res:.3g})"])
-        Jm = _jacobian(sys, p, z, opts, central=False, f0=v.z)
+        Jm, _ = map_jacobian(lambda y: poincare(sys, p, y, opts), z, False, v.z)
         if Jm is None:
             return Cycle3(False, z, residual=res, iterations=it,
                           notes=["the map failed near the iterate"])
@@ -370,7 +341,7 @@ def find_cycle(p: Params, z0=None, multipliers: bool = True,
         z, v = zt, vt
     cyc = Cycle3(True, z, residual=res, iterations=it, steps=v.steps)
     if multipliers:
-        Jm = _jacobian(sys, p, z, opts, central=True)
+        Jm, _ = map_jacobian(lambda y: poincare(sys, p, y, opts), z, True)
         if Jm is None:
             cyc.notes.append("the map failed while differencing at the fixed point")
         else:
