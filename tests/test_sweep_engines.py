@@ -71,14 +71,32 @@ def uninterrupted(tmp_path_factory):
     return table
 
 
+def _session_pids(sid: int) -> list[int]:
+    """Processes still alive in session ``sid`` (the sweep and its pool workers)."""
+    pids = []
+    for d in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):  # gone meanwhile, or not a process
+            continue
+        if fields[0] != "Z" and int(fields[3]) == sid:
+            pids.append(int(d))
+    return pids
+
+
 @pytest.mark.parametrize("engine", list(GRIDS))
 def test_sigkill_then_resume_gives_the_uninterrupted_table(engine, tmp_path, uninterrupted):
     out = tmp_path / "s.csv"
-    cmd = _cmd(engine, out, "--jobs", "1")
+    cmd = _cmd(engine, out, "--jobs", "2")
     proc = _start_and_wait_for_rows(cmd, out, 2)
     assert proc.poll() is None, "the sweep finished before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)
+    os.kill(proc.pid, signal.SIGKILL)   # the sweep alone: its workers must follow
     proc.wait()
+    t_end = time.monotonic() + 10.0
+    while _session_pids(proc.pid) and time.monotonic() < t_end:
+        time.sleep(0.1)
+    assert _session_pids(proc.pid) == [], "pool workers outlived the killed sweep"
     kept = _data_rows(out)
     assert 2 <= kept < POINTS[engine]
     r = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=120)
