@@ -15,6 +15,7 @@ import csv
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -44,6 +45,10 @@ def run_sweep(engine: str, model: str, jobs: int, b: str, slope: str, folder: st
         status[r["status"]] = status.get(r["status"], 0) + 1
     return {"engine": engine, "model": model, "jobs": jobs, "executor": executor,
             "rc": proc.returncode, "wall_s": round(wall, 2),
+            # CPU time of the tasks themselves: wall * jobs / task_cpu_s is how well the
+            # cores were used, whatever else the machine was doing
+            "task_cpu_s": float(m.group(1)) if (m := re.search(r"([\d.]+) CPU-s",
+                                                               proc.stdout)) else None,
             # other work on the machine slows a run: the load says how busy it was
             "load_avg_1min_after": round(os.getloadavg()[0], 2), "points": len(rows),
             "status_counts": status, "edges": len(edges),
@@ -71,7 +76,10 @@ def main() -> None:
     for engine in a.engines.split(","):
         per_jobs = {j: sum(r["wall_s"] for r in runs if r["engine"] == engine
                            and r["jobs"] == j) for j in jobs}
+        cpu = {j: round(sum(r["task_cpu_s"] or 0.0 for r in runs if r["engine"] == engine
+                            and r["jobs"] == j), 2) for j in jobs}
         entry = {"models": a.models.split(","), "total_wall_s_by_jobs": per_jobs,
+                 "total_task_cpu_s_by_jobs": cpu,
                  "target_s": TARGET_S[engine],
                  "meets_target_on_most_jobs": per_jobs[jobs[-1]] < TARGET_S[engine]}
         if len(jobs) > 1:

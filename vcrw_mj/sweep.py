@@ -182,7 +182,9 @@ def _error_text(e: BaseException) -> str:
 
 
 def execute(task) -> dict:
-    """Run one task; returns its rows (and edges), with engine errors as rows."""
+    """Run one task; returns its rows (and edges), with engine errors as rows, and
+    the CPU time it took (so a sweep can say how well it used its cores)."""
+    cpu0 = time.process_time()
     if isinstance(task, CurveTask):
         points = [task.base.with_values(**{task.axis: v}) for v in task.values]
         engine, edges = "reference", []
@@ -218,7 +220,7 @@ def execute(task) -> dict:
             results, errors = [None] * len(points), [_error_text(e)] * len(points)
     rows = [store.result_row(task.model, engine, METHODS[engine], p, r, err)
             for p, r, err in zip(points, results, errors)]
-    return {"rows": rows, "edges": edges}
+    return {"rows": rows, "edges": edges, "cpu_s": time.process_time() - cpu0}
 
 
 def make_tasks(plan: Plan, done: set) -> list:
@@ -310,9 +312,10 @@ def main(args) -> int:
                                                           if before else ""))
     bar.set_postfix(failed=failed)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
-    t0 = time.perf_counter()
+    t0, cpu = time.perf_counter(), 0.0
     try:
         for out in executor.map_unordered(execute, tasks):
+            cpu += out["cpu_s"]
             for e in out["edges"]:
                 edges_t.append(e)
             for row in out["rows"]:
@@ -359,7 +362,8 @@ def main(args) -> int:
               f"points were solved one by one, their edges not located (see {paths.edges})",
               file=sys.stderr)
     print(f"vcrw sweep: {len(points)} points ({len(points) - walking} not walking), "
-          f"{len(tasks)} tasks in {wall:.1f} s -> {paths.csv}, {paths.parquet}, "
+          f"{len(tasks)} tasks in {wall:.1f} s using {cpu:.1f} CPU-s -> {paths.csv}, "
+          f"{paths.parquet}, "
           f"{paths.edges}, {paths.png}, {paths.pdf}")
     return EXIT_OK if walking else EXIT_NO_GAIT
 
