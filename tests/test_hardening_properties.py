@@ -19,14 +19,19 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-from scipy.integrate import simpson
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.integrate import simpson
 
 from reference_solver import engine as ref
 from reference_solver.dynamics import build_system, mechanical_energy, spring_series
 from reference_solver.hybrid import Options
-from reference_solver.params import MAX_STANDING_SLOPE, ParameterError, Params, make_params
+from reference_solver.params import (
+    MAX_STANDING_SLOPE,
+    ParameterError,
+    Params,
+    make_params,
+)
 from reference_solver.records import FAILURE_REASONS
 from vcrw_mj import engine as mj
 
@@ -78,7 +83,7 @@ def wide_params(draw) -> dict[str, float]:
 def near_table1(draw) -> dict[str, float]:
     """Within a factor of about 2 of Table I on a walking slope: mostly gaits."""
     d = Params()
-    f = lambda lo, hi: draw(_frac(lo, hi))  # noqa: E731
+    f = lambda lo, hi: draw(_frac(lo, hi))
     return dict(m=d.m * f(0.5, 2), a=d.a * f(0.6, 1.5), b=d.b * f(0.64, 1.2),
                 k=d.k * f(0.5, 2), c=d.c * f(0.3, 2), L0=d.L0 * f(0.5, 1.5),
                 mu=f(1.0, 5.0), omega0=f(0.8, 2.5), slope=f(0.06, 0.2))
@@ -88,12 +93,12 @@ def params_strategy():
     return st.one_of(near_table1(), wide_params())
 
 
-def _check_gait(res) -> str:
-    """The gait or failure contract of one GaitResult; returns the status or reason."""
+def _check_gait(res) -> None:
+    """The gait or failure contract of one GaitResult."""
     if res.failure is not None:
         assert res.failure.reason in FAILURE_REASONS, res.failure
         assert res.steps == []
-        return res.failure.reason
+        return
     assert res.steps, "walking but no steps"
     for s in res.steps:
         assert s.T > 0 and math.isfinite(s.T) and math.isfinite(s.S), s
@@ -102,10 +107,6 @@ def _check_gait(res) -> str:
     assert math.isfinite(res.speed)
     if res.multipliers is not None:
         assert all(math.isfinite(abs(m)) for m in res.multipliers)
-    return "walking"
-
-
-OUTCOMES: dict[str, dict[str, int]] = {}
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
@@ -115,9 +116,7 @@ def test_reference_gait_or_classified_failure(model, values):
     p = make_params(model, **values)
     with alarm(ALARM_S):
         res = ref.gait(model, p, "cycle")
-    out = _check_gait(res)
-    OUTCOMES.setdefault(f"reference {model}", {}).setdefault(out, 0)
-    OUTCOMES[f"reference {model}"][out] += 1
+    _check_gait(res)
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
@@ -273,7 +272,7 @@ def energy_balance(model: str, p: Params, duration: float):
 def test_energy_balance_at_table_i():
     """The balance itself, and that both terms matter at Table I (so the check bites)."""
     for model in ("vcrw1", "vcrw2"):
-        run, steps, _ = energy_balance(model, make_params(model), 2.0)
+        _, steps, _ = energy_balance(model, make_params(model), 2.0)
         assert len(steps) >= 3
         for resid, turnover, impact in steps:
             assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL, (resid, turnover)
