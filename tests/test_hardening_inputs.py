@@ -224,6 +224,13 @@ BAD_SWEEP = [
     (["--jobs", "0"], "jobs"),
     (["--jobs", "-2"], "jobs"),
     (["--jobs", "two"], "two"),
+    (["--grid", "L5=0.1,0.2"], "vcrw3"),
+    (["--grid", "b=0.2,0.3"], "swept twice"),
+    (["--grid", "slope=0.1,0.2"], "swept twice"),
+    (["--set", "k=nan"], "nan"),
+    (["--set", "foo=1"], "foo"),
+    (["--preset", "nope"], "nope"),
+    (["--engine", "ode"], "ode"),
 ]
 
 
