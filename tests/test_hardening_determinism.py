@@ -56,13 +56,14 @@ def _mcap_metadata(path: Path) -> dict:
             for k, rec in meta.items()}
 
 
-@pytest.mark.parametrize("engine", ["reference", "mujoco"])
-def test_simulate_twice_same_json_and_log(engine, tmp_path):
+@pytest.mark.parametrize("model,engine", [("vcrw2", "reference"), ("vcrw2", "mujoco"),
+                                          ("vcrw3", "mujoco")])
+def test_simulate_twice_same_json_and_log(model, engine, tmp_path):
     outs, logs = [], []
     for i in range(2):
         log = tmp_path / f"run{i}.mcap"
         outs.append(_strip_wall(json.loads(_vcrw(
-            "simulate", "vcrw2", "--engine", engine, "--duration", "3", "--log", str(log),
+            "simulate", model, "--engine", engine, "--duration", "3", "--log", str(log),
             "--json", cwd=tmp_path))))
         logs.append(log)
     assert outs[0] == outs[1]            # float repr round-trips: equal means bit-equal
