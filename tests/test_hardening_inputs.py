@@ -383,32 +383,38 @@ def test_model_name_that_is_a_path_is_refused():
             build(name, p)
 
 
-FOREIGN_MJCF = pytest.param(
-    "<mujoco><worldbody/></mujoco>", id="foreign",
-    marks=pytest.mark.xfail(strict=True, raises=AttributeError,
-                            reason="model.spec does not check that the elements it "
-                                   "names exist: AttributeError on NoneType (left, "
-                                   "reported; users cannot give an MJCF path)"))
-
-
-@pytest.mark.parametrize("content", [None, "<mujoco><worldbody><body>", "not xml at all",
-                                     FOREIGN_MJCF])
-def test_missing_or_broken_mjcf_raises_a_clear_error(content, tmp_path, monkeypatch):
-    """The only path-like input is names.MODEL_DIR (where the MJCF files live): a
-    missing, unparsable or foreign file there raises one exception that says what."""
-    from vcrw_mj import names
-    from vcrw_mj.model import build
+@pytest.mark.parametrize("content, says", [
+    (None, "does not exist"), ("<mujoco><worldbody><body>", "does not parse"),
+    ("not xml at all", "does not parse"),
+    ("<mujoco><worldbody/></mujoco>", "it has no body named 'limb1'")],
+    ids=["missing", "truncated", "not-xml", "foreign"])
+def test_missing_or_broken_mjcf_is_one_line_and_exit_2(content, says, tmp_path,
+                                                        monkeypatch, capsys):
+    """$VCRW_MODEL_DIR points the MuJoCo engine at a user's folder of MJCF files: a
+    missing, unparsable or foreign file there is bad input naming the file."""
+    from vcrw_mj.model import MODEL_DIR_ENV
     if content is not None:
         (tmp_path / "vcrw2.xml").write_text(content)
-    monkeypatch.setattr(names, "MODEL_DIR", tmp_path)
-    with pytest.raises((ValueError, KeyError)) as err:
-        build("vcrw2", make_params("vcrw2"))
-    text = str(err.value)
-    assert text
-    if content is None:
-        assert "vcrw2.xml" in text and "Error opening file" in text
-    elif "body>" in content or "not xml" in content:
-        assert "XML" in text
+    monkeypatch.setenv(MODEL_DIR_ENV, str(tmp_path))
+    rc = main(["gait", "vcrw2", "--engine", "mujoco"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert str(tmp_path / "vcrw2.xml") in err[0] and says in err[0]
+
+
+def test_a_copied_model_folder_is_used(tmp_path, monkeypatch):
+    """The same files in another folder give the same model."""
+    import shutil
+
+    from vcrw_mj import names
+    from vcrw_mj.model import MODEL_DIR_ENV, build
+    for f in names.MODEL_DIR.glob("*.xml"):
+        shutil.copy(f, tmp_path)
+    p = make_params("vcrw2")
+    here = build("vcrw2", p)
+    monkeypatch.setenv(MODEL_DIR_ENV, str(tmp_path))
+    there = build("vcrw2", p)
+    assert here.nbody == there.nbody and (here.body_mass == there.body_mass).all()
 
 
 # -- the installed command, from the shell ----------------------------------------------

@@ -11,6 +11,7 @@ import argparse
 import importlib
 import json
 import math
+import os
 import sys
 
 from reference_solver.params import (DEFAULT_SLOPE_RANGE, MODELS, ParameterError,
@@ -20,6 +21,8 @@ ENGINES = ("reference", "mujoco")
 #: VCRW3's two lift-off readings (reference_solver.vcrw3.READINGS; docs/vcrw3.md).
 LIFTOFF_READINGS = ("normal_force", "consistent_release")
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_GAIT = 0, 2, 3
+#: What a shell reports for a process ended by SIGPIPE (128 + 13).
+EXIT_BROKEN_PIPE = 141
 
 
 class InputError(Exception):
@@ -42,8 +45,19 @@ def engine_module(name: str):
         raise
 
 
+def _check_no_repeats(assignments: list[str]) -> None:
+    """``--set m=1 --set m=2`` is refused: which one was meant is not ours to guess."""
+    seen: dict[str, str] = {}
+    for text in assignments:
+        name = text.partition("=")[0].strip()
+        if name in seen:
+            raise InputError(f"--set {name} is given twice ({seen[name]} and {text})")
+        seen[name] = text
+
+
 def params_from_args(args):
     from .contact import is_setting
+    _check_no_repeats(args.set or [])
     values = dict(parse_assignment(s) for s in (args.set or []) if not is_setting(s))
     if "slope" in values and args.slope is not None:
         raise InputError("the slope is given twice (--slope and --set slope=...)")
@@ -217,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vcrw: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:   # e.g. `vcrw gait ... | head`: the reader has all it wants
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

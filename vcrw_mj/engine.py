@@ -7,11 +7,12 @@ Events and failures come from vcrw_mj.events (MuJoCo reports neither by itself).
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
 
-from reference_solver.geometry import default_start
+from reference_solver.geometry import coordinate_count, default_start
 from reference_solver.params import Params, ParameterError, check_model
 from reference_solver.records import GaitResult, Run, Trajectory
 
@@ -34,17 +35,32 @@ def _check(model: str) -> None:
     check_model(model)
 
 
+def _check_memory(model: str, duration: float, timestep: float) -> None:
+    """Refuse, before any work, a recording that cannot fit in half of this machine's
+    memory: simulate keeps every sample (t, q, qd, 8 foot forces, 8 springs)."""
+    nq = coordinate_count(model)
+    row_bytes = 8 * (1 + 2 * nq + 16 + 2 * 8 + 1)
+    need = duration / timestep * row_bytes
+    have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if need > have / 2:
+        raise ParameterError(
+            f"--duration {duration:g} s at timestep {timestep:g} s would record "
+            f"{need / 2**30:.3g} GiB of samples, more than half this machine's "
+            f"{have / 2**30:.3g} GiB; ask for a shorter run")
+
+
 def simulate(model: str, p: Params, duration: float,
              contact: ContactSettings | None = None) -> Run:
     """Walk from the default start for ``duration`` s; every sample is recorded."""
     _check(model)
     if not duration > 0:
         raise ParameterError(f"duration must be positive, got {duration!r}")
+    c = (CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT) if contact is None else contact
+    _check_memory(model, duration, c.timestep)
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.vcrw3)
         from . import vcrw3
-        return vcrw3.simulate(p, duration, CLOSED_LOOP_DEFAULT if contact is None else contact)
+        return vcrw3.simulate(p, duration, c)
     wall = time.perf_counter()
-    c = DEFAULT if contact is None else contact
     m = vm.build(model, p, c)
     q0, qd0 = default_start(model, p)
     tracker = Tracker(p)

@@ -16,6 +16,8 @@ child body, reads theta5 - theta1.
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -24,6 +26,7 @@ from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count, sp
 from reference_solver.params import ParameterError, Params, check_model
 
 from . import names
+from .cli import InputError
 from .contact import DEFAULT, ContactSettings
 
 #: Angle of limb 3 (4) relative to limb 1 (2) in the nominal shape, built into the
@@ -34,16 +37,57 @@ CHILD_OFFSET = -math.pi / 2
 _FRAME2_QPOS = {"vcrw1": 3, "vcrw2": 4, "vcrw3": 5}
 
 
-def model_path(model: str):
-    return names.MODEL_DIR / f"{check_model(model)}.xml"
+#: Environment variable naming a folder of MJCF files (vcrw1.xml, ...) to use instead
+#: of models/: a user's edited walkers, in every process a sweep starts too.
+MODEL_DIR_ENV = "VCRW_MODEL_DIR"
+
+
+class ModelFileError(InputError, ValueError):
+    """An MJCF file that is missing, does not parse, or lacks the walker's elements
+    (bad input: the CLI prints it as one line and exits 2)."""
+
+
+def model_path(model: str) -> Path:
+    folder = os.environ.get(MODEL_DIR_ENV) or names.MODEL_DIR
+    return Path(folder) / f"{check_model(model)}.xml"
+
+
+class _Elements:
+    """Named lookups in a spec that fail with the file and the element's name, not
+    with an AttributeError on None further down."""
+
+    def __init__(self, s: mujoco.MjSpec, path: Path):
+        self._s, self._path = s, path
+
+    def __getattr__(self, kind: str):
+        def find(name: str):
+            element = getattr(self._s, kind)(name)
+            if element is None:
+                raise ModelFileError(f"{self._path} is not a VCRW walker: it has no "
+                                     f"{kind} named {name!r}")
+            return element
+        return find
+
+
+def load_spec(model: str) -> tuple[mujoco.MjSpec, Path]:
+    """The model's MJCF as an MjSpec (from models/ or $VCRW_MODEL_DIR) and its path."""
+    path = model_path(model)
+    if not path.is_file():
+        raise ModelFileError(f"MJCF file {path} does not exist")
+    try:
+        return mujoco.MjSpec.from_file(str(path)), path
+    except ValueError as e:
+        raise ModelFileError(f"MJCF file {path} does not parse: "
+                             f"{' '.join(str(e).split())}") from None
 
 
 def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoco.MjSpec:
     """The model's MjSpec with every parameter written in, not yet compiled."""
     c = DEFAULT if contact is None else contact
-    s = mujoco.MjSpec.from_file(str(model_path(model)))
-    c.apply_options(s.option)
-    s.option.gravity = [p.g * math.sin(p.slope), 0.0, -p.g * math.cos(p.slope)]
+    raw, path = load_spec(model)
+    s = _Elements(raw, path)
+    c.apply_options(raw.option)
+    raw.option.gravity = [p.g * math.sin(p.slope), 0.0, -p.g * math.cos(p.slope)]
     for body in names.LIMB_BODIES:
         b = s.body(body)
         b.mass = p.m
@@ -70,7 +114,7 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
     _contact_values(floor, p, c)
     if model == "vcrw3":
         _upper_body(s, p)
-    return s
+    return raw
 
 
 def _contact_values(geom, p: Params, c: ContactSettings) -> None:
@@ -80,7 +124,7 @@ def _contact_values(geom, p: Params, c: ContactSettings) -> None:
     geom.solimp = list(c.solimp)
 
 
-def _upper_body(s: mujoco.MjSpec, p: Params) -> None:
+def _upper_body(s: _Elements, p: Params) -> None:
     torso = s.body(names.TORSO_BODY)
     torso.mass = p.m5
     torso.inertia = [p.I5] * 3

@@ -1,0 +1,33 @@
+"""Command-line edge cases of the streams and of repeated options."""
+import subprocess
+import sys
+
+import pytest
+
+from vcrw_mj.cli import EXIT_BROKEN_PIPE, main
+
+
+@pytest.mark.parametrize("argv", [["gait", "vcrw2", "--set", "m=1", "--set", "m=2"],
+                                  ["gait", "vcrw2", "--engine", "mujoco",
+                                   "--set", "timestep=1e-3", "--set", "timestep=2e-3"]])
+def test_a_parameter_set_twice_is_refused(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "given twice" in err[0]
+
+
+def test_a_closed_pipe_ends_quietly():
+    """`vcrw ... | head`: the reader left; no traceback, the shell's SIGPIPE status."""
+    proc = subprocess.Popen([sys.executable, "-m", "vcrw_mj.cli", "gait", "vcrw2", "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == EXIT_BROKEN_PIPE
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("model", ["vcrw2", "vcrw3"])
+def test_a_recording_too_large_for_memory_is_refused_before_work(model, capsys):
+    assert main(["simulate", model, "--engine", "mujoco", "--duration", "1e9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "GiB of samples" in err[0]
