@@ -182,10 +182,12 @@ def test_refuses_file_of_other_sweep(fake_engines, tmp_path, capsys):
     (["--b", "0.2", "--grid", "b=0.3"], "swept twice"),
     (["--set", "k=100", "--grid", "k=1,2"], "both swept and fixed"),
     (["--jobs", "0"], "--jobs must be at least 1"),
+    (["--jobs", "two"], "invalid int value"),
+    (["--out", "/no/such/folder/s.csv"], "does not exist"),
 ])
 def test_bad_input_one_line_exit_2(argv, word, tmp_path, capsys):
     out = tmp_path / "s.csv"
-    assert cli.main(["sweep", "vcrw1", *argv, "--out", str(out)]) == 2
+    assert cli.main(["sweep", "vcrw1", "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and word in err[0], err
     assert not out.exists()
@@ -225,7 +227,7 @@ def test_process_pool_and_dask_give_the_same_rows(fake_engines, tmp_path, engine
 
 def test_dask_scheduler_address(fake_engines, tmp_path):
     from dask.distributed import LocalCluster
-    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=":0") as cluster:
         out = tmp_path / "s.csv"
         assert cli.main(["sweep", "vcrw1", "--b", "0.2,0.3", "--slope", "0.04,0.08",
                          "--executor", "dask", "--scheduler", cluster.scheduler_address,

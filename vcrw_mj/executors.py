@@ -89,7 +89,7 @@ class DaskExecutor:
                 self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
             else:
                 self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
+                                            processes=True, dashboard_address=":0",  # any free port
                                             silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as e:   # ValueError: a malformed address
