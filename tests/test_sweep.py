@@ -70,7 +70,9 @@ class Calls:
         self.path = path
 
     def get(self) -> list[int]:
-        return [int(x) for x in open(self.path).read().split()] if os.path.exists(self.path) else []
+        if not os.path.exists(self.path):
+            return []
+        return [int(x) for x in open(self.path).read().split()]
 
     def clear(self):
         if os.path.exists(self.path):

@@ -119,7 +119,8 @@ def test_sigterm_leaves_a_valid_csv(tmp_path):
     assert proc.returncode == 130, err
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
-    assert 2 <= len(rows) < POINTS["mujoco"] and all(r["status"] in ("walking", "failed") for r in rows)
+    assert 2 <= len(rows) < POINTS["mujoco"]
+    assert all(r["status"] in ("walking", "failed") for r in rows)
     assert len(pq.read_table(tmp_path / "s.parquet")) == len(rows)
 
 

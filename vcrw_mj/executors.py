@@ -88,8 +88,9 @@ class DaskExecutor:
             if address:
                 self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
             else:
+                # dashboard on any free port, so two sweeps on one machine do not clash
                 self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1,
-                                            processes=True, dashboard_address=":0",  # any free port
+                                            processes=True, dashboard_address=":0",
                                             silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as e:   # ValueError: a malformed address

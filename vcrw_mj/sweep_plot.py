@@ -3,7 +3,8 @@ sweep axis (slope), one curve per b (or per combination of the other swept value
 
 Walking points are joined by a line; a point that walks on an unstable cycle (largest
 Floquet multiplier outside the unit circle) is drawn hollow; a point that failed is a
-cross near the panel's lower edge (one row of crosses per curve), so the band where the gait exists reads at a glance.
+cross near the panel's lower edge (one row of crosses per curve), so the band where
+the gait exists reads at a glance.
 Edges are vertical lines in the curve's colour: located by the reference continuation
 (dotted: existence, dash-dot: stability) or, for MuJoCo, bracketed by the grid (sparse
 dots at the midpoint of the last walking and first failed value).
