@@ -363,7 +363,6 @@ def main(args) -> int:
               file=sys.stderr)
     print(f"vcrw sweep: {len(points)} points ({len(points) - walking} not walking), "
           f"{len(tasks)} tasks in {wall:.1f} s using {cpu:.1f} CPU-s -> {paths.csv}, "
-          f"{paths.parquet}, "
-          f"{paths.edges}, {paths.png}, {paths.pdf}")
+          f"{paths.parquet}, {paths.edges}, {paths.png}, {paths.pdf}")
     return EXIT_OK if walking else EXIT_NO_GAIT
 
