@@ -121,9 +121,16 @@ def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind, bad_c: Cycle)
         if bad_c is not None and bad_c.failure is not None:
             why += f" ({bad_c.failure.reason}: {bad_c.failure.detail})"
         detail = (f"{name} = {vg:.6g}: cycle with max |multiplier| "
-                  f"{good.floquet_max:.6g}; {name} = {vb:.6g}: {why}")
+                  f"{_multiplier_text(good)}; {name} = {vb:.6g}: {why}")
     else:
-        fm = None if bad_c is None else bad_c.floquet_max
-        detail = (f"max |Floquet multiplier| {good.floquet_max:.6g} at {name} = {vg:.6g}, "
-                  f"{'-' if fm is None else f'{fm:.6g}'} at {name} = {vb:.6g}")
+        detail = (f"max |Floquet multiplier| {_multiplier_text(good)} at {name} = {vg:.6g}, "
+                  f"{_multiplier_text(bad_c)} at {name} = {vb:.6g}")
     return Edge(name, float(vg), kind, side, detail)
+
+
+def _multiplier_text(c: Cycle | None) -> str:
+    """max |multiplier| of a cycle, or why there is none: a converged cycle whose
+    perturbed neighbours leave the Poincare section has no Jacobian to give one."""
+    if c is None or c.floquet_max is None:
+        return "unknown (no Jacobian)"
+    return f"{c.floquet_max:.6g}"

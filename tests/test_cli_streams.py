@@ -31,3 +31,11 @@ def test_a_recording_too_large_for_memory_is_refused_before_work(model, capsys):
     assert main(["simulate", model, "--engine", "mujoco", "--duration", "1e9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "GiB of samples" in err[0]
+
+
+@pytest.mark.parametrize("module", ["vcrw_mj", "vcrw_mj.cli"])
+def test_python_dash_m_gives_the_same_one_line_errors(module):
+    """A subcommand module's error (render's missing log) is one line either way."""
+    r = subprocess.run([sys.executable, "-m", module, "render", "missing.mcap",
+                        "-o", "x.mp4"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1

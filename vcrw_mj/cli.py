@@ -237,4 +237,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the package's copy of this module, not this __main__ one: subcommand modules
+    # raise vcrw_mj.cli.InputError, which a second copy of the class would not catch.
+    from vcrw_mj.cli import main as package_main
+    sys.exit(package_main())
