@@ -9,7 +9,9 @@ from vcrw_mj.cli import EXIT_BROKEN_PIPE, main
 
 @pytest.mark.parametrize("argv", [["gait", "vcrw2", "--set", "m=1", "--set", "m=2"],
                                   ["gait", "vcrw2", "--engine", "mujoco",
-                                   "--set", "timestep=1e-3", "--set", "timestep=2e-3"]])
+                                   "--set", "timestep=1e-3", "--set", "timestep=2e-3"],
+                                  ["sweep", "vcrw2", "--set", "k=1", "--set", "k=2",
+                                   "--out", "never-written.csv"]])
 def test_a_parameter_set_twice_is_refused(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()

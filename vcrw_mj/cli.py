@@ -45,7 +45,7 @@ def engine_module(name: str):
         raise
 
 
-def _check_no_repeats(assignments: list[str]) -> None:
+def check_no_repeats(assignments: list[str]) -> None:
     """``--set m=1 --set m=2`` is refused: which one was meant is not ours to guess."""
     seen: dict[str, str] = {}
     for text in assignments:
@@ -57,7 +57,7 @@ def _check_no_repeats(assignments: list[str]) -> None:
 
 def params_from_args(args):
     from .contact import is_setting
-    _check_no_repeats(args.set or [])
+    check_no_repeats(args.set or [])
     values = dict(parse_assignment(s) for s in (args.set or []) if not is_setting(s))
     if "slope" in values and args.slope is not None:
         raise InputError("the slope is given twice (--slope and --set slope=...)")

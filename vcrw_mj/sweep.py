@@ -82,6 +82,8 @@ class Plan:
 
 def build_plan(args) -> Plan:
     """The grid from the command line; every point is validated before any work."""
+    from .cli import check_no_repeats
+    check_no_repeats(args.set or [])
     fixed = dict(parse_assignment(s) for s in (args.set or []))
     axes: dict[str, list[float]] = {}
 
