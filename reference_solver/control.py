@@ -17,7 +17,7 @@ Encoding (so the compiled core needs no new argument): sysa's tau of a controlle
 walker is [tau_0 (nq, zeros), e (nq), KP, KD, theta5d, index of theta5, lift-off
 reading (release.py)]; the core
 reads only its first nq entries as a fixed input and calls ``feedback`` when tau is
-longer (dynamics.accel). ``dynamics.cholesky_solve`` leaves the Cholesky factor of
+longer (dynamics.accel). ``linalg.cholesky_solve`` leaves the Cholesky factor of
 J M^-1 J^T in the lower triangle of its matrix, which ``feedback`` reuses.
 """
 from __future__ import annotations
@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from .linalg import cholesky_substitute
 
 
 def encode(nq: int, e: np.ndarray, KP: float, KD: float, theta5d: float, i5: int,
@@ -48,16 +50,7 @@ def io_terms(q, qd, tau, minv, J, Lfac, qdd0, z, Ne):
         for k in range(nq):
             s += J[i, k] * minv[k] * tau[nq + k]
         w[i] = s
-    for i in range(n):            # L L^T z = w, L in the lower triangle of Lfac
-        s = w[i]
-        for k in range(i):
-            s -= Lfac[i, k] * z[k]
-        z[i] = s / Lfac[i, i]
-    for i in range(n - 1, -1, -1):
-        s = z[i]
-        for k in range(i + 1, n):
-            s -= Lfac[k, i] * z[k]
-        z[i] = s / Lfac[i, i]
+    cholesky_substitute(Lfac, w, z)
     for k in range(nq):
         s = tau[nq + k]
         for i in range(n):

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 
 from .control import feedback
+from .linalg import cholesky_solve
 from .geometry import FRAMES, SPRINGS, coordinate_count, spoke_limb, spoke_sign
 from .params import Params
 
@@ -229,36 +230,6 @@ def _rows(q, qd, sn, cs, con, J, jdqd, phi):
         J[row, 3 * b + 2] = -1.0
         jdqd[row] = 0.0
         phi[row] = q[3 * a + 2] - q[3 * b + 2] - lo[m]
-
-
-@njit(cache=True)
-def cholesky_solve(A, rhs, out):
-    """Solve A out = rhs for symmetric positive definite A (A is overwritten)."""
-    n = A.shape[0]
-    for j in range(n):
-        d = A[j, j]
-        for k in range(j):
-            d -= A[j, k] * A[j, k]
-        if d <= 0.0:
-            return False
-        d = math.sqrt(d)
-        A[j, j] = d
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / d
-    for i in range(n):
-        s = rhs[i]
-        for k in range(i):
-            s -= A[i, k] * out[k]
-        out[i] = s / A[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= A[k, i] * out[k]
-        out[i] = s / A[i, i]
-    return True
 
 
 @njit(cache=True)

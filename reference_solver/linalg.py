@@ -1,0 +1,42 @@
+"""Small dense solves for the compiled constrained dynamics (n <= 10 rows): written
+out so numba keeps them allocation-free inside the integrator's inner loop."""
+import math
+
+from numba import njit
+
+
+@njit(cache=True)
+def cholesky_solve(A, rhs, out):
+    """Solve A out = rhs for symmetric positive definite A (A is overwritten)."""
+    n = A.shape[0]
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        if d <= 0.0:
+            return False
+        d = math.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    cholesky_substitute(A, rhs, out)
+    return True
+
+
+@njit(cache=True)
+def cholesky_substitute(L, rhs, out):
+    """Solve L L^T out = rhs, L the Cholesky factor in the lower triangle of ``L``."""
+    n = L.shape[0]
+    for i in range(n):
+        s = rhs[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
