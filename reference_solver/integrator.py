@@ -62,6 +62,20 @@ def _rhs(y, nq, sysa, con, f, lam, ws):
 
 
 @njit(cache=True)
+def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws):
+    """Runge-Kutta stages first..stop-1 of the DOP853 tableau into the rows of K
+    (the 12 of a step, or the 3 extra ones its dense output needs)."""
+    n = y.shape[0]
+    for s in range(first, stop):
+        for k in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += _A[s, j] * K[j, k]
+            ytmp[k] = y[k] + h * acc
+        _rhs(ytmp, nq, sysa, con, K[s], lam_tmp, ws)
+
+
+@njit(cache=True)
 def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g):
     """Fill g (see G_*). gpar = (mu, slip check min normal force [N], spring min
     length [m], released-foot dip limit [m], arming height [m])."""
@@ -256,13 +270,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
             h = t_new - t
             for k in range(n):
                 K[0, k] = f[k]
-            for s in range(1, _NS):
-                for k in range(n):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += _A[s, j] * K[j, k]
-                    ytmp[k] = y[k] + h * acc
-                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp, ws)
+            _stages(1, _NS, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws)
             for k in range(n):
                 acc = 0.0
                 for j in range(_NS):
@@ -322,13 +330,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 fired = True
         need_dense = fired or (sampling and k_sample * sample_dt <= t_new)
         if need_dense:
-            for s in range(_NS + 1, 16):
-                for k in range(n):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += _A[s, j] * K[j, k]
-                    ytmp[k] = y[k] + h * acc
-                _rhs(ytmp, nq, sysa, con, K[s], lam_tmp, ws)
+            _stages(_NS + 1, 16, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws)
             n_fev += 3
             for k in range(n):
                 dy = y_new[k] - y[k]
