@@ -15,6 +15,7 @@ child body, reads theta5 - theta1.
 """
 from __future__ import annotations
 
+import logging
 import math
 import os
 from pathlib import Path
@@ -28,6 +29,12 @@ from reference_solver.params import ParameterError, Params, check_model
 from . import names
 from .cli import InputError
 from .contact import DEFAULT, ContactSettings
+
+#: MuJoCo's warning texts go to this logger (level INFO, silent unless configured)
+#: instead of stderr and a MUJOCO_LOG.TXT in the user's folder: the engine reads
+#: MuJoCo's warning counters itself and reports them as ``numerical`` failures.
+MUJOCO_LOG = logging.getLogger("vcrw_mj.mujoco")
+mujoco.set_mju_user_warning(lambda text: MUJOCO_LOG.info("MuJoCo: %s", text))
 
 #: Angle of limb 3 (4) relative to limb 1 (2) in the nominal shape, built into the
 #: child bodies' orientation (models/*.xml, euler="0 -90 0").
