@@ -41,3 +41,10 @@ def test_python_dash_m_gives_the_same_one_line_errors(module):
     r = subprocess.run([sys.executable, "-m", module, "render", "missing.mcap",
                         "-o", "x.mp4"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_sweep_says_contact_settings_are_not_taken(capsys):
+    assert main(["sweep", "vcrw2", "--engine", "mujoco", "--set", "timestep=5e-4",
+                 "--out", "never-written.csv"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "contact settings are for vcrw gait and simulate" in err[0]

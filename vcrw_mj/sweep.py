@@ -83,7 +83,13 @@ class Plan:
 def build_plan(args) -> Plan:
     """The grid from the command line; every point is validated before any work."""
     from .cli import check_no_repeats
+    from .contact import DEFAULT, is_setting
     check_no_repeats(args.set or [])
+    for text in args.set or []:
+        if is_setting(text):
+            raise ParameterError(
+                f"--set {text}: vcrw sweep runs MuJoCo with its default contact settings "
+                f"({DEFAULT.version}); contact settings are for vcrw gait and simulate")
     fixed = dict(parse_assignment(s) for s in (args.set or []))
     axes: dict[str, list[float]] = {}
 
