@@ -51,3 +51,20 @@ def test_demo_table_reports_relative_differences():
     text = table([{"model": "vcrw1", "reference": ref, "mujoco": mj}])
     assert "-2.00 %" in text            # T: 0.49 against 0.5
     assert "+2.04 %" in text            # V: 0.25/0.49 against 0.25/0.5
+
+
+def test_sweep_plot_draws_an_overlay_on_matching_curves(tmp_path):
+    """A second engine's rows land on the curve with the same b, even when the two CSV
+    files printed b with different digits."""
+    from vcrw_mj.sweep_plot import _same, plot_sweep
+    assert _same((0.22000000000000003,), (0.22,)) and not _same((0.22,), (0.24,))
+    base = dict(model="vcrw2", status="walking", floquet_max=0.6,
+                **make_params("vcrw2").as_dict("vcrw2"))
+    rows = [dict(base, b=b, slope=s, T=0.5 - s, S=0.23, V=0.23 / (0.5 - s))
+            for b in (0.2, 0.3) for s in (0.1, 0.12, 0.14)]
+    overlay = [dict(r, b=r["b"] + 1e-12, T=r["T"] * 0.99) for r in rows[::2]]
+    paths = plot_sweep(rows, [], "slope", [str(tmp_path / "s.png"), str(tmp_path / "s.pdf")],
+                       overlay=overlay, overlay_label="other engine")
+    _valid(paths)
+    plain = plot_sweep(rows, [], "slope", [str(tmp_path / "plain.png")])
+    assert open(plain[0], "rb").read() != open(paths[0], "rb").read()

@@ -11,6 +11,7 @@ import os
 import numpy as np
 
 from reference_solver.geometry import FRAMES, feet, upper_body_axis
+from reference_solver.params import DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, parse_list
 from reference_solver.records import Run
 
 LIMB_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
@@ -161,24 +162,36 @@ def engine_run(model: str, engine: str, p, duration: float = RUN_DURATION) -> Ru
     return engine_module(engine).simulate(model, p, duration)
 
 
+#: MuJoCo points drawn over the reference curves of Figs. 3.03/3.04: three of the
+#: eight b and four of the sixteen slopes (the paper's 100 s method costs ~2 s a point).
+OVERLAY_B = DEFAULT_B_GRID[::3]
+OVERLAY_SLOPES = parse_list(DEFAULT_SLOPE_RANGE, "slopes")[5::3]
+
+
 def slope_sweep_figure(model: str, out_dir: str, name: str) -> list[str]:
     """Figs. 3.03 / 3.04: the reference sweep of ``vcrw sweep`` over the default b grid
-    and slope range (continuation, with existence edges), drawn by its plot."""
-    import shutil
-
+    and slope range (continuation, with existence edges), with MuJoCo's gaits on part
+    of the grid drawn over it. The sweeps' own tables and plots stay in sweeps/."""
     from .cli import main as cli_main
+    from .sweep import outputs
+    from .sweep_plot import plot_sweep
+    from .sweep_store import edges_table, rows_table
+
     sweep_dir = os.path.join(out_dir, "sweeps")
     os.makedirs(sweep_dir, exist_ok=True)
-    csv = os.path.join(sweep_dir, f"{model}_reference.csv")
-    rc = cli_main(["sweep", model, "--engine", "reference", "--out", csv])
-    if rc not in (0, 3):
-        raise RuntimeError(f"the {model} sweep ended with exit code {rc}")
-    paths = []
-    for ext in ("png", "pdf"):
-        dst = os.path.join(out_dir, f"{name}.{ext}")
-        shutil.copyfile(os.path.splitext(csv)[0] + f".{ext}", dst)
-        paths.append(dst)
-    return paths
+    ref, mj = (outputs(os.path.join(sweep_dir, f"{model}_{e}.csv")) for e in ENGINES)
+    for engine, out, extra in (
+            ("reference", ref, []),
+            ("mujoco", mj, ["--b", ",".join(map(repr, OVERLAY_B)),
+                            "--slope", ",".join(map(repr, OVERLAY_SLOPES))])):
+        rc = cli_main(["sweep", model, "--engine", engine, "--out", out.csv, *extra])
+        if rc not in (0, 3):
+            raise RuntimeError(f"the {model} {engine} sweep ended with exit code {rc}")
+    paths = [os.path.join(out_dir, f"{name}.{ext}") for ext in ("png", "pdf")]
+    return plot_sweep(rows_table(ref.csv, model).read(), edges_table(ref.edges, model).read(),
+                      "slope", paths, title=f"{model.upper()}: reference (lines) and "
+                      "MuJoCo (diamonds)", overlay=rows_table(mj.csv, model).read(),
+                      overlay_label="MuJoCo, 100 s")
 
 
 def all_figures(out_dir: str, runs: dict | None = None, sweeps: bool = True) -> list[str]:

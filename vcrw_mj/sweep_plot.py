@@ -29,13 +29,23 @@ def _plt():
     return plt
 
 
+def _same(a: tuple, b: tuple) -> bool:
+    """Curve keys read back from two CSV files, equal up to their printed digits."""
+    return len(a) == len(b) and all(abs(x - y) <= 1e-9 * max(1.0, abs(y))
+                                    for x, y in zip(a, b))
+
+
 def _curve_label(key: tuple, names: list[str]) -> str:
     return ", ".join(f"{n} = {v:g}" for n, v in zip(names, key)) or "all points"
 
 
 def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
-               title: str = "") -> list[str]:
-    """Write the plot to each of ``paths`` (format from the suffix); returns them."""
+               title: str = "", overlay: list[dict] | None = None,
+               overlay_label: str = "") -> list[str]:
+    """Write the plot to each of ``paths`` (format from the suffix); returns them.
+    ``overlay``: rows of a second sweep over some of the same curves (another engine),
+    drawn as diamonds in their curve's colour, so the two can be compared point by
+    point."""
     plt = _plt()
     model = rows[0]["model"] if rows else None
     names = param_names(model) if model else []
@@ -66,6 +76,14 @@ def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
                 ax.plot([r[axis] for r in bad], [FAIL_ROW * (i + 1)] * len(bad), "x",
                         color=colour[key],
                         ms=5, clip_on=False, transform=ax.get_xaxis_transform())
+    over = [r for r in overlay or [] if r["status"] == "walking" and r["T"] is not None]
+    for key in keys:
+        pts = [r for r in over if _same(tuple(r[n] for n in varying), key)]
+        for ax, (col, _, _) in zip(axes, PANELS):
+            ax.plot([r[axis] for r in pts], [r[col] for r in pts], "D", mfc="none",
+                    color=colour[key], ms=5, mew=0.9)
+    if over:
+        axes[0].plot([], [], "D", mfc="none", color="0.3", ms=5, label=overlay_label)
     for e in edges:
         key = tuple(e[n] for n in varying)
         if e["axis"] != axis or key not in colour or e["kind"] not in EDGE_STYLE:
@@ -77,7 +95,7 @@ def plot_sweep(rows: list[dict], edges: list[dict], axis: str, paths: list[str],
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel(f"{axis} [{SPECS[axis].unit}]" if axis in SPECS else axis)
-    if len(keys) > 1 or varying:
+    if len(keys) > 1 or varying or over:
         axes[0].legend(fontsize=7, ncol=2)
     notes = "x: failed;  hollow: unstable;  vertical lines: edges of the gait's band"
     fig.suptitle(f"{title}\n{notes}" if title else notes, fontsize=9)
