@@ -437,3 +437,32 @@ def test_installed_command(argv, tmp_path):
     _one_error_line(proc.stderr)
     assert proc.stdout == ""
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("address", ["tcp://", "nonsense", "no-port-here", "tcp://host:x",
+                                     "udp://h:1", "tcp://h:1/path", "tcp://:8786"])
+def test_malformed_scheduler_address_refused_before_dask(address):
+    from vcrw_mj.executors import ExecutorError, check_scheduler_address
+    with pytest.raises(ExecutorError, match="malformed Dask scheduler address"):
+        check_scheduler_address(address)
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:8786", "10.0.0.2:8786",
+                                     "tls://sched.example:8786"])
+def test_wellformed_scheduler_address_accepted(address):
+    from vcrw_mj.executors import check_scheduler_address
+    assert check_scheduler_address(address).split("://", 1)[1] == address.split("://")[-1]
+
+
+def test_dask_client_start_failure_of_any_type_is_one_line(tmp_path, capsys, monkeypatch):
+    """Dask's client can fail to start its IO loop with an AssertionError on a busy
+    machine; the sweep must still end in one line, exit 2, nothing written."""
+    import dask.distributed
+
+    def broken_client(*args, **kwargs):
+        raise AssertionError("loop is None")
+    monkeypatch.setattr(dask.distributed, "Client", broken_client)
+    _bad(["sweep", "vcrw2", "--b", "0.2", "--slope", "0.1", "--executor", "dask",
+          "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "t.csv")],
+         capsys, "Dask scheduler", "AssertionError")
+    assert os.listdir(tmp_path) == []

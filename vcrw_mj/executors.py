@@ -14,6 +14,7 @@ import signal
 import threading
 import time
 from typing import Callable, Iterable, Iterator
+from urllib.parse import urlsplit
 
 #: Environment variable naming a Dask scheduler (``tcp://host:8786``) for --executor dask.
 SCHEDULER_ENV = "VCRW_DASK_SCHEDULER"
@@ -25,6 +26,22 @@ CONNECT_TIMEOUT_S = 10
 
 class ExecutorError(Exception):
     """The executor cannot be started (no scheduler at the address, ...)."""
+
+
+def check_scheduler_address(address: str) -> str:
+    """``tcp://HOST:PORT`` (or ``HOST:PORT``) checked before Dask sees it: Dask's own
+    failure on a malformed address can be an assertion from its IO loop, not an error."""
+    full = address if "://" in address else f"tcp://{address}"
+    try:
+        parts = urlsplit(full)
+        port = parts.port
+    except ValueError:
+        port = None
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname or port is None \
+            or parts.path not in ("", "/"):
+        raise ExecutorError(f"malformed Dask scheduler address {address!r} "
+                            "(expected tcp://HOST:PORT)")
+    return full
 
 
 def available_cores() -> int:
@@ -84,6 +101,8 @@ class DaskExecutor:
         self.cluster = None
         self.futures = []
         address = address or os.environ.get(SCHEDULER_ENV) or None
+        if address:
+            address = check_scheduler_address(address)
         try:
             if address:
                 self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
@@ -93,8 +112,12 @@ class DaskExecutor:
                                             processes=True, dashboard_address=":0",
                                             silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
-        except (OSError, TimeoutError, ValueError) as e:   # ValueError: a malformed address
-            raise ExecutorError(f"cannot reach the Dask scheduler at {address}: {e}") from None
+        except Exception as e:  # noqa: BLE001 - Dask's start-up failures have many types
+            if self.cluster is not None:
+                self.cluster.close()
+            where = f"at {address}" if address else "(local cluster)"
+            raise ExecutorError(f"cannot start a Dask client for the Dask scheduler {where}: "
+                                f"{type(e).__name__}: {e}") from None
 
     def map_unordered(self, fn: Callable, tasks: Iterable) -> Iterator:
         from dask.distributed import as_completed
