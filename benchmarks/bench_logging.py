@@ -19,7 +19,7 @@ import tempfile
 import time
 
 from reference_solver.params import make_params
-from vcrw_mj.mcap_log import read_log, write_run
+from vcrw_mj.outputs.mcap_log import read_log, write_run
 
 DURATION_S = 10.0
 REPEATS = {"mujoco": 7, "reference": 3}

@@ -17,10 +17,10 @@ import numpy as np
 from reference_solver.geometry import default_start
 from reference_solver.params import Params
 from vcrw_mj import engine
-from vcrw_mj import model as vm
-from vcrw_mj.contact import CONTACT_V1, DEFAULT
-from vcrw_mj.events import Tracker
-from vcrw_mj.rollout import initial_state, run_many
+from vcrw_mj.engine import model as vm
+from vcrw_mj.engine.contact import CONTACT_V1, DEFAULT
+from vcrw_mj.engine.events import Tracker
+from vcrw_mj.engine.rollout import initial_state, run_many
 
 MODEL = "vcrw2"
 WALK_S = 20.0        # simulated seconds per throughput measurement

@@ -6,7 +6,7 @@ Best of N wall and process CPU times, after a warm-up call (numba compiled/cache
   (warm-up walk, Newton on the 4-step map, Floquet multipliers, the cycle's steps
   with energy);
 * ref_sim_10s_s: ``reference_solver.vcrw3.simulate(p, 10)`` (samples every 0.2 ms);
-* mj_sim_10s_s: ``vcrw_mj.vcrw3.simulate(p, 10)`` (closed loop, three acceleration
+* mj_sim_10s_s: ``vcrw_mj.engine.vcrw3.simulate(p, 10)`` (closed loop, three acceleration
   evaluations per step at 0.5 ms).
 
 Usage: .venv/bin/python benchmarks/bench_vcrw3.py [--repeat N]
@@ -19,9 +19,7 @@ import time
 
 from reference_solver import vcrw3 as r3
 from reference_solver.params import make_params
-from vcrw_mj import vcrw3 as m3
-
-
+from vcrw_mj.engine import vcrw3 as m3
 def best(fn, n):
     walls, cpus = [], []
     fn()

@@ -15,9 +15,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from reference_solver.params import make_params  # noqa: E402
 from vcrw_mj import engine  # noqa: E402
-from vcrw_mj import model as vm  # noqa: E402
-from vcrw_mj.mcap_log import write_run  # noqa: E402
-from vcrw_mj.video import FPS, HEIGHT, WIDTH, Renderer, render_run  # noqa: E402
+from vcrw_mj.engine import model as vm  # noqa: E402
+from vcrw_mj.outputs.mcap_log import write_run  # noqa: E402
+from vcrw_mj.outputs.video import FPS, HEIGHT, WIDTH, Renderer, render_run  # noqa: E402
 
 DURATION_S = 10.0
 RENDER_FRAMES = 300

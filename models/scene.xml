@@ -2,7 +2,7 @@
 
      The world frame is the slope's frame: x points down the slope, z is normal to it and
      the floor is the plane z = 0. The slope itself is the tilt of gravity, set from Python
-     (vcrw_mj.model.build) from the parameters slope and g. The floor is the only geom the
+     (vcrw_mj.engine.model.build) from the parameters slope and g. The floor is the only geom the
      feet can touch: it has contype 1, the feet have conaffinity 1, nothing else collides. -->
 <mujoco>
   <visual>

@@ -1,7 +1,7 @@
 <!-- VCRW1: two rigid cross frames (Greek crosses) coupled only by eight spring-dampers.
 
      Values are Table I of Asano et al. (IROS 2022) as read in shared/MODEL.md; every one
-     of them is overwritten from Params by vcrw_mj.model.build, so this file is the layout
+     of them is overwritten from Params by vcrw_mj.engine.model.build, so this file is the layout
      and the Python parameters are the numbers.
 
      Paper coordinates: limb i has centre (x_i, z_i) and angle theta_i, clockwise positive

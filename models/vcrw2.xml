@@ -7,7 +7,7 @@
      theta3 - theta1 + pi/2 (theta4 - theta2 + pi/2), zero in the nominal shape.
 
      Values are Table I of Asano et al. (IROS 2022) as read in shared/MODEL.md; every one
-     of them is overwritten from Params by vcrw_mj.model.build. -->
+     of them is overwritten from Params by vcrw_mj.engine.model.build. -->
 <mujoco model="vcrw2">
   <include file="scene.xml"/>
 

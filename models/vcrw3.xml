@@ -11,10 +11,10 @@
 
      The motor "hip" has gear -1: the joint torque tau on th5 acts +tau on the torso and
      -tau on limb 1, so ctrl = u puts +u (clockwise) on limb 1 and -u on the upper body,
-     as in the paper. Its ctrl is set every step by vcrw_mj.vcrw3 (input-output
+     as in the paper. Its ctrl is set every step by vcrw_mj.engine.vcrw3 (input-output
      linearisation); it has no range limit.
 
-     Every value is overwritten from Params by vcrw_mj.model.build. -->
+     Every value is overwritten from Params by vcrw_mj.engine.model.build. -->
 <mujoco model="vcrw3">
   <include file="scene.xml"/>
 

@@ -19,15 +19,34 @@ event ends the phase; the caller (``hybrid``) decides what it means.
 """
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
-from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from .dynamics import accel_ws, project, workspace
 from .release import released_lift, wants_release
 
+
+
+def _dop853_tableau():
+    """SciPy's DOP853 coefficients (Hairer's), read from their own small module so
+    that the start of every command does not pay for importing scipy.integrate
+    (0.3 s); the package import is the fallback where that file is not found."""
+    scipy_dir = Path(importlib.util.find_spec("scipy").origin).parent
+    path = scipy_dir / "integrate" / "_ivp" / "dop853_coefficients.py"
+    if not path.is_file():
+        from scipy.integrate._ivp import dop853_coefficients
+        return dop853_coefficients
+    spec = importlib.util.spec_from_file_location("_vcrw_dop853_coefficients", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_dop = _dop853_tableau()
 _NS = _dop.N_STAGES                 # 12 stages (+1 FSAL)
 _A = np.ascontiguousarray(_dop.A)   # (16, 16), rows 13..15 for the dense output
 _B = np.ascontiguousarray(_dop.B)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
+from .errors import ParameterError
+
 MODELS = ("vcrw1", "vcrw2", "vcrw3")
 
 #: Largest |slope| on which the eight-spoke wheel can stand in double support:
@@ -24,10 +26,6 @@ DEFAULT_B_GRID = (0.16, 0.18, 0.20, 0.22, 0.24, 0.26, 0.28, 0.30)
 #: Default slope range of a sweep, START:STOP:N (inclusive, rad): from near level
 #: ground to half the largest standing slope, wide enough to bracket the gait's band.
 DEFAULT_SLOPE_RANGE = "0.02:0.2:16"
-
-
-class ParameterError(ValueError):
-    """A parameter is unknown, malformed or outside its physical range."""
 
 
 @dataclass(frozen=True)
@@ -215,6 +213,22 @@ def parse_assignment(text: str) -> tuple[str, float]:
     if name not in SPECS:
         raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(SPECS)}")
     return name, parse_number(value, f"--set {name}")
+
+
+def check_no_repeats(texts: list[str]) -> None:
+    """``--set m=1 --set m=2`` is refused: which one was meant is not ours to guess."""
+    seen: dict[str, str] = {}
+    for text in texts:
+        name = text.partition("=")[0].strip()
+        if name in seen:
+            raise ParameterError(f"--set {name} is given twice ({seen[name]} and {text})")
+        seen[name] = text
+
+
+def parse_assignments(texts: list[str]) -> dict[str, float]:
+    """Several ``--set NAME=VALUE`` (no name twice) as a dict."""
+    check_no_repeats(texts)
+    return dict(parse_assignment(t) for t in texts)
 
 
 def parse_number(text: str, what: str) -> float:

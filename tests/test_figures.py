@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from reference_solver.params import make_params
-from vcrw_mj import figures
-from vcrw_mj.demo import table
+from vcrw_mj.studies import figures
+from vcrw_mj.studies.demo import table
 
 PNG_MAGIC, PDF_MAGIC = b"\x89PNG\r\n\x1a\n", b"%PDF"
 
@@ -56,7 +56,7 @@ def test_demo_table_reports_relative_differences():
 def test_sweep_plot_draws_an_overlay_on_matching_curves(tmp_path):
     """A second engine's rows land on the curve with the same b, even when the two CSV
     files printed b with different digits."""
-    from vcrw_mj.sweep_plot import _same, plot_sweep
+    from vcrw_mj.studies.sweep_plot import _same, plot_sweep
     assert _same((0.22000000000000003,), (0.22,)) and not _same((0.22,), (0.24,))
     base = dict(model="vcrw2", status="walking", floquet_max=0.6,
                 **make_params("vcrw2").as_dict("vcrw2"))

@@ -18,7 +18,6 @@ import pytest
 
 from reference_solver.params import make_params
 from vcrw_mj import engine as mj
-
 VCRW = Path(sys.executable).with_name("vcrw")
 ENV = {**os.environ, "VCRW_PROGRESS": "0"}
 #: Fields that measure the computer, not the walker.
@@ -50,7 +49,7 @@ def _mcap_messages(path: Path) -> list[tuple[str, int, bytes]]:
 
 
 def _mcap_metadata(path: Path) -> dict:
-    from vcrw_mj.mcap_log import read_metadata
+    from vcrw_mj.outputs.mcap_log import read_metadata
     meta = read_metadata(path)
     return {k: {f: v for f, v in rec.items() if f not in WALL_FIELDS}
             for k, rec in meta.items()}

@@ -21,7 +21,6 @@ import numpy as np
 
 from reference_solver.params import make_params
 from vcrw_mj import engine as mj
-
 VCRW = Path(sys.executable).with_name("vcrw")
 #: Long enough that the log takes a few seconds to write [s of walking].
 DURATION_S = 200.0
@@ -30,7 +29,7 @@ KILL_AT_BYTES = 8 * 1024 * 1024
 
 
 def test_killed_simulate_leaves_a_prefix_of_the_walk(tmp_path):
-    from vcrw_mj.mcap_log import PartialLogWarning, read_log
+    from vcrw_mj.outputs.mcap_log import PartialLogWarning, read_log
     log = tmp_path / "killed.mcap"
     proc = subprocess.Popen([str(VCRW), "simulate", "vcrw2", "--engine", "mujoco",
                              "--duration", str(DURATION_S), "--log", str(log)],

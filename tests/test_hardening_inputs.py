@@ -180,7 +180,7 @@ def test_simulate_extremes_with_outputs_never_crash(engine, value, tmp_path, cap
     if rc == 2 or "no log or video" in err:
         assert os.listdir(tmp_path) == []
     else:
-        from vcrw_mj.mcap_log import read_log
+        from vcrw_mj.outputs.mcap_log import read_log
         assert read_log(log).trajectory is not None and video.stat().st_size > 0
 
 
@@ -254,7 +254,7 @@ def test_sweep_bad_ranges_leave_the_table_unchanged(extra, word, tmp_path, capsy
                                           ("tcp://127.0.0.1:1", None)],   # refused: 10 s
                          ids=["malformed", "empty_host", "env_malformed", "unreachable"])
 def test_sweep_bad_dask_scheduler_writes_nothing(address, env, tmp_path, capsys, monkeypatch):
-    from vcrw_mj.executors import SCHEDULER_ENV
+    from vcrw_mj.studies.executors import SCHEDULER_ENV
     if env is not None:
         monkeypatch.setenv(SCHEDULER_ENV, env)
     argv = ["sweep", "vcrw2", "--b", "0.2", "--slope", "0.1", "--executor", "dask",
@@ -295,7 +295,7 @@ def test_demo_unwritable_out(tmp_path, capsys):
 def small_log(tmp_path_factory) -> Path:
     """A real 0.3 s reference log (a few sample blocks, several chunks)."""
     from reference_solver import engine
-    from vcrw_mj.mcap_log import write_run
+    from vcrw_mj.outputs.mcap_log import write_run
     path = tmp_path_factory.mktemp("log") / "run.mcap"
     run = engine.simulate("vcrw1", make_params("vcrw1"), 0.3)
     write_run(run, path)
@@ -344,7 +344,7 @@ def test_reader_never_returns_silently_wrong_numbers(small_log, tmp_path):
     """Flip one byte at 64 places spread over the file: read_log either raises its
     one-line LogError, or returns samples that equal the original's (all of them, or a
     prefix with a PartialLogWarning). No other exception, no silently changed value."""
-    from vcrw_mj.mcap_log import LogError, PartialLogWarning, read_log
+    from vcrw_mj.outputs.mcap_log import LogError, PartialLogWarning, read_log
     good = read_log(small_log).trajectory
     data = small_log.read_bytes()
     outcomes = {"error": 0, "full": 0, "prefix": 0}
@@ -374,9 +374,9 @@ def test_reader_never_returns_silently_wrong_numbers(small_log, tmp_path):
 
 # -- MJCF: the package builds its own models; the Python API's errors ---------------------
 def test_model_name_that_is_a_path_is_refused():
-    """``vcrw_mj.model.build`` takes a model name, not a path: a user cannot point the
+    """``vcrw_mj.engine.model.build`` takes a model name, not a path: a user cannot point the
     package at another MJCF file (no option, no environment variable)."""
-    from vcrw_mj.model import build
+    from vcrw_mj.engine.model import build
     p = make_params("vcrw2")
     for name in ("models/vcrw2.xml", "/tmp/x.xml", "vcrw4"):
         with pytest.raises(ParameterError, match="unknown model"):
@@ -392,7 +392,7 @@ def test_missing_or_broken_mjcf_is_one_line_and_exit_2(content, says, tmp_path,
                                                         monkeypatch, capsys):
     """$VCRW_MODEL_DIR points the MuJoCo engine at a user's folder of MJCF files: a
     missing, unparsable or foreign file there is bad input naming the file."""
-    from vcrw_mj.model import MODEL_DIR_ENV
+    from vcrw_mj.engine.model import MODEL_DIR_ENV
     if content is not None:
         (tmp_path / "vcrw2.xml").write_text(content)
     monkeypatch.setenv(MODEL_DIR_ENV, str(tmp_path))
@@ -406,8 +406,8 @@ def test_a_copied_model_folder_is_used(tmp_path, monkeypatch):
     """The same files in another folder give the same model."""
     import shutil
 
-    from vcrw_mj import names
-    from vcrw_mj.model import MODEL_DIR_ENV, build
+    from vcrw_mj.engine import names
+    from vcrw_mj.engine.model import MODEL_DIR_ENV, build
     for f in names.MODEL_DIR.glob("*.xml"):
         shutil.copy(f, tmp_path)
     p = make_params("vcrw2")
@@ -442,7 +442,7 @@ def test_installed_command(argv, tmp_path):
 @pytest.mark.parametrize("address", ["tcp://", "nonsense", "no-port-here", "tcp://host:x",
                                      "udp://h:1", "tcp://h:1/path", "tcp://:8786"])
 def test_malformed_scheduler_address_refused_before_dask(address):
-    from vcrw_mj.executors import ExecutorError, check_scheduler_address
+    from vcrw_mj.studies.executors import ExecutorError, check_scheduler_address
     with pytest.raises(ExecutorError, match="malformed Dask scheduler address"):
         check_scheduler_address(address)
 
@@ -450,7 +450,7 @@ def test_malformed_scheduler_address_refused_before_dask(address):
 @pytest.mark.parametrize("address", ["tcp://127.0.0.1:8786", "10.0.0.2:8786",
                                      "tls://sched.example:8786"])
 def test_wellformed_scheduler_address_accepted(address):
-    from vcrw_mj.executors import check_scheduler_address
+    from vcrw_mj.studies.executors import check_scheduler_address
     assert check_scheduler_address(address).split("://", 1)[1] == address.split("://")[-1]
 
 

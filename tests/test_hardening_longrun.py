@@ -16,12 +16,12 @@ from reference_solver.dynamics import build_system
 from reference_solver.geometry import default_start
 from reference_solver.hybrid import walk
 from reference_solver.params import make_params
-from vcrw_mj import model as vm
-from vcrw_mj.contact import DEFAULT
+from vcrw_mj.engine import model as vm
+from vcrw_mj.engine.contact import DEFAULT
 from vcrw_mj.engine import PERIOD_RTOL
-from vcrw_mj.events import Tracker
-from vcrw_mj.rollout import initial_state, run_many
-from vcrw_mj.validate import GRID_TOL
+from vcrw_mj.engine.events import Tracker
+from vcrw_mj.engine.rollout import initial_state, run_many
+from vcrw_mj.studies.validate import GRID_TOL
 
 #: Simulated time of a long run [s].
 LONG_S = 1000.0

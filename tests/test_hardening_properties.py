@@ -34,7 +34,6 @@ from reference_solver.params import (
 )
 from reference_solver.records import FAILURE_REASONS
 from vcrw_mj import engine as mj
-
 #: Wall-clock limit for one draw [s]: far above the slowest draw seen (about 3 s).
 ALARM_S = 60
 #: Sample interval for the energy balance [s] (damper_integral: Simpson's rule).

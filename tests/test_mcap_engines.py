@@ -35,14 +35,14 @@ def logs(tmp_path_factory):
 def test_cli_log_reads_back_as_the_engine_run(logs, engine):
     import importlib
 
-    from vcrw_mj.mcap_log import read_log, read_metadata
+    from vcrw_mj.outputs.mcap_log import read_log, read_metadata
     run = importlib.import_module(ENGINES[engine]).simulate("vcrw1", make_params("vcrw1"), 2.0)
     back = read_log(logs[engine][0])
     meta = read_metadata(logs[engine][0])
     assert back.engine == engine and meta["vcrw.run"]["engine"] == engine
     # MuJoCo's contact settings travel with its logs; the exact model has none.
     if engine == "mujoco":
-        from vcrw_mj.contact import DEFAULT
+        from vcrw_mj.engine.contact import DEFAULT
         assert meta["vcrw.contact"]["version"] == DEFAULT.version
     else:
         assert "vcrw.contact" not in meta

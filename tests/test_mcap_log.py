@@ -86,7 +86,7 @@ def assert_same_run(a: Run, b: Run) -> None:
 
 @pytest.mark.parametrize("model,failure", [("vcrw1", False), ("vcrw3", True)])
 def test_round_trip_is_exact(tmp_path, model, failure):
-    from vcrw_mj.mcap_log import read_log, write_run
+    from vcrw_mj.outputs.mcap_log import read_log, write_run
     run = synthetic_run(model, duration=1.0, failure=failure)
     path = tmp_path / "run.mcap"
     write_run(run, path)
@@ -100,7 +100,7 @@ def test_non_finite_values_round_trip(tmp_path):
     """Samples are stored as float64 bytes: NaN and inf come back as they went in;
     the plot channels (JSON) show them as null."""
     from mcap.reader import make_reader
-    from vcrw_mj.mcap_log import TOPIC_SPRINGS, TOPIC_STATE, read_log, write_run
+    from vcrw_mj.outputs.mcap_log import TOPIC_SPRINGS, TOPIC_STATE, read_log, write_run
     run = synthetic_run(duration=0.2)
     tr = run.trajectory
     tr.q[0, 2] = np.nan
@@ -121,7 +121,7 @@ def test_non_finite_values_round_trip(tmp_path):
 def test_plot_channels_hold_decimated_samples(tmp_path):
     """Per-sample JSON for Foxglove's plot panel, at PLOT_RATE_HZ, 9 significant digits."""
     from mcap.reader import make_reader
-    from vcrw_mj import mcap_log
+    from vcrw_mj.outputs import mcap_log
     run = synthetic_run("vcrw3", duration=1.0)
     tr = run.trajectory
     mcap_log.write_run(run, tmp_path / "plot.mcap")
@@ -230,7 +230,7 @@ def decode(buf: bytes, name: str, desc) -> dict:
 
 def test_foxglove_schemas_and_messages_decode(tmp_path):
     from mcap.reader import make_reader
-    from vcrw_mj import mcap_log
+    from vcrw_mj.outputs import mcap_log
     run = synthetic_run(duration=1.0, failure=True)
     path = tmp_path / "scene.mcap"
     mcap_log.write_run(run, path)
@@ -296,7 +296,7 @@ def test_foxglove_schemas_and_messages_decode(tmp_path):
 
 def test_metadata_present(tmp_path):
     import vcrw_mj
-    from vcrw_mj.mcap_log import read_metadata, write_run
+    from vcrw_mj.outputs.mcap_log import read_metadata, write_run
     run = synthetic_run("vcrw3", duration=0.3, engine="mujoco")
     run.contact = {"solref": [0.001, 1.0], "cone": "elliptic", "foot_radius": 1e-5}
     write_run(run, tmp_path / "m.mcap", metadata={"vcrw.host": {"note": "test"}})
@@ -316,7 +316,7 @@ KILLED_WRITER = textwrap.dedent("""
     import sys, time
     sys.path.insert(0, {tests!r})
     from test_mcap_log import synthetic_run
-    from vcrw_mj.mcap_log import LogWriter
+    from vcrw_mj.outputs.mcap_log import LogWriter
     run = synthetic_run(duration={duration!r}, dt={dt!r})
     tr = run.trajectory
     w = LogWriter({path!r}, run.model, run.engine, run.params)
@@ -333,7 +333,7 @@ KILLED_WRITER = textwrap.dedent("""
 def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
     """A real writer process, SIGKILLed while logging: the file reads back as an exact
     prefix of what it wrote, and loses no more than a few chunks' worth."""
-    from vcrw_mj.mcap_log import (BLOCK_SAMPLES, CHUNK_SIZE, LogError, PartialLogWarning,
+    from vcrw_mj.outputs.mcap_log import (BLOCK_SAMPLES, CHUNK_SIZE, LogError, PartialLogWarning,
                                   read_log)
     path = tmp_path / "killed.mcap"
     duration, dt, block = 30.0, 1e-3, 100
@@ -364,7 +364,7 @@ def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
 
 @pytest.fixture(scope="module")
 def good_log(tmp_path_factory):
-    from vcrw_mj.mcap_log import write_run
+    from vcrw_mj.outputs.mcap_log import write_run
     path = tmp_path_factory.mktemp("logs") / "good.mcap"
     write_run(synthetic_run(duration=3.0), path)
     return path
@@ -390,7 +390,7 @@ def _first_chunk_offset(path) -> int:
     ("flipped_chunk_byte", "not a valid MCAP"),
 ])
 def test_bad_files_raise_one_clear_error(tmp_path, good_log, case, message):
-    from vcrw_mj.mcap_log import LogError, read_log
+    from vcrw_mj.outputs.mcap_log import LogError, read_log
     path = tmp_path / f"{case}.mcap"
     if case == "empty":
         path.write_bytes(b"")
@@ -411,7 +411,7 @@ def test_bad_files_raise_one_clear_error(tmp_path, good_log, case, message):
 
 
 def test_truncated_file_reads_a_prefix(tmp_path, good_log):
-    from vcrw_mj.mcap_log import LogError, PartialLogWarning, read_log
+    from vcrw_mj.outputs.mcap_log import LogError, PartialLogWarning, read_log
     full = read_log(good_log).trajectory
     path = _variant(good_log, tmp_path / "cut.mcap", lambda d: d[:len(d) // 2])
     with pytest.warns(PartialLogWarning):
@@ -425,7 +425,7 @@ def test_truncated_file_reads_a_prefix(tmp_path, good_log):
 
 def test_mcap_that_is_not_a_vcrw_log(tmp_path):
     from mcap.writer import Writer
-    from vcrw_mj.mcap_log import LogError, read_log
+    from vcrw_mj.outputs.mcap_log import LogError, read_log
     path = tmp_path / "other.mcap"
     with open(path, "wb") as f:
         w = Writer(f)
@@ -438,14 +438,14 @@ def test_mcap_that_is_not_a_vcrw_log(tmp_path):
 def test_json_schemas_cover_the_records():
     """The step and failure schemas name every field of the shared records."""
     from dataclasses import fields
-    from vcrw_mj.mcap_log import JSON_SCHEMAS, TOPIC_FAILURE, TOPIC_STEPS
+    from vcrw_mj.outputs.mcap_log import JSON_SCHEMAS, TOPIC_FAILURE, TOPIC_STEPS
     assert set(JSON_SCHEMAS[TOPIC_STEPS][1]) == {f.name for f in fields(Step)}
     assert set(JSON_SCHEMAS[TOPIC_FAILURE][1]) == {f.name for f in fields(Failure)}
 
 
 def test_views_can_be_left_out(tmp_path):
     """Without plot channels and 3D scene the log still reads back the same run."""
-    from vcrw_mj import mcap_log
+    from vcrw_mj.outputs import mcap_log
     run = synthetic_run(duration=1.5, failure=True)
     path = tmp_path / "lean.mcap"
     mcap_log.write_run(run, path, plot_rate=0, scene_rate=0)

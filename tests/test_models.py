@@ -8,10 +8,10 @@ import pytest
 
 from reference_solver import geometry as G
 from reference_solver.params import Params
-from vcrw_mj import model as vm
-from vcrw_mj import names
-from vcrw_mj.contact import DEFAULT
-from vcrw_mj.names import Layout
+from vcrw_mj.engine import model as vm
+from vcrw_mj.engine import names
+from vcrw_mj.engine.contact import DEFAULT
+from vcrw_mj.engine.names import Layout
 
 MODELS = ("vcrw1", "vcrw2")
 #: Non-default values of every parameter build() writes, so nothing passes by accident.

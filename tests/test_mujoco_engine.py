@@ -8,8 +8,6 @@ from reference_solver.params import ParameterError, Params
 from reference_solver.geometry import SPOKES
 from reference_solver.records import FAILURE_REASONS
 from vcrw_mj import engine
-
-
 @pytest.fixture(scope="module")
 def run2():
     return engine.simulate("vcrw2", Params(), 3.0)

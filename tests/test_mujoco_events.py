@@ -1,4 +1,4 @@
-"""Gait events from contact forces (vcrw_mj.events) on synthetic signals whose answer
+"""Gait events from contact forces (vcrw_mj.engine.events) on synthetic signals whose answer
 is known: chatter is ignored, lift-offs are debounced and dated, failures are named."""
 from types import SimpleNamespace
 
@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from reference_solver.params import Params
-from vcrw_mj import events as E
-
+from vcrw_mj.engine import events as E
 DT = 5e-4
 P = Params()
 W = 40.0       # a normal force well above every threshold [N]

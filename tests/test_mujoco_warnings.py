@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from reference_solver.params import make_params
-from vcrw_mj.model import MUJOCO_LOG, build
+from vcrw_mj.engine.model import MUJOCO_LOG, build
 
 
 def test_warning_is_counted_and_logged_not_written(tmp_path, monkeypatch, caplog):

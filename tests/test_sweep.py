@@ -15,8 +15,9 @@ import pytest
 
 from reference_solver.params import DEFAULT_B_GRID
 from reference_solver.records import Failure, GaitResult, Step
-from vcrw_mj import cli, sweep, sweep_store
-
+from vcrw_mj import cli
+from vcrw_mj.studies import sweep
+from vcrw_mj.studies import sweep_store
 #: Stand-in band: the fake walker walks for slope >= this [rad].
 FAKE_EDGE = 0.05
 
@@ -153,8 +154,7 @@ def test_grid_of_another_parameter(fake_engines, tmp_path):
 
 
 def test_default_grid():
-    args = cli.build_parser().parse_args(["sweep", "vcrw1", "--out", "x.csv"])
-    plan = sweep.build_plan(args)
+    plan = sweep.build_plan("vcrw1")
     assert plan.axes["b"] == list(DEFAULT_B_GRID) and len(plan.axes["slope"]) == 16
     assert plan.axis == "slope" and len(plan.points()) == 8 * 16
 

@@ -1,10 +1,10 @@
 """MuJoCo against the exact reference on a small grid, with the tolerances of
-vcrw_mj.validate (1 % at Table I, 2 % elsewhere). MuJoCo walks WARMUP_S here rather
+vcrw_mj.studies.validate (1 % at Table I, 2 % elsewhere). MuJoCo walks WARMUP_S here rather
 than 100 s: with Floquet multipliers near 0.6 the start has decayed to 1e-9 by then."""
 import pytest
 
-from vcrw_mj import validate as V
-from vcrw_mj.contact import DEFAULT
+from vcrw_mj.studies import validate as V
+from vcrw_mj.engine.contact import DEFAULT
 
 WARMUP_S = 20.0
 

@@ -7,9 +7,9 @@ import pytest
 from reference_solver import vcrw3 as r3
 from reference_solver.geometry import default_start
 from reference_solver.params import make_params
-from vcrw_mj import model as vm
-from vcrw_mj import vcrw3 as m3
-from vcrw_mj.names import Layout
+from vcrw_mj.engine import model as vm
+from vcrw_mj.engine import vcrw3 as m3
+from vcrw_mj.engine.names import Layout
 
 
 @pytest.fixture(scope="module")

@@ -44,7 +44,7 @@ def walker_pixels(frame):
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory):
-    from vcrw_mj.video import render_run
+    from vcrw_mj.outputs.video import render_run
     run = synthetic_run(duration=2.0)
     path = tmp_path_factory.mktemp("video") / "walk.mp4"
     stats = render_run(run, path, fps=15)
@@ -79,7 +79,7 @@ def test_camera_follows_walker_and_slope_shows(clip):
 
 
 def test_level_ground_has_level_horizon(tmp_path):
-    from vcrw_mj.video import render_run
+    from vcrw_mj.outputs.video import render_run
     run = synthetic_run("vcrw3", duration=0.2)
     run.params["slope"] = 0.0
     render_run(run, tmp_path / "level.mp4")
@@ -89,7 +89,7 @@ def test_level_ground_has_level_horizon(tmp_path):
 
 def test_render_command_from_log(tmp_path, capsys):
     from vcrw_mj.cli import main
-    from vcrw_mj.mcap_log import write_run
+    from vcrw_mj.outputs.mcap_log import write_run
     write_run(synthetic_run(duration=1.0), tmp_path / "run.mcap")
     assert main(["render", str(tmp_path / "run.mcap"), "-o", str(tmp_path / "r.mp4")]) == 0
     out = capsys.readouterr().out
@@ -116,7 +116,7 @@ def test_render_command_refuses_bad_logs(tmp_path, capsys, content, message):
 
 def test_render_command_on_truncated_log(tmp_path, capsys):
     from vcrw_mj.cli import main
-    from vcrw_mj.mcap_log import write_run
+    from vcrw_mj.outputs.mcap_log import write_run
     write_run(synthetic_run(duration=3.0), tmp_path / "run.mcap")
     data = (tmp_path / "run.mcap").read_bytes()
     (tmp_path / "cut.mcap").write_bytes(data[:len(data) // 2])
@@ -132,7 +132,7 @@ def test_render_command_on_truncated_log(tmp_path, capsys):
 
 def test_progress_bar_keeps_piped_output_clean(tmp_path):
     """Non-tty: no bar at all. Forced on: the bar goes to stderr, stdout stays one line."""
-    from vcrw_mj.mcap_log import write_run
+    from vcrw_mj.outputs.mcap_log import write_run
     write_run(synthetic_run(duration=1.0), tmp_path / "run.mcap")
     cmd = [sys.executable, "-m", "vcrw_mj.cli", "render", str(tmp_path / "run.mcap"),
            "-o", str(tmp_path / "r.mp4")]
@@ -148,7 +148,7 @@ def test_progress_bar_keeps_piped_output_clean(tmp_path):
 
 def test_progress_helper():
     import io
-    from vcrw_mj.progress import enabled, progress
+    from vcrw_mj.outputs.progress import enabled, progress
     assert not enabled(io.StringIO())                   # not a terminal
     buf = io.StringIO()
     assert sum(progress(range(5), file=buf)) == 10 and buf.getvalue() == ""
@@ -156,8 +156,8 @@ def test_progress_helper():
 
 def test_non_finite_samples_render_the_last_finite_pose(tmp_path, monkeypatch):
     """A run that broke down numerically still renders, holding the last good pose."""
-    from vcrw_mj import video
-    from vcrw_mj.video import render_run
+    from vcrw_mj.outputs import video
+    from vcrw_mj.outputs.video import render_run
     monkeypatch.setattr(video, "CAMERA_LAG_S", 0.0)     # the camera stops with the walker
     run = synthetic_run(duration=0.5)
     run.trajectory.q[:5] = np.nan          # first frame
@@ -172,7 +172,7 @@ def test_non_finite_samples_render_the_last_finite_pose(tmp_path, monkeypatch):
 
 
 def test_bad_video_requests_raise_video_error(tmp_path):
-    from vcrw_mj.video import VideoError, render_run
+    from vcrw_mj.outputs.video import VideoError, render_run
     run = synthetic_run(duration=0.2)
     with pytest.raises(VideoError, match="mp4"):
         render_run(run, tmp_path / "walk.avi")

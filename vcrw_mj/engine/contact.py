@@ -10,15 +10,13 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
 
-import mujoco
-
 from reference_solver.params import ParameterError
 
-_CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
-_INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER,
-                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-                "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+# MuJoCo's enum members by setting value; looked up when applied, so that reading the
+# settings (the CLI's --set) does not import MuJoCo.
+_CONES = {"elliptic": "mjCONE_ELLIPTIC", "pyramidal": "mjCONE_PYRAMIDAL"}
+_INTEGRATORS = {"euler": "mjINT_EULER", "implicitfast": "mjINT_IMPLICITFAST",
+                "implicit": "mjINT_IMPLICIT", "rk4": "mjINT_RK4"}
 
 
 @dataclass(frozen=True)
@@ -82,9 +80,10 @@ class ContactSettings:
 
     def apply_options(self, opt) -> None:
         """Write the solver/integrator part onto an MjSpec option or MjModel.opt."""
+        import mujoco
         opt.timestep = self.timestep
-        opt.cone = _CONES[self.cone]
-        opt.integrator = _INTEGRATORS[self.integrator]
+        opt.cone = getattr(mujoco.mjtCone, _CONES[self.cone])
+        opt.integrator = getattr(mujoco.mjtIntegrator, _INTEGRATORS[self.integrator])
         opt.impratio = self.impratio
         opt.noslip_iterations = self.noslip_iterations
         opt.iterations = self.iterations

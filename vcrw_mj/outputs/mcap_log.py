@@ -242,7 +242,7 @@ class LogWriter:
                                        SceneUpdateChannel)
         from foxglove.mcap import MCAPWriteOptions
 
-        from . import __version__
+        from vcrw_mj.version import __version__
         from .foxglove_scene import WalkerScene
 
         self.model, self.nq = model, coordinate_count(model)

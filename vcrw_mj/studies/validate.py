@@ -11,15 +11,14 @@ default start and averages the GAIT_STEPS steps after, as the paper did.
 """
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 
 from reference_solver.params import Params, make_params
 from reference_solver.records import GaitResult
 
-from . import engine as mj
-from .contact import DEFAULT, ContactSettings
+from vcrw_mj import engine as mj
+from vcrw_mj.engine.contact import DEFAULT, ContactSettings
 
 MODELS = ("vcrw1", "vcrw2")
 #: Relative tolerance on T, S and V at Table I, slope 0.1 rad.
@@ -117,20 +116,31 @@ def format_table(rows: list[Row], contact: ContactSettings) -> str:
     return "\n".join(lines)
 
 
-def main(args=None) -> int:
-    """Print the table; 0 when every row passes, 1 otherwise."""
-    wall = time.perf_counter()
-    rows = compare(points())
-    print(format_table(rows, DEFAULT))
-    ok = all(r.verdict[0] for r in rows)
-    print(f"{sum(r.verdict[0] for r in rows)}/{len(rows)} rows pass "
-          f"({time.perf_counter() - wall:.0f} s wall)")
+@dataclass
+class Report:
+    """The validation table: the passive rows and VCRW3's rows."""
+
+    rows: list[Row]
+    rows3: list
+    contact: ContactSettings
+    wall_s: float
+
+    @property
+    def passed(self) -> bool:
+        return all(r.verdict[0] for r in self.rows) and all(r.passed for r in self.rows3)
+
+    def text(self) -> str:
+        from . import vcrw3_validate
+        n_ok = sum(r.verdict[0] for r in self.rows)
+        return "\n".join([format_table(self.rows, self.contact),
+                          f"{n_ok}/{len(self.rows)} rows pass ({self.wall_s:.0f} s wall)",
+                          vcrw3_validate.format_rows(self.rows3)])
+
+
+def run(quick: bool = False) -> Report:
+    """Every row of the validation table (``quick``: Table I and two b at slope 0.1)."""
     from . import vcrw3_validate          # hook: VCRW3's rows (T, S, V, SR; 3 %)
-    rows3 = vcrw3_validate.rows()
-    print(vcrw3_validate.format_rows(rows3))
-    ok = ok and all(r.passed for r in rows3)
-    return 0 if ok else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    wall = time.perf_counter()
+    rows = compare(points(quick))
+    wall = time.perf_counter() - wall
+    return Report(rows, vcrw3_validate.rows(), DEFAULT, wall)

@@ -13,7 +13,7 @@ import numpy as np
 
 from reference_solver.geometry import SPOKES, SPRING_NAMES
 
-MODEL_DIR = Path(__file__).resolve().parent.parent / "models"
+MODEL_DIR = Path(__file__).resolve().parents[2] / "models"
 
 #: Bodies: one per limb (limb 3 / limb 4 are children of limb 1 / limb 2), VCRW3's torso.
 LIMB_BODIES = ("limb1", "limb2", "limb3", "limb4")

@@ -26,7 +26,7 @@ def gait_rows(models=MODELS) -> list[dict]:
     reading, the one a compliant contact follows (docs/vcrw3.md)."""
     from reference_solver.engine import gait as reference_gait
 
-    from .engine import gait as mujoco_gait
+    from vcrw_mj.engine import gait as mujoco_gait
     rows = []
     for model in models:
         p = make_params(model)
@@ -63,13 +63,14 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(args) -> int:
-    from .mcap_log import write_run
-    from .outputs import ensure_dir
-    from .progress import progress
-    from .video import render_run
+def run(out: str = "out/demo") -> list[str]:
+    """The whole demo into folder ``out``; prints the gait table and where everything
+    went, and returns the paths written."""
+    from vcrw_mj.outputs.mcap_log import write_run
+    from vcrw_mj.outputs.paths import ensure_dir
+    from vcrw_mj.outputs.progress import progress
+    from vcrw_mj.outputs.video import render_run
 
-    out = args.out
     ensure_dir(out)
     t0 = time.perf_counter()
     runs, written = {}, []
@@ -98,7 +99,7 @@ def main(args) -> int:
     print(f"  videos:                  {out}/*.mp4")
     print(f"  figures (PNG, PDF):      {fig_dir}/")
     print(f"  this table:              {out}/gaits.txt")
-    return 0
+    return written + [os.path.join(out, "gaits.txt")]
 
 
 def _first_seconds(run, seconds: float):

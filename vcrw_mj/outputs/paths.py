@@ -4,10 +4,11 @@ from __future__ import annotations
 import os
 import tempfile
 
+from reference_solver.errors import InputError
+
 
 def check_writable(path: str) -> None:
-    """Raise the CLI's InputError when ``path`` cannot be created or overwritten."""
-    from .cli import InputError
+    """Raise InputError when ``path`` cannot be created or overwritten."""
     folder = os.path.dirname(os.path.abspath(path)) or "."
     if os.path.isdir(path):
         raise InputError(f"cannot write {path}: it is a directory")
@@ -25,7 +26,6 @@ def check_writable(path: str) -> None:
 
 def ensure_dir(path: str) -> None:
     """Create an output folder (and parents), or raise InputError saying why not."""
-    from .cli import InputError
     try:
         os.makedirs(path, exist_ok=True)
     except OSError as e:

@@ -1,6 +1,6 @@
 """VCRW3's cross-validation rows: MuJoCo against the exact model on T, S, V and SR.
 
-    python -m vcrw_mj.vcrw3_validate
+    python -m vcrw_mj.studies.vcrw3_validate
 
 MuJoCo walks vcrw3.SETTLE_S from the default start and averages the next 20 steps
 (five 4-step cycles); the reference gives its 4-step limit cycle under each lift-off
@@ -18,7 +18,7 @@ from reference_solver import vcrw3 as r3
 from reference_solver.params import Params, make_params
 from reference_solver.records import GaitResult
 
-from . import vcrw3 as m3
+from vcrw_mj.engine import vcrw3 as m3
 
 #: Relative tolerance on T, S, V and SR.
 TOL = 0.03

@@ -29,16 +29,19 @@ class ExecutorError(Exception):
 
 
 def check_scheduler_address(address: str) -> str:
-    """``tcp://HOST:PORT`` (or ``HOST:PORT``) checked before Dask sees it: Dask's own
-    failure on a malformed address can be an assertion from its IO loop, not an error."""
+    """``tcp://HOST:PORT`` (or ``HOST:PORT``, ``tls://``, ``inproc://`` for an
+    in-process cluster) checked before Dask sees it: Dask's own failure on a malformed
+    address can be an assertion from its IO loop, not an error."""
     full = address if "://" in address else f"tcp://{address}"
+    if full.startswith("inproc://") and len(full) > len("inproc://"):
+        return full
     try:
         parts = urlsplit(full)
         port = parts.port
     except ValueError:
         port = None
-    if parts.scheme not in ("tcp", "tls") or not parts.hostname or port is None \
-            or parts.path not in ("", "/"):
+    if parts.scheme not in ("tcp", "tls", "ws", "wss") or not parts.hostname \
+            or port is None or parts.path not in ("", "/"):
         raise ExecutorError(f"malformed Dask scheduler address {address!r} "
                             "(expected tcp://HOST:PORT)")
     return full

@@ -27,7 +27,7 @@ from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count, sp
 from reference_solver.params import ParameterError, Params, check_model
 
 from . import names
-from .cli import InputError
+from reference_solver.errors import InputError
 from .contact import DEFAULT, ContactSettings
 
 #: MuJoCo's warning texts go to this logger (level INFO, silent unless configured)

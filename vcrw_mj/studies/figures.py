@@ -158,7 +158,7 @@ ENGINES = ("reference", "mujoco")
 
 
 def engine_run(model: str, engine: str, p, duration: float = RUN_DURATION) -> Run:
-    from .cli import engine_module
+    from vcrw_mj.registry import engine_module
     return engine_module(engine).simulate(model, p, duration)
 
 
@@ -172,21 +172,16 @@ def slope_sweep_figure(model: str, out_dir: str, name: str) -> list[str]:
     """Figs. 3.03 / 3.04: the reference sweep of ``vcrw sweep`` over the default b grid
     and slope range (continuation, with existence edges), with MuJoCo's gaits on part
     of the grid drawn over it. The sweeps' own tables and plots stay in sweeps/."""
-    from .cli import main as cli_main
-    from .sweep import outputs
+    from . import sweep
     from .sweep_plot import plot_sweep
     from .sweep_store import edges_table, rows_table
 
     sweep_dir = os.path.join(out_dir, "sweeps")
     os.makedirs(sweep_dir, exist_ok=True)
-    ref, mj = (outputs(os.path.join(sweep_dir, f"{model}_{e}.csv")) for e in ENGINES)
-    for engine, out, extra in (
-            ("reference", ref, []),
-            ("mujoco", mj, ["--b", ",".join(map(repr, OVERLAY_B)),
-                            "--slope", ",".join(map(repr, OVERLAY_SLOPES))])):
-        rc = cli_main(["sweep", model, "--engine", engine, "--out", out.csv, *extra])
-        if rc not in (0, 3):
-            raise RuntimeError(f"the {model} {engine} sweep ended with exit code {rc}")
+    ref, mj = (sweep.outputs(os.path.join(sweep_dir, f"{model}_{e}.csv")) for e in ENGINES)
+    for engine, out, grid in (("reference", ref, {}),
+                              ("mujoco", mj, {"b": OVERLAY_B, "slope": OVERLAY_SLOPES})):
+        sweep.run(sweep.build_plan(model, engine, **grid), out.csv)
     paths = [os.path.join(out_dir, f"{name}.{ext}") for ext in ("png", "pdf")]
     return plot_sweep(rows_table(ref.csv, model).read(), edges_table(ref.edges, model).read(),
                       "slope", paths, title=f"{model.upper()}: reference (lines) and "
@@ -199,7 +194,7 @@ def all_figures(out_dir: str, runs: dict | None = None, sweeps: bool = True) -> 
     (the demo passes its own), missing ones are run here."""
     from reference_solver.params import make_params
 
-    from .progress import progress
+    from vcrw_mj.outputs.progress import progress
 
     os.makedirs(out_dir, exist_ok=True)
     runs = dict(runs or {})
@@ -221,13 +216,3 @@ def all_figures(out_dir: str, runs: dict | None = None, sweeps: bool = True) -> 
         for model, name in (("vcrw1", "fig3_03"), ("vcrw2", "fig3_04")):
             paths += slope_sweep_figure(model, out_dir, name)
     return paths
-
-
-def main(args) -> int:
-    from .outputs import ensure_dir
-    ensure_dir(args.out)
-    paths = all_figures(args.out)
-    print(f"vcrw figures: {len(paths)} files in {args.out}")
-    for p in paths:
-        print(f"  {p}")
-    return 0

@@ -13,7 +13,7 @@ LIFTOFF_HOLD_S, or the tip rises LIFTOFF_RISE_M above the floor, whichever comes
 first. The lift-off is dated at the start of that zero run. Shorter gaps are chatter
 and are ignored. A touchdown is dated where the tip's height crosses zero, interpolated
 between the last sample above the floor and the first with a contact force (the
-floor sits at z = 0 for the tip whatever the foot radius, vcrw_mj.model).
+floor sits at z = 0 for the tip whatever the foot radius, vcrw_mj.engine.model).
 """
 from __future__ import annotations
 
@@ -118,7 +118,7 @@ class Tracker:
 
     # -- public -----------------------------------------------------------------------
     def feed(self, b) -> bool:
-        """Process a block of samples (vcrw_mj.rollout.Block: t, tips, limb_rates,
+        """Process a block of samples (vcrw_mj.engine.rollout.Block: t, tips, limb_rates,
         force, finite, spring_length). Returns True once the walk has failed."""
         if self.failure is not None or len(b.t) == 0:
             return self.failure is not None

@@ -3,7 +3,7 @@
 ``simulate`` walks from the default start and returns the samples and steps;
 ``gait`` walks GAIT_WARMUP_S and averages the GAIT_STEPS steps after, as the paper
 did; ``gait_batch`` does that for many parameter sets at once on MuJoCo's threads.
-Events and failures come from vcrw_mj.events (MuJoCo reports neither by itself).
+Events and failures come from vcrw_mj.engine.events (MuJoCo reports neither by itself).
 """
 from __future__ import annotations
 
@@ -57,7 +57,7 @@ def simulate(model: str, p: Params, duration: float,
         raise ParameterError(f"duration must be positive, got {duration!r}")
     c = (CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT) if contact is None else contact
     _check_memory(model, duration, c.timestep)
-    if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.vcrw3)
+    if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
         return vcrw3.simulate(p, duration, c)
     wall = time.perf_counter()

@@ -1,5 +1,5 @@
 """VCRW3 in MuJoCo: the upper body's controller (input-output linearisation) and the
-closed-loop walk that the batched rollouts of vcrw_mj.rollout cannot do.
+closed-loop walk that the batched rollouts of vcrw_mj.engine.rollout cannot do.
 
 The torque u depends on the state at every step, so VCRW3 runs its own loop of
 mj_step1 / (controller) / mj_step2. The controller takes A and B of

@@ -1,7 +1,7 @@
 """Videos of a run: the MuJoCo model posed from the logged paper coordinates.
 
 Either engine's Run renders the same way: each frame takes the sample nearest its
-time, maps it to qpos (vcrw_mj.model.qpos_from_paper) and draws the MJCF model, so
+time, maps it to qpos (vcrw_mj.engine.model.qpos_from_paper) and draws the MJCF model, so
 the springs are MuJoCo's tendons. Offscreen through EGL (Mesa's software renderer on
 machines without a GPU), H.264 through imageio-ffmpeg. The camera looks along +y at
 the walker's centre and is rolled so that true vertical is vertical in the picture:
@@ -99,8 +99,8 @@ class Renderer:
                  floor_x: tuple[float, float] = (-FLOOR_MARGIN, FLOOR_MARGIN)):
         import mujoco
 
-        from . import model as vm
-        from . import names
+        from vcrw_mj.engine import model as vm
+        from vcrw_mj.engine import names
         self.model, self.p = model, p
         self.width, self.height = width, height
         m = vm.build(model, p)     # a copy for drawing only: its floor may change size
@@ -162,7 +162,7 @@ def render_run(run: Run, path: str | Path, *, fps: float = FPS, width: int = WID
     """Render ``run`` (its trajectory, either engine) to an H.264 MP4 at ``path``."""
     import imageio_ffmpeg
 
-    from . import model as vm
+    from vcrw_mj.engine import model as vm
     from .progress import progress
 
     start = time.perf_counter()

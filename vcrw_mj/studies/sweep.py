@@ -21,13 +21,13 @@ from __future__ import annotations
 import itertools
 import os
 import signal
-import sys
 import time
 from dataclasses import dataclass
 
+from reference_solver.errors import InputError
 from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, SPECS,
-                                     ParameterError, Params, make_params, parse_assignment,
-                                     parse_list)
+                                     ParameterError, Params, make_params, parse_list,
+                                     parse_number)
 
 from . import sweep_store as store
 from .executors import ExecutorError, available_cores, make_executor
@@ -80,43 +80,47 @@ class Plan:
         return store.point_key(self.model, self.engine, p.as_dict(self.model))
 
 
-def build_plan(args) -> Plan:
-    """The grid from the command line; every point is validated before any work."""
-    from .cli import check_no_repeats
-    from .contact import DEFAULT, is_setting
-    check_no_repeats(args.set or [])
-    for text in args.set or []:
-        if is_setting(text):
-            raise ParameterError(
-                f"--set {text}: vcrw sweep runs MuJoCo with its default contact settings "
-                f"({DEFAULT.version}); contact settings are for vcrw gait and simulate")
-    fixed = dict(parse_assignment(s) for s in (args.set or []))
+def _values(spec, what: str) -> list[float]:
+    """A LIST given as text (``a,b,c`` or ``START:STOP:N``) or as numbers."""
+    if isinstance(spec, str):
+        return parse_list(spec, what)
+    values = [parse_number(str(v), what) for v in spec]
+    if not values:
+        raise ParameterError(f"{what}: the list is empty")
+    return values
+
+
+def build_plan(model: str, engine: str = "reference", *, preset: str | None = None,
+               fixed: dict | None = None, b=None, slope=None, grid=()) -> Plan:
+    """The grid; every point is validated before any work.
+
+    ``fixed``: values held at every point; ``b``, ``slope``: a LIST (text or numbers);
+    ``grid``: (name, LIST) pairs for any other swept parameter, in order.
+    """
+    fixed = dict(fixed or {})
     axes: dict[str, list[float]] = {}
 
-    def add(name: str, text: str, what: str) -> None:
+    def add(name: str, spec, what: str) -> None:
         if name not in SPECS:
             raise ParameterError(f"{what}: unknown parameter {name!r}; known: {', '.join(SPECS)}")
         if name in axes:
             raise ParameterError(f"{what}: {name} is swept twice")
         if name in fixed:
             raise ParameterError(f"{what}: {name} is both swept and fixed by --set")
-        values = parse_list(text, what)
+        values = _values(spec, what)
         if len(set(values)) != len(values):
-            raise ParameterError(f"{what}: {text!r} repeats a value")
+            raise ParameterError(f"{what}: {spec!r} repeats a value")
         axes[name] = values
 
-    if args.b is not None:
-        add("b", args.b, "--b")
-    for g in args.grid or []:
-        name, sep, text = g.partition("=")
-        if not sep or not name.strip():
-            raise ParameterError(f"malformed --grid {g!r}: expected NAME=LIST")
-        add(name.strip(), text, f"--grid {name.strip()}")
-    if args.slope is not None:
-        add("slope", args.slope, "--slope")
+    if b is not None:
+        add("b", b, "--b")
+    for name, spec in (grid.items() if isinstance(grid, dict) else grid):
+        add(name, spec, f"--grid {name}")
+    if slope is not None:
+        add("slope", slope, "--slope")
     if "b" not in axes and "b" not in fixed:
         axes = {"b": list(DEFAULT_B_GRID), **axes}
-    if "slope" not in axes and "slope" not in fixed and args.model in PASSIVE_MODELS:
+    if "slope" not in axes and "slope" not in fixed and model in PASSIVE_MODELS:
         axes["slope"] = parse_list(DEFAULT_SLOPE_RANGE, "default slope range")
     if not axes:
         raise ParameterError("nothing to sweep: give --b, --slope or --grid NAME=LIST")
@@ -124,7 +128,7 @@ def build_plan(args) -> Plan:
         axis = "slope"
     else:
         axis = max(axes, key=lambda n: len(axes[n]))  # first of the longest lists
-    plan = Plan(args.model, args.engine, args.preset, fixed, axes, axis)
+    plan = Plan(model, engine, preset, fixed, axes, axis)
     plan.points()  # raises ParameterError at the first invalid point
     return plan
 
@@ -272,16 +276,33 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(args) -> int:
-    from .cli import EXIT_NO_GAIT, EXIT_OK, InputError
-    from .outputs import check_writable
-    from .progress import progress
+@dataclass(frozen=True)
+class SweepResult:
+    """What a finished sweep did and where it wrote it."""
 
-    plan = build_plan(args)
-    jobs = available_cores() if args.jobs is None else args.jobs
+    plan: Plan
+    paths: Outputs
+    rows: list            # every row of the table (this sweep's and earlier ones')
+    edges: list
+    points: int           # points of this sweep's grid
+    walking: int          # of them, the ones that walk
+    tasks: int            # tasks run now (the rest was there from before)
+    wall_s: float
+    cpu_s: float
+    broken_curves: int    # reference curves whose continuation raised
+
+
+def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
+        scheduler: str | None = None) -> SweepResult:
+    """Run the sweep ``plan`` into ``out`` (CSV; Parquet, edges and plot beside it),
+    resuming what an earlier run of the same sweep left there."""
+    from vcrw_mj.outputs.paths import check_writable
+    from vcrw_mj.outputs.progress import progress
+
+    jobs = available_cores() if jobs is None else jobs
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {jobs}")
-    paths = outputs(args.out)
+    paths = outputs(out)
     for path in (paths.csv, paths.parquet, paths.edges, paths.png, paths.pdf):
         check_writable(path)
     rows_t = store.rows_table(paths.csv, plan.model)
@@ -302,7 +323,7 @@ def main(args) -> int:
     failed = sum(1 for k, s in status.items() if k in planned and s != "walking")
     tasks = make_tasks(plan, done)
     try:   # before any file is touched: an unreachable scheduler writes nothing
-        executor = make_executor(args.executor, jobs, address=args.scheduler)
+        pool = make_executor(executor, jobs, address=scheduler)
     except ExecutorError as e:
         raise InputError(str(e)) from None
     try:
@@ -311,7 +332,7 @@ def main(args) -> int:
         rows_t.open()
         edges_t.open(fresh=not existing)
     except BaseException:
-        executor.close(cancel=True)
+        pool.close(cancel=True)
         raise
 
     before = len(planned & done)
@@ -322,11 +343,11 @@ def main(args) -> int:
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     t0, cpu = time.perf_counter(), 0.0
     try:
-        for out in executor.map_unordered(execute, tasks):
-            cpu += out["cpu_s"]
-            for e in out["edges"]:
+        for res in pool.map_unordered(execute, tasks):
+            cpu += res["cpu_s"]
+            for e in res["edges"]:
                 edges_t.append(e)
-            for row in out["rows"]:
+            for row in res["rows"]:
                 key = store.point_key(plan.model, plan.engine, row)
                 if key in done:
                     continue
@@ -335,13 +356,13 @@ def main(args) -> int:
                 failed += row["status"] != "walking"
                 bar.update(1)
             bar.set_postfix(failed=failed)
-        executor.close()
+        pool.close()
     except ModuleNotFoundError as e:
-        executor.close(cancel=True)
+        pool.close(cancel=True)
         raise InputError(f"engine {plan.engine!r} is not available in this version "
                          f"(no module {e.name})") from None
     except BaseException:
-        executor.close(cancel=True)
+        pool.close(cancel=True)
         raise
     finally:
         signal.signal(signal.SIGTERM, old_term)
@@ -365,12 +386,5 @@ def main(args) -> int:
     walking = sum(1 for r in rows if r["status"] == "walking"
                   and store.point_key(plan.model, plan.engine, r) in planned)
     broken = sum(1 for e in edges if e["kind"] == CONTINUATION_ERROR)
-    if broken:
-        print(f"vcrw sweep: warning: the continuation raised on {broken} curve(s); their "
-              f"points were solved one by one, their edges not located (see {paths.edges})",
-              file=sys.stderr)
-    print(f"vcrw sweep: {len(points)} points ({len(points) - walking} not walking), "
-          f"{len(tasks)} tasks in {wall:.1f} s using {cpu:.1f} CPU-s -> {paths.csv}, "
-          f"{paths.parquet}, {paths.edges}, {paths.png}, {paths.pdf}")
-    return EXIT_OK if walking else EXIT_NO_GAIT
-
+    return SweepResult(plan, paths, rows, edges, len(points), walking, len(tasks), wall,
+                       cpu, broken)

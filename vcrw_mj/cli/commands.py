@@ -1,0 +1,162 @@
+"""One function per ``vcrw`` subcommand: arguments in, the Python API's call, an exit
+code out. The work itself lives in ``vcrw_mj.api`` and the studies."""
+from __future__ import annotations
+
+import json
+import sys
+
+from reference_solver.errors import InputError
+from reference_solver.params import check_no_repeats, parse_assignments
+
+from vcrw_mj import api
+
+from .codes import EXIT_NO_GAIT, EXIT_OK, EXIT_VALIDATION_FAILED
+
+
+def split_set(args) -> tuple[dict, dict]:
+    """``--set`` values as (physical parameters, MuJoCo contact settings); the slope
+    given both as --slope and --set is refused."""
+    from vcrw_mj.engine.contact import is_setting, parse_setting   # MuJoCo: only if named
+    texts = args.set or []
+    check_no_repeats(texts)
+    contact_texts = [t for t in texts if is_setting(t)]
+    values = parse_assignments([t for t in texts if t not in contact_texts])
+    if "slope" in values and getattr(args, "slope", None) is not None:
+        raise InputError("the slope is given twice (--slope and --set slope=...)")
+    contact = dict(parse_setting(t) for t in contact_texts)
+    return values, contact
+
+
+def _model_call(args) -> dict:
+    """Keywords of api.gait / api.simulate from the common model arguments."""
+    values, contact = split_set(args)
+    if contact and args.engine != "mujoco":
+        names = ",".join(f"{k}={v}" for k, v in sorted(contact.items()))
+        raise InputError(f"contact settings ({names}) apply only to --engine mujoco")
+    slope = values.pop("slope", args.slope)
+    api.params(args.model, args.preset, slope, **values)   # bad values before any work
+    return dict(engine=args.engine, slope=slope, preset=args.preset,
+                contact=contact or None, liftoff=args.liftoff, **values)
+
+
+def cmd_gait(args) -> int:
+    result = api.gait(args.model, method=args.method, **_model_call(args))
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        from .report import gait_table
+        print(gait_table(result))
+    return EXIT_OK if result.failure is None else EXIT_NO_GAIT
+
+
+def cmd_simulate(args) -> int:
+    from vcrw_mj.outputs.paths import check_writable
+    api.check_duration(args.duration)
+    call = _model_call(args)
+    for path in (args.log, args.video):
+        if path:
+            check_writable(path)
+    if args.video and not args.video.lower().endswith(".mp4"):   # video.render_run's rule
+        raise InputError(f"cannot write {args.video}: the video must be an .mp4 file")
+    run = api.simulate(args.model, args.duration, **call)
+    sampled = run.trajectory is not None    # None: it broke down before its first sample
+    if not sampled and (args.log or args.video):
+        print("vcrw: warning: the run ended before its first sample; no log or video "
+              "written", file=sys.stderr)
+    if args.log and sampled:
+        from vcrw_mj.outputs.mcap_log import write_run
+        write_run(run, args.log)
+    if args.video and sampled:
+        from vcrw_mj.outputs.video import render_run
+        render_run(run, args.video)
+    if args.json:
+        print(json.dumps(run.to_json()))
+    else:
+        from .report import run_table
+        print(run_table(run))
+    return EXIT_OK if run.failure is None else EXIT_NO_GAIT
+
+
+def _grid_pairs(texts: list[str]) -> list[tuple[str, str]]:
+    pairs = []
+    for g in texts:
+        name, sep, text = g.partition("=")
+        if not sep or not name.strip():
+            raise InputError(f"malformed --grid {g!r}: expected NAME=LIST")
+        pairs.append((name.strip(), text))
+    return pairs
+
+
+def cmd_sweep(args) -> int:
+    values, contact = split_set(args)
+    if contact:
+        from vcrw_mj.engine.contact import DEFAULT
+        name = next(iter(contact))
+        raise InputError(
+            f"--set {name}={contact[name]}: vcrw sweep runs MuJoCo with its default "
+            f"contact settings ({DEFAULT.version}); contact settings are for vcrw gait "
+            "and simulate")
+    res = api.sweep(args.model, args.out, args.engine, b=args.b, slope=args.slope,
+                    grid=_grid_pairs(args.grid or []), preset=args.preset, jobs=args.jobs,
+                    executor=args.executor, scheduler=args.scheduler, fixed=values)
+    paths = res.paths
+    if res.broken_curves:
+        print(f"vcrw sweep: warning: the continuation raised on {res.broken_curves} "
+              f"curve(s); their points were solved one by one, their edges not located "
+              f"(see {paths.edges})", file=sys.stderr)
+    print(f"vcrw sweep: {res.points} points ({res.points - res.walking} not walking), "
+          f"{res.tasks} tasks in {res.wall_s:.1f} s using {res.cpu_s:.1f} CPU-s -> "
+          f"{paths.csv}, {paths.parquet}, {paths.edges}, {paths.png}, {paths.pdf}")
+    return EXIT_OK if res.walking else EXIT_NO_GAIT
+
+
+def cmd_render(args) -> int:
+    import warnings
+
+    from vcrw_mj.outputs.mcap_log import LogError, PartialLogWarning, read_log
+    from vcrw_mj.outputs.paths import check_writable
+    from vcrw_mj.outputs.video import VideoError, render_run
+
+    check_writable(args.output)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PartialLogWarning)
+            run = read_log(args.log)
+        for w in caught:
+            if issubclass(w.category, PartialLogWarning):
+                print(f"vcrw: warning: {w.message}", file=sys.stderr)
+        stats = render_run(run, args.output)
+    except (LogError, VideoError) as e:
+        raise InputError(str(e)) from None
+    print(f"wrote {args.output}: {stats.frames} frames, {stats.width}x{stats.height} at "
+          f"{stats.fps:g} fps ({run.duration:.3g} s of walking); rendered at "
+          f"{stats.render_fps:.0f} frames/s, {stats.total_s:.2f} s in all")
+    return EXIT_OK
+
+
+def cmd_figures(args) -> int:
+    from vcrw_mj.outputs.paths import ensure_dir
+    from vcrw_mj.studies.figures import all_figures
+    ensure_dir(args.out)
+    paths = all_figures(args.out)
+    print(f"vcrw figures: {len(paths)} files in {args.out}")
+    for p in paths:
+        print(f"  {p}")
+    return EXIT_OK
+
+
+def cmd_validate(args) -> int:
+    report = api.validate()
+    print(report.text())
+    return EXIT_OK if report.passed else EXIT_VALIDATION_FAILED
+
+
+def cmd_demo(args) -> int:
+    from vcrw_mj.studies import demo
+    demo.run(args.out)
+    return EXIT_OK
+
+
+COMMANDS = {"gait": cmd_gait, "simulate": cmd_simulate, "sweep": cmd_sweep,
+            "render": cmd_render, "figures": cmd_figures, "validate": cmd_validate,
+            "demo": cmd_demo}

@@ -1,0 +1,88 @@
+"""The arguments of every ``vcrw`` subcommand (docs/cli.md)."""
+from __future__ import annotations
+
+import argparse
+
+from reference_solver.errors import InputError
+from reference_solver.params import DEFAULT_SLOPE_RANGE, MODELS
+
+from vcrw_mj.registry import ENGINES
+from vcrw_mj.version import __version__
+
+#: VCRW3's two lift-off readings (reference_solver.vcrw3.READINGS; docs/vcrw3.md).
+LIFTOFF_READINGS = ("normal_force", "consistent_release")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        raise InputError(f"{self.prog}: {message}")
+
+
+def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "reference"):
+    p.add_argument("model", choices=MODELS, metavar="MODEL", help=", ".join(MODELS))
+    p.add_argument("--engine", choices=ENGINES, default=engine_default,
+                   help="reference (exact rigid impact) or mujoco (soft contact)")
+    p.add_argument("--slope", type=float, default=None, help="floor angle phi [rad]")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="set a parameter of docs/model.md, or a MuJoCo contact setting "
+                        "(repeatable)")
+    p.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
+
+
+def _add_liftoff_arg(p: argparse.ArgumentParser):
+    p.add_argument("--liftoff", choices=LIFTOFF_READINGS, default=None,
+                   help="VCRW3 reference only: when a rear foot leaves in double support "
+                        "(normal_force: the default; consistent_release: as soon as "
+                        "leaving is consistent, docs/vcrw3.md)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    top = _Parser(prog="vcrw", description="walk, analyse and compare the "
+                                           "viscoelastically-combined rimless wheels")
+    top.add_argument("--version", action="version", version=f"vcrw {__version__}")
+    sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    g = sub.add_parser("gait", help="the steady gait and its descriptors")
+    _add_model_args(g)
+    _add_liftoff_arg(g)
+    g.add_argument("--method", choices=("cycle", "simulate"), default=None,
+                   help="cycle: Newton on the Poincare map (reference default); "
+                        "simulate: 100 s from the default start, mean of 20 steps")
+    g.add_argument("--json", action="store_true", help="print one JSON object")
+
+    s = sub.add_parser("simulate", help="walk from the default start")
+    _add_model_args(s)
+    _add_liftoff_arg(s)
+    s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
+    s.add_argument("--log", metavar="FILE.mcap", help="write every sample to MCAP")
+    s.add_argument("--video", metavar="FILE.mp4", help="render a video")
+    s.add_argument("--json", action="store_true")
+
+    sw = sub.add_parser("sweep", help="descriptors against slope for several b",
+                        conflict_handler="resolve")
+    _add_model_args(sw)
+    sw.add_argument("--slope", default=None, metavar="LIST",  # a LIST here, not one PHI
+                    help="slopes [rad]: a,b,c or START:STOP:N "
+                         f"(default {DEFAULT_SLOPE_RANGE})")
+    sw.add_argument("--b", default=None, metavar="LIST", help="b values: a,b,c or START:STOP:N")
+    sw.add_argument("--grid", action="append", metavar="NAME=LIST",
+                    help="sweep any parameter (repeatable)")
+    sw.add_argument("--jobs", type=int, default=None, help="worker processes/threads")
+    sw.add_argument("--executor", choices=("local", "dask"), default="local")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="Dask scheduler address (default: $VCRW_DASK_SCHEDULER, else "
+                         "a LocalCluster on this machine)")
+    sw.add_argument("--out", required=True, metavar="FILE", help="CSV output (Parquet beside)")
+
+    r = sub.add_parser("render", help="a video from an MCAP log")
+    r.add_argument("log", metavar="FILE.mcap")
+    r.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
+
+    f = sub.add_parser("figures", help="the paper's figures from fresh runs")
+    f.add_argument("--out", required=True, metavar="DIR")
+
+    sub.add_parser("validate", help="MuJoCo against the reference, with tolerances")
+
+    d = sub.add_parser("demo", help="the main job on the defaults: runs, logs, videos, figures")
+    d.add_argument("--out", default="out/demo", metavar="DIR")
+    return top

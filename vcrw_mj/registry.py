@@ -1,0 +1,34 @@
+"""The two engines by name, each imported only when a command or a study uses it.
+
+``reference`` is the exact rigid-impact solver (``reference_solver.engine``), ``mujoco``
+the soft-contact engine (``vcrw_mj.engine``). Both modules offer the same calls,
+``gait(model, p, method, ...)`` and ``simulate(model, p, duration, ...)``, and return
+the records of ``reference_solver.records``.
+"""
+from __future__ import annotations
+
+import importlib
+
+from reference_solver.errors import InputError
+
+ENGINES = ("reference", "mujoco")
+_MODULES = {"reference": "reference_solver.engine", "mujoco": "vcrw_mj.engine"}
+#: Each engine's default method for ``gait`` (MuJoCo has no Poincare map).
+DEFAULT_METHOD = {"reference": "cycle", "mujoco": "simulate"}
+
+
+def check_engine(name: str) -> str:
+    if name not in ENGINES:
+        raise InputError(f"unknown engine {name!r}; known: {', '.join(ENGINES)}")
+    return name
+
+
+def engine_module(name: str):
+    """The module implementing engine ``name``."""
+    mod = _MODULES[check_engine(name)]
+    try:
+        return importlib.import_module(mod)
+    except ModuleNotFoundError as e:
+        if e.name == mod:
+            raise InputError(f"engine {name!r} is not available in this version") from None
+        raise
