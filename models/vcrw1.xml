@@ -1,6 +1,6 @@
 <!-- VCRW1: two rigid cross frames (Greek crosses) coupled only by eight spring-dampers.
 
-     Values are Table I of Asano et al. (IROS 2022) as read in shared/MODEL.md; every one
+     Values are Table I of Asano et al. (IROS 2022) as read in docs/model.md; every one
      of them is overwritten from Params by vcrw_mj.engine.model.build, so this file is the layout
      and the Python parameters are the numbers.
 
@@ -108,7 +108,7 @@
     </body>
   </worldbody>
 
-  <!-- The octagon of MODEL.md: neighbours in the ring 1A 2A 3A 4A 1B 2B 3B 4B. -->
+  <!-- The octagon of docs/model.md: neighbours in the ring 1A 2A 3A 4A 1B 2B 3B 4B. -->
   <tendon>
     <spatial name="spring_1A-2A" class="spring"><site site="att_1A"/><site site="att_2A"/></spatial>
     <spatial name="spring_2A-3A" class="spring"><site site="att_2A"/><site site="att_3A"/></spatial>

@@ -6,7 +6,7 @@
      not welded to it. The child body is turned by -90 degrees about y, so the hinge reads
      theta3 - theta1 + pi/2 (theta4 - theta2 + pi/2), zero in the nominal shape.
 
-     Values are Table I of Asano et al. (IROS 2022) as read in shared/MODEL.md; every one
+     Values are Table I of Asano et al. (IROS 2022) as read in docs/model.md; every one
      of them is overwritten from Params by vcrw_mj.engine.model.build. -->
 <mujoco model="vcrw2">
   <include file="scene.xml"/>
@@ -108,7 +108,7 @@
     </body>
   </worldbody>
 
-  <!-- The octagon of MODEL.md: neighbours in the ring 1A 2A 3A 4A 1B 2B 3B 4B. -->
+  <!-- The octagon of docs/model.md: neighbours in the ring 1A 2A 3A 4A 1B 2B 3B 4B. -->
   <tendon>
     <spatial name="spring_1A-2A" class="spring"><site site="att_1A"/><site site="att_2A"/></spatial>
     <spatial name="spring_2A-3A" class="spring"><site site="att_2A"/><site site="att_3A"/></spatial>

@@ -1,5 +1,5 @@
 <!-- VCRW3: VCRW2 plus an upper-body link hinged at frame 1's centre, driven by a motor
-     on that hinge (Section IV of Asano et al., IROS 2022, as read in shared/MODEL.md).
+     on that hinge (Section IV of Asano et al., IROS 2022, as read in docs/model.md).
 
      The same layout as vcrw2.xml (read vcrw1.xml's header for the coordinates), plus the
      body "torso": a child of limb 1 at the frame centre, NOT turned, on hinge "th5" about y.
@@ -123,7 +123,7 @@
     </body>
   </worldbody>
 
-  <!-- The octagon of MODEL.md: neighbours in the ring 1A 2A 3A 4A 1B 2B 3B 4B. -->
+  <!-- The octagon of docs/model.md: neighbours in the ring 1A 2A 3A 4A 1B 2B 3B 4B. -->
   <tendon>
     <spatial name="spring_1A-2A" class="spring"><site site="att_1A"/><site site="att_2A"/></spatial>
     <spatial name="spring_2A-3A" class="spring"><site site="att_2A"/><site site="att_3A"/></spatial>

@@ -10,7 +10,7 @@ accelerations are affine in u,
 so theta5'' = A u - B holds exactly in every contact phase with A = (N e)[th5] and
 B = -qdd(0)[th5] (N is the phase's constrained inverse inertia; A < 0: -u acts on
 the upper body). The law
-u = (v + B) / A with v = KP (theta5d - theta5) - KD theta5' (MODEL.md's stable sign)
+u = (v + B) / A with v = KP (theta5d - theta5) - KD theta5' (docs/model.md's stable sign)
 then gives theta5'' = v.
 
 Encoding (so the compiled core needs no new argument): sysa's tau of a controlled

@@ -1,7 +1,7 @@
 """The limit cycle directly: Poincare map at touchdown, Newton, Floquet multipliers.
 
 Section: the state just after the impact of a touchdown (both feet held, before any
-lift-off is decided). Relabelling by one spoke (MODEL.md "Period-1": new limb 1 = old
+lift-off is decided). Relabelling by one spoke (docs/model.md "Period-1": new limb 1 = old
 2, 2 = 3, 3 = 4, 4 = old 1 with theta - pi) brings every touchdown to the same form,
 rear foot 1A, fore foot 2A; x is shifted so that 1A stands at x = 0, and all angles
 by one multiple of 2 pi so that theta1 lies in (-pi, pi].
@@ -84,7 +84,7 @@ def section_state(model: str, p: Params, z) -> tuple[np.ndarray, np.ndarray]:
 
 
 def relabel(q, qd, times: int = 1):
-    """Relabel the limbs by ``times`` spokes (MODEL.md): spoke j becomes spoke j - 1."""
+    """Relabel the limbs by ``times`` spokes (docs/model.md): spoke j becomes spoke j - 1."""
     q, qd = np.array(q, float), np.array(qd, float)
     for _ in range(times % 8):
         q = np.concatenate([q[3:12], q[0:3]])

@@ -102,7 +102,7 @@ def build_system(model: str, p: Params) -> System:
             np.full(ns, p.L0), np.zeros(nq))
     pin_body = np.array(FRAMES, np.int64)          # centre of limb 1 on limb 3, 2 on 4
     pin_r = np.zeros((len(FRAMES), 2))
-    if model == "vcrw1":   # theta1 - theta3 = theta2 - theta4 = pi/2 (MODEL.md)
+    if model == "vcrw1":   # theta1 - theta3 = theta2 - theta4 = pi/2 (docs/model.md)
         lock_body = np.array(FRAMES, np.int64)
         lock_off = np.full(len(FRAMES), math.pi / 2)
     else:

@@ -1,4 +1,4 @@
-"""Geometry of the VCRW shared by both engines (MODEL.md, "Bodies" and "elements").
+"""Geometry of the VCRW shared by both engines (docs/model.md, "Bodies" and "elements").
 
 Generalised coordinates are the paper's q = [x1 z1 th1 ... x4 z4 th4] (plus th5 for
 VCRW3's upper body, appended as q[12]). x points down the slope, z is normal to it,
@@ -86,7 +86,7 @@ def coordinate_count(model: str) -> int:
 
 
 def default_start(model: str, p: Params) -> tuple[np.ndarray, np.ndarray]:
-    """The default initial state of MODEL.md in the paper's coordinates.
+    """The default initial state of docs/model.md in the paper's coordinates.
 
     The nominal eight-spoke shape stands on foot 1A at x = 0 with theta1 = p.theta1 and
     the whole walker rotates rigidly, clockwise, about that foot at omega0. VCRW3's

@@ -1,4 +1,4 @@
-"""The hybrid walker: phases, events, impacts, steps and failures (MODEL.md).
+"""The hybrid walker: phases, events, impacts, steps and failures (docs/model.md).
 
 A phase is a fixed set of feet in contact (single support, double support, or none:
 flight), integrated by ``integrator.run_phase`` until an event. This module decides

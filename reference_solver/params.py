@@ -1,6 +1,6 @@
 """The one source of truth for every physical parameter of the VCRW models.
 
-Table I of the paper, the readings of shared/MODEL.md for what it leaves open, the
+Table I of the paper, the readings of docs/model.md for what it leaves open, the
 named presets, and the validation every engine relies on. Nothing else in the
 package writes a physical constant down.
 """
@@ -20,7 +20,7 @@ MAX_STANDING_SLOPE = math.pi / 8
 #: The specific resistance the paper reports for VCRW3 (Fig. 4.02 (d)).
 PAPER_VCRW3_SR = 0.1054
 
-#: The b values of Figs. 3-4 (not printed in the paper; MODEL.md's grid) [m].
+#: The b values of Figs. 3-4 (not printed in the paper; docs/model.md's grid) [m].
 DEFAULT_B_GRID = (0.16, 0.18, 0.20, 0.22, 0.24, 0.26, 0.28, 0.30)
 
 #: Default slope range of a sweep, START:STOP:N (inclusive, rad): from near level
@@ -53,7 +53,7 @@ class Spec:
 
 @dataclass(frozen=True)
 class Params:
-    """Physical parameters (SI units). Defaults are Table I and MODEL.md.
+    """Physical parameters (SI units). Defaults are Table I and docs/model.md.
 
     The four limbs share m, a, b, L as in Table I. ``slope`` is phi, the angle of the
     floor (x points down the slope). VCRW3's upper-body fields are ignored by VCRW1/2.
@@ -75,7 +75,7 @@ class Params:
     L5: float = 0.3       # upper-body length [m]
     m5: float = 1.0       # upper-body mass [kg]
     I5: float = 0.0225    # upper-body inertia about its own COM [kg m^2]
-    d5: float = 0.3       # COM distance from the hinge [m]; MODEL.md reading: L5
+    d5: float = 0.3       # COM distance from the hinge [m]; docs/model.md reading: L5
     KP: float = 100.0     # PD stiffness [1/s^2]
     KD: float = 20.0      # PD damping [1/s]
     theta5d: float = 0.3  # target upper-body angle [rad]
@@ -163,7 +163,7 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
     "vcrw1": {"paper": {}},
     "vcrw2": {"paper": {}},
     # VCRW3 (docs/vcrw3.md; `python -m reference_solver.vcrw3_study` prints the numbers):
-    # the paper's theta5d = 0.3 gives no level gait in the exact model under MODEL.md's
+    # the paper's theta5d = 0.3 gives no level gait in the exact model under docs/model.md's
     # readings, so beside `paper` there are, per reading of the upper body's COM, the
     # smallest theta5d with a stable 4-step cycle (bisection to 1e-4 rad, rounded into
     # the walking side) and the theta5d whose SR equals PAPER_VCRW3_SR.

@@ -96,7 +96,7 @@ class Trajectory:
 
 @dataclass
 class GaitResult:
-    """What ``vcrw gait`` reports (CLI.md)."""
+    """What ``vcrw gait`` reports (docs/cli.md)."""
 
     model: str
     engine: str

@@ -3,7 +3,7 @@ consistent (docs/vcrw3.md, "Which foot lifts when").
 
 With the input-output linearising torque, the torque depends on the contact phase,
 so a loaded foot in double support can have two consistent continuations: held
-(lambda_z > 0, MODEL.md's reading: held until lambda_z falls through zero) and
+(lambda_z > 0, docs/model.md's reading: held until lambda_z falls through zero) and
 released (under the other phase's torque the free foot accelerates upward). Any
 compliant contact (MuJoCo's) leaves the held branch where the released one becomes
 consistent. Under the reading "consistent_release" (control.encode(..., release=1))

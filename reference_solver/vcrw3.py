@@ -21,7 +21,7 @@ of foot 1A minus x of foot 4B. Whether the four steps repeat in pairs (the paper
 
 Lift-off: the torque depends on the contact phase, so a loaded foot in double support
 can have two consistent continuations (docs/vcrw3.md). ``READINGS`` names the two
-rules: MODEL.md's (held until lambda_z = 0, the default) and release as soon as the
+rules: docs/model.md's (held until lambda_z = 0, the default) and release as soon as the
 released phase is consistent (release.py), which is what a compliant contact does.
 """
 from __future__ import annotations
@@ -59,10 +59,10 @@ WARMUP_STEPS = 40
 NEWTON_TOL, NEWTON_MAX_IT = 1e-10, 15
 
 
-#: Lift-off readings (docs/vcrw3.md): MODEL.md's (held until lambda_z = 0), and release
+#: Lift-off readings (docs/vcrw3.md): docs/model.md's (held until lambda_z = 0), and release
 #: as soon as the released phase is consistent (release.py; what MuJoCo does).
 READINGS = ("normal_force", "consistent_release")
-#: MODEL.md's rule is the project's default reading.
+#: docs/model.md's rule is the project's default reading.
 DEFAULT_READING = READINGS[0]
 
 

@@ -1,4 +1,4 @@
-"""The open question of VCRW3 (MODEL.md), answered by the reference solver.
+"""The open question of VCRW3 (docs/model.md), answered by the reference solver.
 
 Does theta5d = 0.3 give a level gait? For each reading of the upper body's centre of
 mass (d5 = L5, d5 = L5 / 2): the walk from the default start at theta5d = 0.3, the

@@ -131,7 +131,7 @@ def test_smallest_walking_preset_walks(preset):
 def test_consistent_release_lifts_a_loaded_foot_when_release_is_consistent():
     """Under the reading 'consistent_release' the rear foot of the first double support
     leaves while its held normal force is still well positive, exactly where the
-    released foot's vertical acceleration crosses zero; MODEL.md's reading holds it
+    released foot's vertical acceleration crosses zero; docs/model.md's reading holds it
     until lambda_z = 0 (docs/vcrw3.md)."""
     p = make_params("vcrw3", preset="paper")
     lift = {}

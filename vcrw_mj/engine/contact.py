@@ -3,7 +3,7 @@
 The only difference between the MuJoCo models and the exact reference is the contact
 model, so these settings decide the fidelity. They are a frozen dataclass with a
 version string: the validation table prints the version, and any change to a default
-must come with a new version (STYLE.md: published numbers stay reproducible).
+must come with a new version (published numbers stay reproducible).
 How each setting moves the error is measured in docs/contact_settings.md.
 """
 from __future__ import annotations

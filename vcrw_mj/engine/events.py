@@ -55,7 +55,7 @@ MAX_TOUCHDOWNS_PER_STEP = 20
 #: A spring shorter than this has collapsed [m].
 SPRING_COLLAPSE_M = 1e-4
 #: The friction ratio |F_t/F_n| is only checked where F_n is at least this share of the
-#: walker's weight: it diverges as every rear foot unloads (MODEL.md).
+#: walker's weight: it diverges as every rear foot unloads (docs/model.md).
 RATIO_MIN_WEIGHT_SHARE = 0.02
 
 

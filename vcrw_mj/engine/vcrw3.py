@@ -8,7 +8,7 @@ after mj_step1 (positions, velocities), the acceleration stage is evaluated twic
 (mj_forwardSkip from the velocity stage) with ctrl = u_prev and ctrl = u_prev + 1;
 theta5'' is affine in u for a fixed contact solution, so the difference is A and the
 intercept gives B. Then u = (v + B) / A with the stable PD law
-v = KP (theta5d - theta5) - KD theta5' (MODEL.md), and mj_step2 integrates with it.
+v = KP (theta5d - theta5) - KD theta5' (docs/model.md), and mj_step2 integrates with it.
 theta5'' = qacc[th1] + qacc[th5] because the hinge th5 reads theta5 - theta1.
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ MODEL = "vcrw3"
 #: Samples per block handed to the event tracker.
 BLOCK = 4000
 #: ``gait`` walks this long from the default start, then averages the next steps [s]
-#: (the paper's Figs. 3-4 procedure, CLI.md).
+#: (the paper's Figs. 3-4 procedure, docs/cli.md).
 SETTLE_S = 100.0
 #: VCRW3's contact settings unless told otherwise: implicitfast at 0.5 ms (splits a
 #: step around the controller, mj_step1/2) with the contact time constant at two

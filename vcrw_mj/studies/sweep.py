@@ -32,7 +32,7 @@ from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, SPECS,
 from . import sweep_store as store
 from .executors import ExecutorError, available_cores, make_executor
 
-#: The method each engine's sweep uses (CLI.md ``--method``).
+#: The method each engine's sweep uses (docs/cli.md ``--method``).
 METHODS = {"reference": "cycle", "mujoco": "simulate"}
 #: Models that walk passively down a slope; the others sweep at their preset's slope.
 PASSIVE_MODELS = ("vcrw1", "vcrw2")

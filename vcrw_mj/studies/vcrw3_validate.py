@@ -6,7 +6,7 @@ MuJoCo walks vcrw3.SETTLE_S from the default start and averages the next 20 step
 (five 4-step cycles); the reference gives its 4-step limit cycle under each lift-off
 reading (reference_solver.vcrw3.READINGS). A row passes when MuJoCo is within TOL of
 the reference under ``consistent_release``, the reading a compliant contact realises
-(docs/vcrw3.md); the MODEL.md reading's errors are printed beside it.
+(docs/vcrw3.md); the docs/model.md reading's errors are printed beside it.
 """
 from __future__ import annotations
 
