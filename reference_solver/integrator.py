@@ -24,7 +24,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+from .jit import njit
 
 from .dynamics import accel_ws, project, workspace
 from .release import released_lift, wants_release

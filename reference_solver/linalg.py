@@ -2,7 +2,7 @@
 out so numba keeps them allocation-free inside the integrator's inner loop."""
 import math
 
-from numba import njit
+from .jit import njit
 
 
 @njit(cache=True)
