@@ -61,7 +61,7 @@ def _solve(model, p, seed: Cycle | None, fallback: bool = True) -> Cycle:
 
 
 def _stable(c: Cycle) -> bool:
-    return c.floquet_max is not None and c.floquet_max < 1.0
+    return c.stable
 
 
 def follow(model: str, base: Params, name: str, values: list[float], tol: float | None = None,
