@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scipy.integrate import simpson
 
+import energy_terms
 from reference_solver import engine as ref
-from reference_solver.dynamics import build_system, mechanical_energy, spring_series
+from reference_solver.dynamics import build_system, mechanical_energy
 from reference_solver.hybrid import Options
 from reference_solver.params import (
     MAX_STANDING_SLOPE,
@@ -197,63 +197,15 @@ def test_vcrw3_gait_or_classified_failure(model, theta5d, KP, d5, slope):
 
 
 # -- energy balance of the exact model -------------------------------------------------
-def energy_series(sys, p: Params, q, qd, length) -> np.ndarray:
-    """Kinetic + gravitational + elastic energy along samples [J]; the vectorised
-    form of dynamics.mechanical_energy (checked against it)."""
-    minv, mass, grav = sys.sysa[0], sys.sysa[1], sys.sysa[2]
-    ke = 0.5 * (qd * qd / minv).sum(axis=1)
-    nb = len(mass)
-    pg = -sum(mass[b] * (grav[0] * q[:, 3 * b] + grav[1] * q[:, 3 * b + 1]) for b in range(nb))
-    pe = 0.5 * p.k * ((length - p.L0) ** 2).sum(axis=1)
-    return ke + pg + pe
-
-
-def damper_integral(t: np.ndarray, power: np.ndarray, event_t) -> np.ndarray:
-    """Cumulative integral of the damper power [J] at the samples that bound smooth
-    stretches (events, impacts' before/after pairs, the ends; NaN elsewhere): Simpson's
-    rule on each stretch, so the quadrature error (fourth order) stays far below
-    ENERGY_RTOL even for fast, heavily damped draws."""
-    n = len(t)
-    cut = {0, n - 1}
-    same = np.nonzero(np.diff(t) == 0.0)[0]
-    cut.update(same.tolist())
-    cut.update((same + 1).tolist())
-    for te in event_t:
-        i = int(np.searchsorted(t, te, side="left"))
-        if i < n and t[i] == te:
-            cut.add(i)
-    cut = sorted(cut)
-    out = np.full(n, np.nan)
-    out[0] = 0.0
-    for a, b in zip(cut[:-1], cut[1:]):
-        if t[b] == t[a]:
-            seg = 0.0
-        elif b - a == 1:
-            seg = 0.5 * (power[a] + power[b]) * (t[b] - t[a])
-        else:
-            seg = float(simpson(power[a:b + 1], x=t[a:b + 1]))
-        out[b] = out[a] + seg
-    return out
-
-
 def energy_balance(model: str, p: Params, duration: float):
     """(run, per completed step, whole walk up to its end or failure): each a
     (residual, turnover, impact loss) [J] of the energy balance."""
     run = ref.simulate(model, p, duration, opts=Options(sample_dt=ENERGY_SAMPLE_DT))
     tr = run.trajectory
     sys = build_system(model, p)
-    M = 1.0 / sys.minv
-    length, tension = spring_series(sys, tr.q, tr.qd)
-    E = energy_series(sys, p, tr.q, tr.qd, length)
+    E, diss, loss = energy_terms.terms(sys, p, tr.t, tr.q, tr.qd, [e.t for e in tr.events])
     for i in (0, len(tr.t) // 2, len(tr.t) - 1):      # the same as the reference's own
         assert abs(E[i] - mechanical_energy(sys, tr.q[i], tr.qd[i])) <= 1e-12 * (1 + abs(E[i]))
-    damper = tension - p.k * (length - p.L0)          # c dl/dt per element [N]
-    power = (damper ** 2).sum(axis=1) / p.c if p.c > 0 else np.zeros(len(tr.t))
-    dt = np.diff(tr.t)
-    diss = damper_integral(tr.t, power, [e.t for e in tr.events])
-    jump = np.where(dt == 0.0,                          # before/after pairs of an event
-                    0.5 * (((tr.qd[1:] - tr.qd[:-1]) ** 2) * M).sum(axis=1), 0.0)
-    loss = np.concatenate([[0.0], np.cumsum(jump)])
     out = []
     for s in run.steps:
         # just after the impact that starts the step, and the one that ends it

@@ -10,11 +10,11 @@ import pytest
 
 from reference_solver import engine
 from reference_solver.continuation import follow
-from reference_solver.cycle import (NEWTON_TOL, find_cycle, reduce, relabel,
+from reference_solver.cycle import (CYCLE_ATOL, CYCLE_RTOL, find_cycle, reduce, relabel,
                                     section_state, touchdown_to_reduced)
 from reference_solver.dynamics import build_system, jacobian
 from reference_solver.geometry import default_start
-from reference_solver.hybrid import walk
+from reference_solver.hybrid import STEP_TIMEOUT, Options, walk
 from reference_solver.params import make_params
 
 VCRW = Path(_sys.executable).with_name("vcrw")
@@ -28,7 +28,16 @@ def cycles():
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
 def test_period_one_cycle_converges_from_the_default_start(cycles, model):
     c = cycles[model]
-    assert c.converged and c.period == 1 and c.residual < NEWTON_TOL
+    assert c.converged and c.period == 1
+    # a plain one-step walk from the fixed point returns to it (not Newton's residual)
+    p = make_params(model)
+    q, qd = section_state(model, p, c.z)
+    d = c.z[4] if model == "vcrw2" else c.z[2]
+    r = walk(build_system(model, p), p, q, qd, contacts=[(0, 0.0), (1, d)], lead=1,
+             t_end=2 * STEP_TIMEOUT, stop_after=1, open_step=True,
+             opts=Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL))
+    assert np.max(np.abs(touchdown_to_reduced(model, p, r.touchdowns[0]) - c.z)) < 1e-9
+    assert r.steps[0].T == pytest.approx(c.steps[0].T, rel=1e-10)
     assert len(c.z) == (5 if model == "vcrw1" else 9)
     assert c.floquet_max < 1                       # stable, as the paper reports
     assert len(c.steps) == 1 and c.steps[0].flags == []

@@ -1,5 +1,6 @@
 """VCRW3 in the exact model: the controller's error dynamics, the torque's coefficients,
-the 4-step cycle, its energy and the open question's presets (docs/vcrw3.md)."""
+the 4-step cycle, its energy and the open question's presets (docs/vcrw3.md). The
+presets' SR and walking limits are checked independently in test_independent_checks.py."""
 import math
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from reference_solver import vcrw3 as r3
 from reference_solver.dynamics import solve_accel
-from reference_solver.params import PAPER_VCRW3_SR, make_params
+from reference_solver.params import make_params
 
 
 @pytest.fixture(scope="module")
@@ -106,12 +107,6 @@ def test_energy_integral_is_converged(p, cycle):
         assert a.energy_input == pytest.approx(b.energy_input, rel=5e-5)
 
 
-def test_default_preset_reproduces_the_paper_sr(p, cycle):
-    steps, _ = r3.cycle_steps(p, cycle.z)
-    # theta5d was bisected to 1e-4 rad; dSR/dtheta5d is about 0.2
-    assert r3.specific_resistance(steps, p) == pytest.approx(PAPER_VCRW3_SR, abs=1e-4)
-
-
 @pytest.mark.parametrize("d5", [0.3, 0.15])
 def test_paper_theta5d_does_not_walk(d5):
     """The open question: theta5d = 0.3 stops within a few steps for both readings."""
@@ -119,13 +114,6 @@ def test_paper_theta5d_does_not_walk(d5):
     r, _, _ = r3.run_walk(p, 10.0, sample_dt=1e-2)
     assert r.failure is not None and r.failure.reason == "stopped"
     assert len(r.steps) <= 3
-
-
-@pytest.mark.parametrize("preset", ["walk_min", "walk_min_d5_half"])
-def test_smallest_walking_preset_walks(preset):
-    p = make_params("vcrw3", preset=preset)
-    c = r3.find_cycle(p)
-    assert c.stable, c.notes
 
 
 def test_consistent_release_lifts_a_loaded_foot_when_release_is_consistent():
