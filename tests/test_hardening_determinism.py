@@ -18,6 +18,8 @@ import pytest
 
 from reference_solver.params import make_params
 from vcrw_mj import engine as mj
+from waiting import HANG_S
+
 VCRW = Path(sys.executable).with_name("vcrw")
 ENV = {**os.environ, "VCRW_PROGRESS": "0"}
 #: Fields that measure the computer, not the walker.
@@ -34,7 +36,7 @@ def _strip_wall(d):
 
 def _vcrw(*argv, cwd) -> str:
     r = subprocess.run([str(VCRW), *argv], cwd=cwd, env=ENV, capture_output=True,
-                       text=True, timeout=300)
+                       text=True, timeout=HANG_S)
     assert r.returncode in (0, 3), r.stderr
     return r.stdout
 

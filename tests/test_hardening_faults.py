@@ -13,7 +13,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import numpy as np
 
 from reference_solver.params import make_params
 from vcrw_mj import engine as mj
+from waiting import wait_for
 VCRW = Path(sys.executable).with_name("vcrw")
 #: Long enough that the log takes a few seconds to write [s of walking].
 DURATION_S = 200.0
@@ -35,12 +35,9 @@ def test_killed_simulate_leaves_a_prefix_of_the_walk(tmp_path):
                              "--duration", str(DURATION_S), "--log", str(log)],
                             env={**os.environ, "VCRW_PROGRESS": "0"},
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    while proc.poll() is None and time.monotonic() < deadline:
-        if log.exists() and log.stat().st_size >= KILL_AT_BYTES:
-            break
-        time.sleep(0.005)
-    assert proc.poll() is None, "the command ended before it could be killed"
+    big = wait_for(lambda: log.exists() and log.stat().st_size >= KILL_AT_BYTES, proc,
+                   f"log of {KILL_AT_BYTES} bytes")
+    assert big and proc.poll() is None, "the command ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     with warnings.catch_warnings(record=True) as caught:

@@ -19,6 +19,7 @@ import pytest
 
 from reference_solver.params import ParameterError, make_params
 from vcrw_mj.cli import main
+from waiting import HANG_S
 
 VCRW = Path(sys.executable).with_name("vcrw")
 #: Content of a file that was there before the command ran.
@@ -432,7 +433,7 @@ SHELL_CASES = [
 def test_installed_command(argv, tmp_path):
     assert VCRW.exists(), VCRW
     proc = subprocess.run([str(VCRW), *argv], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=HANG_S)
     assert proc.returncode == 2, proc.stderr
     _one_error_line(proc.stderr)
     assert proc.stdout == ""

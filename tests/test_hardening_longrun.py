@@ -4,7 +4,8 @@ Reference (VCRW1 and VCRW2): the largest constraint residual met before any
 projection stays below DRIFT_MAX, and the last steps equal the Newton cycle's step.
 MuJoCo (VCRW1 and VCRW2, about 25-45 s each on one core): no MuJoCo warning in the
 whole run, and the last steps equal MuJoCo's own steady steps after
-100 s, and stay within the validation tolerance of the reference cycle.
+100 s, and stay within 1 % of the reference cycle on T, S and V at the default
+mu = 2 (the README's claim for Table I).
 """
 from __future__ import annotations
 
@@ -21,7 +22,6 @@ from vcrw_mj.engine.contact import DEFAULT
 from vcrw_mj.engine import PERIOD_RTOL
 from vcrw_mj.engine.events import Tracker
 from vcrw_mj.engine.rollout import initial_state, run_many
-from vcrw_mj.studies.validate import GRID_TOL
 
 #: Simulated time of a long run [s].
 LONG_S = 1000.0
@@ -35,6 +35,9 @@ LAST = 20
 #: MuJoCo's mean T and S over its last steps against its mean after 100 s (relative;
 #: seen: 4e-5 on T, 1e-5 on S).
 MJ_MEAN_RTOL = 1e-3
+#: MuJoCo's steady T, S, V against the reference cycle at Table I, mu = 2 (README:
+#: "At the user default mu = 2, Table I is still within 1 %").
+TABLE_I_MU2_RTOL = 0.01
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
@@ -85,7 +88,9 @@ def test_mujoco_1000_s_no_warnings_steady(model):
         last = np.array([getattr(s, name) for s in late])
         assert abs(last.mean() - e) <= MJ_MEAN_RTOL * abs(e), (name, last.mean(), e)
         assert np.all(np.abs(last - e) <= PERIOD_RTOL * abs(e)), name
+    assert p.mu == 2.0
     star = ref.gait(model, p, "cycle").steps[0]
     T = np.mean([s.T for s in late])
     S = np.mean([s.S for s in late])
-    assert abs(T / star.T - 1) <= GRID_TOL and abs(S / star.S - 1) <= GRID_TOL
+    for got, want in ((T, star.T), (S, star.S), (S / T, star.V)):
+        assert abs(got / want - 1) <= TABLE_I_MU2_RTOL, (got, want)

@@ -2,7 +2,14 @@
 
 1. Any valid parameter set gives, in both engines, either a gait with finite
    descriptors or a failure classified by one of records.FAILURE_REASONS: never an
-   exception, a NaN, or a hang (each draw runs under an alarm, ALARM_S).
+   exception, a NaN, or a hang (each draw runs under an alarm, ALARM_S, armed only
+   after the compiled code is loaded: ``warm``).
+   Near Table I the answer is stricter: within 15 % of Table I on slopes 0.09-0.14
+   with mu >= 2 every draw walks on a stable cycle (both engines); within a factor of
+   about 2 a draw may fail only where the physics says so: ``stopped``/``rolled_back``
+   below the band's lower edge (a steeper slope does not stop), ``slip`` where the
+   no-slip gait needs more friction than mu (or where the no-slip lift-off has no
+   consistent continuation, the documented dip limit).
 2. The exact reference conserves energy as the model says: over every step,
    Delta(kinetic + gravity + spring) = - (damper dissipation) - (impact losses),
    with the damper power sum c (dl/dt)^2 integrated from the recorded samples and
@@ -88,8 +95,23 @@ def near_table1(draw) -> dict[str, float]:
                 mu=f(1.0, 5.0), omega0=f(0.8, 2.5), slope=f(0.06, 0.2))
 
 
-def params_strategy():
-    return st.one_of(near_table1(), wide_params())
+@st.composite
+def core_table1(draw) -> dict[str, float]:
+    """Within 15 % of Table I inside the walking band, with ample friction."""
+    d = Params()
+    f = lambda: draw(_frac(0.85, 1.15))
+    return dict(m=d.m * f(), a=d.a * f(), b=d.b * f(), k=d.k * f(), c=d.c * f(),
+                L0=d.L0 * f(), mu=draw(_frac(2.0, 5.0)), omega0=draw(_frac(1.2, 1.8)),
+                slope=draw(_frac(0.09, 0.14)))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def warm():
+    """Load (or compile, 20-60 s cold) the engines' code before any alarm is armed."""
+    for model in ("vcrw1", "vcrw3"):
+        ref.gait(model, make_params(model), "cycle")
+    mj.gait_batch("vcrw1", [make_params("vcrw1")], nthread=1, warmup=1.0, nsteps=1)
+    mj.simulate("vcrw3", make_params("vcrw3"), 0.1)
 
 
 def _check_gait(res) -> None:
@@ -109,8 +131,8 @@ def _check_gait(res) -> None:
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
-@settings(max_examples=100, **SETTINGS)
-@given(values=params_strategy())
+@settings(max_examples=60, **SETTINGS)
+@given(values=wide_params())
 def test_reference_gait_or_classified_failure(model, values):
     p = make_params(model, **values)
     with alarm(ALARM_S):
@@ -119,8 +141,75 @@ def test_reference_gait_or_classified_failure(model, values):
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=40, **SETTINGS)
+@given(values=core_table1())
+def test_reference_walks_near_table_i(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = ref.gait(model, p, "cycle")
+    assert res.failure is None, (res.failure, values)
+    _check_gait(res)
+    assert res.period == 1 and res.floquet_max < 1, (res.floquet_max, values)
+
+
+#: Slopes tried above a draw that stopped: the band's lower edge lies below one of
+#: them if a steeper slope does not stop [rad].
+STEEPER = (0.04, 0.08, 0.14)
+#: Friction coefficient standing for "no slip" when a slip is checked.
+AMPLE_MU = 1e3
+
+
+def _stop_is_below_the_band(model, p) -> bool:
+    for ds in STEEPER:
+        g = ref.gait(model, p.with_values(slope=min(p.slope + ds, 0.25)), "cycle")
+        if g.failure is None or g.failure.reason not in ("stopped", "rolled_back"):
+            return True
+    return False
+
+
+def _slip_needs_more_friction(model, p, failure) -> bool:
+    if "sank" in failure.detail:     # the no-slip lift-off's documented dip limit
+        return True
+    ample = p.with_values(mu=AMPLE_MU)
+    g = ref.gait(model, ample, "cycle")
+    if g.failure is None:
+        return max(s.peak_friction_ratio for s in g.steps) > p.mu
+    run = ref.simulate(model, ample, failure.t + 1.0)   # the start's transient
+    return any(s.peak_friction_ratio > p.mu for s in run.steps)
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=50, **SETTINGS)
+@given(values=near_table1())
+def test_reference_near_table_i_fails_only_where_the_physics_says_so(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = ref.gait(model, p, "cycle")
+        _check_gait(res)
+        f = res.failure
+        if f is None:
+            return
+        assert f.reason in ("stopped", "rolled_back", "slip"), (f, values)
+        if f.reason == "slip":
+            assert _slip_needs_more_friction(model, p, f), (f, values)
+        else:
+            assert _stop_is_below_the_band(model, p), (f, values)
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=15, **SETTINGS)
+@given(values=core_table1())
+def test_mujoco_walks_near_table_i(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = mj.gait_batch(model, [p], nthread=1, warmup=4.0, nsteps=3)[0]
+    assert res.failure is None, (res.failure, values)
+    _check_gait(res)
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
 @settings(max_examples=25, **SETTINGS)
-@given(values=params_strategy())
+@given(values=st.one_of(near_table1(), wide_params()))
 def test_mujoco_gait_or_classified_failure(model, values):
     """MuJoCo's gait after a short warm-up (4 s, 3 steps: the contract, not the paper's
     100 s average), and the samples of a 3 s walk: finite up to any failure."""
@@ -232,7 +321,7 @@ def test_energy_balance_at_table_i():
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
 @settings(max_examples=30, **SETTINGS)
-@given(values=params_strategy())
+@given(values=st.one_of(near_table1(), wide_params()))
 def test_energy_balance_over_every_step(model, values):
     p = make_params(model, **values)
     with alarm(ALARM_S):

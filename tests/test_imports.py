@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from waiting import HANG_S
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("vcrw_mj", "reference_solver")
 
@@ -139,7 +141,7 @@ def _loaded_after(code: str) -> list[str]:
     probe = (code + "\nimport json, sys\n"
              "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
     out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True,
-                         text=True, check=True, timeout=300)
+                         text=True, check=True, timeout=HANG_S)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

@@ -13,7 +13,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 import warnings
 
 import numpy as np
@@ -313,7 +312,7 @@ def test_metadata_present(tmp_path):
 
 
 KILLED_WRITER = textwrap.dedent("""
-    import sys, time
+    import sys
     sys.path.insert(0, {tests!r})
     from test_mcap_log import synthetic_run
     from vcrw_mj.outputs.mcap_log import LogWriter
@@ -325,7 +324,8 @@ KILLED_WRITER = textwrap.dedent("""
         w.samples(tr.t[i:j], tr.q[i:j], tr.qd[i:j], tr.foot_force[i:j],
                   tr.spring_length[i:j], tr.spring_force[i:j])
         print(j, flush=True)
-        time.sleep(0.005)
+        if j >= {kill_at!r}:
+            sys.stdin.readline()     # wait, mid-log, for the kill (never answered)
     print("finished", flush=True)
 """)
 
@@ -338,16 +338,18 @@ def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
     path = tmp_path / "killed.mcap"
     duration, dt, block = 30.0, 1e-3, 100
     code = KILLED_WRITER.format(tests=os.path.dirname(__file__), duration=duration, dt=dt,
-                                path=str(path), block=block)
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+                                path=str(path), block=block, kill_at=8000)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stdin=subprocess.PIPE, text=True)
     written = 0
-    deadline = time.monotonic() + 30
-    while written < 8000 and time.monotonic() < deadline:
+    while written < 8000:            # the writer stops at 8000 samples until killed
         line = proc.stdout.readline()
         assert line and line.strip() != "finished", "writer ended before it was killed"
         written = int(line)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+    proc.stdin.close()
+    proc.stdout.close()
     assert written >= 8000
     with pytest.warns(PartialLogWarning, match="ends early"):
         back = read_log(path)

@@ -16,6 +16,7 @@ from reference_solver.dynamics import build_system, jacobian
 from reference_solver.geometry import default_start
 from reference_solver.hybrid import STEP_TIMEOUT, Options, walk
 from reference_solver.params import make_params
+from waiting import HANG_S
 
 VCRW = Path(_sys.executable).with_name("vcrw")
 
@@ -104,16 +105,16 @@ def test_continuation_locates_the_lower_slope_limit():
 
 def test_cli_gait_json_and_simulate_method():
     out = subprocess.run([str(VCRW), "gait", "vcrw2", "--json"], capture_output=True,
-                         text=True, timeout=300)
+                         text=True, timeout=HANG_S)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
     assert d["status"] == "walking" and d["method"] == "cycle" and d["floquet_max"] < 1
     out = subprocess.run([str(VCRW), "gait", "vcrw2", "--method", "simulate"],
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=HANG_S)
     assert out.returncode == 0, out.stderr
     assert "walking" in out.stdout and "step period" in out.stdout
     out = subprocess.run([str(VCRW), "gait", "vcrw1", "--slope", "0.01", "--json"],
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=HANG_S)
     assert out.returncode == 3 and json.loads(out.stdout)["failure"]["reason"] == "stopped"
 
 

@@ -18,6 +18,8 @@ from reference_solver.records import Failure, GaitResult, Step
 from vcrw_mj import cli
 from vcrw_mj.studies import sweep
 from vcrw_mj.studies import sweep_store
+from waiting import HANG_S
+
 #: Stand-in band: the fake walker walks for slope >= this [rad].
 FAKE_EDGE = 0.05
 
@@ -199,7 +201,7 @@ def test_bad_input_from_the_shell(tmp_path):
     vcrw = os.path.join(os.path.dirname(sys.executable), "vcrw")
     r = subprocess.run([vcrw, "sweep", "vcrw1", "--grid",
                         "mass=1,2", "--out", str(tmp_path / "s.csv")],
-                       capture_output=True, text=True, timeout=60)
+                       capture_output=True, text=True, timeout=HANG_S)
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [
         r.stderr.strip()] and "unknown parameter 'mass'" in r.stderr

@@ -9,10 +9,11 @@ import re
 import signal
 import subprocess
 import sys
-import time
 
 import pyarrow.parquet as pq
 import pytest
+
+from waiting import HANG_S, wait_for
 
 #: Tiny grids: a few curves, so a kill can land between two of them.
 GRIDS = {
@@ -44,12 +45,10 @@ def _data_rows(path) -> int:
     return max(0, len(path.read_text().splitlines()) - 1) if path.exists() else 0
 
 
-def _start_and_wait_for_rows(cmd, out, n: int, timeout_s: float = 60.0):
+def _start_and_wait_for_rows(cmd, out, n: int):
     proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
-    t_end = time.monotonic() + timeout_s
-    while _data_rows(out) < n and proc.poll() is None and time.monotonic() < t_end:
-        time.sleep(0.02)
+    wait_for(lambda: _data_rows(out) >= n, proc, f"{n} rows in {out}")
     return proc
 
 
@@ -63,7 +62,7 @@ def uninterrupted(tmp_path_factory):
         if engine not in tables:
             out = folder / f"{engine}.csv"
             r = subprocess.run(_cmd(engine, out, "--jobs", "2"), env=ENV,
-                               capture_output=True, text=True, timeout=120)
+                               capture_output=True, text=True, timeout=HANG_S)
             assert r.returncode == 0, r.stderr
             tables[engine] = _table(out)
             assert len(tables[engine]) == POINTS[engine]
@@ -93,13 +92,10 @@ def test_sigkill_then_resume_gives_the_uninterrupted_table(engine, tmp_path, uni
     assert proc.poll() is None, "the sweep finished before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)   # the sweep alone: its workers must follow
     proc.wait()
-    t_end = time.monotonic() + 10.0
-    while _session_pids(proc.pid) and time.monotonic() < t_end:
-        time.sleep(0.1)
-    assert _session_pids(proc.pid) == [], "pool workers outlived the killed sweep"
+    wait_for(lambda: not _session_pids(proc.pid), what="end of the pool workers")
     kept = _data_rows(out)
     assert 2 <= kept < POINTS[engine]
-    r = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=HANG_S)
     assert r.returncode == 0, r.stderr
     # the resumed run did not redo the curves (reference) or batches (mujoco) on disk
     tasks = int(re.search(r"(\d+) tasks", r.stdout).group(1))
@@ -115,7 +111,7 @@ def test_sigterm_leaves_a_valid_csv(tmp_path):
     proc = _start_and_wait_for_rows(_cmd("mujoco", out, "--jobs", "1"), out, 2)
     assert proc.poll() is None
     os.killpg(proc.pid, signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=HANG_S)
     assert proc.returncode == 130, err
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
@@ -128,6 +124,6 @@ def test_sigterm_leaves_a_valid_csv(tmp_path):
 def test_dask_local_cluster_gives_the_same_rows(engine, tmp_path, uninterrupted):
     out = tmp_path / "s.csv"
     r = subprocess.run(_cmd(engine, out, "--executor", "dask", "--jobs", "2"), env=ENV,
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=HANG_S)
     assert r.returncode == 0, r.stderr
     assert _table(out) == uninterrupted(engine)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from test_mcap_log import synthetic_run
+from waiting import HANG_S
 
 
 def read_video(path):
@@ -137,10 +138,10 @@ def test_progress_bar_keeps_piped_output_clean(tmp_path):
     cmd = [sys.executable, "-m", "vcrw_mj.cli", "render", str(tmp_path / "run.mcap"),
            "-o", str(tmp_path / "r.mp4")]
     env = {k: v for k, v in os.environ.items() if k != "VCRW_PROGRESS"}
-    plain = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60)
+    plain = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=HANG_S)
     assert plain.returncode == 0 and plain.stderr == ""
     assert plain.stdout.startswith("wrote ") and plain.stdout.count("\n") == 1
-    forced = subprocess.run(cmd, capture_output=True, text=True, timeout=60,
+    forced = subprocess.run(cmd, capture_output=True, text=True, timeout=HANG_S,
                             env={**env, "VCRW_PROGRESS": "1", "VCRW_PROGRESS_DELAY": "0"})
     assert forced.returncode == 0 and forced.stdout.count("\n") == 1
     assert "rendering" in forced.stderr
