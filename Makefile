@@ -18,7 +18,7 @@ demo: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/vcrw demo --out out/demo
 
 test: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 tests
+	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 --dist loadfile tests
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b; done
