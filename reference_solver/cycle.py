@@ -61,8 +61,10 @@ FD_STEP = 1e-6
 #: Integrator tolerances for the map (tighter than a plain simulation: the
 #: Jacobian is a difference quotient of map values).
 CYCLE_RTOL, CYCLE_ATOL = 1e-11, 1e-13
-#: Steps walked from the default start to find a first guess.
-WARMUP_STEPS = 20
+#: Steps walked from the default start to find a first guess; where Newton fails from
+#: there, a longer walk (slow transients near the band's edges take hundreds of steps)
+#: gives a second guess, or the walk's own failure.
+WARMUP_STEPS, LONG_WARMUP_STEPS = 20, 300
 #: Periods tried, in order.
 PERIODS = (1, 2, 4)
 #: A fixed point of P_n is one of P_k (k dividing n) when max |P_k(z) - z| is below
@@ -533,32 +535,49 @@ def warmup(sys: System, p: Params, steps: int = WARMUP_STEPS, opts: Options | No
     return zs, r
 
 
+def _warm_start(sys, p, steps, period, opts):
+    """The section state after ``steps`` steps from the default start, or a Cycle
+    that says why the walk gave none."""
+    zs, r = warmup(sys, p, steps, opts)
+    if r.failure is not None or not zs:
+        return Cycle(sys.model, False, period or 1, failure=r.failure,
+                     notes=[f"the walk from the default start failed before {steps} steps"])
+    if zs[-1] is None:
+        return Cycle(sys.model, False, period or 1, failure=Failure(
+            "flight", r.touchdowns[-1].t, len(r.steps), (),
+            "the gait from the default start lands from a flight phase, off the "
+            "touchdown section (which holds the rear foot); use method 'simulate'"))
+    return zs[-1]
+
+
 def find_cycle(model: str, p: Params, z0=None, period: int | None = None,
                opts: Options | None = None) -> Cycle:
     """The limit cycle of ``model`` at ``p``.
 
     z0: a first guess (e.g. a converged neighbour's ``Cycle.z``); without it, the
-    touchdown after ``WARMUP_STEPS`` steps from the default start. period: try only
+    touchdown after ``WARMUP_STEPS`` steps from the default start (then, if Newton
+    fails from there, after ``LONG_WARMUP_STEPS``). period: try only
     this period first (else 1, 2, 4 in turn); the answer's period is the minimal one,
     and a flipped unstable answer gives way to the stable doubled orbit (module
     docstring), so it may differ. A walk that fails during the warm-up gives a
     Cycle with ``failure`` set and converged False.
     """
     sys = build_system(model, p)
-    if z0 is None:
-        zs, r = warmup(sys, p, opts=opts)
-        if r.failure is not None or not zs:
-            return Cycle(model, False, period or 1, failure=r.failure,
-                         notes=["the walk from the default start failed before the "
-                                "warm-up ended"])
-        z0 = zs[-1]
-        if z0 is None:
-            return Cycle(model, False, period or 1, failure=Failure(
-                "flight", r.touchdowns[-1].t, len(r.steps), (),
-                "the gait from the default start lands from a flight phase, off the "
-                "touchdown section (which holds the rear foot); use method 'simulate'"))
     tried = [period] if period else list(PERIODS)
-    c, notes = periodic_orbit(ReturnMap(sys, p, opts), z0, tried)
+    pmap = ReturnMap(sys, p, opts)
+    if z0 is not None:
+        c, notes = periodic_orbit(pmap, z0, tried)
+    else:
+        for steps in (WARMUP_STEPS, LONG_WARMUP_STEPS):
+            first = _warm_start(sys, p, steps, period, opts)
+            if isinstance(first, Cycle):       # the walk itself failed: say why
+                return first
+            c, notes = periodic_orbit(pmap, first, tried)
+            if c.converged:
+                if steps != WARMUP_STEPS:
+                    c.notes.insert(0, f"Newton started from the state after {steps} steps "
+                                   f"(not from the one after {WARMUP_STEPS})")
+                break
     if c.converged:
         c.q, c.qd = section_state(model, p, c.z)
         return c

@@ -326,6 +326,10 @@ def test_validate_passes_with_its_rows(validate_quick):
     assert len(rows) == 6
     assert all(ln.rstrip().endswith("pass") for ln in rows), text
     assert {ln.split()[2] for ln in rows} == {"0.100"}
+    # README: 1 % at Table I (b = 0.25), 2 % elsewhere; docs/vcrw3.md: 3 % for VCRW3
+    assert {(ln.split()[1], ln.split()[-2]) for ln in rows} == {
+        ("0.25", "1%"), ("0.16", "2%"), ("0.30", "2%")}
+    assert "tolerance 3%" in text
     assert f"mu = {VALIDATION_MU:g}" in lines[0]
     assert "6/6 rows pass" in text
     assert text.count(": pass") == 2 and "paper_sr (" in text and "paper_sr_d5_half (" in text

@@ -8,8 +8,9 @@
    with mu >= 2 every draw walks on a stable cycle (both engines); within a factor of
    about 2 a draw may fail only where the physics says so: ``stopped``/``rolled_back``
    below the band's lower edge (a steeper slope does not stop), ``slip`` where the
-   no-slip gait needs more friction than mu (or where the no-slip lift-off has no
-   consistent continuation, the documented dip limit).
+   no-slip walk needs more friction than mu (or where the no-slip lift-off has no
+   consistent continuation, the documented dip limit), ``flight`` where a plain walk
+   leaves the floor.
 2. The exact reference conserves energy as the model says: over every step,
    Delta(kinetic + gravity + spring) = - (damper dissipation) - (impact losses),
    with the damper power sum c (dl/dt)^2 integrated from the recorded samples and
@@ -168,14 +169,24 @@ def _stop_is_below_the_band(model, p) -> bool:
 
 
 def _slip_needs_more_friction(model, p, failure) -> bool:
+    """The walk without slipping (mu = AMPLE_MU) needs a ratio above mu: in its steady
+    gait, or in the steps from the default start (the slip may be the start's)."""
     if "sank" in failure.detail:     # the no-slip lift-off's documented dip limit
         return True
     ample = p.with_values(mu=AMPLE_MU)
     g = ref.gait(model, ample, "cycle")
-    if g.failure is None:
-        return max(s.peak_friction_ratio for s in g.steps) > p.mu
-    run = ref.simulate(model, ample, failure.t + 1.0)   # the start's transient
+    if g.failure is None and max(s.peak_friction_ratio for s in g.steps) > p.mu:
+        return True
+    run = ref.simulate(model, ample, 10.0)
     return any(s.peak_friction_ratio > p.mu for s in run.steps)
+
+
+def _flight_is_flown(model, p) -> bool:
+    """A plain walk from the default start leaves the floor: a step flagged
+    ``flight``, or a walk that ends in one."""
+    run = ref.simulate(model, p, 10.0)
+    return (any("flight" in s.flags for s in run.steps)
+            or (run.failure is not None and run.failure.reason == "flight"))
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
@@ -189,9 +200,11 @@ def test_reference_near_table_i_fails_only_where_the_physics_says_so(model, valu
         f = res.failure
         if f is None:
             return
-        assert f.reason in ("stopped", "rolled_back", "slip"), (f, values)
+        assert f.reason in ("stopped", "rolled_back", "slip", "flight"), (f, values)
         if f.reason == "slip":
             assert _slip_needs_more_friction(model, p, f), (f, values)
+        elif f.reason == "flight":
+            assert _flight_is_flown(model, p), (f, values)
         else:
             assert _stop_is_below_the_band(model, p), (f, values)
 
