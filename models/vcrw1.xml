@@ -9,12 +9,21 @@
      local (0, 0, -L) of a body whose local z axis runs along the limb. Each frame is one
      body on planar root joints (slide x, slide z, hinge y). Limb 3 (limb 4) is a child body
      turned by -90 degrees about y, welded to frame 1 (frame 2): theta3 = theta1 - pi/2 and
-     theta4 = theta2 - pi/2 for all time. -->
+     theta4 = theta2 - pi/2 for all time.
+
+     Standing alone: qpos0 is the nominal shape standing on foot 1A (both centres at height
+     L, limb 2 turned by -45 degrees) and each joint's ref is that pose, so the root joints
+     read the paper's x, z, theta. The keyframe "start" is the default start, velocities
+     included: `python -m mujoco.viewer --mjcf=models/vcrw1.xml`, then load key 0 (or
+     mj_resetDataKeyframe) and run; it walks down the slope. -->
 <mujoco model="vcrw1">
   <include file="scene.xml"/>
 
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.001" gravity="0.979 0 -9.761" cone="elliptic" integrator="RK4"/>
+  <!-- Slope phi = 0.1 rad: gravity (g sin phi, 0, -g cos phi), g = 9.81 m/s^2.
+       Contact and solver settings: the default, vcrw_mj.engine.contact.DEFAULT. -->
+  <option timestep="0.001" gravity="0.979365817305 0 -9.760990861377" cone="elliptic"
+          integrator="RK4" iterations="100" tolerance="1e-10"/>
 
   <default>
     <default class="walker">
@@ -24,10 +33,11 @@
         <geom type="capsule" size="0.008" fromto="0 0 -0.3 0 0 0.3"
               contype="0" conaffinity="0" group="1" mass="0"/>
       </default>
-      <!-- A foot: the only geom that collides, and only with the floor. -->
+      <!-- A foot: the only geom that collides, and only with the floor. Its priority
+           makes its friction and solver values the contact's, whatever the floor's. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->
@@ -50,9 +60,9 @@
 
   <worldbody>
     <!-- Frame 1 = limbs 1 and 3. Limb 1: mass m = 1 kg, inertia m a^2 = 0.0225 kg m^2. -->
-    <body name="limb1" childclass="walker">
+    <body name="limb1" childclass="walker" pos="0 0 0.3">
       <joint name="x1" type="slide" axis="1 0 0"/>
-      <joint name="z1" type="slide" axis="0 0 1"/>
+      <joint name="z1" type="slide" axis="0 0 1" ref="0.3"/>
       <joint name="th1" type="hinge" axis="0 1 0"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar1" class="limb" rgba="0.15 0.35 0.75 1"/>
@@ -78,11 +88,13 @@
       </body>
     </body>
 
-    <!-- Frame 2 = limbs 2 and 4, not joined to frame 1: only the springs couple them. -->
-    <body name="limb2" childclass="walker">
-      <joint name="x2" type="slide" axis="1 0 0"/>
-      <joint name="z2" type="slide" axis="0 0 1"/>
-      <joint name="th2" type="hinge" axis="0 1 0"/>
+    <!-- Frame 2 = limbs 2 and 4, not joined to frame 1: only the springs couple them.
+         Limb 2 is turned by -45 degrees (theta2 = theta1 - pi/4), so its slides, world x
+         and world z, read (1 0 -1) and (1 0 1) in its own frame. -->
+    <body name="limb2" childclass="walker" pos="0 0 0.3" euler="0 -45 0">
+      <joint name="x2" type="slide" axis="1 0 -1"/>
+      <joint name="z2" type="slide" axis="1 0 1" ref="0.3"/>
+      <joint name="th2" type="hinge" axis="0 1 0" ref="-45"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar2" class="limb" rgba="0.80 0.30 0.15 1"/>
       <geom name="foot_2A" class="foot" pos="0 0 -0.3"/>
@@ -119,6 +131,14 @@
     <spatial name="spring_3B-4B" class="spring"><site site="att_3B"/><site site="att_4B"/></spatial>
     <spatial name="spring_4B-1A" class="spring"><site site="att_4B"/><site site="att_1A"/></spatial>
   </tendon>
+
+  <!-- The default start (docs/model.md): the nominal shape on foot 1A at x = 0 with
+       theta1 = 0, the whole wheel turning rigidly about that foot at omega0 = 1.5 rad/s
+       (clockwise: down the slope). qpos and qvel in joint order. -->
+  <keyframe>
+    <key name="start" qpos="0 0.3 0  0 0.3 -0.785398163397"
+         qvel="0.45 0 1.5  0.45 0 1.5"/>
+  </keyframe>
 
   <!-- Floor force on each foot (found flag, then the net force in world coordinates),
        each tip's position, and the length and rate of each spring. -->

@@ -5,6 +5,8 @@
      limb 3 (limb 4) is a child body of limb 1 (limb 2) on a hinge at the frame centre,
      not welded to it. The child body is turned by -90 degrees about y, so the hinge reads
      theta3 - theta1 + pi/2 (theta4 - theta2 + pi/2), zero in the nominal shape.
+     Like vcrw1.xml it stands alone: qpos0 is the nominal shape on the floor and the
+     keyframe "start" is the default start on the slope phi = 0.1 rad.
 
      Values are Table I of Asano et al. (IROS 2022) as read in docs/model.md; every one
      of them is overwritten from Params by vcrw_mj.engine.model.build. -->
@@ -12,7 +14,10 @@
   <include file="scene.xml"/>
 
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.001" gravity="0.979 0 -9.761" cone="elliptic" integrator="RK4"/>
+  <!-- Slope phi = 0.1 rad: gravity (g sin phi, 0, -g cos phi), g = 9.81 m/s^2.
+       Contact and solver settings: the default, vcrw_mj.engine.contact.DEFAULT. -->
+  <option timestep="0.001" gravity="0.979365817305 0 -9.760990861377" cone="elliptic"
+          integrator="RK4" iterations="100" tolerance="1e-10"/>
 
   <default>
     <default class="walker">
@@ -22,10 +27,11 @@
         <geom type="capsule" size="0.008" fromto="0 0 -0.3 0 0 0.3"
               contype="0" conaffinity="0" group="1" mass="0"/>
       </default>
-      <!-- A foot: the only geom that collides, and only with the floor. -->
+      <!-- A foot: the only geom that collides, and only with the floor. Its priority
+           makes its friction and solver values the contact's, whatever the floor's. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->
@@ -48,9 +54,9 @@
 
   <worldbody>
     <!-- Frame 1 = limbs 1 and 3. Limb 1: mass m = 1 kg, inertia m a^2 = 0.0225 kg m^2. -->
-    <body name="limb1" childclass="walker">
+    <body name="limb1" childclass="walker" pos="0 0 0.3">
       <joint name="x1" type="slide" axis="1 0 0"/>
-      <joint name="z1" type="slide" axis="0 0 1"/>
+      <joint name="z1" type="slide" axis="0 0 1" ref="0.3"/>
       <joint name="th1" type="hinge" axis="0 1 0"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar1" class="limb" rgba="0.15 0.35 0.75 1"/>
@@ -77,11 +83,13 @@
       </body>
     </body>
 
-    <!-- Frame 2 = limbs 2 and 4, not joined to frame 1: only the springs couple them. -->
-    <body name="limb2" childclass="walker">
-      <joint name="x2" type="slide" axis="1 0 0"/>
-      <joint name="z2" type="slide" axis="0 0 1"/>
-      <joint name="th2" type="hinge" axis="0 1 0"/>
+    <!-- Frame 2 = limbs 2 and 4, not joined to frame 1: only the springs couple them.
+         Limb 2 is turned by -45 degrees (theta2 = theta1 - pi/4), so its slides, world x
+         and world z, read (1 0 -1) and (1 0 1) in its own frame. -->
+    <body name="limb2" childclass="walker" pos="0 0 0.3" euler="0 -45 0">
+      <joint name="x2" type="slide" axis="1 0 -1"/>
+      <joint name="z2" type="slide" axis="1 0 1" ref="0.3"/>
+      <joint name="th2" type="hinge" axis="0 1 0" ref="-45"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar2" class="limb" rgba="0.80 0.30 0.15 1"/>
       <geom name="foot_2A" class="foot" pos="0 0 -0.3"/>
@@ -119,6 +127,14 @@
     <spatial name="spring_3B-4B" class="spring"><site site="att_3B"/><site site="att_4B"/></spatial>
     <spatial name="spring_4B-1A" class="spring"><site site="att_4B"/><site site="att_1A"/></spatial>
   </tendon>
+
+  <!-- The default start (docs/model.md): the nominal shape on foot 1A at x = 0 with
+       theta1 = 0, the whole wheel turning rigidly about that foot at omega0 = 1.5 rad/s
+       (clockwise: down the slope). qpos and qvel in joint order. -->
+  <keyframe>
+    <key name="start" qpos="0 0.3 0 0  0 0.3 -0.785398163397 0"
+         qvel="0.45 0 1.5 0  0.45 0 1.5 0"/>
+  </keyframe>
 
   <!-- Floor force on each foot (found flag, then the net force in world coordinates),
        each tip's position, and the length and rate of each spring. -->

@@ -11,15 +11,23 @@
 
      The motor "hip" has gear -1: the joint torque tau on th5 acts +tau on the torso and
      -tau on limb 1, so ctrl = u puts +u (clockwise) on limb 1 and -u on the upper body,
-     as in the paper. Its ctrl is set every step by vcrw_mj.engine.vcrw3 (input-output
-     linearisation); it has no range limit.
+     as in the paper. Its ctrl is the torque u [N m], limited to ctrlrange -10..10 N m:
+     three times the largest torque the paper's controller asks for on the default gait
+     (3.0 N m, 20 s from the start), so the law never saturates there, and the bound an
+     agent acting on the motor gets (vcrw_mj.gym). In plain MuJoCo the ctrl stays 0 (the
+     upper body falls and the walker stops) unless the controller is installed as
+     MuJoCo's control callback: vcrw_mj.engine.control.install(model), or `vcrw view vcrw3`.
 
      Every value is overwritten from Params by vcrw_mj.engine.model.build. -->
 <mujoco model="vcrw3">
   <include file="scene.xml"/>
 
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.001" gravity="0.979 0 -9.761" cone="elliptic" integrator="RK4"/>
+  <!-- Level ground (phi = 0): gravity (g sin phi, 0, -g cos phi), g = 9.81 m/s^2.
+       Contact and solver settings: VCRW3's, vcrw_mj.engine.contact.CLOSED_LOOP_DEFAULT
+       (implicitfast at 0.5 ms: the controller acts between the two halves of a step). -->
+  <option timestep="0.0005" gravity="0 0 -9.81" cone="elliptic" integrator="implicitfast"
+          iterations="100" tolerance="1e-10"/>
 
   <default>
     <default class="walker">
@@ -29,10 +37,11 @@
         <geom type="capsule" size="0.008" fromto="0 0 -0.3 0 0 0.3"
               contype="0" conaffinity="0" group="1" mass="0"/>
       </default>
-      <!-- A foot: the only geom that collides, and only with the floor. -->
+      <!-- A foot: the only geom that collides, and only with the floor. Its priority
+           makes its friction and solver values the contact's, whatever the floor's. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="2 0 0" solref="0.001 1" solimp="0.9 0.95 0.001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->
@@ -55,9 +64,9 @@
 
   <worldbody>
     <!-- Frame 1 = limbs 1 and 3. Limb 1: mass m = 1 kg, inertia m a^2 = 0.0225 kg m^2. -->
-    <body name="limb1" childclass="walker">
+    <body name="limb1" childclass="walker" pos="0 0 0.3">
       <joint name="x1" type="slide" axis="1 0 0"/>
-      <joint name="z1" type="slide" axis="0 0 1"/>
+      <joint name="z1" type="slide" axis="0 0 1" ref="0.3"/>
       <joint name="th1" type="hinge" axis="0 1 0"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar1" class="limb" rgba="0.15 0.35 0.75 1"/>
@@ -92,11 +101,13 @@
       </body>
     </body>
 
-    <!-- Frame 2 = limbs 2 and 4, not joined to frame 1: only the springs couple them. -->
-    <body name="limb2" childclass="walker">
-      <joint name="x2" type="slide" axis="1 0 0"/>
-      <joint name="z2" type="slide" axis="0 0 1"/>
-      <joint name="th2" type="hinge" axis="0 1 0"/>
+    <!-- Frame 2 = limbs 2 and 4, not joined to frame 1: only the springs couple them.
+         Limb 2 is turned by -45 degrees (theta2 = theta1 - pi/4), so its slides, world x
+         and world z, read (1 0 -1) and (1 0 1) in its own frame. -->
+    <body name="limb2" childclass="walker" pos="0 0 0.3" euler="0 -45 0">
+      <joint name="x2" type="slide" axis="1 0 -1"/>
+      <joint name="z2" type="slide" axis="1 0 1" ref="0.3"/>
+      <joint name="th2" type="hinge" axis="0 1 0" ref="-45"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar2" class="limb" rgba="0.80 0.30 0.15 1"/>
       <geom name="foot_2A" class="foot" pos="0 0 -0.3"/>
@@ -135,10 +146,18 @@
     <spatial name="spring_4B-1A" class="spring"><site site="att_4B"/><site site="att_1A"/></spatial>
   </tendon>
 
-  <!-- The hip motor between limb 1 and the upper body (gear -1: +u on limb 1). -->
+  <!-- The hip motor between limb 1 and the upper body (gear -1: +u on limb 1), u in N m. -->
   <actuator>
-    <motor name="hip" joint="th5" gear="-1" ctrllimited="false"/>
+    <motor name="hip" joint="th5" gear="-1" ctrlrange="-10 10"/>
   </actuator>
+
+  <!-- The default start (docs/model.md): the nominal shape on foot 1A at x = 0 with
+       theta1 = 0, the whole wheel turning rigidly about that foot at omega0 = 1.5 rad/s
+       (clockwise: forward). qpos and qvel in joint order. -->
+  <keyframe>
+    <key name="start" qpos="0 0.3 0 0 0  0 0.3 -0.785398163397 0"
+         qvel="0.45 0 1.5 0 0  0.45 0 1.5 0" ctrl="0"/>
+  </keyframe>
 
   <!-- Floor force on each foot (found flag, then the net force in world coordinates),
        each tip's position, and the length and rate of each spring. -->

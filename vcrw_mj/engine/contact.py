@@ -141,3 +141,10 @@ def from_assignments(assignments: list[str]) -> ContactSettings | None:
     """DEFAULT changed by the contact settings among ``--set`` values (None if none)."""
     mine = [parse_setting(a) for a in assignments if is_setting(a)]
     return DEFAULT.with_values(**dict(mine)) if mine else None
+
+
+def default_for(model: str) -> ContactSettings:
+    """The settings a walker runs with unless told otherwise, and that its MJCF file
+    carries: VCRW3's closed loop needs the split step (CLOSED_LOOP_DEFAULT), the passive
+    walkers DEFAULT."""
+    return CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT

@@ -8,10 +8,12 @@ q = [x1 z1 th1 ... x4 z4 th4] (+ x5 z5 th5 for VCRW3): renderers set qpos from l
 paper coordinates, so the two are exact inverses.
 
 Joint conventions (models/vcrw1.xml): frame roots are planar (slide x, slide z, hinge
-y); a hinge angle about +y is the paper's clockwise theta. Limbs 3 and 4 are child
-bodies turned by -pi/2, so in VCRW2 their hinge reads theta3 - theta1 + pi/2 (zero in
-the nominal shape). VCRW3's upper-body hinge, at frame 1's centre in an unturned
-child body, reads theta5 - theta1.
+y); a hinge angle about +y is the paper's clockwise theta. The frames' bodies stand in
+the nominal shape at qpos0 (centres at height L, limb 2 turned by -pi/4) and their
+joints' refs equal that pose, so the root joints read the paper's x, z and theta
+themselves. Limbs 3 and 4 are child bodies turned by -pi/2, so in VCRW2 their hinge
+reads theta3 - theta1 + pi/2 (zero in the nominal shape). VCRW3's upper-body hinge, at
+frame 1's centre in an unturned child body, reads theta5 - theta1.
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count, spoke_sign
+from reference_solver.geometry import (SPOKES, SPRING_NAMES, coordinate_count, default_start,
+                                        spoke_sign)
 from reference_solver.params import ParameterError, Params, check_model
 
 from . import names
@@ -100,6 +103,7 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
         b.mass = p.m
         b.inertia = [p.inertia] * 3   # only the y component acts in the plane
         b.ipos = [0.0, 0.0, 0.0]
+    _stand(s, p)
     for i, body in enumerate(names.LIMB_BODIES):
         s.geom(names.BAR_GEOMS[i]).fromto = [0, 0, -p.L, 0, 0, p.L]
     for k, spoke in enumerate(SPOKES):
@@ -121,11 +125,29 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
     _contact_values(floor, p, c)
     if model == "vcrw3":
         _upper_body(s, p)
+    _start_key(s, model, p)
     return raw
 
 
+def _stand(s: _Elements, p: Params) -> None:
+    """Place both frames so that qpos0 is the nominal shape standing on foot 1A (centres
+    at height L), with joint refs that keep qpos equal to the paper's x, z, theta."""
+    for body, (_, z, _) in zip(names.LIMB_BODIES, names.ROOT_JOINTS):
+        s.body(body).pos = [0.0, 0.0, p.L]
+        s.joint(z).ref = p.L
+
+
+def _start_key(s: _Elements, model: str, p: Params) -> None:
+    """Keyframe ``start``: the default start (default_start) for these parameters."""
+    q, qd = default_start(model, p)
+    key = s.key(names.START_KEY)
+    key.qpos = list(qpos_from_paper(model, q))
+    key.qvel = list(qvel_from_paper(model, qd))
+
+
 def _contact_values(geom, p: Params, c: ContactSettings) -> None:
-    """Same values on both sides of the contact, so MuJoCo's mixing rules do not matter."""
+    """Same values on both sides of the contact, so MuJoCo's mixing rules do not matter
+    (and the feet's priority, models/*.xml, makes the feet's the contact's anyway)."""
     geom.friction = [p.mu, 0, 0]
     geom.solref = list(c.solref)
     geom.solimp = list(c.solimp)

@@ -27,6 +27,8 @@ TORSO_HINGE = "th5"
 HIP_MOTOR = "hip"
 FLOOR = "floor"
 CAMERA = "track"
+#: The keyframe every walker file holds: the default start (docs/model.md).
+START_KEY = "start"
 BAR_GEOMS = tuple(f"bar{i}" for i in range(1, 5))
 TORSO_GEOM = "torso"
 
