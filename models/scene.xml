@@ -10,7 +10,7 @@
      solimp and friction below are the same numbers, for readers, and are not used. -->
 <mujoco>
   <visual>
-    <headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4" specular="0 0 0"/>
+    <headlight ambient="0.25 0.25 0.25" diffuse="0.25 0.25 0.25" specular="0 0 0"/>
     <rgba haze="0.78 0.85 0.93 1"/>
     <global offwidth="1280" offheight="720"/>
   </visual>
@@ -26,9 +26,9 @@
 
   <worldbody>
     <light name="sun" pos="0 -2 4" dir="0 0.45 -0.9" directional="true"
-           diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1" castshadow="true"/>
+           diffuse="0.45 0.45 0.45" specular="0.1 0.1 0.1" castshadow="true"/>
     <light name="fill" pos="0 2 3" dir="0 -0.5 -0.85" directional="true"
-           diffuse="0.25 0.25 0.25" specular="0 0 0" castshadow="false"/>
+           diffuse="0.15 0.15 0.15" specular="0 0 0" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.000005" material="floor"
           contype="1" conaffinity="0" condim="3" friction="2 0 0"
           solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"/>

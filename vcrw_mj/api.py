@@ -111,6 +111,32 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
     return engine_module(engine).simulate(model, p, float(duration), **opts)
 
 
+def view(target: str, engine: str = "mujoco", slope: float | None = None,
+         preset: str | None = None, *, contact: "ContactSettings | Mapping | None" = None,
+         duration: float | None = None, **values: float) -> None:
+    """MuJoCo's interactive viewer on a walker (``target`` a model name; VCRW3 under
+    the paper's controller) or replaying a log of either engine (``target`` a .mcap
+    file), at real time; space pauses. ``duration`` [s] closes it after that much
+    simulated time; without it, it stays open until closed."""
+    from .outputs import viewer
+    if duration is not None:
+        check_duration(duration)
+    if str(target).lower().endswith(".mcap"):
+        if slope is not None or preset is not None or contact or values:
+            raise InputError("a log replays as it was recorded: --slope, --preset and "
+                             "--set apply only to a model")
+        return viewer.view_log(target, duration)
+    if engine != "mujoco":
+        raise InputError(f"the viewer runs MuJoCo, not engine {engine!r}; to watch the "
+                         "reference engine, log a run (vcrw simulate ... --log FILE.mcap) "
+                         "and view the log")
+    p = params(target, preset, slope, **values)
+    if isinstance(contact, Mapping):       # changes to the settings the walker runs with
+        from .engine.contact import default_for
+        contact = default_for(target).with_values(**contact)
+    return viewer.view_walker(target, p, contact, duration)
+
+
 def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | None = None,
           slope: ValueList | None = None,
           grid: "Mapping[str, ValueList] | Sequence[tuple[str, ValueList]]" = (),

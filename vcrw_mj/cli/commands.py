@@ -134,6 +134,14 @@ def cmd_render(args) -> int:
     return EXIT_OK
 
 
+def cmd_view(args) -> int:
+    values, contact = split_set(args)
+    slope = values.pop("slope", args.slope)
+    api.view(args.target, engine=args.engine, slope=slope, preset=args.preset,
+             contact=contact or None, duration=args.duration, **values)
+    return EXIT_OK
+
+
 def cmd_figures(args) -> int:
     from vcrw_mj.outputs.paths import ensure_dir
     from vcrw_mj.studies.figures import all_figures
@@ -159,4 +167,4 @@ def cmd_demo(args) -> int:
 
 COMMANDS = {"gait": cmd_gait, "simulate": cmd_simulate, "sweep": cmd_sweep,
             "render": cmd_render, "figures": cmd_figures, "validate": cmd_validate,
-            "demo": cmd_demo}
+            "demo": cmd_demo, "view": cmd_view}

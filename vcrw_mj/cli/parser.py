@@ -78,6 +78,24 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("log", metavar="FILE.mcap")
     r.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
 
+    v = sub.add_parser("view", help="MuJoCo's interactive viewer on a walker or a log",
+                       description="MuJoCo's viewer at real time: a walker from its "
+                                   "default start (VCRW3 under the paper's controller), or "
+                                   "a log of either engine replayed. Space pauses, "
+                                   "backspace starts over. Needs a display (or Xvfb).")
+    v.add_argument("target", metavar="MODEL|FILE.mcap",
+                   help=f"a model ({', '.join(MODELS)}) or a log to replay")
+    v.add_argument("--engine", choices=("mujoco",), default="mujoco",
+                   help="the viewer runs MuJoCo (to watch the reference, view its log)")
+    v.add_argument("--slope", type=float, default=None, help="floor angle phi [rad]")
+    v.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="set a parameter of docs/model.md, or a MuJoCo contact setting "
+                        "(repeatable)")
+    v.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
+    v.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                   help="close the viewer after this much simulated (or replayed) time; "
+                        "default: stay open until the window is closed")
+
     f = sub.add_parser("figures", help="the paper's figures from fresh runs")
     f.add_argument("--out", required=True, metavar="DIR")
 

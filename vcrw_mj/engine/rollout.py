@@ -121,7 +121,7 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
             init = np.stack([state[r] for r in active])
             out_state, out_sens = roller.rollout([models[r] for r in active], datas, init,
                                                   nstep=nstep)
-            raised = _take_warnings(datas)
+            raised = take_warnings(datas)
             still = []
             for j, r in enumerate(active):
                 pre = np.vstack([init[j][None], out_state[j, :-1]])  # state each sensor saw
@@ -136,7 +136,7 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
     return state
 
 
-def _take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
+def take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
     """Names of the MuJoCo warnings counted in ``datas`` since the last call (reset)."""
     names = []
     for d in datas:

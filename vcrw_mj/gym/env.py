@@ -1,0 +1,220 @@
+"""``vcrw/VCRW3-v0``: VCRW3 in MuJoCo as a Gymnasium environment (docs/gym.md).
+
+The agent sets the upper-body torque u; the walker, its contacts and its failures are
+the engine's: the model is vcrw_mj.engine.model.build of the parameters, stepped with
+the closed-loop contact settings (contact.default_for("vcrw3")), and every sample goes
+through the engine's event tracker (vcrw_mj.engine.events.Tracker), which reports steps
+and ends the episode on any failure it knows (stopped, rolled back, flight, slip,
+wrong tip, spring collapse, Zeno, numerical, timeout). One environment step holds the
+torque for ``frame_skip`` MuJoCo steps.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from reference_solver.params import make_params
+from vcrw_mj.engine import model as vm
+from vcrw_mj.engine.contact import default_for
+from vcrw_mj.engine.events import Tracker
+from vcrw_mj.engine.names import START_KEY, Layout
+from vcrw_mj.engine.rollout import Block, take_warnings
+
+MODEL = "vcrw3"
+#: MuJoCo steps per environment step: 10 x 0.5 ms, a 200 Hz control rate (the
+#: paper's law walks from 1 to 20 MuJoCo steps per update, docs/gym.md).
+FRAME_SKIP = 10
+#: Episode length before truncation [s].
+DURATION_S = 20.0
+
+#: The observation, in order: coordinates and rates in the slope frame (x along the
+#: slope, z normal to it), angles clockwise from the floor normal, wrapped to [-pi, pi).
+#: x1 is left out (the floor is the same everywhere): info["x"] gives the position.
+OBSERVATION = ("z1", "theta1", "x2-x1", "z2", "theta2", "theta3", "theta4", "theta5",
+               "x1'", "z1'", "theta1'", "x2'", "z2'", "theta2'", "theta3'", "theta4'",
+               "theta5'")
+#: Bounds of each observation [m, rad, m/s, rad/s]; values beyond them are clipped.
+POSITION_BOUND_M = 2.0
+SPEED_BOUND_M_S = 20.0
+RATE_BOUND_RAD_S = 200.0
+_BOUND = np.array([POSITION_BOUND_M, math.pi, POSITION_BOUND_M, POSITION_BOUND_M]
+                  + [math.pi] * 4
+                  + [SPEED_BOUND_M_S, SPEED_BOUND_M_S, RATE_BOUND_RAD_S,
+                     SPEED_BOUND_M_S, SPEED_BOUND_M_S] + [RATE_BOUND_RAD_S] * 4)
+#: Paper coordinates (index into q or qd) behind each observation; angles are wrapped.
+_ANGLES = (1, 4, 5, 6, 7)
+
+
+def wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles to [-pi, pi)."""
+    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
+
+
+def observe(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """The observation (OBSERVATION) from paper coordinates q, qd (15 each), unclipped."""
+    pos = np.array([q[1], q[2], q[3] - q[0], q[4], q[5], q[8], q[11], q[14]])
+    pos[list(_ANGLES)] = wrap(pos[list(_ANGLES)])
+    return np.concatenate([pos, qd[[0, 1, 2, 3, 4, 5, 8, 11, 14]]])
+
+
+def paper_state(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Paper coordinates (x1 = 0) from an observation: observe's inverse up to x1 and the
+    upper body's centre, which the joints imply (qpos_from_paper does not read them)."""
+    z1, th1, dx, z2, th2, th3, th4, th5 = obs[:8]
+    q = np.array([0.0, z1, th1, dx, z2, th2, 0.0, z1, th3, dx, z2, th4, 0.0, 0.0, th5])
+    v = obs[8:]
+    qd = np.array([v[0], v[1], v[2], v[3], v[4], v[5], v[0], v[1], v[6], v[3], v[4], v[7],
+                   0.0, 0.0, v[8]])
+    return q, qd
+
+
+class VCRW3Env(gymnasium.Env):
+    """VCRW3 walking under an agent's upper-body torque (docs/gym.md has the table).
+
+    action: u / u_max in [-1, 1], u_max the motor's ctrlrange (models/vcrw3.xml).
+    reward: forward progress of the centre of mass minus energy_weight * E / (M g) per
+    step, E = integral of |u (theta1' - theta5')| (the motor's work, as in SR), so an
+    episode's return is its distance times (1 - energy_weight * SR).
+    Parameters: preset, slope and any of docs/model.md's names (make_params).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"]}
+
+    def __init__(self, render_mode: str | None = None, *, preset: str | None = None,
+                 slope: float | None = None, frame_skip: int = FRAME_SKIP,
+                 duration: float = DURATION_S, energy_weight: float = 1.0,
+                 reset_noise_scale: float = 0.0, width: int = 640, height: int = 480,
+                 **params: float):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
+        if not (int(frame_skip) == frame_skip and frame_skip >= 1):
+            raise ValueError(f"frame_skip must be a positive integer, got {frame_skip!r}")
+        if not duration > 0:
+            raise ValueError(f"duration must be positive, got {duration!r}")
+        self.params = make_params(MODEL, preset, slope, **params)
+        self.contact = default_for(MODEL)
+        self.model = vm.build(MODEL, self.params, self.contact)
+        self.data = mujoco.MjData(self.model)
+        self.layout = Layout.of(MODEL, self.model)
+        self.frame_skip, self.duration = int(frame_skip), float(duration)
+        self.energy_weight, self.reset_noise_scale = float(energy_weight), float(reset_noise_scale)
+        self.dt = self.model.opt.timestep * self.frame_skip
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
+        self.render_mode, self.width, self.height = render_mode, int(width), int(height)
+        self.u_max = float(self.model.actuator_ctrlrange[self.layout.motor][1])
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = spaces.Box(-_BOUND, _BOUND, dtype=np.float64)
+        self._weight = self.params.total_mass(MODEL) * self.params.g     # M g [N]
+        self._hinge = self.layout.qvel["th5"]       # its rate is theta5' - theta1'
+        self._key = self.model.key(START_KEY).id
+        m = self.model
+        self._buf_state = np.empty((self.frame_skip, 1 + m.nq + m.nv))
+        self._buf_sens = np.empty((self.frame_skip, m.nsensordata))
+        self._renderer = None
+        self._viewer = None
+        self._wall = None
+        self.tracker: Tracker | None = None
+
+    # -- Gymnasium API ------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, self._key)
+        if self.reset_noise_scale > 0:
+            d.qvel[:] += self.np_random.uniform(-self.reset_noise_scale,
+                                                self.reset_noise_scale, m.nv)
+        mujoco.mj_forward(m, d)
+        take_warnings([d])
+        self.tracker = Tracker(self.params)
+        self._events_seen = self._steps_seen = 0
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), self._info(0.0, 0.0)
+
+    def step(self, action):
+        if self.tracker is None:
+            raise RuntimeError("call reset() before step()")
+        m, d = self.model, self.data
+        u = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0)) * self.u_max
+        x_before = self._com_x()
+        d.ctrl[self.layout.motor] = u
+        work = 0.0
+        state, sens = self._buf_state, self._buf_sens
+        nq = m.nq
+        for k in range(self.frame_skip):
+            state[k, 0] = d.time
+            state[k, 1:1 + nq] = d.qpos
+            state[k, 1 + nq:] = d.qvel
+            work += abs(u * d.qvel[self._hinge])
+            mujoco.mj_step(m, d)
+            sens[k] = d.sensordata           # computed at the state before the step
+        energy = work * m.opt.timestep
+        block = Block(MODEL, self.layout, self.params.d5, nq, m.nv, state.copy(), sens.copy())
+        block.warnings = take_warnings([d])
+        terminated = self.tracker.feed(block)
+        progress = self._com_x() - x_before
+        reward = progress - self.energy_weight * energy / self._weight
+        truncated = not terminated and d.time >= self.duration - 0.5 * m.opt.timestep
+        if self.render_mode == "human":
+            self.render()
+        return (self._observation(), float(reward), bool(terminated), bool(truncated),
+                self._info(u, energy))
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._rgb()
+        if self.render_mode == "human":
+            self._show()
+        return None
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    # -- internals ----------------------------------------------------------------------
+    def _com_x(self) -> float:
+        return float(self.data.subtree_com[0][0])
+
+    def _observation(self) -> np.ndarray:
+        q, qd = vm.paper_from_state(MODEL, self.model, self.data)
+        return np.clip(observe(q, qd), -_BOUND, _BOUND)
+
+    def _info(self, u: float, energy: float) -> dict:
+        tr = self.tracker
+        events, steps = tr.events[self._events_seen:], tr.steps[self._steps_seen:]
+        self._events_seen, self._steps_seen = len(tr.events), len(tr.steps)
+        return {"x": self._com_x(), "t": float(self.data.time), "u": u, "energy": energy,
+                "events": list(events), "steps": list(steps), "step_count": len(tr.steps),
+                "failure": tr.failure}
+
+    def _rgb(self) -> np.ndarray:
+        from vcrw_mj.outputs.video import Renderer
+        if self._renderer is None:     # its floor reaches as far as 2 m/s (4 x the gait's) goes
+            self._renderer = Renderer(MODEL, self.params, self.width, self.height,
+                                      floor_x=(-1.0, 2.0 * self.duration))
+        d = self.data
+        frame = self._renderer.frame(d.qpos, (self._com_x(), self.params.L))
+        return np.flipud(frame).copy()     # OpenGL reads the bottom row first
+
+    def _show(self) -> None:
+        import mujoco.viewer
+        if self._viewer is None:
+            from vcrw_mj.outputs.viewer import track_camera
+            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            track_camera(self._viewer, self.model)
+        if self._wall is None or self.data.time == 0.0:   # a new episode: re-anchor the clock
+            self._wall = time.perf_counter() - self.data.time
+        self._viewer.sync()
+        ahead = self.data.time - (time.perf_counter() - self._wall)
+        if ahead > 0:                           # real time
+            time.sleep(ahead)
