@@ -17,7 +17,7 @@ PACKAGES = ("vcrw_mj", "reference_solver")
 
 #: Rooms from the bottom up; a module may import its own room and the rooms below.
 ROOMS = [("reference_solver",), ("vcrw_mj.version",), ("vcrw_mj.engine",),
-         ("vcrw_mj.registry",), ("vcrw_mj.outputs",), ("vcrw_mj.studies",),
+         ("vcrw_mj.registry",), ("vcrw_mj.outputs",), ("vcrw_mj.gym",), ("vcrw_mj.studies",),
          ("vcrw_mj.api", "vcrw_mj"), ("vcrw_mj.cli", "vcrw_mj.__main__")]
 HEAVY = ("mujoco", "matplotlib", "dask", "distributed", "foxglove", "mcap", "pyarrow",
          "imageio_ffmpeg", "tqdm")

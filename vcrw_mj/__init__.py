@@ -13,12 +13,18 @@ Importing the package is cheap: MuJoCo, numba, Dask, matplotlib and Foxglove loa
 only when a call needs them. Rooms: ``engine`` (MuJoCo), ``outputs`` (logs, videos),
 ``studies`` (sweeps, validation, figures, demo), ``cli`` (the ``vcrw`` command).
 """
+import sys
+
 from reference_solver.errors import InputError, ParameterError
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, GaitResult, Run, Step, Trajectory
 
 from .api import gait, params, simulate, sweep, validate, view
 from .version import __version__
+
+if "gymnasium" in sys.modules:    # registers vcrw/VCRW3-v0 without importing Gymnasium
+    from .gym.registration import register_envs
+    register_envs()
 
 __all__ = ["Event", "Failure", "GaitResult", "InputError", "ParameterError", "Params",
            "Run", "Step", "Trajectory", "__version__", "gait", "params", "simulate",

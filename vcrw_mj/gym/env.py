@@ -26,9 +26,10 @@ from vcrw_mj.engine.names import START_KEY, Layout
 from vcrw_mj.engine.rollout import Block, take_warnings
 
 MODEL = "vcrw3"
-#: MuJoCo steps per environment step: 10 x 0.5 ms, a 200 Hz control rate (the
-#: paper's law walks from 1 to 20 MuJoCo steps per update, docs/gym.md).
-FRAME_SKIP = 10
+#: MuJoCo steps per environment step: 40 x 0.5 ms, a 50 Hz control rate, as in
+#: dm_control's walkers; the paper's law walks at every rate from 1 to 40 steps per
+#: update (docs/gym.md gives the gaits and the cost of each).
+FRAME_SKIP = 40
 #: Episode length before truncation [s].
 DURATION_S = 20.0
 
@@ -46,8 +47,13 @@ _BOUND = np.array([POSITION_BOUND_M, math.pi, POSITION_BOUND_M, POSITION_BOUND_M
                   + [math.pi] * 4
                   + [SPEED_BOUND_M_S, SPEED_BOUND_M_S, RATE_BOUND_RAD_S,
                      SPEED_BOUND_M_S, SPEED_BOUND_M_S] + [RATE_BOUND_RAD_S] * 4)
-#: Paper coordinates (index into q or qd) behind each observation; angles are wrapped.
+#: Where the angles are in the observation (wrapped to [-pi, pi)).
 _ANGLES = (1, 4, 5, 6, 7)
+_ANGLES_AT = list(_ANGLES)
+
+
+#: The state recorded before each MuJoCo step: time, qpos, qvel (rollout.Block's layout).
+_STATE = mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
 
 
 def wrap(angle: np.ndarray) -> np.ndarray:
@@ -55,11 +61,40 @@ def wrap(angle: np.ndarray) -> np.ndarray:
     return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
 
 
-def observe(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+def observe(q: np.ndarray, qd: np.ndarray, wrapped: bool = True) -> np.ndarray:
     """The observation (OBSERVATION) from paper coordinates q, qd (15 each), unclipped."""
     pos = np.array([q[1], q[2], q[3] - q[0], q[4], q[5], q[8], q[11], q[14]])
-    pos[list(_ANGLES)] = wrap(pos[list(_ANGLES)])
+    if wrapped:
+        pos[_ANGLES_AT] = wrap(pos[_ANGLES_AT])
     return np.concatenate([pos, qd[[0, 1, 2, 3, 4, 5, 8, 11, 14]]])
+
+
+def affine(f, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(A, c) with f(x) = A x + c for an affine f of n numbers, read off f itself."""
+    c = np.asarray(f(np.zeros(n)), dtype=float)
+    return np.column_stack([f(e) - c for e in np.eye(n)]), c
+
+
+def observation_map(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(A, c): the unwrapped observation is A [qpos; qvel] + c. The engine's mapping
+    (paper_from_qpos/qvel) is affine in the joints for every coordinate observed, so
+    the map is read off it once and a step costs one product."""
+    nq = m.nq
+
+    def f(x):
+        qpos, qvel = x[:nq], x[nq:]
+        return observe(vm.paper_from_qpos(MODEL, qpos), vm.paper_from_qvel(MODEL, qpos, qvel),
+                       wrapped=False)
+    return affine(f, nq + m.nv)
+
+
+def state_map(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(B, c): [qpos; qvel] = B obs + c with x1 = 0 (observe's inverse, paper_state then
+    the engine's qpos_from_paper / qvel_from_paper)."""
+    def f(obs):
+        q, qd = paper_state(obs)
+        return np.concatenate([vm.qpos_from_paper(MODEL, q), vm.qvel_from_paper(MODEL, qd)])
+    return affine(f, len(OBSERVATION))
 
 
 def paper_state(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -113,6 +148,7 @@ class VCRW3Env(gymnasium.Env):
         self._weight = self.params.total_mass(MODEL) * self.params.g     # M g [N]
         self._hinge = self.layout.qvel["th5"]       # its rate is theta5' - theta1'
         self._key = self.model.key(START_KEY).id
+        self._obs_map, self._obs_offset = observation_map(self.model)
         m = self.model
         self._buf_state = np.empty((self.frame_skip, 1 + m.nq + m.nv))
         self._buf_sens = np.empty((self.frame_skip, m.nsensordata))
@@ -144,18 +180,14 @@ class VCRW3Env(gymnasium.Env):
         u = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0)) * self.u_max
         x_before = self._com_x()
         d.ctrl[self.layout.motor] = u
-        work = 0.0
         state, sens = self._buf_state, self._buf_sens
-        nq = m.nq
         for k in range(self.frame_skip):
-            state[k, 0] = d.time
-            state[k, 1:1 + nq] = d.qpos
-            state[k, 1 + nq:] = d.qvel
-            work += abs(u * d.qvel[self._hinge])
+            mujoco.mj_getState(m, d, state[k], _STATE)
             mujoco.mj_step(m, d)
             sens[k] = d.sensordata           # computed at the state before the step
-        energy = work * m.opt.timestep
-        block = Block(MODEL, self.layout, self.params.d5, nq, m.nv, state.copy(), sens.copy())
+        # the motor's work, rectangle rule on the timestep grid as in vcrw3._with_energy
+        energy = float(np.abs(u * state[:, 1 + m.nq + self._hinge]).sum()) * m.opt.timestep
+        block = Block(MODEL, self.layout, self.params.d5, m.nq, m.nv, state.copy(), sens.copy())
         block.warnings = take_warnings([d])
         terminated = self.tracker.feed(block)
         progress = self._com_x() - x_before
@@ -186,8 +218,10 @@ class VCRW3Env(gymnasium.Env):
         return float(self.data.subtree_com[0][0])
 
     def _observation(self) -> np.ndarray:
-        q, qd = vm.paper_from_state(MODEL, self.model, self.data)
-        return np.clip(observe(q, qd), -_BOUND, _BOUND)
+        d = self.data
+        obs = self._obs_map @ np.concatenate([d.qpos, d.qvel]) + self._obs_offset
+        obs[_ANGLES_AT] = wrap(obs[_ANGLES_AT])
+        return np.clip(obs, -_BOUND, _BOUND, out=obs)
 
     def _info(self, u: float, energy: float) -> dict:
         tr = self.tracker

@@ -1,7 +1,7 @@
 """The paper's controller as a policy of ``vcrw/VCRW3-v0``: observation in, action out.
 
 ``PaperPolicy`` rebuilds the walker's state from the observation (x1 = 0: the floor is
-the same everywhere) in its own MjData of the environment's model, and asks the
+the same everywhere; env.state_map) in its own MjData of the environment's model, and asks the
 engine's controller (vcrw_mj.engine.control.PaperControl, the paper's input-output
 linearisation) for the torque, returned as the action u / u_max. Between calls the
 environment holds that torque for its frame_skip MuJoCo steps.
@@ -11,10 +11,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from vcrw_mj.engine import model as vm
 from vcrw_mj.engine.control import PaperControl
 
-from .env import MODEL, paper_state
+from .env import state_map
 
 
 class PaperPolicy:
@@ -25,6 +24,7 @@ class PaperPolicy:
         self.model, self.dt, self.u_max = e.model, e.dt, e.u_max
         self.data = mujoco.MjData(self.model)
         self.control = PaperControl(self.model, e.params)
+        self._map, self._offset = state_map(self.model)
         self.reset()
 
     def reset(self) -> None:
@@ -33,9 +33,8 @@ class PaperPolicy:
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         m, d = self.model, self.data
-        q, qd = paper_state(np.asarray(observation, dtype=float))
-        d.qpos[:] = vm.qpos_from_paper(MODEL, q)
-        d.qvel[:] = vm.qvel_from_paper(MODEL, qd)
+        x = self._map @ np.asarray(observation, dtype=float) + self._offset
+        d.qpos[:], d.qvel[:] = x[:m.nq], x[m.nq:]
         d.time = self._t
         mujoco.mj_fwdPosition(m, d)
         mujoco.mj_fwdVelocity(m, d)

@@ -6,8 +6,9 @@ the springs are MuJoCo's tendons. Offscreen through EGL (Mesa's software rendere
 machines without a GPU), H.264 through imageio-ffmpeg. The camera looks along +y at
 the walker's centre and is rolled so that true vertical is vertical in the picture:
 the floor then appears inclined by the slope (the models tilt gravity, not the floor).
-Shadows, reflections, skybox and multisampling are off: they cost most of the frame
-time on a CPU and add nothing to a plot of a planar walker.
+Shadows, reflections and multisampling are off: they cost most of the frame time on a
+CPU and add nothing to a plot of a planar walker. The sky (models/scene.xml's gradient)
+stays, so that no frame shows a black background.
 """
 from __future__ import annotations
 
@@ -119,7 +120,7 @@ class Renderer:
         self.ctx = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.ctx)
         self.scn = mujoco.MjvScene(m, maxgeom=500)
-        for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE"):
+        for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_HAZE"):
             self.scn.flags[getattr(mujoco.mjtRndFlag, flag)] = 0
         self.opt = mujoco.MjvOption()
         self.cam = mujoco.MjvCamera()
