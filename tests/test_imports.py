@@ -145,7 +145,7 @@ def _loaded_after(code: str) -> list[str]:
 
 def test_import_vcrw_mj_is_cheap():
     loaded = _loaded_after("import vcrw_mj")
-    assert not set(loaded) & set(HEAVY + ("numba", "scipy")), loaded
+    assert not set(loaded) & set(HEAVY + ("numba", "scipy", "numpy")), loaded
 
 
 @pytest.mark.parametrize("argv", [["gait", "vcrw2"], ["gait", "vcrw1", "--json"],

@@ -13,13 +13,28 @@ Importing the package is cheap: MuJoCo, numba, Dask, matplotlib and Foxglove loa
 only when a call needs them. Rooms: ``engine`` (MuJoCo), ``outputs`` (logs, videos),
 ``studies`` (sweeps, validation, figures, demo), ``cli`` (the ``vcrw`` command).
 """
-from reference_solver.errors import InputError, ParameterError
-from reference_solver.params import Params
-from reference_solver.records import Event, Failure, GaitResult, Run, Step, Trajectory
-
-from .api import gait, params, simulate, sweep, validate
 from .version import __version__
 
-__all__ = ["Event", "Failure", "GaitResult", "InputError", "ParameterError", "Params",
-           "Run", "Step", "Trajectory", "__version__", "gait", "params", "simulate",
-           "sweep", "validate"]
+#: The public names and the module each comes from, loaded on first use (PEP 562),
+#: so that ``import vcrw_mj`` and ``vcrw --version`` cost next to nothing.
+_LAZY = {
+    "InputError": "reference_solver.errors", "ParameterError": "reference_solver.errors",
+    "Params": "reference_solver.params",
+    **{name: "reference_solver.records"
+       for name in ("Event", "Failure", "GaitResult", "Run", "Step", "Trajectory")},
+    **{name: "vcrw_mj.api" for name in ("gait", "params", "simulate", "sweep", "validate")},
+}
+__all__ = sorted(_LAZY) + ["__version__"]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

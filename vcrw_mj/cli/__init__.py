@@ -20,10 +20,10 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "EXIT_NO_GA
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .commands import COMMANDS
     from .parser import build_parser
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser().parse_args(argv)   # --version and --help end here, cheaply
+        from .commands import COMMANDS
         return COMMANDS[args.command](args)
     except InputError as e:
         print(f"vcrw: error: {e}", file=sys.stderr)
