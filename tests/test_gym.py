@@ -63,7 +63,9 @@ def test_registered_by_entry_point_and_on_import():
     after gymnasium registers the id; 'vcrw_mj:vcrw/VCRW3-v0' works from a cold start."""
     eps = [ep for ep in metadata.entry_points(group="gymnasium.envs") if ep.name == "vcrw"]
     assert len(eps) == 1
-    assert _python("import gymnasium, vcrw_mj\nprint('vcrw/VCRW3-v0' in gymnasium.registry)") == "True"
+    assert _python("import sys, gymnasium, vcrw_mj\n"
+                   "print('vcrw/VCRW3-v0' in gymnasium.registry, 'mujoco' in sys.modules)") \
+        == "True False"                  # registered, and still nothing heavy loaded
     assert _python("import vcrw_mj, gymnasium\nprint('vcrw/VCRW3-v0' in gymnasium.registry)") == "False"
     assert _python("import gymnasium\nenv = gymnasium.make('vcrw_mj:vcrw/VCRW3-v0')\n"
                    "print(env.unwrapped.__class__.__name__)") == "VCRW3Env"
