@@ -20,6 +20,7 @@ import time
 import mujoco
 
 import vcrw_mj.gym as vg
+from vcrw_mj.gym.env import FRAME_SKIP
 
 WALK_S = 20.0        # simulated seconds per measurement (one episode)
 REPEATS = 5
@@ -41,23 +42,25 @@ def _raw(env, python_loop: bool) -> float:
 def _env(env, policy) -> tuple[float, dict]:
     obs, info = env.reset(seed=0)
     policy.reset()
-    steps = 0
+    steps, energy, x0 = 0, 0.0, info["x"]
     t = time.perf_counter()
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         steps += 1
+        energy += info["energy"]
         if terminated or truncated:
             break
     wall = time.perf_counter() - t
-    return info["t"] / wall, {"env_steps": steps, "env_steps_per_s": steps / wall,
-                              "walked_s": info["t"], "x_m": info["x"],
-                              "gait_steps": info["step_count"],
+    p = env.params
+    return info["t"] / wall, {"env_steps": steps, "walked_s": info["t"],
+                              "distance_m": info["x"] - x0, "gait_steps": info["step_count"],
+                              "sr": energy / (p.total_mass("vcrw3") * p.g * (info["x"] - x0)),
                               "failure": info["failure"] and info["failure"].reason}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frame-skip", type=int, default=vg.env.FRAME_SKIP)
+    ap.add_argument("--frame-skip", type=int, default=FRAME_SKIP)
     args = ap.parse_args(argv)
     env = vg.VCRW3Env(frame_skip=args.frame_skip, duration=WALK_S)
     policy = vg.PaperPolicy(env)

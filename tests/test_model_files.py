@@ -23,7 +23,8 @@ MODEL_DIR = names.MODEL_DIR
 FILES = sorted(MODEL_DIR.glob("*.xml"))
 INCLUDED = {m for f in FILES for m in re.findall(r'<include\s+file="([^"]+)"', f.read_text())}
 WALKERS = [f for f in FILES if f.name not in INCLUDED]
-PAPER_WALKERS = ("vcrw1", "vcrw2", "vcrw3")
+#: The walkers vcrw_mj.engine.model.build writes (files checked against it and the settings).
+BUILT_WALKERS = ("vcrw1", "vcrw2", "vcrw3")
 #: Controllers for walkers with actuators, by model name: an actuated file without one
 #: fails the walk test instead of standing still.
 CONTROLLERS = {"vcrw3": control.install}
@@ -43,7 +44,7 @@ def _plain(path: Path) -> mujoco.MjModel:
 
 def test_the_walkers_are_found():
     """The discovery itself: the paper's three walkers and the scene they include."""
-    assert {f.stem for f in WALKERS} >= set(PAPER_WALKERS)
+    assert {f.stem for f in WALKERS} >= set(BUILT_WALKERS)
     assert "scene.xml" in INCLUDED and all(f.name != "scene.xml" for f in WALKERS)
 
 
@@ -104,7 +105,7 @@ def test_walks_20_s_from_start_in_plain_mujoco(path):
     assert (np.diff(com_x) > 0).all(), np.diff(com_x)
 
 
-@pytest.mark.parametrize("model", PAPER_WALKERS)
+@pytest.mark.parametrize("model", BUILT_WALKERS)
 def test_file_carries_the_engine_contact_settings(model):
     """The files hold the current default settings (contact.default_for). When the
     default changes (a new version), this fails: write the new values into the files."""
@@ -139,7 +140,7 @@ OPTION_FIELDS = ("gravity", "timestep", "integrator", "cone", "impratio", "itera
                  "tolerance", "noslip_iterations")
 
 
-@pytest.mark.parametrize("model", PAPER_WALKERS)
+@pytest.mark.parametrize("model", BUILT_WALKERS)
 def test_build_at_the_defaults_equals_the_file(model):
     """Masses, inertias, placements, sites, contact values, tendon constants, gravity
     and the keyframe: the file is what build() makes of the default parameters."""

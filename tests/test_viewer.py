@@ -45,10 +45,10 @@ def _watch(args: list[str], duration: float):
 
 @pytest.mark.slow
 def test_view_vcrw3_shows_the_walker_and_closes_after_its_duration():
-    counts, rc, err, wall = _watch(["vcrw3"], 4.0)
+    counts, rc, err, wall = _watch(["vcrw3"], 8.0)
     assert all(counts[k] >= n for k, n in MIN_PIXELS.items()), counts
     assert rc == 0, err
-    assert wall >= 4.0          # real time: 4 s of walking take at least 4 s
+    assert wall >= 8.0          # real time: 8 s of walking take at least 8 s
 
 
 @pytest.mark.slow
@@ -57,10 +57,10 @@ def test_view_replays_a_log(tmp_path):
     from vcrw_mj.outputs.mcap_log import write_run
     log = tmp_path / "walk.mcap"
     write_run(api.simulate("vcrw2", 3.0), log)         # the reference engine's log
-    counts, rc, err, wall = _watch([str(log)], 2.0)
+    counts, rc, err, wall = _watch([str(log)], 8.0)     # the last frame stays
     assert all(counts[k] >= n for k, n in MIN_PIXELS.items()), counts
     assert rc == 0, err
-    assert wall >= 2.0
+    assert wall >= 8.0
 
 
 @pytest.mark.parametrize("args, message", [
