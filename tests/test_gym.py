@@ -17,6 +17,7 @@ from reference_solver.params import make_params
 from reference_solver.records import FAILURE_REASONS
 from vcrw_mj.engine import model as vm
 from vcrw_mj.engine import vcrw3
+from vcrw_mj.registry import GYM_ENVS
 from xdisplay import walker_on_sky, xvfb
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -71,7 +72,7 @@ def test_registered_by_entry_point_and_on_import():
                    "print(env.unwrapped.__class__.__name__)") == "VCRW3Env"
     assert _python("import gymnasium\nfrom importlib import metadata\n"
                    "[ep.load()() for ep in metadata.entry_points(group='gymnasium.envs')]\n"
-                   "print(gymnasium.spec('vcrw/VCRW3-v0').entry_point)") == vg.registration.ENTRY_POINT
+                   "print(gymnasium.spec('vcrw/VCRW3-v0').entry_point)") == GYM_ENVS[vg.ENV_ID]
 
 
 def test_spaces_follow_the_model():

@@ -28,8 +28,10 @@ def horizon_slope(frame) -> float:
     lum = frame.astype(int).sum(axis=2)
     top = 80                                    # below the time overlay
 
+    grey = np.abs(frame[..., 2].astype(int) - frame[..., 0]) < 40   # the floor, not the sky
+
     def edge(col):
-        return top + np.nonzero(lum[top:, col] > 150)[0][0]
+        return top + np.nonzero((lum[top:, col] > 150) & grey[top:, col])[0][0]
     return (edge(620) - edge(20)) / 600
 
 
@@ -37,7 +39,7 @@ def walker_pixels(frame):
     """Columns of the limbs' colours (blue frame 1, orange frame 2)."""
     f = frame.astype(int)
     r, g, b = f[..., 0], f[..., 1], f[..., 2]
-    blue = (b > 150) & (r < 120)
+    blue = (b > 150) & (r < 120) & (g < 140)    # not the sky (g > 150)
     orange = (r > 180) & (b < 120) & (g < 170)
     return np.nonzero(blue | orange)
 

@@ -36,7 +36,8 @@ def _watch(args: list[str], duration: float):
                 counts = walker_on_sky(screenshot(display))
                 if all(counts[k] >= n for k, n in MIN_PIXELS.items()):
                     break
-            _, err = proc.communicate(timeout=WINDOW_WAIT_S + duration)
+            # a walk slower than real time (a loaded machine) slows down, up to 4x here
+            _, err = proc.communicate(timeout=WINDOW_WAIT_S + 4 * duration)
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -106,6 +107,7 @@ def test_space_pauses_and_backspace_restarts(monkeypatch):
     restarts = []
     fake = _FakeViewer(60, keys, {10: viewer.KEY_SPACE, 30: viewer.KEY_SPACE,
                                   40: viewer.KEY_BACKSPACE})
+    # (advance always answers "more to show": a log's end is the next test)
     viewer._loop(fake, keys, lambda t: shown.append(t) or True,
                  lambda: restarts.append(len(shown)), None)
     # frames 11..30 paused: no advance; the restart came after frame 40
@@ -113,3 +115,15 @@ def test_space_pauses_and_backspace_restarts(monkeypatch):
     assert restarts == [len(shown) - 19]
     assert shown[restarts[0]] < shown[restarts[0] - 1]          # the clock went back
     assert all(b >= a for a, b in zip(shown[:restarts[0] - 1], shown[1:restarts[0]]))
+
+
+def test_duration_counts_past_the_end_of_a_log(monkeypatch):
+    """A replay that reaches its last sample keeps the frame and still closes after
+    its duration."""
+    monkeypatch.setattr(viewer, "FRAME_RATE", 1000.0)
+    keys = viewer._Keys()
+    shown: list[float] = []
+    fake = _FakeViewer(10 ** 6, keys, {})
+    viewer._loop(fake, keys, lambda t: shown.append(t) or t < 0.01, lambda: None, 0.05)
+    assert fake.synced < 10 ** 6                      # it closed by itself
+    assert shown[-1] >= 0.01 and max(shown) < 0.05    # no advance after the end

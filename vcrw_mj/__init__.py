@@ -29,9 +29,9 @@ _LAZY = {
 }
 __all__ = sorted(_LAZY) + ["__version__"]
 
-if "gymnasium" in sys.modules:    # registers vcrw/VCRW3-v0 without importing Gymnasium
-    from .gym.registration import register_envs
-    register_envs()
+if "gymnasium" in sys.modules:    # registers vcrw/VCRW3-v0, importing nothing heavy
+    from .registry import register_gym_envs
+    register_gym_envs()
 
 
 def __getattr__(name: str):

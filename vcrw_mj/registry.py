@@ -1,4 +1,5 @@
-"""The two engines by name, each imported only when a command or a study uses it.
+"""The two engines by name, each imported only when a command or a study uses it, and
+the Gymnasium environments by id, registered without importing them.
 
 ``reference`` is the exact rigid-impact solver (``reference_solver.engine``), ``mujoco``
 the soft-contact engine (``vcrw_mj.engine``). Both modules offer the same calls,
@@ -32,3 +33,19 @@ def engine_module(name: str):
         if e.name == mod:
             raise InputError(f"engine {name!r} is not available in this version") from None
         raise
+
+
+#: Gymnasium environments by id and entry point (docs/gym.md); Gymnasium imports an
+#: environment's module only when it is made.
+GYM_ENVS = {"vcrw/VCRW3-v0": "vcrw_mj.gym.env:VCRW3Env"}
+
+
+def register_gym_envs() -> None:
+    """Register the environments with Gymnasium (idempotent). Called by ``import
+    vcrw_mj.gym``, by ``import vcrw_mj`` when Gymnasium is already imported, and
+    through the ``gymnasium.envs`` entry point (pyproject.toml), which Gymnasium reads
+    only before 1.0."""
+    import gymnasium
+    for env_id, entry_point in GYM_ENVS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point)

@@ -22,6 +22,10 @@ def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "re
     p.add_argument("model", choices=MODELS, metavar="MODEL", help=", ".join(MODELS))
     p.add_argument("--engine", choices=ENGINES, default=engine_default,
                    help="reference (exact rigid impact) or mujoco (soft contact)")
+    _add_param_args(p)
+
+
+def _add_param_args(p: argparse.ArgumentParser):
     p.add_argument("--slope", type=float, default=None, help="floor angle phi [rad]")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="set a parameter of docs/model.md, or a MuJoCo contact setting "
@@ -87,11 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"a model ({', '.join(MODELS)}) or a log to replay")
     v.add_argument("--engine", choices=("mujoco",), default="mujoco",
                    help="the viewer runs MuJoCo (to watch the reference, view its log)")
-    v.add_argument("--slope", type=float, default=None, help="floor angle phi [rad]")
-    v.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="set a parameter of docs/model.md, or a MuJoCo contact setting "
-                        "(repeatable)")
-    v.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
+    _add_param_args(v)
     v.add_argument("--duration", type=float, default=None, metavar="SECONDS",
                    help="close the viewer after this much simulated (or replayed) time; "
                         "default: stay open until the window is closed")

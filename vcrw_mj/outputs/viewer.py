@@ -29,8 +29,8 @@ from reference_solver.params import Params
 FRAME_RATE = 60.0
 #: Camera: side view (looking along +y) that follows frame 1, as the videos do.
 CAMERA_AZIMUTH, CAMERA_ELEVATION, CAMERA_DISTANCE = 90.0, -12.0, 2.0
-#: Most simulated time one redraw may catch up [s]: slower than real time, the walk
-#: slows down instead of freezing the window.
+#: Most simulated time one redraw of a walk may catch up [s]: slower than real time,
+#: the walk slows down instead of freezing the window.
 MAX_CATCH_UP_S = 4.0 / FRAME_RATE
 #: How long closing waits for the window's thread to finish [s].
 CLOSE_TIMEOUT_S = 5.0
@@ -90,9 +90,12 @@ def _window(m, d, keys: _Keys):
             thread.join(timeout=CLOSE_TIMEOUT_S)
 
 
-def _loop(viewer, keys: _Keys, advance, restart, duration: float | None) -> None:
+def _loop(viewer, keys: _Keys, advance, restart, duration: float | None,
+          catch_up: float = float("inf")) -> None:
     """Real-time loop: ``advance(t)`` brings the scene to time t (returns False at the
-    end of what there is to show); ``restart()`` goes back to t = 0."""
+    end of what there is to show); ``restart()`` goes back to t = 0. ``catch_up`` caps
+    the time one redraw may advance [s]: a simulation slower than real time then slows
+    down instead of freezing the window (a replay has nothing to compute)."""
     t = 0.0
     wall = time.perf_counter()
     more = True
@@ -103,12 +106,13 @@ def _loop(viewer, keys: _Keys, advance, restart, duration: float | None) -> None
             with viewer.lock():
                 restart()
             t, more = 0.0, True
-        elif not keys.paused and more:
-            t += min(frame_start - wall, MAX_CATCH_UP_S)
+        elif not keys.paused:          # the clock runs on after the end of a log
+            t += min(frame_start - wall, catch_up)
             if duration is not None and t >= duration:
                 t = duration
-            with viewer.lock():
-                more = advance(t)
+            if more:
+                with viewer.lock():
+                    more = advance(t)
             if duration is not None and t >= duration:
                 break
         wall = frame_start
@@ -144,7 +148,7 @@ def view_walker(model: str, p: Params, contact=None, duration: float | None = No
     keys = _Keys()
     try:
         with _window(m, d, keys) as viewer:
-            _loop(viewer, keys, advance, restart, duration)
+            _loop(viewer, keys, advance, restart, duration, MAX_CATCH_UP_S)
     finally:
         if m.nu:
             control.uninstall()
