@@ -1,26 +1,27 @@
-"""The MJCF model in your own MuJoCo loop: build VCRW2 with the package's
-parameters, start it from the default start, and step it with plain ``mj_step``,
-reading the foot forces by name.
+"""The MJCF model in your own MuJoCo loop: load models/vcrw2.xml with plain MuJoCo,
+reset it to its keyframe ``start`` (the default start), step it with ``mj_step`` and
+read the foot forces by name.
 
     python examples/mujoco_loop.py
 
-``build`` returns an ordinary ``mujoco.MjModel`` (models/vcrw2.xml with every value
-of ``Params`` and the contact settings applied), so anything MuJoCo offers works on it:
-the viewer, ``mujoco.rollout``, your own controller.
+The file stands alone: Table I, the slope 0.1 rad and the project's contact settings
+are in it. To change a parameter, build the model from Params instead
+(``vcrw_mj.engine.model.build("vcrw2", vcrw_mj.params("vcrw2", k=250))``): it is an
+ordinary ``mujoco.MjModel`` too.
 """
+from pathlib import Path
+
 import mujoco
 import numpy as np
 
-import vcrw_mj
-from reference_solver.geometry import SPOKES, default_start
-from vcrw_mj.engine.model import build, paper_from_state, set_paper_state
+from reference_solver.geometry import SPOKES
 from vcrw_mj.engine.names import Layout
 
-p = vcrw_mj.params("vcrw2", k=250)                   # Table I with a stiffer spring
-m = build("vcrw2", p)
+path = Path(__file__).resolve().parents[1] / "models" / "vcrw2.xml"
+m = mujoco.MjModel.from_xml_path(str(path))
 d = mujoco.MjData(m)
-set_paper_state("vcrw2", m, d, *default_start("vcrw2", p))
-layout = Layout.of("vcrw2", m)
+mujoco.mj_resetDataKeyframe(m, d, m.key("start").id)
+layout = Layout.of("vcrw2", m)                        # named sensors, no raw indices
 
 stance = 0                                            # foot 1A stands at the start
 touchdowns = []
@@ -31,8 +32,8 @@ while d.time < 10.0:
         stance = nxt
         touchdowns.append(d.time)
 
-q, _ = paper_from_state("vcrw2", m, d)
 T = np.diff(touchdowns)
-print(f"after {d.time:.1f} s: centre of frame 1 at x = {q[0]:.3f} m, "
+com_x = float(np.sum(m.body_mass[:, None] * d.xipos, axis=0)[0] / m.body_mass.sum())
+print(f"after {d.time:.1f} s: centre of mass at x = {com_x:.3f} m (world frame), "
       f"{len(touchdowns)} touchdowns, standing on {SPOKES[stance]}")
 print(f"step period over the last five steps: {T[-5:].mean():.4f} s")

@@ -49,4 +49,4 @@ def test_mujoco_loop(tmp_path):
     out = _run(ROOT / "examples" / "mujoco_loop.py", tmp_path)
     line = next(s for s in out.splitlines() if s.startswith("step period"))
     T = float(line.split(":")[1].split()[0])
-    assert T == pytest.approx(0.4519, rel=0.02)        # the exact cycle at k = 250 N/m
+    assert T == pytest.approx(0.4973, rel=0.01)        # the exact Table I cycle (1 %)
