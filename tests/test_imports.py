@@ -19,7 +19,7 @@ PACKAGES = ("vcrw_mj", "reference_solver")
 
 #: Rooms from the bottom up; a module may import its own room and the rooms below.
 ROOMS = [("reference_solver",), ("vcrw_mj.version",), ("vcrw_mj.engine",),
-         ("vcrw_mj.registry",), ("vcrw_mj.outputs",), ("vcrw_mj.studies",),
+         ("vcrw_mj.registry",), ("vcrw_mj.outputs",), ("vcrw_mj.gym",), ("vcrw_mj.studies",),
          ("vcrw_mj.api", "vcrw_mj"), ("vcrw_mj.cli", "vcrw_mj.__main__")]
 HEAVY = ("mujoco", "matplotlib", "dask", "distributed", "foxglove", "mcap", "pyarrow",
          "imageio_ffmpeg", "tqdm")
@@ -147,7 +147,7 @@ def _loaded_after(code: str) -> list[str]:
 
 def test_import_vcrw_mj_is_cheap():
     loaded = _loaded_after("import vcrw_mj")
-    assert not set(loaded) & set(HEAVY + ("numba", "scipy")), loaded
+    assert not set(loaded) & set(HEAVY + ("numba", "scipy", "numpy")), loaded
 
 
 @pytest.mark.parametrize("argv", [["gait", "vcrw2"], ["gait", "vcrw1", "--json"],
