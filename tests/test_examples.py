@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from waiting import HANG_S
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 
@@ -17,7 +19,7 @@ EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 def _run(script: Path, tmp_path: Path) -> str:
     env = {**os.environ, "MPLBACKEND": "Agg", "VCRW_PROGRESS": "0"}
     out = subprocess.run([sys.executable, str(script), str(tmp_path)], cwd=tmp_path,
-                         env=env, capture_output=True, text=True, timeout=600)
+                         env=env, capture_output=True, text=True, timeout=HANG_S)
     assert out.returncode == 0, out.stderr
     return out.stdout
 

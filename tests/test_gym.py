@@ -12,6 +12,8 @@ import gymnasium
 import numpy as np
 import pytest
 
+from waiting import HANG_S
+
 import vcrw_mj.gym as vg
 from reference_solver.params import make_params
 from reference_solver.records import FAILURE_REASONS
@@ -25,7 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def _python(code: str, env=None) -> str:
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                         text=True, timeout=600, env=env)
+                         text=True, timeout=HANG_S, env=env)
     assert out.returncode == 0, out.stderr
     return out.stdout.strip().splitlines()[-1]
 

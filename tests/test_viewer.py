@@ -9,10 +9,9 @@ import time
 import pytest
 
 from vcrw_mj.outputs import viewer
+from waiting import HANG_S
 from xdisplay import screenshot, walker_on_sky, xvfb
 
-#: The window shows the scene within this long of starting [s] (a loaded 2-core machine).
-WINDOW_WAIT_S = 60.0
 #: A drawn scene has at least this many pixels of sky and of each frame's colour.
 MIN_PIXELS = {"sky": 5000, "orange": 100, "blue": 100}
 
@@ -31,13 +30,14 @@ def _watch(args: list[str], duration: float):
         proc = _vcrw("view", *args, "--duration", str(duration), env=env)
         counts = {}
         try:
-            while time.perf_counter() - start < WINDOW_WAIT_S and proc.poll() is None:
+            # the event: a screenshot with the walker drawn (or the viewer gone)
+            while proc.poll() is None:
+                assert time.perf_counter() - start < HANG_S, "the viewer hangs"
                 time.sleep(0.5)
                 counts = walker_on_sky(screenshot(display))
                 if all(counts[k] >= n for k, n in MIN_PIXELS.items()):
                     break
-            # a walk slower than real time (a loaded machine) slows down, up to 4x here
-            _, err = proc.communicate(timeout=WINDOW_WAIT_S + 4 * duration)
+            _, err = proc.communicate(timeout=HANG_S)
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -74,7 +74,7 @@ def test_view_replays_a_log(tmp_path):
 def test_view_refuses_in_one_line(args, message):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     proc = _vcrw("view", *args, env=env)
-    out, err = proc.communicate(timeout=120)
+    out, err = proc.communicate(timeout=HANG_S)
     assert proc.returncode == 2
     assert message in err and len(err.strip().splitlines()) == 1, err
 
