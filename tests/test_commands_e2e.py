@@ -373,8 +373,8 @@ def test_ctrl_c_during_a_sweep_says_interrupted_and_resumes(tmp_path):
     first row is on disk: exit 130, one line `vcrw: interrupted`, the rows so far kept,
     and the same command finishes the sweep."""
     out = tmp_path / "s.csv"
-    cmd = [VCRW, "sweep", "vcrw1", "--b", "0.2,0.25,0.3", "--slope", "0.06:0.14:3",
-           "--jobs", "1", "--out", str(out)]
+    cmd = [VCRW, "sweep", "vcrw1", "--b", "0.2,0.25,0.3", "--slope", "0.06:0.14:9",
+           "--jobs", "1", "--out", str(out)]      # 27 points: far from done at the first
     proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     rows = lambda: len(out.read_text().splitlines()) - 1 if out.exists() else 0  # noqa: E731
@@ -385,7 +385,7 @@ def test_ctrl_c_during_a_sweep_says_interrupted_and_resumes(tmp_path):
     assert proc.returncode == 130
     assert err.strip().splitlines() == ["vcrw: interrupted"]
     kept = rows()
-    assert 1 <= kept < 9
+    assert 1 <= kept < 27
     again = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=HANG_S)
     assert again.returncode == 0, again.stderr
-    assert rows() == 9
+    assert rows() == 27
