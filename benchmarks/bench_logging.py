@@ -1,12 +1,21 @@
-"""Cost of logging a run to MCAP against the rollout it logs (target: at most 20 %).
+"""Cost and size of logging a run to MCAP, both engines (targets: at most 10 % of the
+rollout it logs, at most 0.1 MB per simulated second at the defaults).
 
-For each engine: a 10-s `simulate` of VCRW1 with the paper's parameters, then
-`write_run` of its Run, interleaved REPEATS times so both see the same machine load;
-the overhead is the median log time over the median rollout time (after a warm-up
-run: the reference solver compiles with numba on first use), in wall-clock time and
-in process CPU time (less sensitive to other load on a shared machine). Also the read-back
-time, the file size, and the overhead without the Foxglove views (plot channels and
-3D scene: write_run(..., plot_rate=0, scene_rate=0)). Prints one JSON object.
+For each engine, a DURATION_S walk of VCRW1 with Table I, streamed as it is simulated
+into a LogWriter (the dense samples at the default --log-rate, the Foxglove views at
+their rates, zstd chunks: what ``vcrw simulate --log`` writes), interleaved REPEATS
+times with the same walk keeping its trajectory in memory instead (``simulate``'s
+default), so both see the same machine load. Reported, as medians:
+
+* overhead_percent: the time spent inside the writer over the rest of the streamed
+  run (the rollout it logs), in wall-clock and in process CPU time;
+* overhead_end_to_end_percent: the streamed run against the in-memory one;
+* mb_per_simulated_s: the log's size per simulated second, with zstd and with lz4
+  chunks, at the default rate and with every sample (``--log-rate full``), and the
+  writer's time for each (the compression choice of docs/logs.md);
+* read_s: reading the whole log back (read_log).
+
+Prints one JSON object. ``python benchmarks/bench_logging.py [ENGINE ...]``.
 """
 from __future__ import annotations
 
@@ -19,52 +28,106 @@ import tempfile
 import time
 
 from reference_solver.params import make_params
-from vcrw_mj.outputs.mcap_log import read_log, write_run
+from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, LogWriter, read_log
 
 DURATION_S = 10.0
-REPEATS = {"mujoco": 7, "reference": 3}
+MODEL = "vcrw1"
+REPEATS = {"mujoco": 5, "reference": 7}
 ENGINES = {"mujoco": "vcrw_mj.engine", "reference": "reference_solver.engine"}
+
+
+class Timed:
+    """A sink that passes everything to ``inner`` and adds up the time spent there."""
+
+    def __init__(self, inner):
+        self.inner, self.wall, self.cpu = inner, 0.0, 0.0
+
+    def _call(self, name, *a, **kw):
+        t, c = time.perf_counter(), time.process_time()
+        getattr(self.inner, name)(*a, **kw)
+        self.wall += time.perf_counter() - t
+        self.cpu += time.process_time() - c
+
+    def samples(self, *a, **kw):
+        self._call("samples", *a, **kw)
+
+    def event(self, ev):
+        self._call("event", ev)
+
+    def step(self, st):
+        self._call("step", st)
+
+    def failure(self, f):
+        self._call("failure", f)
+
+
+def streamed(mod, engine: str, path: str, *, sample_rate, compression) -> dict:
+    """One walk streamed into a log; wall and CPU times of the run and of the writer."""
+    p = make_params(MODEL)
+    contact = mod.contact_settings(MODEL).as_dict() if engine == "mujoco" else None
+    t, c = time.perf_counter(), time.process_time()
+    w = LogWriter(path, MODEL, engine, p.as_dict(MODEL), contact=contact,
+                  sample_rate=sample_rate, compression=compression)
+    sink = Timed(w)
+    run = mod.simulate(MODEL, p, DURATION_S, sink=sink, keep_trajectory=False)
+    t1, c1 = time.perf_counter(), time.process_time()
+    w.close(duration=run.duration, wall_time_s=run.wall_time_s, status="walking")
+    close_wall, close_cpu = time.perf_counter() - t1, time.process_time() - c1
+    total, total_cpu = time.perf_counter() - t, time.process_time() - c
+    writer, writer_cpu = sink.wall + close_wall, sink.cpu + close_cpu
+    return {"total": total, "total_cpu": total_cpu, "writer": writer,
+            "writer_cpu": writer_cpu, "bytes": os.path.getsize(path)}
 
 
 def bench(engine: str, folder: str) -> dict:
     mod = importlib.import_module(ENGINES[engine])
-    p = make_params("vcrw1")
+    p = make_params(MODEL)
     path = os.path.join(folder, f"{engine}.mcap")
-    mod.simulate("vcrw1", p, 1.0)          # warm-up: JIT compilation, model caches
-    sims, logs, reads, sims_cpu, logs_cpu, leans = [], [], [], [], [], []
+    mod.simulate(MODEL, p, 1.0)                 # warm-up: JIT compilation, model caches
+    streamed(mod, engine, path, sample_rate=LOG_RATE_HZ, compression="zstd")
+    mem, runs = [], []
     for _ in range(REPEATS[engine]):
-        t, c = time.perf_counter(), time.process_time()
-        run = mod.simulate("vcrw1", p, DURATION_S)
-        sims.append(time.perf_counter() - t)
-        sims_cpu.append(time.process_time() - c)
-        t, c = time.perf_counter(), time.process_time()
-        write_run(run, path)
-        logs.append(time.perf_counter() - t)
-        logs_cpu.append(time.process_time() - c)
         t = time.perf_counter()
-        read_log(path)
-        reads.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        write_run(run, path + ".lean", plot_rate=0, scene_rate=0)
-        leans.append(time.perf_counter() - t)
-    sim, log = statistics.median(sims), statistics.median(logs)
-    return {"engine": engine, "model": "vcrw1", "simulated_s": DURATION_S,
-            "samples": len(run.trajectory.t), "repeats": len(sims),
-            "rollout_s_median": round(sim, 4), "log_s_median": round(log, 4),
-            "overhead_percent": round(100 * log / sim, 1),
-            "overhead_percent_per_pair_max": round(max(100 * b / a for a, b in zip(sims, logs)), 1),
-            "overhead_percent_cpu_time": round(
-                100 * statistics.median(logs_cpu) / statistics.median(sims_cpu), 1),
-            "overhead_percent_without_views": round(100 * statistics.median(leans) / sim, 1),
-            "read_s_median": round(statistics.median(reads), 4),
-            "file_mb": round(os.path.getsize(path) / 1e6, 2)}
+        mod.simulate(MODEL, p, DURATION_S)
+        mem.append(time.perf_counter() - t)
+        runs.append(streamed(mod, engine, path, sample_rate=LOG_RATE_HZ, compression="zstd"))
+
+    def med(key):
+        return statistics.median(r[key] for r in runs)
+    t = time.perf_counter()
+    back = read_log(path)
+    read_s = time.perf_counter() - t
+    sizes = {}
+    for rate, label in ((LOG_RATE_HZ, f"{LOG_RATE_HZ:g}_hz"), (None, "full")):
+        for comp in ("zstd", "lz4"):
+            r = [streamed(mod, engine, path, sample_rate=rate, compression=comp)
+                 for _ in range(3)]
+            sizes[f"{label}_{comp}"] = {
+                "mb_per_simulated_s": round(r[0]["bytes"] / 1e6 / DURATION_S, 4),
+                "writer_ms_median": round(1e3 * statistics.median(x["writer"] for x in r), 1)}
+    return {"engine": engine, "model": MODEL, "simulated_s": DURATION_S,
+            "log_rate_hz": LOG_RATE_HZ, "samples_logged": len(back.trajectory.t),
+            "repeats": len(runs),
+            "rollout_s_median": round(med("total") - med("writer"), 4),
+            "writer_s_median": round(med("writer"), 4),
+            "overhead_percent": round(100 * statistics.median(
+                r["writer"] / (r["total"] - r["writer"]) for r in runs), 1),
+            "overhead_percent_cpu_time": round(100 * statistics.median(
+                r["writer_cpu"] / (r["total_cpu"] - r["writer_cpu"]) for r in runs), 1),
+            "in_memory_run_s_median": round(statistics.median(mem), 4),
+            "overhead_end_to_end_percent": round(
+                100 * (med("total") / statistics.median(mem) - 1), 1),
+            "read_s": round(read_s, 4),
+            "mb_per_simulated_s": sizes[f"{LOG_RATE_HZ:g}_hz_zstd"]["mb_per_simulated_s"],
+            "sizes": sizes}
 
 
 def main() -> int:
     engines = sys.argv[1:] or list(ENGINES)
     with tempfile.TemporaryDirectory() as folder:
         results = [bench(e, folder) for e in engines]
-    print(json.dumps({"benchmark": "logging", "target_overhead_percent": 20,
+    print(json.dumps({"benchmark": "logging", "target_overhead_percent": 10,
+                      "target_mb_per_simulated_s": 0.1,
                       "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
                       "results": results}))
     return 0

@@ -21,7 +21,8 @@ from .dynamics import build_system, spring_series
 from .geometry import default_start
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
-from .records import Failure, GaitResult, Run, Trajectory
+from .records import Failure, GaitResult, Run
+from .stream import Feed, Recorder, Tee, check_memory
 
 ENGINE = "reference"
 #: The paper's averaging: 20 steps after 100 s of walking (Section III-B).
@@ -100,28 +101,39 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
 
 
 def simulate(model: str, p: Params, duration: float, opts: Options | None = None,
-             liftoff: str | None = None) -> Run:
+             liftoff: str | None = None, *, sink=None, keep_trajectory: bool = True) -> Run:
     """Walk ``duration`` seconds from the default start, sampling the trajectory.
 
     Samples every ``Options.sample_dt`` (2 ms) plus the event instants (an impact
     appears twice at one time: before and after). foot_force[:, k] is the floor's
     force (lambda_x, lambda_z) on spoke k in ring order, zero off the floor.
+    ``sink`` (reference_solver.stream) is handed the samples, events and steps as the
+    walk goes; ``keep_trajectory=False`` keeps no samples (Run.trajectory None), so a
+    run streamed to a sink takes the same memory whatever its duration.
     """
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
-        return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING)
+        return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING,
+                              sink=sink, keep_trajectory=keep_trajectory)
+    sample_dt = (opts or Options()).sample_dt
+    check_memory(model, duration, 1.0 / sample_dt if keep_trajectory else None)
     t0 = time.perf_counter()
+    rec = Recorder() if keep_trajectory else None
+    feed = Feed(Tee(rec, sink))
     try:
         sys = build_system(model, p)
         q, qd = default_start(model, p)
+
+        def on_samples(t, q, qd, ff, events, steps):
+            feed.chunk(t, q, qd, ff, *spring_series(sys, q, qd), events=events, steps=steps)
         r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=float(duration),
-                 opts=opts, record=True)
+                 opts=opts, on_samples=on_samples)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
-        return Run(model, ENGINE, p.as_dict(model), None, [], _numerical(e), 0.0,
+        failure = _numerical(e)
+        feed.finish([], [], failure)
+        return Run(model, ENGINE, p.as_dict(model), None, [], failure, 0.0,
                    time.perf_counter() - t0)
-    s = r.samples
-    ln, f = spring_series(sys, s["q"], s["qd"])
-    traj = Trajectory(model, ENGINE, s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
-                      None, r.events)
+    feed.finish(r.events, r.steps, r.failure)
+    traj = rec.trajectory(model, ENGINE, r.events) if rec is not None else None
     return Run(model, ENGINE, p.as_dict(model), traj, r.steps, r.failure, float(r.t),
                time.perf_counter() - t0)

@@ -84,6 +84,8 @@ FLIGHT_MAX = 0.2
 ZENO_IMPACTS, ZENO_WINDOW = 20, 0.05
 #: Safety cap on integration steps in one phase.
 MAX_STEPS_PER_PHASE = 2_000_000
+#: Recorded samples are handed on once the buffer holds this many (see ``walk``).
+CHUNK_ROWS = 2000
 
 
 @dataclass(frozen=True)
@@ -163,7 +165,7 @@ def _shift(q, dx):
 
 def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
          stop_after=None, count_from=-math.inf, opts: Options | None = None,
-         record=False, open_step=False) -> WalkResult:
+         record=False, open_step=False, on_samples=None) -> WalkResult:
     """Follow the hybrid dynamics from (t0, q, qd).
 
     contacts: list of (spoke, floor x) held at the start, rear first; lead: the spoke
@@ -171,17 +173,24 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
     state is taken as just after the touchdown of ``lead`` (a step starts at t0 and
     the contact set is resolved first, as after an impact). ``stop_after``: return
     just after that many ring-advancing touchdowns (post-impact, unresolved).
-    ``record``: sample the trajectory every opts.sample_dt plus the event instants.
+    ``record``: sample the trajectory every opts.sample_dt plus the event instants and
+    keep the samples (WalkResult.samples); ``on_samples(t, q, qd, foot_force, events,
+    steps)``: be handed the same samples in consecutive chunks of about CHUNK_ROWS, in
+    time order, as the walk goes, with the events and steps so far (then memory does
+    not grow with t_end: the sample buffer holds the longest possible phase plus one
+    chunk).
     """
     opts = opts or Options()
-    w = _Walker(sys, p, opts, record, t_end)
+    w = _Walker(sys, p, opts, record, t_end, t0, on_samples)
     return w.run(t0, np.array(q, float), np.array(qd, float), contacts, lead,
                  stop_after, open_step, count_from)
 
 
 class _Walker:
-    def __init__(self, sys, p, opts, record, t_end):
-        self.sys, self.p, self.opts, self.record, self.t_end = sys, p, opts, record, t_end
+    def __init__(self, sys, p, opts, record, t_end, t0=0.0, on_samples=None):
+        self.sys, self.p, self.opts, self.t_end = sys, p, opts, t_end
+        self.keep, self.on_samples = record, on_samples
+        self.record = record or on_samples is not None     # sampling on
         weight = p.total_mass(sys.model) * p.g
         self.gpar = np.array([p.mu, opts.slip_min_normal_fraction * weight,
                               opts.spring_min_length, opts.release_dip_max,
@@ -195,8 +204,12 @@ class _Walker:
         self.dip = 0.0
         self.n_int = 0
         self.n_rhs = 0
-        if record:
-            cap = int(math.floor(t_end / opts.sample_dt)) + 2
+        if self.record:
+            # a phase ends within step_timeout of its start (run: t_stop), so it
+            # samples at most phase_rows; the buffer is emptied before it could overflow
+            span = max(0.0, min(t_end - t0, opts.step_timeout))
+            self.phase_rows = int(math.floor(span / opts.sample_dt)) + 2
+            cap = self.phase_rows + CHUNK_ROWS
             self.s_t = np.empty(cap)
             self.s_y = np.empty((cap, 2 * self.nq))
             self.s_lam = np.empty((cap, 4))
@@ -207,7 +220,8 @@ class _Walker:
             self.s_lam = np.empty((0, 4))
         self.s_idx = 0
         self.k_sample = 0
-        self.ev_rows: list[tuple[float, int, np.ndarray, np.ndarray]] = []
+        self.ev_rows: list[tuple[float, np.ndarray, np.ndarray]] = []   # t, [q, qd], ff
+        self.kept: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
     # -- helpers ----------------------------------------------------------------------
     def names(self):
@@ -237,8 +251,7 @@ class _Walker:
             lam = self.forces_now()
             for i, (k, _) in enumerate(self.contacts):
                 ff[k] = lam[2 * i:2 * i + 2]
-        self.ev_rows.append((float(self.t), len(self.ev_rows),
-                             np.concatenate([self.q, self.qd]), ff))
+        self.ev_rows.append((float(self.t), np.concatenate([self.q, self.qd]), ff))
 
     def step_flag(self, name, spoke):
         if self.open is not None:
@@ -297,6 +310,8 @@ class _Walker:
             if nc == 0:
                 t_stop = min(t_stop, self.flight_start + opts.flight_max)
             y = np.concatenate([_shift(self.q, -x_ref), self.qd])
+            if self.record and self.s_idx + self.phase_rows > len(self.s_t):
+                self.hand_on(final=False)
             i0 = self.s_idx
             (status, gi, t1, y1, h, self.k_sample, self.s_idx, pk_n, pk_r, n_acc, _,
              n_fev, drift, dip) = ig.run_phase(
@@ -469,23 +484,47 @@ class _Walker:
         self.add_event_sample()
         return False
 
-    def close_samples(self):
-        if not self.record:
-            self.samples = None
-            return
+    def hand_on(self, final: bool) -> None:
+        """Pass the buffered samples on, merged in time order with the event samples,
+        and empty the buffer. Periodic samples sort before event samples at equal times
+        and events keep their order; event samples not before the next periodic sample
+        (time k_sample * sample_dt) wait for the next call, so that the chunks, one after
+        the other, are in that order too."""
         n = self.s_idx
-        t = self.s_t[:n]
-        y = self.s_y[:n]
-        ff = self.s_ff[:n]
-        if self.ev_rows:
-            et = np.array([r[0] for r in self.ev_rows])
-            ey = np.array([r[2] for r in self.ev_rows])
-            eff = np.array([r[3] for r in self.ev_rows])
+        if final:
+            ev, self.ev_rows = self.ev_rows, []
+        else:
+            t_next = self.k_sample * self.opts.sample_dt
+            cut = next((i for i, r in enumerate(self.ev_rows) if r[0] >= t_next),
+                       len(self.ev_rows))
+            ev, self.ev_rows = self.ev_rows[:cut], self.ev_rows[cut:]
+        t, y, ff = self.s_t[:n].copy(), self.s_y[:n].copy(), self.s_ff[:n].copy()
+        self.s_ff[:n] = 0.0
+        self.s_idx = 0
+        if ev:
+            et = np.array([r[0] for r in ev])
             t = np.concatenate([t, et])
-            y = np.concatenate([y, ey])
-            ff = np.concatenate([ff, eff])
-            # periodic samples before event samples at equal times; events in order
-            key2 = np.concatenate([np.zeros(n), 1 + np.arange(len(et))])
+            y = np.concatenate([y, np.array([r[1] for r in ev])])
+            ff = np.concatenate([ff, np.array([r[2] for r in ev])])
+            key2 = np.concatenate([np.zeros(n), 1 + np.arange(len(ev))])
             order = np.lexsort((key2, t))
             t, y, ff = t[order], y[order], ff[order]
-        self.samples = {"t": t, "q": y[:, :self.nq], "qd": y[:, self.nq:], "foot_force": ff}
+        if not len(t):
+            return
+        if self.keep:
+            self.kept.append((t, y, ff))
+        if self.on_samples is not None:
+            self.on_samples(t, y[:, :self.nq], y[:, self.nq:], ff, self.events, self.steps)
+
+    def close_samples(self):
+        self.samples = None
+        if not self.record:
+            return
+        self.hand_on(final=True)
+        if self.keep:
+            k = self.kept
+            t = np.concatenate([c[0] for c in k]) if k else np.zeros(0)
+            y = np.concatenate([c[1] for c in k]) if k else np.zeros((0, 2 * self.nq))
+            ff = np.concatenate([c[2] for c in k]) if k else np.zeros((0, 8, 2))
+            self.samples = {"t": t, "q": y[:, :self.nq], "qd": y[:, self.nq:],
+                            "foot_force": ff}

@@ -39,7 +39,8 @@ from .dynamics import System, accel, spring_series
 from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
-from .records import Failure, GaitResult, Run, Step, Trajectory
+from .records import Failure, GaitResult, Run, Step
+from .stream import Feed, Recorder, Tee, check_memory
 
 MODEL = "vcrw3"
 #: Body index of the upper body; coordinates of theta1 and theta5.
@@ -161,15 +162,73 @@ def input_power(sys: System, p: Params, q, qd, ff) -> tuple[np.ndarray, np.ndarr
     return u, np.abs(u * (qd[:, TH1] - qd[:, TH5]))
 
 
+class EnergyIntegral:
+    """The integral of the input power over samples that come in chunks, and each
+    step's share of it (Step.energy_input). ``rule``: "trapezoid" between samples (this
+    engine; samples at equal times, both sides of an impact, bound zero-width
+    intervals) or "rectangle", each sample's power held over the timestep ``dt`` after
+    it (MuJoCo's, whose integration holds the torque so). Only the samples since the
+    end of the last step filled are kept (the next step starts there), so a stream of
+    any length takes bounded memory."""
+
+    def __init__(self, rule: str = "trapezoid", dt: float | None = None):
+        self.rule, self.dt = rule, dt
+        self.t = np.zeros(0)           # sample times since the last filled step's end
+        self.at = np.zeros(0)          # integral from the start to each of them [J]
+        self.after = 0.0               # ... and past the last one (rectangle rule)
+        self._last: tuple[float, float] | None = None   # last sample: t, power
+        self._sum = 0.0                # running sum (rectangle: of the powers)
+        self.filled = 0                # steps filled so far
+
+    def add(self, t: np.ndarray, power: np.ndarray) -> None:
+        if not len(t):
+            return
+        if self.rule == "rectangle":   # sum of the powers before each sample, times dt
+            s = np.cumsum(np.concatenate(([self._sum], power)))
+            at, self.after = s[:-1] * self.dt, s[-1] * self.dt
+            self._sum = float(s[-1])
+        elif self._last is None:
+            at = np.cumsum(np.concatenate(([0.0], 0.5 * (power[1:] + power[:-1])
+                                           * np.diff(t))))
+        else:
+            t0, p0 = self._last
+            seg = (0.5 * (power + np.concatenate(([p0], power[:-1])))
+                   * np.diff(np.concatenate(([t0], t))))
+            at = np.cumsum(np.concatenate(([self._sum], seg)))[1:]
+        if self.rule != "rectangle":
+            self._sum = float(at[-1])
+        self._last = (float(t[-1]), float(power[-1]))
+        self.t = np.concatenate([self.t, t])
+        self.at = np.concatenate([self.at, at])
+
+    def _integral(self, i: int) -> float:
+        return float(self.at[i]) if i < len(self.at) else self.after
+
+    def fill(self, steps: list[Step], final: bool = False) -> int:
+        """Fill the energy of the steps whose samples are all in (every step when
+        ``final``); returns how many steps are filled."""
+        while self.filled < len(steps):
+            s = steps[self.filled]
+            t1 = s.t0 + s.T
+            if not final and not (len(self.t) and self.t[-1] > t1):
+                break
+            a = int(np.searchsorted(self.t, s.t0, side="left"))
+            if self.rule == "rectangle":
+                b = int(np.searchsorted(self.t, t1, side="left"))
+            else:
+                b = int(np.searchsorted(self.t, t1, side="right")) - 1
+            s.energy_input = self._integral(b) - self._integral(a)
+            self.filled += 1
+            keep = int(np.searchsorted(self.t, t1, side="left"))
+            self.t, self.at = self.t[keep:], self.at[keep:]
+        return self.filled
+
+
 def fill_energy(steps: list[Step], t: np.ndarray, power: np.ndarray) -> None:
-    """Step.energy_input = trapezoid integral of the power over each step [J]. Samples
-    at equal times (both sides of an impact) bound zero-width intervals."""
-    seg = 0.5 * (power[1:] + power[:-1]) * np.diff(t)
-    cum = np.concatenate(([0.0], np.cumsum(seg)))
-    for s in steps:
-        a = int(np.searchsorted(t, s.t0, side="left"))
-        b = int(np.searchsorted(t, s.t0 + s.T, side="right")) - 1
-        s.energy_input = float(cum[b] - cum[a])
+    """Step.energy_input of every step from all its samples at once (EnergyIntegral)."""
+    e = EnergyIntegral()
+    e.add(t, power)
+    e.fill(steps, final=True)
 
 
 def specific_resistance(steps: list[Step], p: Params) -> float:
@@ -180,28 +239,46 @@ def specific_resistance(steps: list[Step], p: Params) -> float:
 
 # -- walking from the default start ---------------------------------------------------
 def run_walk(p: Params, duration: float, sample_dt: float = ENERGY_SAMPLE_DT,
-             opts: Options | None = None, reading: str = "normal_force"):
-    """(WalkResult with samples, System, u at the samples): walk from the default start,
-    every step's energy_input filled."""
+             opts: Options | None = None, reading: str = "normal_force", *,
+             sink=None, record: bool = True):
+    """(WalkResult, System, u at the samples): walk from the default start, every
+    step's energy_input filled. ``sink`` (reference_solver.stream) is handed the
+    samples with u and the spring series, the events and the steps as the walk goes;
+    ``record=False`` keeps no samples (WalkResult.samples and u None)."""
     sys = build_system(p, reading)
     opts = (opts or Options()).with_values(sample_dt=sample_dt)
     q, qd = default_start(MODEL, p)
+    energy = EnergyIntegral()
+    feed = Feed(sink) if sink is not None else None
+    us: list[np.ndarray] = []
+
+    def on_samples(t, q, qd, ff, events, steps):
+        u, power = input_power(sys, p, q, qd, ff)
+        energy.add(t, power)
+        ready = energy.fill(steps)
+        if record:
+            us.append(u)
+        if feed is not None:
+            feed.chunk(t, q, qd, ff, *spring_series(sys, q, qd), u=u, events=events,
+                       steps=steps, steps_ready=ready)
     r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=duration, opts=opts,
-             record=True)
-    s = r.samples
-    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
-    fill_energy(r.steps, s["t"], power)
+             record=record, on_samples=on_samples)
+    energy.fill(r.steps, final=True)
+    if feed is not None:
+        feed.finish(r.events, r.steps, r.failure)
+    u = (np.concatenate(us) if us else np.zeros(0)) if record else None
     return r, sys, u
 
 
-def simulate(p: Params, duration: float, reading: str = DEFAULT_READING) -> Run:
-    """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u)."""
+def simulate(p: Params, duration: float, reading: str = DEFAULT_READING, *, sink=None,
+             keep_trajectory: bool = True) -> Run:
+    """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u); ``sink``
+    and ``keep_trajectory`` as in reference_solver.engine.simulate."""
+    check_memory(MODEL, duration, 1.0 / ENERGY_SAMPLE_DT if keep_trajectory else None)
     wall = time.perf_counter()
-    r, sys, u = run_walk(p, duration, reading=reading)
-    s = r.samples
-    ln, f = spring_series(sys, s["q"], s["qd"])
-    traj = Trajectory(MODEL, "reference", s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
-                      u, list(r.events))
+    rec = Recorder() if keep_trajectory else None
+    r, _, _ = run_walk(p, duration, reading=reading, sink=Tee(rec, sink), record=False)
+    traj = rec.trajectory(MODEL, "reference", r.events) if rec is not None else None
     return Run(MODEL, "reference", p.as_dict(MODEL), traj, r.steps, r.failure,
                float(r.t), time.perf_counter() - wall)
 

@@ -30,9 +30,11 @@ def test_a_closed_pipe_ends_quietly():
 
 @pytest.mark.parametrize("model", ["vcrw2", "vcrw3"])
 def test_a_recording_too_large_for_memory_is_refused_before_work(model, capsys):
+    """The command keeps no samples (they stream to the log), but every step and
+    event: 1e9 s of them does not fit."""
     assert main(["simulate", model, "--engine", "mujoco", "--duration", "1e9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "GiB of samples" in err[0]
+    assert len(err) == 1 and "GiB of steps and events in memory" in err[0]
 
 
 @pytest.mark.parametrize("module", ["vcrw_mj", "vcrw_mj.cli"])

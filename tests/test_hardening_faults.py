@@ -24,7 +24,8 @@ from vcrw_mj import engine as mj
 VCRW = Path(sys.executable).with_name("vcrw")
 #: Long enough that the log takes a few seconds to write [s of walking].
 DURATION_S = 200.0
-#: Kill once the log holds this much [bytes] (a few chunks; the whole log is ~130 MB).
+#: Kill once the log holds this much [bytes] (a few chunks; the whole log, every
+#: sample, is ~50 MB).
 KILL_AT_BYTES = 8 * 1024 * 1024
 
 
@@ -32,7 +33,8 @@ def test_killed_simulate_leaves_a_prefix_of_the_walk(tmp_path):
     from vcrw_mj.outputs.mcap_log import PartialLogWarning, read_log
     log = tmp_path / "killed.mcap"
     proc = subprocess.Popen([str(VCRW), "simulate", "vcrw2", "--engine", "mujoco",
-                             "--duration", str(DURATION_S), "--log", str(log)],
+                             "--duration", str(DURATION_S), "--log", str(log),
+                             "--log-rate", "full"],
                             env={**os.environ, "VCRW_PROGRESS": "0"},
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120

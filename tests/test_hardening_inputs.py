@@ -149,7 +149,8 @@ def test_simulate_unwritable_output(option, where, tmp_path, capsys):
 
 
 def test_simulate_duration_too_large_for_memory(tmp_path, capsys):
-    """The reference preallocates its samples: 1e9 s would need terabytes."""
+    """Samples stream to the log, but the run keeps its steps and events: 1e9 s would
+    need terabytes for those alone."""
     log = tmp_path / "run.mcap"
     _bad(["simulate", "vcrw2", "--duration", "1e9", "--log", str(log)], capsys, "memory")
     assert not log.exists()

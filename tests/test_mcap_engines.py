@@ -25,7 +25,7 @@ def logs(tmp_path_factory):
     for engine in ENGINES:
         log, video = folder / f"{engine}.mcap", folder / f"{engine}.mp4"
         rc = main(["simulate", "vcrw1", "--engine", engine, "--duration", "2",
-                   "--log", str(log), "--video", str(video), "--json"])
+                   "--log", str(log), "--log-rate", "full", "--video", str(video), "--json"])
         assert rc == 0
         out[engine] = (log, video)
     return out
@@ -61,3 +61,27 @@ def test_both_engines_write_the_same_channels(logs):
     for engine in ENGINES:
         meta, frames = read_video(logs[engine][1])
         assert meta["codec"] == "h264" and len(frames) == 61
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_default_log_rate_keeps_the_first_sample_of_each_interval(tmp_path, engine):
+    """At the default --log-rate the dense samples are the engine's own, bit for bit:
+    the first sample of every 1/LOG_RATE_HZ interval; steps and events are all there."""
+    import importlib
+
+    from vcrw_mj.cli import main
+    from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, read_log, read_metadata
+    log = tmp_path / "run.mcap"
+    assert main(["simulate", "vcrw2", "--engine", engine, "--duration", "3",
+                 "--log", str(log)]) == 0
+    run = importlib.import_module(ENGINES[engine]).simulate("vcrw2", make_params("vcrw2"), 3.0)
+    back = read_log(log)
+    tr = run.trajectory
+    tick = np.floor(tr.t * LOG_RATE_HZ + 1e-9)
+    first = np.concatenate(([True], tick[1:] > tick[:-1]))
+    assert read_metadata(log)["vcrw.run"]["sample_rate"] == repr(LOG_RATE_HZ)
+    assert len(back.trajectory.t) == int(3.0 * LOG_RATE_HZ) + 1
+    for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
+        np.testing.assert_array_equal(getattr(back.trajectory, name),
+                                      getattr(tr, name)[first], err_msg=name)
+    assert back.steps == run.steps and back.trajectory.events == tr.events

@@ -213,6 +213,8 @@ def decode(buf: bytes, name: str, desc) -> dict:
             val = [decode(v, tname, desc)]
         elif ftype == 9:
             val = [v.decode()]
+        elif ftype == 12:
+            val = [bytes(v)]
         elif ftype == 1:
             val = list(struct.unpack(f"<{len(v) // 8}d", v))
         elif ftype == 2:
@@ -353,9 +355,9 @@ def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
         back = read_log(path)
     full = synthetic_run(duration=duration, dt=dt).trajectory
     n = len(back.trajectory.t)
-    # lost: the block being filled, and the chunk being written (base64 rows of
-    # 57 float64 values, about 600 bytes a sample)
-    assert written - BLOCK_SAMPLES - CHUNK_SIZE // 600 - BLOCK_SAMPLES <= n < len(full.t)
+    # lost: the block being filled, and the chunk being written (before compression,
+    # 57 float64 values and the views' share, about 500 bytes a sample)
+    assert written - BLOCK_SAMPLES - CHUNK_SIZE // 450 - BLOCK_SAMPLES <= n < len(full.t)
     for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
         np.testing.assert_array_equal(getattr(back.trajectory, name), getattr(full, name)[:n])
     with pytest.raises(LogError, match="truncated"):
@@ -455,3 +457,191 @@ def test_views_can_be_left_out(tmp_path):
     assert topics == {mcap_log.TOPIC_SAMPLES, mcap_log.TOPIC_EVENTS, mcap_log.TOPIC_STEPS,
                       mcap_log.TOPIC_FAILURE, mcap_log.TOPIC_LOG}
     assert_same_run(run, mcap_log.read_log(path))
+
+
+# -- format 2: compressed chunks, protobuf sample blocks, rates, windows -------------
+
+OLD_LOG = os.path.join(os.path.dirname(__file__), "data", "log_format1_vcrw3.mcap")
+
+
+def test_old_format_log_reads_back(tmp_path):
+    """A log written by the first format (tests/data/README.md says how) still reads,
+    whole and by window, to the run it was written from."""
+    from vcrw_mj.outputs.mcap_log import read_log, read_metadata
+    assert read_metadata(OLD_LOG)["vcrw.run"]["log_format"] == "1"
+    run = synthetic_run("vcrw3", duration=1.6, dt=0.01, failure=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert_same_run(run, read_log(OLD_LOG))
+        part = read_log(OLD_LOG, start=0.5, end=0.9).trajectory
+    keep = (run.trajectory.t >= 0.5) & (run.trajectory.t <= 0.9)
+    np.testing.assert_array_equal(part.q, run.trajectory.q[keep])
+    np.testing.assert_array_equal(part.u, run.trajectory.u[keep])
+
+
+def _summary(path):
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary()
+
+
+def test_chunks_are_compressed_and_blocks_decode_by_their_schema(tmp_path):
+    """zstd chunks; the sample blocks are protobuf messages that decode by the schema
+    stored in the file (as Foxglove decodes them) into the exact rows."""
+    from mcap.reader import make_reader
+    from vcrw_mj.outputs import mcap_log
+    run = synthetic_run(duration=3.0)
+    path = tmp_path / "run.mcap"
+    mcap_log.write_run(run, path)
+    s = _summary(path)
+    assert {c.compression for c in s.chunk_indexes} == {"zstd"}
+    assert sum(c.compressed_size for c in s.chunk_indexes) < \
+        0.6 * sum(c.uncompressed_size for c in s.chunk_indexes)
+    schema = next(s.schemas[c.schema_id] for c in s.channels.values()
+                  if c.topic == mcap_log.TOPIC_SAMPLES)
+    assert (schema.name, schema.encoding) == ("vcrw.SampleBlock", "protobuf")
+    desc = _descriptors(schema.data)
+    rows = []
+    with open(path, "rb") as f:
+        for _, _, m in make_reader(f).iter_messages(topics=[mcap_log.TOPIC_SAMPLES]):
+            b = decode(m.data, "vcrw.SampleBlock", desc)
+            n, ncols = b["n"][0], 1 + 12 + 12 + 16 + 8 + 8
+            assert b["encoding"] == [mcap_log.SAMPLE_ENCODING] and n <= mcap_log.BLOCK_SAMPLES
+            assert json.loads(b["layout"][0])["foot_force"] == [8, 2]
+            # column by column, the eight bytes of each value transposed
+            raw = np.frombuffer(b["data"][0], np.uint8).reshape(ncols, 8, n)
+            block = np.ascontiguousarray(raw.transpose(0, 2, 1)).view("<f8").reshape(ncols, n).T
+            assert block[0, 0] == b["t_first"][0] and block[-1, 0] == b["t_last"][0]
+            assert b["t_last"][0] - b["t_first"][0] < mcap_log.BLOCK_SECONDS
+            rows.append(block)
+    rows = np.concatenate(rows)
+    tr = run.trajectory
+    np.testing.assert_array_equal(rows[:, 0], tr.t)
+    np.testing.assert_array_equal(rows[:, 1:13], tr.q)
+    np.testing.assert_array_equal(rows[:, 25:41].reshape(-1, 8, 2), tr.foot_force)
+
+
+def test_sample_rate_keeps_the_first_sample_of_each_interval(tmp_path):
+    from vcrw_mj.outputs.mcap_log import read_log, read_metadata, write_run
+    run = synthetic_run(duration=2.0, dt=1e-3)
+    write_run(run, tmp_path / "r.mcap", sample_rate=40.0)
+    back = read_log(tmp_path / "r.mcap")
+    tr = run.trajectory
+    k = np.floor(tr.t * 40.0 + 1e-9)
+    first = np.concatenate(([True], k[1:] > k[:-1]))
+    assert first.sum() == 81 and read_metadata(tmp_path / "r.mcap")["vcrw.run"]["sample_rate"] == "40.0"
+    for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
+        np.testing.assert_array_equal(getattr(back.trajectory, name), getattr(tr, name)[first])
+    assert back.steps == run.steps and back.trajectory.events == tr.events
+
+
+@pytest.fixture(scope="module")
+def long_log(tmp_path_factory):
+    """60 s of samples at 1 kHz: about thirty chunks."""
+    from vcrw_mj.outputs.mcap_log import write_run
+    run = synthetic_run(duration=60.0, dt=1e-3)
+    path = tmp_path_factory.mktemp("long") / "long.mcap"
+    write_run(run, path)
+    return run, path
+
+
+def test_window_reads_only_its_chunks(long_log, monkeypatch):
+    """read_log(start, end) returns exactly the samples, events and steps of the window
+    and decompresses only the chunks that overlap it."""
+    import mcap.reader
+    from vcrw_mj.outputs.mcap_log import read_log
+    run, path = long_log
+    chunks = len(_summary(path).chunk_indexes)
+    opened = []
+    real = mcap.reader.breakup_chunk
+    monkeypatch.setattr(mcap.reader, "breakup_chunk",
+                        lambda chunk, **kw: opened.append(1) or real(chunk, **kw))
+    part = read_log(path, start=30.25, end=32.5)
+    assert chunks >= 40 and 0 < len(opened) <= 5
+    tr = run.trajectory
+    keep = (tr.t >= 30.25) & (tr.t <= 32.5)
+    for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
+        np.testing.assert_array_equal(getattr(part.trajectory, name), getattr(tr, name)[keep])
+    assert part.trajectory.events == [e for e in tr.events if 30.25 <= e.t <= 32.5]
+    assert part.steps == [s for s in run.steps if 30.25 <= s.t0 + s.T <= 32.5]
+    assert part.params == run.params and part.duration == run.duration
+
+
+def test_channels_pick_what_is_read(long_log):
+    from vcrw_mj.outputs.mcap_log import TOPIC_STEPS, read_log
+    run, path = long_log
+    back = read_log(path, channels=[TOPIC_STEPS])
+    assert len(back.trajectory.t) == 0 and back.trajectory.q.shape == (0, 12)
+    assert back.steps == run.steps and back.trajectory.events == []
+    with pytest.raises(ValueError, match="unknown channel"):
+        read_log(path, channels=["/tf"])
+
+
+def test_killed_long_log_reads_by_window_without_its_summary(long_log, tmp_path):
+    """Without a footer (a killed writer) the window is found by reading the chunks
+    in order: the same samples, with the partial warning."""
+    from vcrw_mj.outputs.mcap_log import PartialLogWarning, read_log
+    run, path = long_log
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:int(len(data) * 0.8)])
+    with pytest.warns(PartialLogWarning):
+        part = read_log(cut, start=20.0, end=21.0).trajectory
+    tr = run.trajectory
+    keep = (tr.t >= 20.0) & (tr.t <= 21.0)
+    np.testing.assert_array_equal(part.q, tr.q[keep])
+
+
+def test_scene_batches_are_the_sdk_encoding(tmp_path):
+    """The per-sample 3D messages are encoded in batches: byte for byte what
+    foxglove-sdk's own messages encode to (zeros and the upper body included), on
+    channels with the SDK's schemas."""
+    from foxglove.messages import FrameTransforms, SceneUpdate
+    from vcrw_mj.outputs import mcap_log
+    from vcrw_mj.outputs.foxglove_scene import SceneBatch, WalkerScene
+    rng = np.random.default_rng(3)
+    for model in ("vcrw1", "vcrw3"):
+        scene = WalkerScene(model, make_params(model), None)
+        batch = SceneBatch(scene)
+        n = 300
+        t = np.concatenate([[0.0, 1.0, 2.5e-10], rng.uniform(0, 4000, n - 3)])
+        q = rng.uniform(-3, 3, (n, 15 if model == "vcrw3" else 12))
+        q[rng.random(q.shape) < 0.1] = 0.0
+        ends = rng.uniform(-2, 2, (n, 8, 2))
+        ends[rng.random(ends.shape) < 0.1] = 0.0
+        poses, lines = batch.transforms(t, q), batch.springs(t, ends)
+        for i in range(n):
+            assert poses[i] == scene.transforms(float(t[i]), q[i].tolist()).encode()
+            assert lines[i] == scene.springs(float(t[i]), ends[i].tolist()).encode()
+    mcap_log.write_run(synthetic_run(duration=0.5), tmp_path / "r.mcap")
+    s = _summary(tmp_path / "r.mcap")
+    schemas = {c.topic: s.schemas[c.schema_id] for c in s.channels.values()}
+    for topic, kind in ((mcap_log.TOPIC_TF, FrameTransforms),
+                        (mcap_log.TOPIC_SPRING_LINES, SceneUpdate)):
+        sdk = kind.get_schema()
+        assert (schemas[topic].name, schemas[topic].encoding, schemas[topic].data) == \
+            (sdk.name, sdk.encoding, sdk.data)
+
+
+def test_plot_numbers_print_as_percent_8e():
+    """The plot channels' fixed-width numbers read back as '%.8e' prints them."""
+    from vcrw_mj.outputs.jsontext import WIDTH, Template, numbers
+    rng = np.random.default_rng(5)
+    v = np.concatenate([rng.standard_normal(20000) * 10.0 ** rng.integers(-300, 300, 20000),
+                        [0.0, -0.0, 5e-324, 1.7976931348623157e308, 999.9999999999999,
+                         9.9999999995, 123456789.5, -1.0, np.nan, np.inf, -np.inf]])
+    text = numbers(v)
+    assert text.shape == (len(v), WIDTH)
+    back = json.loads(Template("[" + ",".join(["%s"] * len(v)) + "]").fill(text[None])[0])
+    fin = np.isfinite(v)
+    assert [float("%.8e" % x) for x in v[fin]] == [x for x, ok in zip(back, fin) if ok]
+    assert all(x is None for x, ok in zip(back, fin) if not ok)
+
+
+def test_writer_that_gets_no_samples_writes_nothing(tmp_path):
+    from vcrw_mj.outputs.mcap_log import LogWriter
+    path = tmp_path / "none.mcap"
+    w = LogWriter(path, "vcrw1", "reference", make_params("vcrw1").as_dict("vcrw1"))
+    w.event(Event(0.0, "failure", "", "numerical"))
+    w.close()
+    assert not path.exists() and not w.opened

@@ -181,3 +181,60 @@ def test_bad_video_requests_raise_video_error(tmp_path):
     run.trajectory.q[:] = np.nan
     with pytest.raises(VideoError, match="no finite state"):
         render_run(run, tmp_path / "walk.mp4")
+
+
+def test_streamed_chunks_render_the_same_frames(tmp_path):
+    """VideoWriter fed the samples in small chunks (as a simulation streams them)
+    draws the frames render_run draws from the whole trajectory."""
+    from vcrw_mj.outputs.video import VideoWriter, render_run
+    run = synthetic_run(duration=1.0)
+    tr = run.trajectory
+    tr.q[400:420] = np.nan                   # a gap that spans a chunk boundary
+    whole = render_run(run, tmp_path / "whole.mp4", fps=20)
+    w = VideoWriter(tmp_path / "parts.mp4", run.model, run.params, run.engine, fps=20)
+    for i in range(0, len(tr.t), 37):
+        w.samples(tr.t[i:i + 37], tr.q[i:i + 37])
+    parts = w.close()
+    assert parts.frames == whole.frames == 21
+    _, a = read_video(tmp_path / "whole.mp4")
+    _, b = read_video(tmp_path / "parts.mp4")
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_render_command_clips_a_window(tmp_path, capsys):
+    from vcrw_mj.cli import main
+    from vcrw_mj.outputs.mcap_log import write_run
+    write_run(synthetic_run(duration=10.0), tmp_path / "run.mcap")
+    assert main(["render", str(tmp_path / "run.mcap"), "-o", str(tmp_path / "c.mp4"),
+                 "--start", "5", "--end", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "91 frames" in out and "from t = 5 s" in out
+    _, frames = read_video(tmp_path / "c.mp4")
+    assert len(frames) == 91
+
+
+@pytest.mark.parametrize("window,message", [
+    (["--start", "8", "--end", "5"], "must come before --end"),
+    (["--start", "-1"], "--start must be a finite time"),
+    (["--end", "inf"], "--end must be a finite time"),
+    (["--start", "50"], "has no samples between t = 50 s and the end"),
+])
+def test_render_command_refuses_bad_windows(tmp_path, capsys, window, message):
+    from vcrw_mj.cli import main
+    from vcrw_mj.outputs.mcap_log import write_run
+    write_run(synthetic_run(duration=2.0), tmp_path / "run.mcap")
+    assert main(["render", str(tmp_path / "run.mcap"), "-o", str(tmp_path / "c.mp4")]
+                + window) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "c.mp4").exists()
+
+
+def test_old_format_log_renders(tmp_path, capsys):
+    """A log of the first format (tests/data) still renders."""
+    from vcrw_mj.cli import main
+    old = os.path.join(os.path.dirname(__file__), "data", "log_format1_vcrw3.mcap")
+    assert main(["render", old, "-o", str(tmp_path / "old.mp4")]) == 0
+    assert "49 frames" in capsys.readouterr().out
+    _, frames = read_video(tmp_path / "old.mp4")
+    assert len(frames) == 49

@@ -24,6 +24,7 @@ from reference_solver.errors import InputError
 from reference_solver.params import Params, make_params
 from reference_solver.records import GaitResult, Run
 
+from .outputs.mcap_log import LOG_RATE_HZ, check_rate
 from .registry import DEFAULT_METHOD, check_engine, engine_module
 
 if TYPE_CHECKING:   # heavy modules, imported only when a call needs them
@@ -99,16 +100,41 @@ def check_duration(duration: float) -> None:
 def simulate(model: str, duration: float = 10.0, engine: str = "reference",
              slope: float | None = None, preset: str | None = None, *,
              contact: "ContactSettings | Mapping | None" = None,
-             liftoff: str | None = None, **values: float) -> Run:
+             liftoff: str | None = None, log: str | None = None, video: str | None = None,
+             log_rate: float | None = LOG_RATE_HZ, keep_trajectory: bool = True,
+             **values: float) -> Run:
     """Walk ``duration`` seconds from the default start; ``Run.trajectory`` holds the
     samples, ``Run.steps`` the steps, ``Run.failure`` why it ended early (or None).
-    Write it out with ``vcrw_mj.outputs.mcap_log.write_run`` and
+
+    ``log`` (an .mcap path) and ``video`` (an .mp4 path) are written while the walk
+    runs: the samples stream into them as the engine produces them. The log holds
+    the dense samples at ``log_rate`` Hz (None: every sample, read back bit for bit)
+    and Foxglove's views at their own rates (docs/logs.md). ``keep_trajectory=False``
+    keeps no samples in memory (``Run.trajectory`` is None): with a log or a video,
+    memory then stays the same whatever the duration. A finished Run can also be
+    written afterwards with ``vcrw_mj.outputs.mcap_log.write_run`` and
     ``vcrw_mj.outputs.video.render_run``."""
     check_engine(engine)
     check_duration(duration)
+    check_rate(log_rate, "log_rate")
     p = params(model, preset, slope, **values)
     opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff)}
-    return engine_module(engine).simulate(model, p, float(duration), **opts)
+    mod = engine_module(engine)
+    if log is None and video is None:
+        return mod.simulate(model, p, float(duration), keep_trajectory=keep_trajectory,
+                            **opts)
+    from .outputs.streams import Outputs
+    settings = mod.contact_settings(model, opts.get("contact")) if engine == "mujoco" else None
+    out = Outputs(model, engine, p, float(duration), log=log, video=video,
+                  log_rate=log_rate, contact=settings)
+    try:
+        run = mod.simulate(model, p, float(duration), sink=out.sink,
+                           keep_trajectory=keep_trajectory, **opts)
+    except BaseException:
+        out.abort()
+        raise
+    out.close(run)
+    return run
 
 
 def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | None = None,

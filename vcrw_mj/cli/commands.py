@@ -2,8 +2,10 @@
 code out. The work itself lives in ``vcrw_mj.api`` and the studies."""
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+import warnings
 
 from reference_solver.errors import InputError
 from reference_solver.params import check_no_repeats, parse_assignments
@@ -49,26 +51,49 @@ def cmd_gait(args) -> int:
     return EXIT_OK if result.failure is None else EXIT_NO_GAIT
 
 
+def _log_rate(args) -> float | None:
+    """--log-rate: a positive number of Hz, or "full" (every sample)."""
+    text = args.log_rate
+    if text is None:
+        from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ
+        return LOG_RATE_HZ
+    if not args.log:
+        raise InputError("--log-rate applies only with --log")
+    if text.strip().lower() == "full":
+        return None
+    try:
+        rate = float(text)
+    except ValueError:
+        rate = None
+    if rate is None or not 0 < rate < float("inf"):
+        raise InputError(f"--log-rate must be a positive number of Hz or 'full', got {text!r}")
+    return rate
+
+
+@contextlib.contextmanager
+def _reporting(category):
+    """Print the warnings of ``category`` raised inside as one 'vcrw: warning:' line
+    each (others are shown as usual)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", category)
+        yield
+    for w in caught:
+        if issubclass(w.category, category):
+            print(f"vcrw: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+
+
 def cmd_simulate(args) -> int:
-    from vcrw_mj.outputs.paths import check_writable
+    from vcrw_mj.outputs.streams import OutputWarning
     api.check_duration(args.duration)
     call = _model_call(args)
-    for path in (args.log, args.video):
-        if path:
-            check_writable(path)
-    if args.video and not args.video.lower().endswith(".mp4"):   # video.render_run's rule
+    rate = _log_rate(args)
+    if args.video and not args.video.lower().endswith(".mp4"):   # VideoWriter's rule
         raise InputError(f"cannot write {args.video}: the video must be an .mp4 file")
-    run = api.simulate(args.model, args.duration, **call)
-    sampled = run.trajectory is not None    # None: it broke down before its first sample
-    if not sampled and (args.log or args.video):
-        print("vcrw: warning: the run ended before its first sample; no log or video "
-              "written", file=sys.stderr)
-    if args.log and sampled:
-        from vcrw_mj.outputs.mcap_log import write_run
-        write_run(run, args.log)
-    if args.video and sampled:
-        from vcrw_mj.outputs.video import render_run
-        render_run(run, args.video)
+    with _reporting(OutputWarning):   # the samples stream to the files: none kept
+        run = api.simulate(args.model, args.duration, log=args.log, video=args.video,
+                           log_rate=rate, keep_trajectory=False, **call)
     if args.json:
         print(json.dumps(run.to_json()))
     else:
@@ -111,26 +136,23 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_render(args) -> int:
-    import warnings
-
-    from vcrw_mj.outputs.mcap_log import LogError, PartialLogWarning, read_log
+    from vcrw_mj.outputs.mcap_log import PartialLogWarning
     from vcrw_mj.outputs.paths import check_writable
-    from vcrw_mj.outputs.video import VideoError, render_run
+    from vcrw_mj.outputs.video import render_log
 
+    for name in ("start", "end"):
+        value = getattr(args, name)
+        if value is not None and not 0 <= value < float("inf"):
+            raise InputError(f"--{name} must be a finite time of at least 0 s, got {value:g}")
+    if args.start is not None and args.end is not None and not args.start < args.end:
+        raise InputError(f"--start ({args.start:g} s) must come before --end ({args.end:g} s)")
     check_writable(args.output)
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", PartialLogWarning)
-            run = read_log(args.log)
-        for w in caught:
-            if issubclass(w.category, PartialLogWarning):
-                print(f"vcrw: warning: {w.message}", file=sys.stderr)
-        stats = render_run(run, args.output)
-    except (LogError, VideoError) as e:
-        raise InputError(str(e)) from None
+    with _reporting(PartialLogWarning):
+        stats = render_log(args.log, args.output, start=args.start, end=args.end)
     print(f"wrote {args.output}: {stats.frames} frames, {stats.width}x{stats.height} at "
-          f"{stats.fps:g} fps ({run.duration:.3g} s of walking); rendered at "
-          f"{stats.render_fps:.0f} frames/s, {stats.total_s:.2f} s in all")
+          f"{stats.fps:g} fps ({stats.t_last - stats.t_first:.3g} s of walking from "
+          f"t = {stats.t_first:.3g} s); rendered at {stats.render_fps:.0f} frames/s, "
+          f"{stats.total_s:.2f} s in all")
     return EXIT_OK
 
 

@@ -6,6 +6,7 @@ import argparse
 from reference_solver.errors import InputError
 from reference_solver.params import DEFAULT_SLOPE_RANGE, MODELS
 
+from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, PLOT_RATE_HZ
 from vcrw_mj.registry import ENGINES
 from vcrw_mj.version import __version__
 
@@ -54,8 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(s)
     _add_liftoff_arg(s)
     s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
-    s.add_argument("--log", metavar="FILE.mcap", help="write every sample to MCAP")
-    s.add_argument("--video", metavar="FILE.mp4", help="render a video")
+    s.add_argument("--log", metavar="FILE.mcap",
+                   help="write an MCAP log while the walk runs (docs/logs.md)")
+    s.add_argument("--log-rate", metavar="HZ", default=None,
+                   help="rate of the log's dense samples [Hz], or 'full' for every "
+                        f"sample (default {LOG_RATE_HZ:g}; Foxglove's views keep their "
+                        f"{PLOT_RATE_HZ:g} Hz)")
+    s.add_argument("--video", metavar="FILE.mp4", help="render a video while the walk runs")
     s.add_argument("--json", action="store_true")
 
     sw = sub.add_parser("sweep", help="descriptors against slope for several b",
@@ -77,6 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="a video from an MCAP log")
     r.add_argument("log", metavar="FILE.mcap")
     r.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
+    r.add_argument("--start", type=float, default=None, metavar="SECONDS",
+                   help="first simulated time to show (default: the log's start)")
+    r.add_argument("--end", type=float, default=None, metavar="SECONDS",
+                   help="last simulated time to show (default: the log's end)")
 
     f = sub.add_parser("figures", help="the paper's figures from fresh runs")
     f.add_argument("--out", required=True, metavar="DIR")

@@ -6,8 +6,8 @@ sets on MuJoCo's threads, ``gait_batch(model, params_list)``. They load on first
 (PEP 562), so that ``vcrw_mj.engine.contact`` can be read without importing MuJoCo's
 rollouts.
 """
-__all__ = ["ENGINE", "GAIT_STEPS", "GAIT_WARMUP_S", "PERIOD_RTOL", "gait", "gait_batch",
-           "simulate"]
+__all__ = ["ENGINE", "GAIT_STEPS", "GAIT_WARMUP_S", "PERIOD_RTOL", "contact_settings", "gait",
+           "gait_batch", "simulate"]
 
 
 def __getattr__(name: str):

@@ -7,14 +7,14 @@ Events and failures come from vcrw_mj.engine.events (MuJoCo reports neither by i
 """
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 
-from reference_solver.geometry import coordinate_count, default_start
+from reference_solver.geometry import default_start
 from reference_solver.params import Params, ParameterError, check_model
-from reference_solver.records import GaitResult, Run, Trajectory
+from reference_solver.records import GaitResult, Run
+from reference_solver.stream import Feed, Recorder, Tee, check_memory
 
 from . import model as vm
 from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings
@@ -35,61 +35,62 @@ def _check(model: str) -> None:
     check_model(model)
 
 
-def _check_memory(model: str, duration: float, timestep: float) -> None:
-    """Refuse, before any work, a recording that cannot fit in half of this machine's
-    memory: simulate keeps every sample (t, q, qd, 8 foot forces, 8 springs)."""
-    nq = coordinate_count(model)
-    row_bytes = 8 * (1 + 2 * nq + 16 + 2 * 8 + 1)
-    need = duration / timestep * row_bytes
-    have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    if need > have / 2:
-        raise ParameterError(
-            f"--duration {duration:g} s at timestep {timestep:g} s would record "
-            f"{need / 2**30:.3g} GiB of samples, more than half this machine's "
-            f"{have / 2**30:.3g} GiB; ask for a shorter run")
+def contact_settings(model: str, contact: ContactSettings | None = None) -> ContactSettings:
+    """The settings ``simulate`` uses: ``contact``, else the model's default (VCRW3's
+    closed loop has its own)."""
+    return (CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT) if contact is None else contact
 
 
 def simulate(model: str, p: Params, duration: float,
-             contact: ContactSettings | None = None) -> Run:
-    """Walk from the default start for ``duration`` s; every sample is recorded."""
+             contact: ContactSettings | None = None, *, sink=None,
+             keep_trajectory: bool = True) -> Run:
+    """Walk from the default start for ``duration`` s, recording every sample.
+
+    ``sink`` (reference_solver.stream) is handed the samples, events and steps block by
+    block as the walk goes; ``keep_trajectory=False`` keeps no samples (Run.trajectory
+    None), so a run streamed to a sink takes the same memory whatever its duration.
+    """
     _check(model)
     if not duration > 0:
         raise ParameterError(f"duration must be positive, got {duration!r}")
-    c = (CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT) if contact is None else contact
-    _check_memory(model, duration, c.timestep)
+    c = contact_settings(model, contact)
+    check_memory(model, duration, 1.0 / c.timestep if keep_trajectory else None)
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
-        return vcrw3.simulate(p, duration, c)
+        return vcrw3.simulate(p, duration, c, sink=sink, keep_trajectory=keep_trajectory)
     wall = time.perf_counter()
     m = vm.build(model, p, c)
     q0, qd0 = default_start(model, p)
     tracker = Tracker(p)
-    blocks: list[Block] = []
+    rec = Recorder() if keep_trajectory else None
+    feed = Feed(Tee(rec, sink))
 
     def consume(b: Block) -> bool:
         keep = b.t <= duration + 0.5 * m.opt.timestep
         if not keep.all():
             b = b.take(keep)
-        blocks.append(b)
-        return tracker.feed(b)
+        done = tracker.feed(b)
+        feed.chunk(*_samples(b, p, tracker.failure), events=tracker.events,
+                   steps=tracker.steps)
+        return done
 
     run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
              t_max=duration + m.opt.timestep, nthread=1)
-    cat = lambda name: np.concatenate([getattr(b, name) for b in blocks])  # noqa: E731
-    t_all = cat("t")
-    if tracker.failure is not None:      # samples end at the failure
-        keep = t_all <= tracker.failure.t
-    else:
-        keep = np.ones(len(t_all), bool)
-    length, rate = cat("spring_length")[keep], cat("spring_rate")[keep]
-    traj = Trajectory(model=model, engine=ENGINE, t=t_all[keep], q=cat("q")[keep],
-                      qd=cat("qd")[keep], foot_force=cat("force")[keep],
-                      spring_length=length, spring_force=p.k * (length - p.L0) + p.c * rate,
-                      events=tracker.events)
-    covered = float(traj.t[-1]) if len(traj.t) else 0.0
+    feed.finish(tracker.events, tracker.steps, tracker.failure)
+    traj = rec.trajectory(model, ENGINE, tracker.events) if rec is not None else None
     return Run(model=model, engine=ENGINE, params=p.as_dict(model), trajectory=traj,
-               steps=tracker.steps, failure=tracker.failure, duration=covered,
+               steps=tracker.steps, failure=tracker.failure, duration=feed.t_last,
                wall_time_s=time.perf_counter() - wall, contact=c.as_dict())
+
+
+def _samples(b: Block, p: Params, failure) -> tuple:
+    """A block's samples in the shared layout, up to the failure if there is one (a
+    failure is never dated before the block that reveals it, so earlier blocks are
+    whole)."""
+    keep = slice(None) if failure is None else b.t <= failure.t
+    length, rate = b.spring_length[keep], b.spring_rate[keep]
+    return (b.t[keep], b.q[keep], b.qd[keep], b.force[keep], length,
+            p.k * (length - p.L0) + p.c * rate)
 
 
 def gait(model: str, p: Params, method: str = "simulate",

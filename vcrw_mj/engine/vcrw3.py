@@ -20,8 +20,9 @@ import numpy as np
 
 from reference_solver.geometry import default_start
 from reference_solver.params import Params
-from reference_solver.records import GaitResult, Run, Step, Trajectory
-from reference_solver.vcrw3 import preset_note
+from reference_solver.records import GaitResult, Run, Step
+from reference_solver.stream import Feed, Recorder, Tee
+from reference_solver.vcrw3 import EnergyIntegral, preset_note
 
 from . import model as vm
 from .contact import DEFAULT, ContactSettings
@@ -113,9 +114,12 @@ def _spring_force(p: Params, length: np.ndarray, rate: np.ndarray) -> np.ndarray
 
 
 def walk(p: Params, duration: float, contact: ContactSettings | None = None,
-         record: bool = True, stop_after: tuple[float, int] | None = None) -> Run:
+         record: bool = True, stop_after: tuple[float, int] | None = None,
+         sink=None) -> Run:
     """Walk VCRW3 from the default start for ``duration`` s (or, with stop_after =
-    (t, n), until n steps have closed after time t). Steps carry energy_input."""
+    (t, n), until n steps have closed after time t). Steps carry energy_input.
+    ``sink`` (reference_solver.stream) is handed the samples, events and steps block
+    by block; ``record=False`` keeps no samples (Run.trajectory None)."""
     wall = time.perf_counter()
     contact = CONTACT if contact is None else contact
     m = vm.build(MODEL, p, contact)
@@ -132,9 +136,9 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     blk_t = np.empty(BLOCK)
     blk_qpos, blk_qvel = np.empty((BLOCK, nq)), np.empty((BLOCK, nv))
     blk_sens, blk_u = np.empty((BLOCK, ns)), np.empty(BLOCK)
-    chunks: list[dict] = []
-    power_t: list[np.ndarray] = []
-    power: list[np.ndarray] = []
+    rec = Recorder() if record else None
+    feed = Feed(Tee(rec, sink)) if record or sink is not None else None
+    energy = EnergyIntegral("rectangle", dt)
     i5 = lay.qvel["th5"]
     done = False
     k = 0
@@ -163,42 +167,34 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
             b = Block(MODEL, lay, p.d5, nq, nv, state, blk_sens[sl].copy())
             done = tracker.feed(b)
             # the hinge rate is theta5' - theta1': power |u (theta1' - theta5')|
-            power_t.append(b.t)
-            power.append(np.abs(blk_u[sl] * b.qvel[:, i5]))
-            if record:
-                chunks.append(dict(t=b.t, q=b.q, qd=b.qd, f=b.force, l=b.spring_length,
-                                   r=b.spring_rate, u=blk_u[sl].copy()))
+            energy.add(b.t, np.abs(blk_u[sl] * b.qvel[:, i5]))
+            ready = energy.fill(tracker.steps)
+            if feed is not None:
+                length = b.spring_length
+                feed.chunk(b.t, b.q, b.qd, b.force, length,
+                           _spring_force(p, length, b.spring_rate), u=blk_u[sl].copy(),
+                           events=tracker.events, steps=tracker.steps, steps_ready=ready)
             if stop_after is not None:
                 t_after, n_after = stop_after
                 if sum(1 for s in tracker.steps if s.t0 >= t_after) >= n_after:
                     done = True
             k = 0
     tracker.finish(float(d.time))
-    steps = _with_energy(tracker.steps, np.concatenate(power_t), np.concatenate(power), dt)
-    traj = None
-    if record and chunks:
-        cat = lambda key: np.concatenate([c[key] for c in chunks])  # noqa: E731
-        length, rate = cat("l"), cat("r")
-        traj = Trajectory(MODEL, "mujoco", cat("t"), cat("q"), cat("qd"), cat("f"),
-                          length, _spring_force(p, length, rate), cat("u"),
-                          list(tracker.events))
-    return Run(MODEL, "mujoco", p.as_dict(MODEL), traj, steps, tracker.failure,
+    energy.fill(tracker.steps, final=True)
+    if feed is not None:
+        feed.finish(tracker.events, tracker.steps, tracker.failure)
+    traj = rec.trajectory(MODEL, "mujoco", tracker.events) if rec is not None else None
+    return Run(MODEL, "mujoco", p.as_dict(MODEL), traj, tracker.steps, tracker.failure,
                float(d.time), time.perf_counter() - wall, contact=contact.as_dict())
 
 
-def _with_energy(steps: list[Step], t: np.ndarray, power: np.ndarray, dt: float) -> list[Step]:
-    """Fill Step.energy_input = integral of |u (theta1' - theta5')| over each step [J]
-    (rectangle rule on the timestep grid, the rule MuJoCo's own integration uses)."""
-    cum = np.concatenate(([0.0], np.cumsum(power) * dt))
-    for s in steps:
-        a, b = np.searchsorted(t, [s.t0, s.t0 + s.T])
-        s.energy_input = float(cum[b] - cum[a])
-    return steps
-
-
-def simulate(p: Params, duration: float, contact: ContactSettings | None = None) -> Run:
-    """``vcrw simulate vcrw3 --engine mujoco``: the walk with its trajectory."""
-    return walk(p, duration, contact, record=True)
+def simulate(p: Params, duration: float, contact: ContactSettings | None = None, *,
+             sink=None, keep_trajectory: bool = True) -> Run:
+    """``vcrw simulate vcrw3 --engine mujoco``: the walk, its samples kept
+    (``keep_trajectory``) and/or streamed to ``sink``. Energy input per step: the
+    integral of |u (theta1' - theta5')| [J] by the rectangle rule on the timestep grid,
+    the rule MuJoCo's own integration uses."""
+    return walk(p, duration, contact, record=keep_trajectory, sink=sink)
 
 
 def specific_resistance(steps: list[Step], p: Params) -> float:

@@ -6,12 +6,15 @@ limb's centre, +z towards its B end, so the A foot is at z = -L; to follow the
 walker, follow ``limb1`` by position) and, for VCRW3, ``upper_body`` (origin at the
 hinge, +z along the link). The slope frame is constant: it is sent once a second,
 with the limbs, feet and floor, which are fixed to their frames. The springs change
-shape every sample, so they are a closed line in the slope frame of their own.
+shape every sample, so they are a closed line in the slope frame of their own. When
+the walk's extent is not known beforehand (a run logged as it is simulated), each
+floor sent spans FOLLOW_FLOOR_M either side of the walker.
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                FrameTransform, FrameTransforms, LinePrimitive,
                                LinePrimitiveLineType, Point3, Pose, Quaternion,
@@ -20,6 +23,8 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
 
 from reference_solver.params import Params
 
+from . import wire
+
 #: Drawing sizes [m]: limb bar diameter, foot ball diameter, spring line width,
 #: floor thickness and width (along y). Visual only.
 LIMB_DIAMETER = 0.02
@@ -27,6 +32,8 @@ FOOT_DIAMETER = 0.035
 SPRING_WIDTH = 0.006
 FLOOR_THICKNESS = 0.01
 FLOOR_WIDTH = 0.6
+#: Half length of a floor that follows the walker [m] (it is sent again every second).
+FOLLOW_FLOOR_M = 20.0
 
 #: Colours (r, g, b, a): cross frame 1, cross frame 2, upper body, springs, feet, floor.
 FRAME_COLOURS = ((0.20, 0.45, 0.85, 1.0), (0.90, 0.50, 0.15, 1.0))
@@ -58,9 +65,11 @@ def _pose(x: float = 0.0, z: float = 0.0) -> Pose:
 
 
 class WalkerScene:
-    """Builds the scene messages of one walker; ``q`` is the paper's coordinate vector."""
+    """Builds the scene messages of one walker; ``q`` is the paper's coordinate vector.
+    ``floor_x``: the floor's extent along x [m], or None for one that follows the
+    walker."""
 
-    def __init__(self, model: str, p: Params, floor_x: tuple[float, float]):
+    def __init__(self, model: str, p: Params, floor_x: tuple[float, float] | None):
         self.model, self.p = model, p
         self.floor_x = floor_x
         self._origin = _pose()
@@ -85,8 +94,9 @@ class WalkerScene:
                 translation=Vector3(x=q[0], y=0.0, z=q[1]), rotation=_about_y(q[14])))
         return FrameTransforms(transforms=out)
 
-    def bodies(self, t: float) -> SceneUpdate:
-        """Limbs with their feet, the upper body and the floor, each fixed to its frame."""
+    def bodies(self, t: float, x: float = 0.0) -> SceneUpdate:
+        """Limbs with their feet, the upper body and the floor, each fixed to its frame
+        (``x``: where the walker is, for a floor that follows it)."""
         p, ts = self.p, stamp(t)
         entities = []
         for i, name in enumerate(LIMB_FRAMES):
@@ -108,7 +118,7 @@ class WalkerScene:
                                                 z=2 * FOOT_DIAMETER))
             entities.append(SceneEntity(timestamp=ts, frame_id="upper_body", id="upper_body",
                                         frame_locked=True, cylinders=[link], spheres=[mass]))
-        x0, x1 = self.floor_x
+        x0, x1 = self.floor_x or (x - FOLLOW_FLOOR_M, x + FOLLOW_FLOOR_M)
         floor = CubePrimitive(pose=_pose(x=(x0 + x1) / 2, z=-FLOOR_THICKNESS / 2),
                               color=_colour(FLOOR_COLOUR),
                               size=Vector3(x=x1 - x0, y=FLOOR_WIDTH, z=FLOOR_THICKNESS))
@@ -125,3 +135,52 @@ class WalkerScene:
                              thickness=SPRING_WIDTH, points=pts, color=self._spring_colour)
         return SceneUpdate(entities=[SceneEntity(timestamp=stamp(t), frame_id="slope",
                                                  id="springs", lines=[line])])
+
+
+def _stamps(t: np.ndarray) -> wire.Batch:
+    """foxglove.Timestamp of each time, as ``stamp`` makes it."""
+    ns = np.rint(np.asarray(t, float) * 1e9).astype(np.int64)
+    return wire.Batch(len(ns)).uint(1, ns // 1_000_000_000).uint(2, ns % 1_000_000_000)
+
+
+class SceneBatch:
+    """The per-sample scene messages of many samples at once, encoded with numpy:
+    byte for byte what foxglove-sdk writes for ``WalkerScene.transforms`` and
+    ``WalkerScene.springs`` (tests/test_mcap_log.py checks it), at a fraction of the
+    cost of building the message objects one by one."""
+
+    def __init__(self, scene: WalkerScene):
+        self.model = scene.model
+        # the springs' constant fields, as the SDK encodes them
+        line = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=scene._origin,
+                             thickness=SPRING_WIDTH, points=[]).encode()
+        self._line_head = line
+        self._line_tail = LinePrimitive(color=scene._spring_colour).encode()
+
+    def transforms(self, t: np.ndarray, q: np.ndarray) -> list[bytes]:
+        """Encoded ``WalkerScene.transforms(t[i], q[i])`` for every row."""
+        n = len(t)
+        ts = _stamps(t)
+        frames = [(name, q[:, 3 * i], q[:, 3 * i + 1], q[:, 3 * i + 2])
+                  for i, name in enumerate(LIMB_FRAMES)]
+        if self.model == "vcrw3":
+            frames.append(("upper_body", q[:, 0], q[:, 1], q[:, 14]))
+        out = wire.Batch(n)
+        for name, x, z, angle in frames:
+            out.message(1, wire.Batch(n).message(1, ts).string(2, "slope").string(3, name)
+                        .message(4, wire.Batch(n).double(1, x).double(3, z))
+                        .message(5, wire.Batch(n).double(2, np.sin(angle / 2))
+                                 .double(4, np.cos(angle / 2))))
+        return out.messages()
+
+    def springs(self, t: np.ndarray, ends: np.ndarray) -> list[bytes]:
+        """Encoded ``WalkerScene.springs(t[i], ends[i])`` for every row (ends: n x 8 x
+        [x, z])."""
+        n = len(t)
+        line = wire.Batch(n).raw(self._line_head)
+        for k in range(ends.shape[1]):
+            line.message(5, wire.Batch(n).double(1, ends[:, k, 0]).double(3, ends[:, k, 1]))
+        line.raw(self._line_tail)
+        entity = (wire.Batch(n).message(1, _stamps(t)).string(2, "slope")
+                  .string(3, "springs").message(11, line))
+        return wire.Batch(n).message(2, entity).messages()

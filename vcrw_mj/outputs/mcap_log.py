@@ -1,18 +1,23 @@
 """MCAP logs of VCRW runs: one writer and one reader for both engines.
 
-A log holds every sample of a Run's Trajectory, the gait events, steps and failure,
-the run's description as MCAP metadata, and views for Foxglove: the walker as
-well-known foxglove.* messages (the 3D panel shows it with no setup; see
-foxglove_scene) and per-sample JSON channels for the plot panel. Both engines fill
-the same Run record, hence write the same channels, and ``read_log`` turns any log
-back into a Run.
+A log holds the dense samples of a run, the gait events, steps and failure, the run's
+description as MCAP metadata, and views for Foxglove: the walker as well-known
+foxglove.* messages (the 3D panel shows it with no setup; see foxglove_scene) and
+per-sample JSON channels for the plot panel. Both engines hand the writer the same
+records (it is a sink of reference_solver.stream, so a run streams into it as it is
+simulated), hence write the same channels, and ``read_log`` turns any log back into
+a Run, whole or a time window of it.
 
 Channels (topic: schema, encoding):
 
-- /vcrw/samples: vcrw.SampleBlock (json): every sample, exactly: blocks of up to
-  BLOCK_SAMPLES rows of float64 (base64, the JSON-schema way to carry bytes) with
-  columns t, q, qd, foot_force (8 x [tangential, normal]), spring_length,
-  spring_force (and u for VCRW3); this is what read_log reads
+- /vcrw/samples: vcrw.SampleBlock (protobuf, schema in the file): the dense samples
+  in blocks of at most BLOCK_SAMPLES rows spanning less than BLOCK_SECONDS: t_first,
+  t_last, n, the layout (JSON: column groups t, q, qd, foot_force [8 spokes x
+  (tangential, normal)], spring_length, spring_force, u for VCRW3, with their shapes)
+  and the rows as float64 column by column with the eight bytes of each value
+  transposed (SAMPLE_ENCODING; exact, and it compresses a fifth better than plain
+  columns). Every sample, or the first of each 1/sample_rate interval when the log
+  was written with a rate; this is what read_log reads
 - /vcrw/state (vcrw.State: t, q, qd), /vcrw/foot_forces (vcrw.FootForces: fx along
   the slope, fz normal to it, in geometry.SPOKES order), /vcrw/springs (vcrw.Springs:
   length, tension, in geometry.SPRINGS order), /vcrw/control (vcrw.Control: VCRW3's
@@ -25,37 +30,38 @@ Channels (topic: schema, encoding):
 - /tf: foxglove.FrameTransforms; /vcrw/scene/bodies and /vcrw/scene/springs:
   foxglove.SceneUpdate (protobuf, encoded by foxglove-sdk), at SCENE_RATE_HZ
 
-Why blocks: MuJoCo walks 10 s (20 000 samples) in about 0.2 s, and printing the 57
-numbers of every sample as JSON costs about three times that; base64 blocks cost a
-tenth of it. The Foxglove views are what logging costs now: they are built in Python
-at a fixed rate per simulated second (benchmarks/bench_logging.py measures it).
+Chunks are compressed (COMPRESSION; docs/logs.md has the measurements behind the
+choice). Metadata records: vcrw.run (model, engine, package version, log format,
+sample rate, block span, spoke and spring names), vcrw.params (every parameter, repr
+of the float), vcrw.contact (the engine's contact settings, when given), and vcrw.end
+(duration, wall time, samples, status), written on close: a log without vcrw.end was
+cut short.
 
-Metadata records: vcrw.run (model, engine, package version, log format, spoke and
-spring names), vcrw.params (every parameter, repr of the float), vcrw.contact (the
-engine's contact settings, when given), and vcrw.end (duration, wall time, samples,
-status), written on close: a log without vcrw.end was cut short.
-
-Samples go to disk as they come, in chunks of about CHUNK_SIZE bytes, so a writer
-killed mid-way leaves a file that reads up to its last complete chunk. Values read
-back bit for bit (NaN and infinities included).
+Samples go to disk as they come, in chunks of about CHUNK_SIZE bytes (before
+compression), so a writer killed mid-way leaves a file that reads up to its last
+complete chunk. Values read back bit for bit (NaN and infinities included). Logs of
+format 1 (base64 float64 rows inside JSON, uncompressed chunks) read as before.
 """
 from __future__ import annotations
 
 import base64
-import binascii
 import json
 import math
-import os
 import time
 import warnings
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
 
 import numpy as np
 
+from reference_solver.errors import InputError
 from reference_solver.geometry import SPOKES, SPRING_NAMES, attachments, coordinate_count
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Run, Step, Trajectory
+
+from . import jsontext, wire
+from .mcap_reader import LogError, LogReader
 
 TOPIC_SAMPLES = "/vcrw/samples"
 TOPIC_STATE = "/vcrw/state"
@@ -69,15 +75,28 @@ TOPIC_LOG = "/vcrw/log"
 TOPIC_TF = "/tf"
 TOPIC_BODIES = "/vcrw/scene/bodies"
 TOPIC_SPRING_LINES = "/vcrw/scene/springs"
+#: The channels read_log reads (its ``channels`` argument picks among them).
+RECORD_TOPICS = (TOPIC_SAMPLES, TOPIC_EVENTS, TOPIC_STEPS, TOPIC_FAILURE)
 
-#: Version of this channel layout, stored in vcrw.run; the reader refuses others.
-LOG_FORMAT = "1"
-#: Samples per vcrw.SampleBlock message (about 300 kB): a killed writer loses at most
-#: the block it was filling and the chunk being written.
-BLOCK_SAMPLES = 500
-#: Target chunk size [bytes]. Chunks are not compressed: float64 samples hardly
-#: compress, and zstd would triple the cost of logging.
+#: Version of this channel layout, stored in vcrw.run; the reader reads these.
+LOG_FORMAT = "2"
+READ_FORMATS = ("1", "2")
+#: Rows per vcrw.SampleBlock message at most ...
+BLOCK_SAMPLES = 1000
+#: ... and the time they may span [s]: a read of a time window starts this much
+#: before it, so it finds the block that holds the window's first sample.
+BLOCK_SECONDS = 1.0
+#: How the rows of a block are stored (see the module docstring).
+SAMPLE_ENCODING = "f8-columns-byte-transposed"
+#: Chunk compression: "zstd" or "lz4" (docs/logs.md compares them).
+COMPRESSION = "zstd"
+#: Target chunk size before compression [bytes]: a killed writer loses at most the
+#: chunk being written and the block being filled.
 CHUNK_SIZE = 512 * 1024
+#: Rate of the dense samples that ``vcrw simulate --log`` writes [Hz] (the writer's
+#: own default is every sample). At 100 Hz the samples take about a fifth of a MuJoCo
+#: log's every-sample size; steps and events are computed from every sample anyway.
+LOG_RATE_HZ = 100.0
 #: Rate of the per-sample JSON channels for Foxglove's plots [Hz] (the exact samples
 #: are on /vcrw/samples; printing numbers is what logging costs).
 PLOT_RATE_HZ = 30.0
@@ -86,14 +105,8 @@ PLOT_RATE_HZ = 30.0
 SCENE_RATE_HZ = 30.0
 #: Period at which the static bodies are sent again [s], so seeking in Foxglove finds them.
 BODIES_PERIOD_S = 1.0
-#: Floor drawn in the 3D scene when the walk's extent is not known beforehand [m].
-DEFAULT_FLOOR_X = (-2.0, 50.0)
 #: Significant digits of the plot channels (viewing only; /vcrw/samples is exact).
-PLOT_DIGITS = 9
-
-
-class LogError(ValueError):
-    """A file that is not a readable VCRW log: missing, not MCAP, corrupt, truncated."""
+PLOT_DIGITS = jsontext.DIGITS
 
 
 class PartialLogWarning(UserWarning):
@@ -126,15 +139,6 @@ def _str(desc: str = "") -> dict:
 
 _T = {"type": "number", "description": "simulated time [s]"}
 JSON_SCHEMAS: dict[str, tuple[str, dict]] = {
-    TOPIC_SAMPLES: ("vcrw.SampleBlock", {
-        "t_first": _T, "t_last": _T,
-        "n": {"type": "integer", "description": "rows in this block"},
-        "layout": {"type": "object", "description": "column groups in row order: name -> "
-                   "shape (t, q, qd, foot_force [8 spokes x (tangential, normal)], "
-                   "spring_length, spring_force, u)"},
-        "dtype": {"type": "string", "description": "'<f8': little-endian float64"},
-        "data": {"type": "string", "contentEncoding": "base64",
-                 "description": "n rows, row-major"}}),
     TOPIC_STATE: ("vcrw.State", {
         "t": _T,
         "q": _arr("generalised coordinates [x1 z1 th1 ... x4 z4 th4 (x5 z5 th5)], x down "
@@ -167,9 +171,19 @@ JSON_SCHEMAS: dict[str, tuple[str, dict]] = {
 }
 #: Non-finite numbers are written as null on the JSON channels (JSON has no NaN).
 
+#: vcrw.SampleBlock, field by field: (name, number, wire kind).
+SAMPLE_BLOCK = (("t_first", 1, wire.DOUBLE), ("t_last", 2, wire.DOUBLE),
+                ("n", 3, wire.UINT32), ("layout", 4, wire.STRING),
+                ("encoding", 5, wire.STRING), ("data", 6, wire.BYTES))
+_BLOCK_KINDS = {number: kind for _, number, kind in SAMPLE_BLOCK}
+
 
 def _schema(topic: str):
     import foxglove
+    if topic == TOPIC_SAMPLES:
+        return foxglove.Schema(name="vcrw.SampleBlock", encoding="protobuf",
+                               data=wire.file_descriptor_set("vcrw", "SampleBlock",
+                                                             list(SAMPLE_BLOCK)))
     name, props = JSON_SCHEMAS[topic]
     body = {"title": name, "type": "object", "properties": props}
     return foxglove.Schema(name=name, encoding="jsonschema", data=json.dumps(body).encode())
@@ -191,7 +205,7 @@ def _dumps(d: dict) -> bytes:
 
 
 def _ns(t: float) -> int:
-    return max(0, int(round(t * 1e9)))
+    return max(0, int(round(t * 1e9))) if math.isfinite(t) else 0
 
 
 def _settings(record) -> dict:
@@ -217,70 +231,75 @@ def _ticks(t: np.ndarray, rate: float, last: int) -> tuple[np.ndarray, int]:
     return idx, (int(k[idx[-1]]) if len(idx) else last)
 
 
+def encode_rows(rows: np.ndarray) -> bytes:
+    """SAMPLE_ENCODING of an (n, ncols) block: column by column, bytes transposed."""
+    cols = np.ascontiguousarray(rows.T, dtype="<f8")
+    n, c = rows.shape
+    return np.ascontiguousarray(cols.view(np.uint8).reshape(c, n, 8).transpose(0, 2, 1)).tobytes()
+
+
+def decode_rows(data, n: int, ncols: int) -> np.ndarray:
+    """The (n, ncols) float64 rows of ``encode_rows``."""
+    raw = np.frombuffer(data, dtype=np.uint8)
+    if raw.size != 8 * n * ncols:
+        raise LogError(f"sample block holds {raw.size} bytes, expected {n} x {ncols} "
+                       "x 8")
+    cols = np.ascontiguousarray(raw.reshape(ncols, 8, n).transpose(0, 2, 1)).view("<f8")
+    return np.ascontiguousarray(cols.reshape(ncols, n).T)
+
+
+def check_rate(rate: float | None, what: str = "sample rate") -> None:
+    """A rate is None (every sample) or a positive finite number of hertz."""
+    if rate is not None and not (isinstance(rate, (int, float)) and 0 < rate < math.inf):
+        raise InputError(f"{what} must be a positive number of Hz (or None for every "
+                         f"sample), got {rate!r}")
+
+
 # -- writer ---------------------------------------------------------------------------
 
 class LogWriter:
-    """Streams a run into an MCAP file as it is produced.
+    """Streams a run into an MCAP file as it is produced (a reference_solver.stream
+    sink).
 
     Call ``samples`` with consecutive blocks of samples (any size), ``event``, ``step``
     and ``failure`` as they happen, then ``close``; or use it as a context manager.
-    ``contact`` (the engine's contact settings: dict or dataclass) and ``metadata``
-    (more named metadata records) are the hooks for what an engine wants to add.
-    ``plot_rate=None`` writes every sample on the plot channels too (slow);
-    ``plot_rate=0`` and ``scene_rate=0`` leave out the plot channels and the 3D scene,
-    the two views that cost most to build (the log then reads back the same).
+    The file is created with the first samples (``open`` creates it at once), so a
+    run that produces none leaves no file. ``contact`` (the engine's contact settings:
+    dict or dataclass) and ``metadata`` (more named metadata records) are the hooks
+    for what an engine wants to add. ``sample_rate``: the dense samples' rate [Hz]
+    (None: every sample, read back bit for bit). ``plot_rate=None`` writes every
+    sample on the plot channels too (slow); ``plot_rate=0`` and ``scene_rate=0``
+    leave out the plot channels and the 3D scene, the two views that cost most to
+    build (the log then reads back the same).
     """
 
     def __init__(self, path: str | Path, model: str, engine: str, params: dict, *,
                  with_u: bool | None = None, contact=None,
                  metadata: dict[str, dict] | None = None,
-                 floor_x: tuple[float, float] = DEFAULT_FLOOR_X,
+                 floor_x: tuple[float, float] | None = None,
+                 sample_rate: float | None = None,
                  plot_rate: float | None = PLOT_RATE_HZ, scene_rate: float = SCENE_RATE_HZ,
-                 chunk_size: int = CHUNK_SIZE):
-        import foxglove
-        from foxglove.channels import (FrameTransformsChannel, LogChannel,
-                                       SceneUpdateChannel)
-        from foxglove.mcap import MCAPWriteOptions
-
-        from vcrw_mj.version import __version__
-        from .foxglove_scene import WalkerScene
-
-        self.model, self.nq = model, coordinate_count(model)
+                 compression: str | None = COMPRESSION, chunk_size: int = CHUNK_SIZE):
+        check_rate(sample_rate)
+        if compression not in ("zstd", "lz4", None):
+            raise ValueError(f"unknown compression {compression!r}; known: zstd, lz4")
+        self.path, self.model, self.engine = str(path), model, engine
+        self.nq = coordinate_count(model)
         self.with_u = (model == "vcrw3") if with_u is None else with_u
         self.layout = sample_layout(model, self.with_u)
+        self._layout_json = json.dumps(self.layout)
         self._p = Params().with_values(**params)
-        self._scene = WalkerScene(model, self._p, floor_x)
+        self._contact, self._metadata, self._floor_x = contact, metadata or {}, floor_x
+        self.sample_rate = sample_rate
         self._plot_rate, self._scene_rate = plot_rate, scene_rate
-        self._ctx = foxglove.Context()
-        self._mcap = foxglove.open_mcap(
-            str(path), allow_overwrite=True, context=self._ctx,
-            writer_options=MCAPWriteOptions(compression=None, chunk_size=chunk_size))
-        self._mcap.write_metadata("vcrw.run", {
-            "model": model, "engine": engine, "version": __version__,
-            "log_format": LOG_FORMAT, "nq": str(self.nq),
-            "spokes": " ".join(SPOKES), "springs": " ".join(SPRING_NAMES),
-            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
-        self._mcap.write_metadata("vcrw.params",
-                                  {k: repr(float(v)) for k, v in self._p.as_dict(model).items()})
-        if contact is not None:
-            self._mcap.write_metadata("vcrw.contact", _strings(_settings(contact)))
-        for name, record in (metadata or {}).items():
-            self._mcap.write_metadata(name, _strings(record))
-
-        self._ch = {t: foxglove.Channel(t, schema=_schema(t), message_encoding="json",
-                                        context=self._ctx) for t in JSON_SCHEMAS}
-        self._tf = FrameTransformsChannel(TOPIC_TF, context=self._ctx)
-        self._bodies = SceneUpdateChannel(TOPIC_BODIES, context=self._ctx)
-        self._lines = SceneUpdateChannel(TOPIC_SPRING_LINES, context=self._ctx)
-        self._log = LogChannel(TOPIC_LOG, context=self._ctx)
-        self._plot_tick = self._scene_tick = self._bodies_tick = -1
-        self._pending: list[np.ndarray] = []
-        self._n_pending = 0
-        self.n_samples = 0
+        self._compression, self._chunk_size = compression, chunk_size
+        self._mcap = None
+        self._early: list = []           # records given before the first samples
+        self._plot_tick = self._scene_tick = self._bodies_tick = self._block_tick = -1
+        self._pending = np.zeros((0, sum(int(np.prod(s)) for s in self.layout.values())))
+        self.n_samples = 0               # rows written to /vcrw/samples
         self.last_t: float | None = None
         self._closed = False
-        self._plot_fmt = self._plot_template("%%.%dg" % PLOT_DIGITS)
-        self._plot_fmt_s = self._plot_template("%s")
 
     def __enter__(self) -> "LogWriter":
         return self
@@ -288,17 +307,79 @@ class LogWriter:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _plot_template(self, f: str) -> str:
-        """One printf template for a sample's plot messages, joined by newlines, over
-        the sample's row."""
+    @property
+    def opened(self) -> bool:
+        """Whether the file has been created (it is, with the first samples)."""
+        return self._mcap is not None
+
+    def open(self) -> None:
+        """Create the file and write the run's description (done by the first
+        ``samples`` call otherwise)."""
+        if self._mcap is not None:
+            return
+        import foxglove
+        from foxglove.channels import LogChannel, SceneUpdateChannel
+        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+        from foxglove.messages import FrameTransforms, SceneUpdate
+
+        from vcrw_mj.version import __version__
+        from .foxglove_scene import SceneBatch, WalkerScene
+
+        self._scene = WalkerScene(self.model, self._p, self._floor_x)
+        self._batch = SceneBatch(self._scene)
+        self._plots = self._plot_templates()
+        self._ctx = foxglove.Context()
+        comp = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4,
+                None: None}[self._compression]
+        self._mcap = foxglove.open_mcap(
+            self.path, allow_overwrite=True, context=self._ctx,
+            writer_options=MCAPWriteOptions(compression=comp, chunk_size=self._chunk_size))
+        self._mcap.write_metadata("vcrw.run", {
+            "model": self.model, "engine": self.engine, "version": __version__,
+            "log_format": LOG_FORMAT, "nq": str(self.nq),
+            "sample_rate": "every" if self.sample_rate is None else repr(float(self.sample_rate)),
+            "block_s": repr(BLOCK_SECONDS),
+            "spokes": " ".join(SPOKES), "springs": " ".join(SPRING_NAMES),
+            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+        self._mcap.write_metadata("vcrw.params", {
+            k: repr(float(v)) for k, v in self._p.as_dict(self.model).items()})
+        if self._contact is not None:
+            self._mcap.write_metadata("vcrw.contact", _strings(_settings(self._contact)))
+        for name, record in self._metadata.items():
+            self._mcap.write_metadata(name, _strings(record))
+        self._ch = {t: foxglove.Channel(t, schema=_schema(t), message_encoding="json",
+                                        context=self._ctx).base for t in JSON_SCHEMAS}
+        self._ch[TOPIC_SAMPLES] = foxglove.Channel(
+            TOPIC_SAMPLES, schema=_schema(TOPIC_SAMPLES), message_encoding="protobuf",
+            context=self._ctx).base
+        # the per-sample scene messages are encoded in batches (foxglove_scene.SceneBatch)
+        # and logged as bytes on channels with the SDK's own schemas
+        self._tf = foxglove.Channel(TOPIC_TF, schema=FrameTransforms.get_schema(),
+                                    message_encoding="protobuf", context=self._ctx).base
+        self._lines = foxglove.Channel(TOPIC_SPRING_LINES, schema=SceneUpdate.get_schema(),
+                                       message_encoding="protobuf", context=self._ctx).base
+        self._bodies = SceneUpdateChannel(TOPIC_BODIES, context=self._ctx)
+        self._log = LogChannel(TOPIC_LOG, context=self._ctx)
+        early, self._early = self._early, []
+        for write, rec in early:
+            write(rec)
+
+    def _plot_templates(self) -> list[tuple[jsontext.Template, np.ndarray]]:
+        """(JSON template, its columns of a sample row) of each plot channel: state,
+        foot forces, springs (and control)."""
+        nq, ff = self.nq, 1 + 2 * self.nq
+
         def nums(n):
-            return ",".join([f] * n)
-        lines = ['{"t":%s,"q":[%s],"qd":[%s]}' % (f, nums(self.nq), nums(self.nq)),
-                 '{"t":%s,"fx":[%s],"fz":[%s]}' % (f, nums(8), nums(8)),
-                 '{"t":%s,"length":[%s],"force":[%s]}' % (f, nums(8), nums(8))]
+            return ",".join(["%s"] * n)
+        plots = [('{"t":%s,"q":[' + nums(nq) + '],"qd":[' + nums(nq) + "]}",
+                  np.arange(1 + 2 * nq)),
+                 ('{"t":%s,"fx":[' + nums(8) + '],"fz":[' + nums(8) + "]}",
+                  np.r_[0, ff + 2 * np.arange(8), ff + 1 + 2 * np.arange(8)]),
+                 ('{"t":%s,"length":[' + nums(8) + '],"force":[' + nums(8) + "]}",
+                  np.r_[0, ff + 16 + np.arange(16)])]
         if self.with_u:
-            lines.append('{"t":%s,"u":%s}' % (f, f))
-        return "\n".join(lines)
+            plots.append(('{"t":%s,"u":%s}', np.r_[0, ff + 32]))
+        return [(jsontext.Template(text), cols) for text, cols in plots]
 
     def samples(self, t, q, qd, foot_force, spring_length, spring_force, u=None) -> None:
         """Append a block of consecutive samples (shapes as in Trajectory)."""
@@ -308,110 +389,121 @@ class LogWriter:
             return
         if (u is not None) != self.with_u:
             raise ValueError(f"this log {'needs' if self.with_u else 'takes no'} control u")
+        self.open()
         cols = [t[:, None], np.reshape(q, (n, self.nq)), np.reshape(qd, (n, self.nq)),
                 np.reshape(foot_force, (n, 16)), np.reshape(spring_length, (n, 8)),
                 np.reshape(spring_force, (n, 8))]
         if u is not None:
             cols.append(np.reshape(u, (n, 1)))
         table = np.hstack(cols).astype("<f8", copy=False)
-        self._pending.append(table)
-        self._n_pending += n
-        while self._n_pending >= BLOCK_SAMPLES:
-            self._flush_block(BLOCK_SAMPLES)
+        if self.sample_rate is None:
+            self._queue_rows(table)
+        else:
+            idx, self._block_tick = _ticks(t, self.sample_rate, self._block_tick)
+            self._queue_rows(table[idx])
         if self._plot_rate is None:
-            self._write_plots(table, np.arange(n))
+            self._write_plots(table[:, :])
         elif self._plot_rate > 0:
             idx, self._plot_tick = _ticks(t, self._plot_rate, self._plot_tick)
-            self._write_plots(table, idx)
-        idx = []
+            self._write_plots(table[idx])
         if self._scene_rate > 0:
             idx, self._scene_tick = _ticks(t, self._scene_rate, self._scene_tick)
-        if len(idx):   # python floats and one vectorised geometry call: per-frame
-            q_sel, t_sel = table[idx, 1:1 + self.nq], t[idx]    # numpy costs add up
-            ok = (np.isfinite(q_sel).all(axis=1) & np.isfinite(t_sel)).tolist()
-            ends = attachments(q_sel[:, :12], self._p).tolist()
-            for k, (tk, qk) in enumerate(zip(t_sel.tolist(), q_sel.tolist())):
-                if ok[k]:
-                    self._write_scene(tk, qk, ends[k])
-        self.n_samples += n
+            rows = table[idx]
+            self._write_scene(rows[np.isfinite(rows[:, :1 + self.nq]).all(axis=1)])
         self.last_t = float(t[-1])
 
-    def _flush_block(self, n: int) -> None:
-        rows = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
-        block, rest = rows[:n], rows[n:]
-        self._pending = [rest] if len(rest) else []
-        self._n_pending = len(rest)
-        head = json.dumps({"t_first": _jsonable(float(block[0, 0])),
-                           "t_last": _jsonable(float(block[-1, 0])), "n": len(block),
-                           "layout": self.layout, "dtype": "<f8"})
-        data = binascii.b2a_base64(memoryview(np.ascontiguousarray(block)).cast("B"),
-                                   newline=False)
-        msg = b"".join((head[:-1].encode(), b',"data":"', data, b'"}'))
-        t0 = block[0, 0]
-        self._ch[TOPIC_SAMPLES].log(msg, log_time=_ns(t0) if math.isfinite(t0) else 0)
+    def _queue_rows(self, rows: np.ndarray) -> None:
+        """Add rows to the block being filled; write each block once it is full:
+        BLOCK_SAMPLES rows, or the next row BLOCK_SECONDS or more after its first."""
+        if len(self._pending):
+            rows = np.concatenate([self._pending, rows])
+        while len(rows):
+            t = rows[:, 0]
+            over = np.flatnonzero(~(np.abs(t - t[0]) < BLOCK_SECONDS))
+            cut = min(BLOCK_SAMPLES, int(over[0]) if len(over) else len(rows))
+            if cut == len(rows) < BLOCK_SAMPLES:
+                break                     # the block may still grow
+            self._write_block(rows[:max(1, cut)])
+            rows = rows[max(1, cut):]
+        self._pending = rows
 
-    def _write_plots(self, table: np.ndarray, idx: np.ndarray) -> None:
-        nq = self.nq
-        # plot rows: t, q, qd, fx(8), fz(8), length, force (and u), with t repeated
-        ff = table[:, 1 + 2 * nq:17 + 2 * nq].reshape(-1, 8, 2)
-        sel = table[idx]
-        parts = [sel[:, :1 + 2 * nq], sel[:, :1], ff[idx, :, 0], ff[idx, :, 1], sel[:, :1],
-                 sel[:, 17 + 2 * nq:33 + 2 * nq]]
-        if self.with_u:
-            parts += [sel[:, :1], sel[:, 33 + 2 * nq:]]
-        rows = np.hstack(parts)
-        topics = [self._ch[TOPIC_STATE], self._ch[TOPIC_FORCES], self._ch[TOPIC_SPRINGS]]
-        if self.with_u:
-            topics.append(self._ch[TOPIC_CONTROL])
-        if np.isfinite(rows).all():        # one '%' for all rows: printing is the cost
-            text = "\n".join([self._plot_fmt] * len(rows)) % tuple(rows.ravel().tolist())
-        else:
-            digits = "%%.%dg" % PLOT_DIGITS
-            text = "\n".join(self._plot_fmt_s % tuple(
-                digits % v if math.isfinite(v) else "null" for v in row) for row in rows.tolist())
-        lines = text.split("\n")
-        nt = len(topics)
-        for i, t in enumerate(rows[:, 0].tolist()):
-            ns = _ns(t) if math.isfinite(t) else 0
-            for k in range(nt):
-                topics[k].log(lines[i * nt + k], log_time=ns)
+    def _write_block(self, block: np.ndarray) -> None:
+        t0 = float(block[0, 0])
+        msg = wire.message([(1, wire.DOUBLE, t0), (2, wire.DOUBLE, float(block[-1, 0])),
+                            (3, wire.UINT32, len(block)), (4, wire.STRING, self._layout_json),
+                            (5, wire.STRING, SAMPLE_ENCODING),
+                            (6, wire.BYTES, encode_rows(block))])
+        self._ch[TOPIC_SAMPLES].log(msg, _ns(t0))
+        self.n_samples += len(block)
 
-    def _write_scene(self, t: float, q: list[float], ends: list[list[float]]) -> None:
-        ns = _ns(t)
-        tick = math.floor(t / BODIES_PERIOD_S + 1e-9)
-        if tick > self._bodies_tick:
-            self._bodies_tick = tick
-            self._bodies.log(self._scene.bodies(t), log_time=ns)
-            self._tf.log(self._scene.static_transforms(t), log_time=ns)
-        self._tf.log(self._scene.transforms(t, q), log_time=ns)
-        self._lines.log(self._scene.springs(t, ends), log_time=ns)
+    def _write_plots(self, rows: np.ndarray) -> None:
+        """One message per row on each plot channel."""
+        if not len(rows):
+            return
+        text = jsontext.numbers(rows)
+        ns = [_ns(t) for t in rows[:, 0].tolist()]
+        for (template, cols), topic in zip(self._plots, (TOPIC_STATE, TOPIC_FORCES,
+                                                         TOPIC_SPRINGS, TOPIC_CONTROL)):
+            log = self._ch[topic].log
+            for msg, at in zip(template.fill(text[:, cols]), ns):
+                log(msg, at)
+
+    def _write_scene(self, rows: np.ndarray) -> None:
+        """The walker's pose and springs for each row (finite ones only), and the
+        bodies and the slope frame once every BODIES_PERIOD_S."""
+        if not len(rows):
+            return
+        t, q = rows[:, 0], rows[:, 1:1 + self.nq]
+        poses = self._batch.transforms(t, q)
+        lines = self._batch.springs(t, attachments(q[:, :12], self._p))
+        ticks = np.floor(t / BODIES_PERIOD_S + 1e-9).astype(np.int64).tolist()
+        for i, (tk, ns) in enumerate(zip(t.tolist(), (_ns(x) for x in t.tolist()))):
+            if ticks[i] > self._bodies_tick:
+                self._bodies_tick = ticks[i]
+                self._bodies.log(self._scene.bodies(tk, float(q[i, 0])), log_time=ns)
+                self._tf.log(self._scene.static_transforms(tk).encode(), ns)
+            self._tf.log(poses[i], ns)
+            self._lines.log(lines[i], ns)
 
     def event(self, ev: Event) -> None:
+        if self._mcap is None:
+            self._early.append((self.event, ev))
+            return
         from foxglove.messages import Log, LogLevel
 
         from .foxglove_scene import stamp
         ns = _ns(ev.t)
         self._ch[TOPIC_EVENTS].log(_dumps({"t": ev.t, "kind": ev.kind, "spoke": ev.spoke,
-                                           "detail": ev.detail}), log_time=ns)
+                                           "detail": ev.detail}), ns)
         level = {"failure": LogLevel.Error, "flag": LogLevel.Warning}.get(ev.kind, LogLevel.Info)
         text = f"{ev.kind} {ev.spoke}".strip() + (f": {ev.detail}" if ev.detail else "")
         self._log.log(Log(timestamp=stamp(ev.t), level=level, message=text, name="vcrw"),
                       log_time=ns)
 
     def step(self, st: Step) -> None:
-        self._ch[TOPIC_STEPS].log(_dumps(asdict(st)), log_time=_ns(st.t0 + st.T))
+        if self._mcap is None:
+            self._early.append((self.step, st))
+            return
+        self._ch[TOPIC_STEPS].log(_dumps(asdict(st)), _ns(st.t0 + st.T))
 
     def failure(self, f: Failure) -> None:
-        self._ch[TOPIC_FAILURE].log(_dumps(f.to_json()), log_time=_ns(f.t))
+        if self._mcap is None:
+            self._early.append((self.failure, f))
+            return
+        self._ch[TOPIC_FAILURE].log(_dumps(f.to_json()), _ns(f.t))
 
     def close(self, *, duration: float | None = None, wall_time_s: float | None = None,
               status: str | None = None) -> None:
-        """Write the last block and vcrw.end, and finish the file (summary, footer)."""
+        """Write the last block and vcrw.end, and finish the file (summary, footer).
+        A writer that never got samples (and was not opened) writes nothing."""
         if self._closed:
             return
         self._closed = True
-        if self._n_pending:
-            self._flush_block(self._n_pending)
+        if self._mcap is None:
+            return
+        if len(self._pending):
+            self._write_block(self._pending)
+            self._pending = self._pending[:0]
         end = {"samples": str(self.n_samples),
                "duration": repr(float(duration if duration is not None
                                       else (self.last_t or 0.0)))}
@@ -428,13 +520,13 @@ WRITE_BLOCK = 2000
 
 
 def write_run(run: Run, path: str | Path, *, contact=None,
-              metadata: dict[str, dict] | None = None,
+              metadata: dict[str, dict] | None = None, sample_rate: float | None = None,
               plot_rate: float | None = PLOT_RATE_HZ,
-              scene_rate: float = SCENE_RATE_HZ) -> None:
+              scene_rate: float = SCENE_RATE_HZ, compression: str | None = COMPRESSION) -> None:
     """Write a finished Run (trajectory, events, steps, failure) to ``path``.
 
     ``contact`` defaults to the run's ``contact`` attribute when an engine sets one;
-    the rest is as for LogWriter.
+    the rest is as for LogWriter (every sample by default).
     """
     tr = run.trajectory
     if tr is None:
@@ -442,8 +534,7 @@ def write_run(run: Run, path: str | Path, *, contact=None,
     contact = contact if contact is not None else run.contact
     x = tr.q[:, 0:12:3]
     finite = x[np.isfinite(x)]
-    floor_x = ((float(finite.min()) - 2.0, float(finite.max()) + 2.0) if finite.size
-               else DEFAULT_FLOOR_X)
+    floor_x = (float(finite.min()) - 2.0, float(finite.max()) + 2.0) if finite.size else None
     from .progress import progress
     timed = sorted(
         [(e.t, 0, e) for e in tr.events] + [(s.t0 + s.T, 1, s) for s in run.steps]
@@ -451,7 +542,9 @@ def write_run(run: Run, path: str | Path, *, contact=None,
         key=lambda item: (item[0], item[1]))
     with LogWriter(path, run.model, run.engine, run.params, with_u=tr.u is not None,
                    contact=contact, metadata=metadata, floor_x=floor_x,
-                   plot_rate=plot_rate, scene_rate=scene_rate) as w:
+                   sample_rate=sample_rate, plot_rate=plot_rate, scene_rate=scene_rate,
+                   compression=compression) as w:
+        w.open()
         k, n = 0, len(tr.t)
         with progress(total=n, desc="writing log", unit="sample") as bar:
             for i0 in range(0, n, WRITE_BLOCK):
@@ -480,176 +573,209 @@ def _emit(w: LogWriter, rec) -> None:
 
 # -- reader ---------------------------------------------------------------------------
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-
-
-class _StrictFile:
-    """A file whose reads past its end raise EndOfFile. The mcap stream reader would
-    otherwise take a short read for a whole record, or try to allocate the placeholder
-    length (2^64 - 1) that a chunk still being written carries."""
-
-    def __init__(self, f):
-        self._f = f
-        self._size = os.fstat(f.fileno()).st_size
-
-    def read(self, n: int = -1) -> bytes:
-        from mcap.exceptions import EndOfFile
-        if n > self._size - self._f.tell():
-            raise EndOfFile()
-        return self._f.read(n)
-
-
-class _Scan:
-    """Everything in a log, by topic, plus whether it ended cleanly."""
-
-    def __init__(self):
-        self.metadata: dict[str, dict[str, str]] = {}
-        self.payloads: dict[str, list[bytes]] = {}
-        self.truncated = False
-
-
-def _scan(path: str | Path, topics: set[str] | None = None) -> _Scan:
-    from mcap.exceptions import EndOfFile
-    from mcap.records import Channel, Footer, Message, Metadata
-    from mcap.stream_reader import StreamReader
-
-    out = _Scan()
-    channel_topic: dict[int, str] = {}
-    try:
-        f = open(path, "rb")
-    except OSError as e:
-        raise LogError(f"cannot read log {path}: {e.strerror}") from None
-    with f:
-        head = f.read(len(MCAP_MAGIC))
-        if not head:
-            raise LogError(f"{path} is empty")
-        if not MCAP_MAGIC.startswith(head):
-            raise LogError(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
-        f.seek(0)
-        reader = StreamReader(_StrictFile(f), validate_crcs=True, record_size_limit=None)
-        ended = False
-        try:
-            for rec in reader.records:
-                if isinstance(rec, Message):
-                    topic = channel_topic.get(rec.channel_id)
-                    if topics is None or topic in topics:
-                        out.payloads.setdefault(topic, []).append(rec.data)
-                elif isinstance(rec, Channel):
-                    channel_topic[rec.id] = rec.topic
-                elif isinstance(rec, Metadata):
-                    out.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Footer):
-                    ended = True
-        except EndOfFile:
-            out.truncated = True
-        except Exception as e:  # mcap, struct, zstd and unicode errors alike: corrupt input
-            raise LogError(f"{path} is not a valid MCAP log (corrupt or not MCAP): "
-                           f"{str(e) or type(e).__name__}") from None
-        if not ended:
-            out.truncated = True
-    return out
-
-
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     """The log's metadata records by name (vcrw.run, vcrw.params, vcrw.contact, vcrw.end)."""
-    return _scan(path, topics=set()).metadata
-
-
-def _parse(payloads: list[bytes]) -> list[dict]:
-    """All messages of a topic in one json.loads (far faster than one call each)."""
-    if not payloads:
-        return []
-    return json.loads(b"[" + b",".join(payloads) + b"]")
+    with LogReader(path) as r:
+        return r.metadata
 
 
 def _nan(v):
     return math.nan if v is None else v
 
 
-def _sample_table(blocks: list[dict], ncols: int) -> np.ndarray:
-    """The rows of all sample blocks, in order, as one (N, ncols) float64 array."""
-    parts = []
-    for b in blocks:
-        if b.get("dtype") != "<f8":
-            raise LogError(f"sample block has dtype {b.get('dtype')!r}, expected '<f8'")
-        rows = np.frombuffer(base64.b64decode(b["data"], validate=True), dtype="<f8")
-        if rows.size != b["n"] * ncols:
-            raise LogError(f"sample block holds {rows.size} values, expected "
-                           f"{b['n']} x {ncols}")
-        parts.append(rows.reshape(b["n"], ncols))
-    return np.concatenate(parts) if parts else np.zeros((0, ncols))
+def _block_format_1(payload: bytes) -> tuple[dict, np.ndarray]:
+    """A format-1 block: JSON with base64 float64 rows."""
+    b = json.loads(payload)
+    if b.get("dtype") != "<f8":
+        raise LogError(f"sample block has dtype {b.get('dtype')!r}, expected '<f8'")
+    layout = {k: tuple(v) for k, v in b["layout"].items()}
+    ncols = sum(int(np.prod(s)) for s in layout.values())
+    rows = np.frombuffer(base64.b64decode(b["data"], validate=True), dtype="<f8")
+    if rows.size != b["n"] * ncols:
+        raise LogError(f"sample block holds {rows.size} values, expected {b['n']} x {ncols}")
+    return layout, rows.reshape(b["n"], ncols)
 
 
-def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
+def _block_format_2(payload: bytes) -> tuple[dict, np.ndarray]:
+    """A vcrw.SampleBlock message."""
+    f = wire.read(payload, _BLOCK_KINDS)
+    if f.get(5) != SAMPLE_ENCODING:
+        raise LogError(f"sample block has encoding {f.get(5)!r}, expected {SAMPLE_ENCODING!r}")
+    layout = {k: tuple(v) for k, v in json.loads(f[4]).items()}
+    ncols = sum(int(np.prod(s)) for s in layout.values())
+    return layout, decode_rows(f.get(6, b""), int(f.get(3, 0)), ncols)
+
+
+class LogFile:
+    """A VCRW log open for reading: its description and its samples and records by
+    time window, in bounded memory (see LogReader). ``read_log`` is the one-call use;
+    ``sample_tables`` streams a long log block by block (vcrw render)."""
+
+    def __init__(self, path: str | Path):
+        self.path = path
+        self.reader = LogReader(path)
+        meta = self.metadata = self.reader.metadata
+        if "vcrw.run" not in meta:
+            self.reader.close()
+            if self.reader.truncated:
+                raise LogError(f"{path} is truncated before its first complete record "
+                               "(the writer stopped at once, or this is not a VCRW log)")
+            raise LogError(f"{path} is an MCAP file but not a VCRW log (no vcrw.run metadata)")
+        info = meta["vcrw.run"]
+        self.format = info.get("log_format")
+        if self.format not in READ_FORMATS:
+            self.reader.close()
+            raise LogError(f"{path} has log format {self.format!r}; this version reads "
+                           f"formats {', '.join(READ_FORMATS)}")
+        self.model, self.engine = info.get("model"), info.get("engine")
+        self._decode = _block_format_1 if self.format == "1" else _block_format_2
+        # a window read starts this much early to find the block holding its start
+        self._lookback = float(info["block_s"]) if "block_s" in info else None
+        end = meta.get("vcrw.end", {})
+        self.cut_short = self.reader.truncated or end.get("status") == "interrupted"
+        self.layout = sample_layout(self.model, self.model == "vcrw3")
+
+    def __enter__(self) -> "LogFile":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.reader.close()
+
+    def items(self, topics: Iterable[str], start: float | None = None,
+              end: float | None = None) -> Iterator[tuple[str, object]]:
+        """(topic, content) in file order, in one pass over the chunks that overlap
+        the window: the sample rows with start <= t <= end as (n, ncols) float64
+        tables in the columns of ``self.layout``, and the other topics' payloads
+        logged in the window."""
+        topics = set(topics)
+        lo = None if start is None else _ns(start)
+        hi = None if end is None else _ns(end)
+        first = lo
+        if TOPIC_SAMPLES in topics and start is not None:   # the block holding start
+            first = 0 if self._lookback is None else _ns(max(0.0, start - self._lookback))
+        t_lo = -math.inf if start is None else start
+        t_hi = math.inf if end is None else end
+        layout = None
+        for topic, at, payload in self.reader.messages(topics, first, hi):
+            if topic != TOPIC_SAMPLES:
+                if lo is None or at >= lo:
+                    yield topic, payload
+                continue
+            try:
+                block_layout, rows = self._decode(payload)
+            except LogError as e:
+                raise LogError(f"{self.path}: {e}") from None
+            except (KeyError, TypeError, ValueError, IndexError, wire.WireError) as e:
+                raise LogError(f"{self.path} has a sample block that does not match its "
+                               f"schema: {e!r}") from None
+            if layout is None:
+                layout = self.layout = block_layout
+            elif block_layout != layout:
+                raise LogError(f"{self.path}: sample blocks differ in layout")
+            if start is not None or end is not None:
+                rows = rows[(rows[:, 0] >= t_lo) & (rows[:, 0] <= t_hi)]
+            if len(rows):
+                yield topic, rows
+
+    def sample_tables(self, start: float | None = None,
+                      end: float | None = None) -> Iterator[np.ndarray]:
+        """The sample rows with start <= t <= end, block by block (see ``items``)."""
+        for _, rows in self.items({TOPIC_SAMPLES}, start, end):
+            yield rows
+
+    def check_end(self, n: int, t_last: float | None, whole: bool,
+                  allow_partial: bool = True, stacklevel: int = 3) -> None:
+        """After reading ``n`` samples up to ``t_last``: a log cut short is a
+        PartialLogWarning (a LogError if not ``allow_partial``, or if a ``whole`` read
+        found no samples at all)."""
+        if not self.cut_short:
+            return
+        if n == 0 and whole:
+            raise LogError(f"{self.path} is truncated before its first complete block of "
+                           "samples (its writer was interrupted at the start)")
+        if not allow_partial:
+            raise LogError(f"{self.path} is truncated (its writer was interrupted after "
+                           f"{n} samples)")
+        upto = f" up to t = {t_last:.4g} s" if n else ""
+        warnings.warn(PartialLogWarning(
+            f"{self.path} ends early (its writer was interrupted): read {n} samples"
+            f"{upto}"), stacklevel=stacklevel + 1)
+
+    def columns(self, table: np.ndarray) -> dict[str, np.ndarray]:
+        """A sample table split into the Trajectory's fields."""
+        cols, at = {}, 0
+        for name, shape in self.layout.items():
+            w = int(np.prod(shape))
+            cols[name] = np.ascontiguousarray(table[:, at:at + w]).reshape(
+                (len(table),) + tuple(shape))
+            at += w
+        if at != table.shape[1]:
+            raise LogError(f"{self.path}: sample rows have {table.shape[1]} columns, the "
+                           f"layout names {at}")
+        return cols
+
+
+def read_log(path: str | Path, *, start: float | None = None, end: float | None = None,
+             channels: Iterable[str] | None = None, allow_partial: bool = True) -> Run:
     """Load a log written by either engine back into a Run (same Trajectory layout).
 
-    A log whose writer was interrupted reads up to its last complete chunk, with a
-    PartialLogWarning (``allow_partial=False`` makes that a LogError); anything that is
-    not a readable VCRW log raises LogError.
+    ``start``, ``end`` [s]: only the samples with start <= t <= end, and the events and
+    steps logged in that window (a step at its end); ``channels``: which of
+    RECORD_TOPICS to read (default all; without TOPIC_SAMPLES the trajectory has no
+    rows). Only the chunks that overlap the window are read, so a clip of a long log
+    takes memory for the clip. A log whose writer was interrupted reads up to its
+    last complete chunk, with a PartialLogWarning (``allow_partial=False`` makes that
+    a LogError); anything that is not a readable VCRW log raises LogError.
     """
-    scan = _scan(path, topics={TOPIC_SAMPLES, TOPIC_EVENTS, TOPIC_STEPS, TOPIC_FAILURE})
-    meta = scan.metadata
-    if "vcrw.run" not in meta:
-        if scan.truncated and not scan.payloads:
-            raise LogError(f"{path} is truncated before its first complete record "
-                           "(the writer stopped at once, or this is not a VCRW log)")
-        raise LogError(f"{path} is an MCAP file but not a VCRW log (no vcrw.run metadata)")
-    info = meta["vcrw.run"]
-    if info.get("log_format") != LOG_FORMAT:
-        raise LogError(f"{path} has log format {info.get('log_format')!r}; this version "
-                       f"reads format {LOG_FORMAT}")
-    model, engine = info["model"], info["engine"]
-    try:
-        blocks = _parse(scan.payloads.get(TOPIC_SAMPLES, []))
-        events = _parse(scan.payloads.get(TOPIC_EVENTS, []))
-        steps = _parse(scan.payloads.get(TOPIC_STEPS, []))
-        failures = _parse(scan.payloads.get(TOPIC_FAILURE, []))
-        layout = {k: tuple(v) for k, v in blocks[0]["layout"].items()} if blocks else \
-            sample_layout(model, model == "vcrw3")
-        if blocks and any({k: tuple(v) for k, v in b["layout"].items()} != layout
-                          for b in blocks):
-            raise LogError("sample blocks differ in layout")
-        widths = [int(np.prod(s)) for s in layout.values()]
-        table = _sample_table(blocks, sum(widths))
-        cols, at = {}, 0
-        for (name, shape), w in zip(layout.items(), widths):
-            cols[name] = np.ascontiguousarray(table[:, at:at + w]).reshape((len(table),) + shape)
-            at += w
-        traj = Trajectory(model=model, engine=engine, t=cols["t"], q=cols["q"],
-                          qd=cols["qd"], foot_force=cols["foot_force"],
-                          spring_length=cols["spring_length"],
-                          spring_force=cols["spring_force"], u=cols.get("u"),
-                          events=[Event(**e) for e in events])
-        step_list = [_step(s) for s in steps]
-        failure = None
-        if failures:
-            fd = failures[-1]
-            failure = Failure(reason=fd["reason"], t=_nan(fd["t"]), step=fd["step"],
-                              contact=tuple(fd.get("contact", ())), detail=fd.get("detail", ""))
-        end = meta.get("vcrw.end", {})
-        params = {k: float(v) for k, v in meta.get("vcrw.params", {}).items()}
-        n = len(traj.t)
-        duration = float(end["duration"]) if "duration" in end else \
-            (float(traj.t[-1]) if n else 0.0)
-        wall = float(end.get("wall_time_s", 0.0))
-        if "samples" in end and int(end["samples"]) != n:
-            raise LogError(f"inconsistent: vcrw.end counts {end['samples']} samples, "
-                           f"the blocks hold {n}")
-    except LogError as e:
-        raise LogError(f"{path}: {e}") from None
-    except (KeyError, TypeError, ValueError, IndexError) as e:
-        raise LogError(f"{path} has a record that does not match its schema: {e!r}") from None
-    if scan.truncated:
-        if n == 0:
-            raise LogError(f"{path} is truncated before its first complete block of samples "
-                           "(its writer was interrupted at the start)")
-        if not allow_partial:
-            raise LogError(f"{path} is truncated (its writer was interrupted after {n} samples)")
-        warnings.warn(PartialLogWarning(
-            f"{path} ends early (its writer was interrupted): read {n} samples up to "
-            f"t = {traj.t[-1]:.4g} s"), stacklevel=2)
-    return Run(model=model, engine=engine, params=params, trajectory=traj, steps=step_list,
-               failure=failure, duration=duration, wall_time_s=wall)
+    topics = set(RECORD_TOPICS if channels is None else channels)
+    unknown = topics - set(RECORD_TOPICS)
+    if unknown:
+        raise ValueError(f"unknown channel(s) {sorted(unknown)}; read_log reads "
+                         f"{', '.join(RECORD_TOPICS)}")
+    whole = start is None and end is None
+    with LogFile(path) as log:
+        try:
+            tables, payloads = [], {t: [] for t in topics}
+            for topic, content in log.items(topics, start, end):
+                (tables if topic == TOPIC_SAMPLES else payloads[topic]).append(content)
+            # each topic's messages in one json.loads (far faster than one call each)
+            rec = {t: json.loads(b"[" + b",".join(p) + b"]") for t, p in payloads.items()
+                   if t != TOPIC_SAMPLES}
+            ncols = sum(int(np.prod(s)) for s in log.layout.values())
+            table = np.concatenate(tables) if tables else np.zeros((0, ncols))
+            cols = log.columns(table)
+            traj = Trajectory(model=log.model, engine=log.engine, t=cols["t"], q=cols["q"],
+                              qd=cols["qd"], foot_force=cols["foot_force"],
+                              spring_length=cols["spring_length"],
+                              spring_force=cols["spring_force"], u=cols.get("u"),
+                              events=[Event(**e) for e in rec.get(TOPIC_EVENTS, [])])
+            step_list = [_step(s) for s in rec.get(TOPIC_STEPS, [])]
+            failure = None
+            if rec.get(TOPIC_FAILURE):
+                fd = rec[TOPIC_FAILURE][-1]
+                failure = Failure(reason=fd["reason"], t=_nan(fd["t"]), step=fd["step"],
+                                  contact=tuple(fd.get("contact", ())),
+                                  detail=fd.get("detail", ""))
+            meta = log.metadata
+            end_rec = meta.get("vcrw.end", {})
+            params = {k: float(v) for k, v in meta.get("vcrw.params", {}).items()}
+            n = len(traj.t)
+            duration = float(end_rec["duration"]) if "duration" in end_rec else \
+                (float(traj.t[-1]) if n else 0.0)
+            wall = float(end_rec.get("wall_time_s", 0.0))
+            if (whole and TOPIC_SAMPLES in topics and "samples" in end_rec
+                    and int(end_rec["samples"]) != n):
+                raise LogError(f"{path} is inconsistent: vcrw.end counts "
+                               f"{end_rec['samples']} samples, the blocks hold {n}")
+        except LogError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError, wire.WireError) as e:
+            raise LogError(f"{path} has a record that does not match its schema: "
+                           f"{e!r}") from None
+        log.check_end(n, traj.t[-1] if n else None, whole and TOPIC_SAMPLES in topics,
+                      allow_partial)
+    return Run(model=log.model, engine=log.engine, params=params, trajectory=traj,
+               steps=step_list, failure=failure, duration=duration, wall_time_s=wall)
 
 
 def _step(d: dict) -> Step:
