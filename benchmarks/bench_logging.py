@@ -10,9 +10,10 @@ default), so both see the same machine load. Reported, as medians:
 * overhead_percent: the time spent inside the writer over the rest of the streamed
   run (the rollout it logs), in wall-clock and in process CPU time;
 * overhead_end_to_end_percent: the streamed run against the in-memory one;
-* mb_per_simulated_s: the log's size per simulated second, with zstd and with lz4
-  chunks, at the default rate and with every sample (``--log-rate full``), and the
-  writer's time for each (the compression choice of docs/logs.md);
+* mb_per_simulated_s: the log's size per simulated second; under ``sizes``, with
+  zstd at the writer's level and at level 3, with lz4 and with no compression, at
+  the default rate and with every sample (``--log-rate full``), and the writer's time
+  for each (the compression choice of docs/logs.md);
 * read_s: reading the whole log back (read_log).
 
 Prints one JSON object. ``python benchmarks/bench_logging.py [ENGINE ...]``.
@@ -61,13 +62,14 @@ class Timed:
         self._call("failure", f)
 
 
-def streamed(mod, engine: str, path: str, *, sample_rate, compression) -> dict:
+def streamed(mod, engine: str, path: str, *, sample_rate, compression, level=None) -> dict:
     """One walk streamed into a log; wall and CPU times of the run and of the writer."""
     p = make_params(MODEL)
     contact = mod.contact_settings(MODEL).as_dict() if engine == "mujoco" else None
     t, c = time.perf_counter(), time.process_time()
     w = LogWriter(path, MODEL, engine, p.as_dict(MODEL), contact=contact,
-                  sample_rate=sample_rate, compression=compression)
+                  sample_rate=sample_rate, compression=compression,
+                  **({} if level is None else {"compression_level": level}))
     sink = Timed(w)
     run = mod.simulate(MODEL, p, DURATION_S, sink=sink, keep_trajectory=False)
     t1, c1 = time.perf_counter(), time.process_time()
@@ -99,10 +101,11 @@ def bench(engine: str, folder: str) -> dict:
     read_s = time.perf_counter() - t
     sizes = {}
     for rate, label in ((LOG_RATE_HZ, f"{LOG_RATE_HZ:g}_hz"), (None, "full")):
-        for comp in ("zstd", "lz4"):
-            r = [streamed(mod, engine, path, sample_rate=rate, compression=comp)
+        for comp, level, name in (("zstd", None, "zstd"), ("zstd", 3, "zstd3"),
+                                  ("lz4", None, "lz4"), (None, None, "none")):
+            r = [streamed(mod, engine, path, sample_rate=rate, compression=comp, level=level)
                  for _ in range(3)]
-            sizes[f"{label}_{comp}"] = {
+            sizes[f"{label}_{name}"] = {
                 "mb_per_simulated_s": round(r[0]["bytes"] / 1e6 / DURATION_S, 4),
                 "writer_ms_median": round(1e3 * statistics.median(x["writer"] for x in r), 1)}
     return {"engine": engine, "model": MODEL, "simulated_s": DURATION_S,

@@ -24,7 +24,7 @@ from reference_solver.errors import InputError
 from reference_solver.params import Params, make_params
 from reference_solver.records import GaitResult, Run
 
-from .outputs.mcap_log import LOG_RATE_HZ, check_rate
+from .outputs.rates import LOG_RATE_HZ, check_rate
 from .registry import DEFAULT_METHOD, check_engine, engine_module
 
 if TYPE_CHECKING:   # heavy modules, imported only when a call needs them

@@ -55,7 +55,7 @@ def _log_rate(args) -> float | None:
     """--log-rate: a positive number of Hz, or "full" (every sample)."""
     text = args.log_rate
     if text is None:
-        from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ
+        from vcrw_mj.outputs.rates import LOG_RATE_HZ
         return LOG_RATE_HZ
     if not args.log:
         raise InputError("--log-rate applies only with --log")

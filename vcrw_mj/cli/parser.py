@@ -6,7 +6,7 @@ import argparse
 from reference_solver.errors import InputError
 from reference_solver.params import DEFAULT_SLOPE_RANGE, MODELS
 
-from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, PLOT_RATE_HZ
+from vcrw_mj.outputs.rates import LOG_RATE_HZ, PLOT_RATE_HZ
 from vcrw_mj.registry import ENGINES
 from vcrw_mj.version import __version__
 

@@ -137,7 +137,7 @@ class WalkerScene:
                                                  id="springs", lines=[line])])
 
 
-def _stamps(t: np.ndarray) -> wire.Batch:
+def stamps(t: np.ndarray) -> wire.Batch:
     """foxglove.Timestamp of each time, as ``stamp`` makes it."""
     ns = np.rint(np.asarray(t, float) * 1e9).astype(np.int64)
     return wire.Batch(len(ns)).uint(1, ns // 1_000_000_000).uint(2, ns % 1_000_000_000)
@@ -160,7 +160,7 @@ class SceneBatch:
     def transforms(self, t: np.ndarray, q: np.ndarray) -> list[bytes]:
         """Encoded ``WalkerScene.transforms(t[i], q[i])`` for every row."""
         n = len(t)
-        ts = _stamps(t)
+        ts = stamps(t)
         frames = [(name, q[:, 3 * i], q[:, 3 * i + 1], q[:, 3 * i + 2])
                   for i, name in enumerate(LIMB_FRAMES)]
         if self.model == "vcrw3":
@@ -181,6 +181,6 @@ class SceneBatch:
         for k in range(ends.shape[1]):
             line.message(5, wire.Batch(n).double(1, ends[:, k, 0]).double(3, ends[:, k, 1]))
         line.raw(self._line_tail)
-        entity = (wire.Batch(n).message(1, _stamps(t)).string(2, "slope")
+        entity = (wire.Batch(n).message(1, stamps(t)).string(2, "slope")
                   .string(3, "springs").message(11, line))
         return wire.Batch(n).message(2, entity).messages()

@@ -50,17 +50,17 @@ import math
 import time
 import warnings
 from collections.abc import Iterable, Iterator
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
 
-from reference_solver.errors import InputError
 from reference_solver.geometry import SPOKES, SPRING_NAMES, attachments, coordinate_count
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Run, Step, Trajectory
 
 from . import jsontext, wire
+from .rates import LOG_RATE_HZ, PLOT_RATE_HZ, SCENE_RATE_HZ, check_rate
 from .mcap_reader import LogError, LogReader
 
 TOPIC_SAMPLES = "/vcrw/samples"
@@ -88,21 +88,15 @@ BLOCK_SAMPLES = 1000
 BLOCK_SECONDS = 1.0
 #: How the rows of a block are stored (see the module docstring).
 SAMPLE_ENCODING = "f8-columns-byte-transposed"
-#: Chunk compression: "zstd" or "lz4" (docs/logs.md compares them).
+#: Chunk compression: "zstd" or "lz4", and zstd's level (docs/logs.md compares them).
 COMPRESSION = "zstd"
+COMPRESSION_LEVEL = 1
 #: Target chunk size before compression [bytes]: a killed writer loses at most the
 #: chunk being written and the block being filled.
 CHUNK_SIZE = 512 * 1024
-#: Rate of the dense samples that ``vcrw simulate --log`` writes [Hz] (the writer's
-#: own default is every sample). At 100 Hz the samples take about a fifth of a MuJoCo
-#: log's every-sample size; steps and events are computed from every sample anyway.
-LOG_RATE_HZ = 100.0
-#: Rate of the per-sample JSON channels for Foxglove's plots [Hz] (the exact samples
-#: are on /vcrw/samples; printing numbers is what logging costs).
-PLOT_RATE_HZ = 30.0
-#: Rate of the 3D-scene messages [Hz]: a video's frame rate; the exact samples are
-#: on /vcrw/samples.
-SCENE_RATE_HZ = 30.0
+#: The views are built this many messages at a time (5 s of walking at 30 Hz): they
+#: are written up to that much behind the samples.
+VIEW_BATCH = 150
 #: Period at which the static bodies are sent again [s], so seeking in Foxglove finds them.
 BODIES_PERIOD_S = 1.0
 #: Significant digits of the plot channels (viewing only; /vcrw/samples is exact).
@@ -201,11 +195,23 @@ def _jsonable(v):
 
 
 def _dumps(d: dict) -> bytes:
-    return json.dumps(_jsonable(d), allow_nan=False).encode()
+    try:                              # the usual case: every number finite
+        return json.dumps(d, allow_nan=False).encode()
+    except ValueError:
+        return json.dumps(_jsonable(d), allow_nan=False).encode()
+
+
+_STEP_FIELDS = tuple(f.name for f in fields(Step))
 
 
 def _ns(t: float) -> int:
     return max(0, int(round(t * 1e9))) if math.isfinite(t) else 0
+
+
+def _ns_all(t: np.ndarray) -> list[int]:
+    """``_ns`` of many times at once."""
+    ns = np.rint(np.where(np.isfinite(t), t, 0.0) * 1e9)
+    return np.maximum(ns, 0).astype(np.int64).tolist()
 
 
 def _settings(record) -> dict:
@@ -248,13 +254,6 @@ def decode_rows(data, n: int, ncols: int) -> np.ndarray:
     return np.ascontiguousarray(cols.reshape(ncols, n).T)
 
 
-def check_rate(rate: float | None, what: str = "sample rate") -> None:
-    """A rate is None (every sample) or a positive finite number of hertz."""
-    if rate is not None and not (isinstance(rate, (int, float)) and 0 < rate < math.inf):
-        raise InputError(f"{what} must be a positive number of Hz (or None for every "
-                         f"sample), got {rate!r}")
-
-
 # -- writer ---------------------------------------------------------------------------
 
 class LogWriter:
@@ -279,7 +278,8 @@ class LogWriter:
                  floor_x: tuple[float, float] | None = None,
                  sample_rate: float | None = None,
                  plot_rate: float | None = PLOT_RATE_HZ, scene_rate: float = SCENE_RATE_HZ,
-                 compression: str | None = COMPRESSION, chunk_size: int = CHUNK_SIZE):
+                 compression: str | None = COMPRESSION,
+                 compression_level: int = COMPRESSION_LEVEL, chunk_size: int = CHUNK_SIZE):
         check_rate(sample_rate)
         if compression not in ("zstd", "lz4", None):
             raise ValueError(f"unknown compression {compression!r}; known: zstd, lz4")
@@ -293,9 +293,11 @@ class LogWriter:
         self.sample_rate = sample_rate
         self._plot_rate, self._scene_rate = plot_rate, scene_rate
         self._compression, self._chunk_size = compression, chunk_size
+        self._level = compression_level
         self._mcap = None
         self._early: list = []           # records given before the first samples
         self._plot_tick = self._scene_tick = self._bodies_tick = self._block_tick = -1
+        self._views: tuple[list, list] = ([], [])   # rows for the plots and the scene
         self._pending = np.zeros((0, sum(int(np.prod(s)) for s in self.layout.values())))
         self.n_samples = 0               # rows written to /vcrw/samples
         self.last_t: float | None = None
@@ -333,7 +335,8 @@ class LogWriter:
                 None: None}[self._compression]
         self._mcap = foxglove.open_mcap(
             self.path, allow_overwrite=True, context=self._ctx,
-            writer_options=MCAPWriteOptions(compression=comp, chunk_size=self._chunk_size))
+            writer_options=MCAPWriteOptions(compression=comp, chunk_size=self._chunk_size,
+                                            compression_level=self._level))
         self._mcap.write_metadata("vcrw.run", {
             "model": self.model, "engine": self.engine, "version": __version__,
             "log_format": LOG_FORMAT, "nq": str(self.nq),
@@ -402,15 +405,28 @@ class LogWriter:
             idx, self._block_tick = _ticks(t, self.sample_rate, self._block_tick)
             self._queue_rows(table[idx])
         if self._plot_rate is None:
-            self._write_plots(table[:, :])
+            self._views[0].append(table)
         elif self._plot_rate > 0:
             idx, self._plot_tick = _ticks(t, self._plot_rate, self._plot_tick)
-            self._write_plots(table[idx])
+            self._views[0].append(table[idx])
         if self._scene_rate > 0:
             idx, self._scene_tick = _ticks(t, self._scene_rate, self._scene_tick)
             rows = table[idx]
-            self._write_scene(rows[np.isfinite(rows[:, :1 + self.nq]).all(axis=1)])
+            self._views[1].append(rows[np.isfinite(rows[:, :1 + self.nq]).all(axis=1)])
+        if sum(len(r) for r in self._views[0]) >= VIEW_BATCH or \
+                sum(len(r) for r in self._views[1]) >= VIEW_BATCH:
+            self._write_views()
         self.last_t = float(t[-1])
+
+    def _write_views(self) -> None:
+        """The plot and scene messages of the rows gathered so far, in one batch each
+        (numpy's cost per call is what small batches pay)."""
+        plots, scene = self._views
+        if plots:
+            self._write_plots(np.concatenate(plots))
+        if scene:
+            self._write_scene(np.concatenate(scene))
+        self._views = ([], [])
 
     def _queue_rows(self, rows: np.ndarray) -> None:
         """Add rows to the block being filled; write each block once it is full:
@@ -441,7 +457,7 @@ class LogWriter:
         if not len(rows):
             return
         text = jsontext.numbers(rows)
-        ns = [_ns(t) for t in rows[:, 0].tolist()]
+        ns = _ns_all(rows[:, 0])
         for (template, cols), topic in zip(self._plots, (TOPIC_STATE, TOPIC_FORCES,
                                                          TOPIC_SPRINGS, TOPIC_CONTROL)):
             log = self._ch[topic].log
@@ -457,7 +473,7 @@ class LogWriter:
         poses = self._batch.transforms(t, q)
         lines = self._batch.springs(t, attachments(q[:, :12], self._p))
         ticks = np.floor(t / BODIES_PERIOD_S + 1e-9).astype(np.int64).tolist()
-        for i, (tk, ns) in enumerate(zip(t.tolist(), (_ns(x) for x in t.tolist()))):
+        for i, (tk, ns) in enumerate(zip(t.tolist(), _ns_all(t))):
             if ticks[i] > self._bodies_tick:
                 self._bodies_tick = ticks[i]
                 self._bodies.log(self._scene.bodies(tk, float(q[i, 0])), log_time=ns)
@@ -484,7 +500,8 @@ class LogWriter:
         if self._mcap is None:
             self._early.append((self.step, st))
             return
-        self._ch[TOPIC_STEPS].log(_dumps(asdict(st)), _ns(st.t0 + st.T))
+        self._ch[TOPIC_STEPS].log(_dumps({k: getattr(st, k) for k in _STEP_FIELDS}),
+                                  _ns(st.t0 + st.T))
 
     def failure(self, f: Failure) -> None:
         if self._mcap is None:
@@ -501,6 +518,7 @@ class LogWriter:
         self._closed = True
         if self._mcap is None:
             return
+        self._write_views()
         if len(self._pending):
             self._write_block(self._pending)
             self._pending = self._pending[:0]

@@ -124,16 +124,14 @@ class Batch:
         self.parts: list[tuple[np.ndarray, np.ndarray]] = []   # (n, width) bytes, lengths
 
     def lengths(self) -> np.ndarray:
-        out = np.zeros(self.n, np.int64)
-        for _, length in self.parts:
-            out += length
-        return out
+        return sum((length for _, length in self.parts), np.zeros(self.n, np.int64))
 
     def raw(self, data: bytes) -> "Batch":
         """The same bytes in every message."""
-        row = np.frombuffer(data, np.uint8)
-        self.parts.append((np.broadcast_to(row, (self.n, len(row))),
-                           np.full(self.n, len(row), np.int64)))
+        if data:
+            row = np.frombuffer(data, np.uint8)
+            self.parts.append((np.broadcast_to(row, (self.n, len(row))),
+                               np.full(self.n, len(row), np.int64)))
         return self
 
     def string(self, number: int, text: str) -> "Batch":
@@ -151,16 +149,16 @@ class Batch:
     def uint(self, number: int, values) -> "Batch":
         """A varint field, left out where the value is zero."""
         v = np.asarray(values, dtype=np.uint64)
+        present = v != 0
+        self.parts.append((np.full((self.n, 1), number << 3, np.uint8), present.astype(np.int64)))
         data, length = _varints(v)
-        key = np.full((self.n, 1), number << 3, np.uint8)
-        self.parts.append((np.hstack([key, data]), np.where(v != 0, 1 + length, 0)))
+        self.parts.append((data, np.where(present, length, 0)))
         return self
 
     def message(self, number: int, inner: "Batch") -> "Batch":
         """A nested message field (written even when empty, as a set field is)."""
-        data, length = _varints(inner.lengths().astype(np.uint64))
-        key = np.full((self.n, 1), number << 3 | 2, np.uint8)
-        self.parts.append((np.hstack([key, data]), 1 + length))
+        self.raw(bytes([number << 3 | 2]))
+        self.parts.append(_varints(inner.lengths().astype(np.uint64)))
         self.parts.extend(inner.parts)
         return self
 
@@ -169,16 +167,22 @@ class Batch:
         if not self.parts:
             return [b""] * self.n
         data = np.hstack([d for d, _ in self.parts])
-        used = np.hstack([np.arange(d.shape[1])[None, :] < length[:, None]
-                          for d, length in self.parts])
+        widths = [d.shape[1] for d, _ in self.parts]
+        # byte k of part j is used where k < that message's length of part j
+        part = np.repeat(np.arange(len(widths)), widths)
+        within = np.arange(len(part)) - np.repeat(np.cumsum(widths) - widths, widths)
+        lengths = np.column_stack([length for _, length in self.parts])
+        used = within[None, :] < lengths[:, part]
         flat = data[used].tobytes()
-        ends = np.cumsum(used.sum(axis=1)).tolist()
+        ends = np.cumsum(lengths.sum(axis=1)).tolist()
         return [flat[a:b] for a, b in zip([0] + ends[:-1], ends)]
 
 
 def _varints(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Varint bytes of unsigned values: (n, width) and the length of each."""
     width = max(1, (int(v.max()).bit_length() + 6) // 7) if len(v) else 1
+    if width == 1:                    # the usual case: short nested messages
+        return v.astype(np.uint8)[:, None], np.ones(len(v), np.int64)
     data = np.empty((len(v), width), np.uint8)
     length = np.ones(len(v), np.int64)
     x = v.copy()
