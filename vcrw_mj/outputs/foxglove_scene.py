@@ -67,7 +67,8 @@ def _pose(x: float = 0.0, z: float = 0.0) -> Pose:
 class WalkerScene:
     """Builds the scene messages of one walker; ``q`` is the paper's coordinate vector.
     ``floor_x``: the floor's extent along x [m], or None for one that follows the
-    walker."""
+    walker. The per-sample messages (``transforms``, ``springs``) define what
+    SceneBatch encodes many at a time; a log writes them through SceneBatch."""
 
     def __init__(self, model: str, p: Params, floor_x: tuple[float, float] | None):
         self.model, self.p = model, p

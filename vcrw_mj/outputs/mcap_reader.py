@@ -50,16 +50,8 @@ def _corrupt(path, e: Exception) -> LogError:
 
 
 class LogReader:
-    """An MCAP log opened for reading: its metadata, and its messages by channel and
-    time window, chunk by chunk.
-
-    A complete log is read through its chunk index (the summary, checked against its
-    CRC): only the chunks that overlap the window are read and decompressed. A log
-    without a valid summary (its writer was killed) is read from the start, chunk by
-    chunk, keeping only what is asked for; ``truncated`` says whether it ended early.
-    Either way memory holds one chunk at a time, whatever the file's size. Chunk CRCs
-    are checked; anything that does not parse is a LogError.
-    """
+    """An MCAP file opened for reading (see the module docstring): ``metadata`` (records
+    by name), ``truncated`` (it ends before its footer) and ``messages``."""
 
     def __init__(self, path: str | Path):
         self.path = path

@@ -5,8 +5,9 @@ sample; each takes the last sample at or before its time, maps it to qpos
 (vcrw_mj.engine.model.qpos_from_paper) and draws the MJCF model, so the springs are
 MuJoCo's tendons. ``VideoWriter`` renders frames as samples stream in (it is a sink
 of reference_solver.stream), so a video of a long run, or of a long log, holds one
-chunk of samples at a time; ``render_run`` and ``render_log`` feed it a Run or a log. Offscreen through EGL (Mesa's software renderer on
-machines without a GPU), H.264 through imageio-ffmpeg. The camera looks along +y at
+chunk of samples at a time; ``render_run`` and ``render_log`` feed it a Run or a log.
+Offscreen through EGL (Mesa's software renderer on machines without a GPU), H.264
+through imageio-ffmpeg. The camera looks along +y at
 the walker's centre and is rolled so that true vertical is vertical in the picture:
 the floor then appears inclined by the slope (the models tilt gravity, not the floor).
 Shadows, reflections, skybox and multisampling are off: they cost most of the frame
