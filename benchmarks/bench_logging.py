@@ -16,7 +16,7 @@ default), so both see the same machine load. Reported, as medians:
   for each (the compression choice of docs/logs.md);
 * read_s: reading the whole log back (read_log).
 
-Prints one JSON object. ``python benchmarks/bench_logging.py [ENGINE ...]``.
+Prints one JSON object. ``python benchmarks/bench_logging.py [--duration S] [ENGINE ...]``.
 """
 from __future__ import annotations
 
@@ -126,7 +126,11 @@ def bench(engine: str, folder: str) -> dict:
 
 
 def main() -> int:
-    engines = sys.argv[1:] or list(ENGINES)
+    global DURATION_S
+    args = sys.argv[1:]
+    if args[:1] == ["--duration"]:
+        DURATION_S, args = float(args[1]), args[2:]
+    engines = args or list(ENGINES)
     with tempfile.TemporaryDirectory() as folder:
         results = [bench(e, folder) for e in engines]
     print(json.dumps({"benchmark": "logging", "target_overhead_percent": 10,
