@@ -29,6 +29,7 @@ import tempfile
 import time
 
 from reference_solver.params import make_params
+from vcrw_mj.engine.contact import default_for
 from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, LogWriter, read_log
 
 DURATION_S = 10.0
@@ -65,7 +66,7 @@ class Timed:
 def streamed(mod, engine: str, path: str, *, sample_rate, compression, level=None) -> dict:
     """One walk streamed into a log; wall and CPU times of the run and of the writer."""
     p = make_params(MODEL)
-    contact = mod.contact_settings(MODEL).as_dict() if engine == "mujoco" else None
+    contact = default_for(MODEL).as_dict() if engine == "mujoco" else None
     t, c = time.perf_counter(), time.process_time()
     w = LogWriter(path, MODEL, engine, p.as_dict(MODEL), contact=contact,
                   sample_rate=sample_rate, compression=compression,

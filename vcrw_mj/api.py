@@ -124,7 +124,10 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
         return mod.simulate(model, p, float(duration), keep_trajectory=keep_trajectory,
                             **opts)
     from .outputs.streams import Outputs
-    settings = mod.contact_settings(model, opts.get("contact")) if engine == "mujoco" else None
+    settings = None
+    if engine == "mujoco":           # the settings the run uses, for the log's metadata
+        from .engine.contact import default_for
+        settings = opts.get("contact") or default_for(model)
     out = Outputs(model, engine, p, float(duration), log=log, video=video,
                   log_rate=log_rate, contact=settings)
     try:
@@ -135,6 +138,32 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
         raise
     out.close(run)
     return run
+
+
+def view(target: str, engine: str = "mujoco", slope: float | None = None,
+         preset: str | None = None, *, contact: "ContactSettings | Mapping | None" = None,
+         duration: float | None = None, **values: float) -> None:
+    """MuJoCo's interactive viewer on a walker (``target`` a model name; VCRW3 under
+    the paper's controller) or replaying a log of either engine (``target`` a .mcap
+    file), at real time; space pauses. ``duration`` [s] closes it after that much
+    simulated time; without it, it stays open until closed."""
+    from .outputs import viewer
+    if duration is not None:
+        check_duration(duration)
+    if str(target).lower().endswith(".mcap"):
+        if slope is not None or preset is not None or contact or values:
+            raise InputError("a log replays as it was recorded: --slope, --preset and "
+                             "--set apply only to a model")
+        return viewer.view_log(target, duration)
+    if engine != "mujoco":
+        raise InputError(f"the viewer runs MuJoCo, not engine {engine!r}; to watch the "
+                         "reference engine, log a run (vcrw simulate ... --log FILE.mcap) "
+                         "and view the log")
+    p = params(target, preset, slope, **values)
+    if isinstance(contact, Mapping):       # changes to the settings the walker runs with
+        from .engine.contact import default_for
+        contact = default_for(target).with_values(**contact)
+    return viewer.view_walker(target, p, contact, duration)
 
 
 def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | None = None,

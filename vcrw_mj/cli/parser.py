@@ -23,6 +23,10 @@ def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "re
     p.add_argument("model", choices=MODELS, metavar="MODEL", help=", ".join(MODELS))
     p.add_argument("--engine", choices=ENGINES, default=engine_default,
                    help="reference (exact rigid impact) or mujoco (soft contact)")
+    _add_param_args(p)
+
+
+def _add_param_args(p: argparse.ArgumentParser):
     p.add_argument("--slope", type=float, default=None, help="floor angle phi [rad]")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="set a parameter of docs/model.md, or a MuJoCo contact setting "
@@ -87,6 +91,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="first simulated time to show (default: the log's start)")
     r.add_argument("--end", type=float, default=None, metavar="SECONDS",
                    help="last simulated time to show (default: the log's end)")
+
+    v = sub.add_parser("view", help="MuJoCo's interactive viewer on a walker or a log",
+                       description="MuJoCo's viewer at real time: a walker from its "
+                                   "default start (VCRW3 under the paper's controller), or "
+                                   "a log of either engine replayed. Space pauses, "
+                                   "backspace starts over. Needs a display (or Xvfb).")
+    v.add_argument("target", metavar="MODEL|FILE.mcap",
+                   help=f"a model ({', '.join(MODELS)}) or a log to replay")
+    v.add_argument("--engine", choices=("mujoco",), default="mujoco",
+                   help="the viewer runs MuJoCo (to watch the reference, view its log)")
+    _add_param_args(v)
+    v.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                   help="close the viewer after this much simulated (or replayed) time; "
+                        "default: stay open until the window is closed")
 
     f = sub.add_parser("figures", help="the paper's figures from fresh runs")
     f.add_argument("--out", required=True, metavar="DIR")

@@ -17,7 +17,7 @@ from reference_solver.records import GaitResult, Run
 from reference_solver.stream import Feed, Recorder, Tee, check_memory
 
 from . import model as vm
-from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings
+from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings, default_for
 from .events import Tracker
 from .rollout import Block, initial_state, run_many
 
@@ -35,12 +35,6 @@ def _check(model: str) -> None:
     check_model(model)
 
 
-def contact_settings(model: str, contact: ContactSettings | None = None) -> ContactSettings:
-    """The settings ``simulate`` uses: ``contact``, else the model's default (VCRW3's
-    closed loop has its own)."""
-    return (CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT) if contact is None else contact
-
-
 def simulate(model: str, p: Params, duration: float,
              contact: ContactSettings | None = None, *, sink=None,
              keep_trajectory: bool = True) -> Run:
@@ -53,7 +47,7 @@ def simulate(model: str, p: Params, duration: float,
     _check(model)
     if not duration > 0:
         raise ParameterError(f"duration must be positive, got {duration!r}")
-    c = contact_settings(model, contact)
+    c = default_for(model) if contact is None else contact
     check_memory(model, duration, 1.0 / c.timestep if keep_trajectory else None)
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
