@@ -149,3 +149,36 @@ def test_log_size_per_simulated_second_at_the_defaults(tmp_path):
         assert main(["simulate", "vcrw2", "--duration", "20", "--log", str(log)] + extra) == 0
         sizes[rate] = log.stat().st_size / 20.0 / 1e6
     assert sizes[None] < 0.06 and sizes["full"] > 2 * sizes[None]
+
+
+def test_ctrl_c_leaves_a_log_that_reads_up_to_the_interruption(tmp_path):
+    """SIGINT while the log streams: exit 130, and the log is finished with what it
+    holds (vcrw.end status 'interrupted'), read with the partial warning."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    import warnings
+    from pathlib import Path
+
+    from vcrw_mj.outputs.mcap_log import PartialLogWarning, read_log, read_metadata
+    log = tmp_path / "int.mcap"
+    proc = subprocess.Popen([str(Path(sys.executable).with_name("vcrw")), "simulate", "vcrw2",
+                             "--engine", "mujoco", "--duration", "300", "--log", str(log)],
+                            env={**os.environ, "VCRW_PROGRESS": "0"},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (log.exists() and log.stat().st_size > 0) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    assert proc.poll() is None, "the walk ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130 and err.strip() == "vcrw: interrupted"
+    assert read_metadata(log)["vcrw.end"]["status"] == "interrupted"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        back = read_log(log)
+    assert any(issubclass(w.category, PartialLogWarning) for w in caught)
+    assert 0 < back.trajectory.t[-1] < 300 and back.steps

@@ -233,9 +233,8 @@ class VCRW3Env(gymnasium.Env):
 
     def _rgb(self) -> np.ndarray:
         from vcrw_mj.outputs.video import Renderer
-        if self._renderer is None:     # its floor reaches as far as 2 m/s (4 x the gait's) goes
-            self._renderer = Renderer(MODEL, self.params, self.width, self.height,
-                                      floor_x=(-1.0, 2.0 * self.duration))
+        if self._renderer is None:     # its floor follows the camera
+            self._renderer = Renderer(MODEL, self.params, self.width, self.height)
         d = self.data
         frame = self._renderer.frame(d.qpos, (self._com_x(), self.params.L))
         return np.flipud(frame).copy()     # OpenGL reads the bottom row first

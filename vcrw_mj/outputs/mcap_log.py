@@ -265,11 +265,12 @@ class LogWriter:
     The file is created with the first samples (``open`` creates it at once), so a
     run that produces none leaves no file. ``contact`` (the engine's contact settings:
     dict or dataclass) and ``metadata`` (more named metadata records) are the hooks
-    for what an engine wants to add. ``sample_rate``: the dense samples' rate [Hz]
-    (None: every sample, read back bit for bit). ``plot_rate=None`` writes every
+    for what an engine wants to add; ``floor_x``: the 3D scene's floor along x [m]
+    (None: a floor that follows the walker). ``sample_rate``: the dense samples' rate
+    [Hz] (None: every sample, read back bit for bit). ``plot_rate=None`` writes every
     sample on the plot channels too (slow); ``plot_rate=0`` and ``scene_rate=0``
     leave out the plot channels and the 3D scene, the two views that cost most to
-    build (the log then reads back the same).
+    build (the log then reads back the same). ``compression``: "zstd", "lz4" or None.
     """
 
     def __init__(self, path: str | Path, model: str, engine: str, params: dict, *,
