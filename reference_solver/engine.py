@@ -126,8 +126,9 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
 
         def on_samples(t, q, qd, ff, events, steps):
             feed.chunk(t, q, qd, ff, *spring_series(sys, q, qd), events=events, steps=steps)
+        # no one to take the samples: the walk takes none (the same steps, sooner)
         r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=float(duration),
-                 opts=opts, on_samples=on_samples)
+                 opts=opts, on_samples=on_samples if feed.sink.sinks else None)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         failure = _numerical(e)
         feed.finish([], [], failure)

@@ -57,34 +57,35 @@ def simulate(model: str, p: Params, duration: float,
     q0, qd0 = default_start(model, p)
     tracker = Tracker(p)
     rec = Recorder() if keep_trajectory else None
-    feed = Feed(Tee(rec, sink))
+    feed = Feed(Tee(rec, sink)) if rec is not None or sink is not None else None
+    covered = 0.0                        # time of the last sample kept [s]
 
     def consume(b: Block) -> bool:
+        nonlocal covered
         keep = b.t <= duration + 0.5 * m.opt.timestep
         if not keep.all():
             b = b.take(keep)
         done = tracker.feed(b)
-        feed.chunk(*_samples(b, p, tracker.failure), events=tracker.events,
-                   steps=tracker.steps)
+        # samples end at the failure (never dated before the block that reveals it,
+        # so earlier blocks are whole)
+        rows = slice(None) if tracker.failure is None else b.t <= tracker.failure.t
+        t = b.t[rows]
+        covered = float(t[-1]) if len(t) else covered
+        if feed is not None:
+            length, rate = b.spring_length[rows], b.spring_rate[rows]
+            feed.chunk(t, b.q[rows], b.qd[rows], b.force[rows], length,
+                       p.k * (length - p.L0) + p.c * rate, events=tracker.events,
+                       steps=tracker.steps)
         return done
 
     run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
              t_max=duration + m.opt.timestep, nthread=1)
-    feed.finish(tracker.events, tracker.steps, tracker.failure)
+    if feed is not None:
+        feed.finish(tracker.events, tracker.steps, tracker.failure)
     traj = rec.trajectory(model, ENGINE, tracker.events) if rec is not None else None
     return Run(model=model, engine=ENGINE, params=p.as_dict(model), trajectory=traj,
-               steps=tracker.steps, failure=tracker.failure, duration=feed.t_last,
+               steps=tracker.steps, failure=tracker.failure, duration=covered,
                wall_time_s=time.perf_counter() - wall, contact=c.as_dict())
-
-
-def _samples(b: Block, p: Params, failure) -> tuple:
-    """A block's samples in the shared layout, up to the failure if there is one (a
-    failure is never dated before the block that reveals it, so earlier blocks are
-    whole)."""
-    keep = slice(None) if failure is None else b.t <= failure.t
-    length, rate = b.spring_length[keep], b.spring_rate[keep]
-    return (b.t[keep], b.q[keep], b.qd[keep], b.force[keep], length,
-            p.k * (length - p.L0) + p.c * rate)
 
 
 def gait(model: str, p: Params, method: str = "simulate",
