@@ -42,8 +42,6 @@ def io_terms(q, qd, tau, minv, J, Lfac, qdd0, z, Ne):
     """(u, A, B) at a state; fills z and N e. qdd0: accelerations with u = 0."""
     nq = q.shape[0]
     n = J.shape[0]
-    KP, KD, th5d = tau[2 * nq], tau[2 * nq + 1], tau[2 * nq + 2]
-    i5 = int(tau[2 * nq + 3])
     w = np.empty(n)
     for i in range(n):
         s = 0.0
@@ -56,6 +54,15 @@ def io_terms(q, qd, tau, minv, J, Lfac, qdd0, z, Ne):
         for i in range(n):
             s -= J[i, k] * z[i]
         Ne[k] = minv[k] * s
+    return control_law(q, qd, tau, Ne, qdd0)
+
+
+@njit(cache=True)
+def control_law(q, qd, tau, Ne, qdd0):
+    """(u, A, B): the law u = (v + B) / A with A = (N e)[th5], B = -qdd(0)[th5]."""
+    nq = q.shape[0]
+    KP, KD, th5d = tau[2 * nq], tau[2 * nq + 1], tau[2 * nq + 2]
+    i5 = int(tau[2 * nq + 3])
     A = Ne[i5]
     B = -qdd0[i5]
     v = KP * (th5d - q[i5]) - KD * qd[i5]
@@ -70,9 +77,17 @@ def feedback(q, qd, tau, minv, J, Lfac, qdd, lam):
     n = J.shape[0]
     z = np.empty(n)
     Ne = np.empty(nq)
-    u, A, B = io_terms(q, qd, tau, minv, J, Lfac, qdd, z, Ne)
-    for k in range(nq):
+    io_terms(q, qd, tau, minv, J, Lfac, qdd, z, Ne)
+    return apply_feedback(q, qd, tau, Ne, z, qdd, lam)
+
+
+@njit(cache=True)
+def apply_feedback(q, qd, tau, Ne, z, qdd, lam):
+    """qdd += u N e, lam -= u z for the law's u (z: the multipliers of a unit
+    torque, with the sign of the module docstring); False if u is not finite."""
+    u, _, _ = control_law(q, qd, tau, Ne, qdd)
+    for k in range(q.shape[0]):
         qdd[k] += u * Ne[k]
-    for i in range(n):
+    for i in range(z.shape[0]):
         lam[i] -= u * z[i]
     return math.isfinite(u)

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import System, build_system
-from .geometry import default_start
+from .dynamics import HELD, MODE_TEXT, System, build_system
+from .geometry import SPOKES, default_start
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
 from .records import Failure, Step
@@ -138,8 +138,20 @@ def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None)
         return MapValue(None, r.steps, Failure(
             "flight", td.t, len(r.steps), (), "the step ended by a landing from a flight, "
             "off the Poincare section (no rear foot held)"))
+    if any(m != HELD for m in td.modes):
+        return MapValue(None, r.steps, off_section_slide(td, len(r.steps)))
     q1, qd1 = relabel(td.q, td.qd, td.rear)
     return MapValue(reduce(sys.model, p, q1, qd1), r.steps, None, r.max_dip)
+
+
+def off_section_slide(td, steps: int) -> Failure:
+    """A touchdown (Coulomb friction) after which a foot slides or has left: the
+    section holds both feet still, so the map has no value there."""
+    which = " and ".join(f"{SPOKES[k]} {MODE_TEXT[m]}" for k, m in zip((td.rear, td.fore),
+                                                                       td.modes) if m != HELD)
+    return Failure("slip", td.t, steps, (), f"after the touchdown of {SPOKES[td.fore]}, "
+                   f"{which}: off the Poincare section, which holds both feet (use method "
+                   "'simulate')")
 
 
 def map_jacobian(pmap, z, central: bool, f0=None):

@@ -11,6 +11,17 @@ of them. Constraints come in two generic kinds:
   fixed floor point (x, 0) when b = -1 (a foot in contact);
 * angle locks: theta_a - theta_b = offset (VCRW1's rigid Greek crosses).
 
+A foot on the floor is held (both rows enforced: it sticks) or slides (Coulomb
+friction): then only its normal row is a constraint, and its tangential row becomes
+the relation lambda_x = -mu s lambda_z, s the sign of the foot's tangential velocity.
+The multipliers of a phase with sliding feet solve a nonsymmetric system, done as a
+Schur complement over the sliding feet (``_mixed_factor``): the held rows form the
+usual symmetric positive definite block, and the small matrix S left over maps the
+sliding feet's normal forces to their normal accelerations. S is what makes a sliding
+mode determinate: where friction turns it non-positive (Painleve's paradox) the
+sliding mode has no consistent or several consistent continuations, and the phase's
+``painleve`` values (S against its frictionless value) say how close that is.
+
 Forces: h = dP_g/dq + dP_e/dq + dR/dqdot - tau, with gravity g (sin phi, -cos phi)
 in the slope frame, eight (generally: any number of) spring-dampers between points,
 and tau a generalized-force input (zero for the passive walkers; a torque for VCRW3).
@@ -18,7 +29,16 @@ Then M qdd + h = J^T lambda, lambda = (J M^-1 J^T)^-1 (J M^-1 h - Jdot qdot).
 
 Everything here is numba-compiled; the arrays a phase needs travel as two tuples:
 ``sysa`` (the walker, built once by ``build_system``) and ``con`` (the constraints
-active in the phase: point constraints with the feet in contact first, then locks).
+active in the phase: point constraints with the feet in contact first, then locks,
+then each point's contact mode and signed friction coefficient).
+
+Impacts (``impact_modes``): perfectly inelastic in the normal direction and
+unilateral: a small complementarity problem over the feet that are down, solved by
+enumerating each foot's mode (held, sliding either way, leaving) and keeping the
+outcomes that are consistent (impulses that do not pull, and stay inside the friction
+cone; post-impact normal velocities that do not point into the floor; a sliding foot
+moving the way its friction assumes). Holding every foot comes first, computed exactly
+as the classical impact (``impact``).
 """
 from __future__ import annotations
 
@@ -28,13 +48,25 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .control import feedback
-from .linalg import cholesky_solve
+from .control import apply_feedback, feedback
+from .linalg import cholesky_solve, cholesky_substitute
 from .geometry import FRAMES, SPRINGS, coordinate_count, spoke_limb, spoke_sign
 from .params import Params
 
 #: Floor marker for the second body of a point constraint.
 GROUND = -1
+#: Contact modes of a point constraint (``con[5]``): held (both rows), sliding with
+#: tangential velocity along +x or -x (normal row only, Coulomb friction), or (impacts
+#: only) leaving the floor.
+HELD, SLIDE_POS, SLIDE_NEG, FREE = 0, 1, -1, 2
+MODE_TEXT = {HELD: "held", SLIDE_POS: "slides forward", SLIDE_NEG: "slides backward",
+             FREE: "leaves the floor"}
+#: Most feet that may slide at once (the Schur complement is written out for 1 and 2).
+MAX_SLIDING = 2
+#: Relative tolerance of the impact's consistency checks (velocities in units of the
+#: largest pre-impact speed, impulses in units of that times the total mass), and of
+#: telling two consistent outcomes apart.
+IMPACT_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -60,20 +92,28 @@ class System:
     def minv(self) -> np.ndarray:
         return self.sysa[0]
 
-    def constraints(self, contacts) -> tuple:
-        """``con`` for a phase: ``contacts`` is a sequence of (spoke, floor x)."""
+    def constraints(self, contacts, mu: float = 0.0) -> tuple:
+        """``con`` for a phase: ``contacts`` is a sequence of (spoke, floor x) or
+        (spoke, floor x, mode) with mode HELD, SLIDE_POS or SLIDE_NEG; ``mu``: the
+        friction coefficient of the sliding feet."""
         nc = len(contacts)
         npt = nc + len(self.pin_body)
         cb = np.empty((npt, 2), np.int64)
         cr = np.zeros((npt, 2))
         cx = np.zeros(npt)
-        for i, (k, x) in enumerate(contacts):
+        cm = np.zeros(npt, np.int64)
+        cf = np.zeros(npt)
+        for i, c in enumerate(contacts):
+            k, x = c[0], c[1]
             cb[i] = (self.foot_body[k], GROUND)
             cr[i, 0] = self.foot_r[k]
             cx[i] = x
+            if len(c) > 2 and c[2] != HELD:
+                cm[i] = c[2]
+                cf[i] = mu * c[2]
         cb[nc:] = self.pin_body
         cr[nc:] = self.pin_r
-        return (cb, cr, cx, self.lock_body, self.lock_off)
+        return (cb, cr, cx, self.lock_body, self.lock_off, cm, cf)
 
 
 def build_system(model: str, p: Params) -> System:
@@ -193,7 +233,7 @@ def constraint_rows(q, qd, con, J, jdqd, phi):
 
 @njit(cache=True)
 def _rows(q, qd, sn, cs, con, J, jdqd, phi):
-    cb, cr, cx, lb, lo = con
+    cb, cr, cx, lb, lo = con[0], con[1], con[2], con[3], con[4]
     J[:, :] = 0.0
     npt = cb.shape[0]
     for i in range(npt):
@@ -247,10 +287,35 @@ def _gram(J, minv, A):
 
 @njit(cache=True)
 def workspace(nq, ns, n):
-    """Scratch arrays for ``accel_ws`` (n: rows of the largest constraint set)."""
+    """Scratch arrays for ``accel_ws`` (n: rows of the largest constraint set): h,
+    spring lengths and tensions, sin and cos of the angles, J, Jdot qdot, phi, rhs,
+    J M^-1 J^T, and those of the sliding-feet solve (``_mixed_factor``)."""
     nb = nq // 3
     return (np.empty(nq), np.empty(ns), np.empty(ns), np.empty(nb), np.empty(nb),
-            np.empty((n, nq)), np.empty(n), np.empty(n), np.empty(n), np.empty((n, n)))
+            np.empty((n, nq)), np.empty(n), np.empty(n), np.empty(n), np.empty((n, n)),
+            mixed_workspace(nq, n))
+
+
+@njit(cache=True)
+def mixed_workspace(nq, n):
+    """Scratch of ``_mixed_factor``/``_mixed_back``: the Gram columns of the sliding
+    feet (C), the held block's solves against them (Y), S and its frictionless value
+    S0, the painleve values per point, the row mask, the sliding points, two vectors,
+    and the torque terms of VCRW3's feedback."""
+    return (np.empty((2 * MAX_SLIDING, n)), np.empty((2 * MAX_SLIDING, n)),
+            np.empty((MAX_SLIDING, MAX_SLIDING)), np.empty((MAX_SLIDING, MAX_SLIDING)),
+            np.ones(n), np.zeros(n, np.int64), np.zeros(MAX_SLIDING, np.int64),
+            np.empty(n), np.empty(n), np.empty(nq), np.zeros(1, np.int64), np.empty(n))
+
+
+@njit(cache=True)
+def sliding_count(con):
+    cm = con[5]
+    n = 0
+    for i in range(cm.shape[0]):
+        if cm[i] != HELD:
+            n += 1
+    return n
 
 
 @njit(cache=True)
@@ -267,7 +332,8 @@ def accel(q, qd, sysa, con, qdd, lam):
 
 @njit(cache=True)
 def accel_ws(q, qd, sysa, con, qdd, lam, ws):
-    """``accel`` with caller-owned scratch arrays (no allocation: the inner loop)."""
+    """``accel`` with caller-owned scratch arrays (no allocation: the inner loop).
+    With sliding feet the painleve values of the phase are left in ws[10][4]."""
     minv = sysa[0]
     nq = q.shape[0]
     n = n_rows(con)
@@ -286,15 +352,165 @@ def accel_ws(q, qd, sysa, con, qdd, lam, ws):
         for k in range(nq):
             s += J[i, k] * minv[k] * h[k]
         rhs[i] = s
-    ok = cholesky_solve(A, rhs, lam)
+    sliding = sliding_count(con) > 0
+    if sliding:
+        mws = ws[10]
+        ok = _mixed_factor(A, con[5], con[6], mws)
+        if ok:
+            ok = _mixed_back(A, rhs, con[6], mws, lam)
+    else:
+        ok = cholesky_solve(A, rhs, lam)
     for k in range(nq):
         s = -h[k]
         for i in range(n):
             s += J[i, k] * lam[i]
         qdd[k] = minv[k] * s
     if ok and sysa[8].shape[0] > nq:   # hook: VCRW3's feedback torque (control.py)
-        ok = feedback(q, qd, sysa[8], minv, J, A, qdd, lam)
+        if sliding:
+            ok = _mixed_feedback(q, qd, sysa[8], minv, J, A, con[6], ws[10], qdd, lam)
+        else:
+            ok = feedback(q, qd, sysa[8], minv, J, A, qdd, lam)
     return ok
+
+
+@njit(cache=True)
+def _mixed_factor(G, mode, cf, mws):
+    """Factor the multiplier system of a phase or impact with feet not held.
+
+    G: J M^-1 J^T of all rows (overwritten by the factor of its held block); mode:
+    each point's mode (HELD, SLIDE_POS/NEG, FREE); cf: each sliding point's mu s.
+    A sliding point's normal row is solved through the Schur complement
+    S = J_z N W^T (N: the held block's constrained inverse inertia, W = J_z - mu s J_x);
+    a leaving point's rows carry nothing. Fills the painleve values mws[4][i] of each
+    sliding point i: min(S_ii / S0_ii, det S / det S0), S0 the frictionless S (1 for
+    the others). False if more than MAX_SLIDING points slide or the block is singular.
+    """
+    C, Y, S, S0, pv, msk, sl = mws[0], mws[1], mws[2], mws[3], mws[4], mws[5], mws[6]
+    t1 = mws[7]
+    n = G.shape[0]
+    npt = mode.shape[0]
+    ns = 0
+    for r in range(n):
+        msk[r] = 0
+        pv[r] = 1.0
+    for i in range(npt):
+        if mode[i] == HELD:
+            continue
+        msk[2 * i] = 1
+        msk[2 * i + 1] = 1
+        if mode[i] == FREE:
+            continue
+        if ns == MAX_SLIDING:
+            return False
+        sl[ns] = i
+        ns += 1
+    for j in range(ns):
+        i = sl[j]
+        for r in range(n):
+            C[2 * j, r] = G[r, 2 * i + 1]      # z column
+            C[2 * j + 1, r] = G[r, 2 * i]      # x column
+    for r in range(n):
+        if msk[r] == 1:
+            for c in range(n):
+                G[r, c] = 0.0
+                G[c, r] = 0.0
+            G[r, r] = 1.0
+    for r in range(n):
+        t1[r] = 0.0
+    if not cholesky_solve(G, t1, mws[8]):
+        return False
+    for j in range(ns):
+        i = sl[j]
+        for r in range(n):
+            t1[r] = 0.0 if msk[r] == 1 else C[2 * j, r] - cf[i] * C[2 * j + 1, r]
+        cholesky_substitute(G, t1, Y[2 * j])
+        for r in range(n):
+            t1[r] = 0.0 if msk[r] == 1 else C[2 * j, r]
+        cholesky_substitute(G, t1, Y[2 * j + 1])
+    for a in range(ns):
+        za = 2 * sl[a] + 1
+        for b in range(ns):
+            s = C[2 * b, za] - cf[sl[b]] * C[2 * b + 1, za]
+            s0 = C[2 * b, za]
+            for r in range(n):
+                if msk[r] == 0:
+                    s -= C[2 * a, r] * Y[2 * b, r]
+                    s0 -= C[2 * a, r] * Y[2 * b + 1, r]
+            S[a, b] = s
+            S0[a, b] = s0
+    if ns == 1:
+        pv[sl[0]] = S[0, 0] / S0[0, 0]
+    elif ns == 2:
+        det = (S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]) / (S0[0, 0] * S0[1, 1]
+                                                          - S0[0, 1] * S0[1, 0])
+        pv[sl[0]] = min(S[0, 0] / S0[0, 0], det)
+        pv[sl[1]] = min(S[1, 1] / S0[1, 1], det)
+    mws[10][0] = ns
+    return True
+
+
+@njit(cache=True)
+def _mixed_back(L, rhs, cf, mws, lam):
+    """Multipliers of the factored system (``_mixed_factor``) for right-hand side rhs
+    (held rows: J M^-1 g - d; the others are not read). False if S is singular."""
+    C, Y, S, msk, sl, t1 = mws[0], mws[1], mws[2], mws[5], mws[6], mws[7]
+    n = L.shape[0]
+    ns = mws[10][0]
+    for r in range(n):
+        t1[r] = 0.0 if msk[r] == 1 else rhs[r]
+    cholesky_substitute(L, t1, lam)
+    r0 = 0.0
+    r1 = 0.0
+    for a in range(ns):
+        za = 2 * sl[a] + 1
+        s = rhs[za]
+        for r in range(n):
+            if msk[r] == 0:
+                s -= C[2 * a, r] * lam[r]
+        if a == 0:
+            r0 = s
+        else:
+            r1 = s
+    l0 = 0.0
+    l1 = 0.0
+    if ns == 1:
+        l0 = r0 / S[0, 0]
+    elif ns == 2:
+        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        l0 = (S[1, 1] * r0 - S[0, 1] * r1) / det
+        l1 = (S[0, 0] * r1 - S[1, 0] * r0) / det
+    for a in range(ns):
+        la = l0 if a == 0 else l1
+        i = sl[a]
+        for r in range(n):
+            lam[r] -= Y[2 * a, r] * la
+        lam[2 * i + 1] = la
+        lam[2 * i] = -cf[i] * la
+    return math.isfinite(l0) and math.isfinite(l1)
+
+
+@njit(cache=True)
+def _mixed_feedback(q, qd, tau, minv, J, L, cf, mws, qdd, lam):
+    """VCRW3's linearising torque (control.py) with sliding feet: the torque's
+    effect on the multipliers is the factored system's solve for g = -e."""
+    nq = q.shape[0]
+    n = J.shape[0]
+    w, Ne, z = mws[8], mws[9], mws[11][:n]
+    for i in range(n):
+        s = 0.0
+        for k in range(nq):
+            s -= J[i, k] * minv[k] * tau[nq + k]
+        w[i] = s
+    if not _mixed_back(L, w, cf, mws, z):
+        return False
+    for i in range(n):
+        z[i] = -z[i]
+    for k in range(nq):
+        s = tau[nq + k]
+        for i in range(n):
+            s -= J[i, k] * z[i]
+        Ne[k] = minv[k] * s
+    return apply_feedback(q, qd, tau, Ne, z, qdd, lam)
 
 
 @njit(cache=True)
@@ -302,11 +518,14 @@ def project(q, qd, con, minv):
     """M-weighted projection of (q, qd) onto the constraint manifold, in place.
 
     Positions: Gauss-Newton steps dq = -M^-1 J^T (J M^-1 J^T)^-1 phi (the smallest
-    M-norm correction); velocities: the M-orthogonal projection onto J qd = 0.
+    M-norm correction); velocities: the M-orthogonal projection onto J qd = 0. The
+    tangential row of a sliding foot is no constraint and is left out.
     Returns the largest residual |phi|, |J qd| found before projecting.
     """
     nq = q.shape[0]
     n = n_rows(con)
+    cm = con[5]
+    sliding = sliding_count(con) > 0
     J = np.empty((n, nq))
     jdqd = np.empty(n)
     phi = np.empty(n)
@@ -316,6 +535,8 @@ def project(q, qd, con, minv):
     before = 0.0
     for it in range(4):
         constraint_rows(q, qd, con, J, jdqd, phi)
+        if sliding:
+            _drop_slide_rows(cm, J, phi)
         err = 0.0
         for i in range(n):
             err = max(err, abs(phi[i]))
@@ -324,6 +545,8 @@ def project(q, qd, con, minv):
         if err < 1e-15:
             break
         _gram(J, minv, A)
+        if sliding:
+            _unit_slide_rows(cm, A)
         cholesky_solve(A, phi, y)
         for k in range(nq):
             s = 0.0
@@ -331,6 +554,8 @@ def project(q, qd, con, minv):
                 s += J[i, k] * y[i]
             q[k] -= minv[k] * s
     constraint_rows(q, qd, con, J, jdqd, phi)
+    if sliding:
+        _drop_slide_rows(cm, J, phi)
     for i in range(n):
         s = 0.0
         for k in range(nq):
@@ -338,6 +563,8 @@ def project(q, qd, con, minv):
         v[i] = s
         before = max(before, abs(s))
     _gram(J, minv, A)
+    if sliding:
+        _unit_slide_rows(cm, A)
     cholesky_solve(A, v, y)
     for k in range(nq):
         s = 0.0
@@ -345,6 +572,21 @@ def project(q, qd, con, minv):
             s += J[i, k] * y[i]
         qd[k] -= minv[k] * s
     return before
+
+
+@njit(cache=True)
+def _drop_slide_rows(cm, J, phi):
+    for i in range(cm.shape[0]):
+        if cm[i] != HELD:
+            J[2 * i, :] = 0.0
+            phi[2 * i] = 0.0
+
+
+@njit(cache=True)
+def _unit_slide_rows(cm, A):
+    for i in range(cm.shape[0]):
+        if cm[i] != HELD:
+            A[2 * i, 2 * i] = 1.0
 
 
 @njit(cache=True)
@@ -376,6 +618,138 @@ def impact(q, qd, con, minv, qd_out, impulse):
         qd_out[k] = qd[k] + minv[k] * s
 
 
+@njit(cache=True)
+def impact_modes(q, qd, con, minv, nc, mu, coulomb, pref, qd_out, impulse, mode_out):
+    """The unilateral impact over the nc feet down (the first nc points of ``con``;
+    the last is the foot landing).
+
+    Every combination of foot modes is tried (each foot: ``pref`` first, then held,
+    sliding either way under Coulomb friction, leaving), each solved as a perfectly
+    inelastic impact of the feet kept down; an outcome is consistent when every held
+    foot's normal impulse does not pull (and, under Coulomb, lies inside the friction
+    cone mu), every sliding foot's does not pull and it moves the way its friction
+    assumes, and every leaving foot's normal velocity does not point into the floor.
+    Without Coulomb friction the landing foot is held, as in the classical impact,
+    whatever its impulse: it cannot slide, and it cannot leave as it moves into the
+    floor (a landing that only a pulling impulse stops, as a grazing one can be, has
+    no consistent no-slip outcome; the caller sees it in the impulse).
+    The first consistent combination is returned (qd_out, impulse of every row,
+    mode_out per foot); all modes in ``pref`` are tried first, holding every foot
+    computed exactly as ``impact`` does. Returns 1 for a determinate impact (every
+    consistent combination gives the same post-impact velocities, within IMPACT_TOL),
+    0 when none is consistent, more than 1 when consistent combinations disagree.
+    """
+    nq = q.shape[0]
+    n = n_rows(con)
+    npt = con[0].shape[0]
+    cb, cr = con[0], con[1]
+    J = np.empty((n, nq))
+    jdqd = np.empty(n)
+    phi = np.empty(n)
+    G = np.empty((n, n))
+    g = np.empty(n)
+    P = np.empty(n)
+    v = np.empty(nq)
+    mode = np.zeros(npt, np.int64)
+    cf = np.zeros(npt)
+    mws = mixed_workspace(nq, n)
+    constraint_rows(q, qd, con, J, jdqd, phi)
+    for r in range(n):
+        s = 0.0
+        for k in range(nq):
+            s -= J[r, k] * qd[k]
+        g[r] = s
+    speed = 1.0
+    for k in range(nq):
+        speed = max(speed, abs(qd[k]))
+    mass = 0.0
+    for b in range(nq // 3):
+        mass += 1.0 / minv[3 * b]
+    tol_v = IMPACT_TOL * speed
+    tol_p = tol_v * mass
+    # candidate modes of each foot, preferred first
+    cand = np.empty((max(nc, 1), 5), np.int64)
+    ncand = np.zeros(max(nc, 1), np.int64)
+    for i in range(nc):
+        order = (pref[i], HELD, SLIDE_POS, SLIDE_NEG, FREE)
+        if not coulomb and i == nc - 1:
+            order = (HELD, HELD, HELD, HELD, HELD)
+        for m in order:
+            if not coulomb and (m == SLIDE_POS or m == SLIDE_NEG):
+                continue
+            seen = False
+            for j in range(ncand[i]):
+                if cand[i, j] == m:
+                    seen = True
+            if not seen:
+                cand[i, ncand[i]] = m
+                ncand[i] += 1
+    idx = np.zeros(max(nc, 1), np.int64)
+    found = 0
+    while True:
+        all_held = True
+        for i in range(nc):
+            mode[i] = cand[i, idx[i]]
+            cf[i] = mu * mode[i] if (mode[i] == SLIDE_POS or mode[i] == SLIDE_NEG) else 0.0
+            if mode[i] != HELD:
+                all_held = False
+        ok = True
+        if all_held:
+            impact(q, qd, con, minv, v, P)
+        else:
+            _gram(J, minv, G)
+            ok = _mixed_factor(G, mode, cf, mws) and _mixed_back(G, g, cf, mws, P)
+            for k in range(nq):
+                s = 0.0
+                for r in range(n):
+                    s += J[r, k] * P[r]
+                v[k] = qd[k] + minv[k] * s
+        if ok:
+            for i in range(nc):
+                px, pz = P[2 * i], P[2 * i + 1]
+                b, rr = cb[i, 0], cr[i, 0]
+                vx = v[3 * b] - rr * math.cos(q[3 * b + 2]) * v[3 * b + 2]
+                vz = v[3 * b + 1] + rr * math.sin(q[3 * b + 2]) * v[3 * b + 2]
+                m = mode[i]
+                if m == FREE:
+                    ok = ok and vz >= -tol_v
+                elif not coulomb and i == nc - 1:
+                    pass
+                else:
+                    ok = ok and pz >= -tol_p
+                    if m == HELD and coulomb:
+                        ok = ok and abs(px) <= mu * pz + tol_p
+                    elif m != HELD:
+                        ok = ok and m * vx >= -tol_v
+        if ok:
+            if found == 0:
+                for k in range(nq):
+                    qd_out[k] = v[k]
+                for r in range(n):
+                    impulse[r] = P[r]
+                for i in range(nc):
+                    mode_out[i] = mode[i]
+                found = 1
+            else:
+                differ = False
+                for k in range(nq):
+                    if abs(v[k] - qd_out[k]) > 10.0 * tol_v:
+                        differ = True
+                if differ:
+                    found += 1
+        # next combination (odometer)
+        i = 0
+        while i < nc:
+            idx[i] += 1
+            if idx[i] < ncand[i]:
+                break
+            idx[i] = 0
+            i += 1
+        if i >= nc:
+            break
+    return found
+
+
 # --------------------------------------------------------------------------------------
 # Python-side helpers (tests, trajectories)
 # --------------------------------------------------------------------------------------
@@ -396,14 +770,45 @@ def forces(sys: System, q, qd):
     return h, ln, f
 
 
-def solve_accel(sys: System, q, qd, contacts):
-    """(qdd, lambda) under the constraints of ``contacts``."""
-    con = sys.constraints(contacts)
+def solve_accel(sys: System, q, qd, contacts, mu: float = 0.0):
+    """(qdd, lambda) under the constraints of ``contacts`` (``System.constraints``)."""
+    con = sys.constraints(contacts, mu)
     n = 2 * len(con[0]) + len(con[3])
     qdd, lam = np.empty(sys.nq), np.empty(n)
     if not accel(np.asarray(q, float), np.asarray(qd, float), sys.sysa, con, qdd, lam):
         raise FloatingPointError("singular constraint matrix J M^-1 J^T")
     return qdd, lam
+
+
+def painleve_values(sys: System, q, qd, contacts, mu: float = 0.0):
+    """(qdd, lambda, painleve value of each point): the latter is 1 for a held point
+    and, for a sliding one, its normal compliance against the frictionless one
+    (``_mixed_factor``): at or below 0 its sliding mode is indeterminate."""
+    con = sys.constraints(contacts, mu)
+    n = 2 * len(con[0]) + len(con[3])
+    ws = workspace(sys.nq, len(sys.sysa[3]), n)
+    qdd, lam = np.empty(sys.nq), np.empty(n)
+    if not accel_ws(np.asarray(q, float), np.asarray(qd, float), sys.sysa, con, qdd, lam,
+                    ws):
+        raise FloatingPointError("singular constraint matrix J M^-1 J^T")
+    pv = ws[10][4][:len(con[0])].copy() if sliding_count(con) else np.ones(len(con[0]))
+    return qdd, lam, pv
+
+
+def project_state(sys: System, q, qd, contacts, mu: float = 0.0):
+    """Copies of (q, qd) projected onto the constraints of ``contacts`` (``project``)."""
+    q, qd = np.array(q, float), np.array(qd, float)
+    project(q, qd, sys.constraints(contacts, mu), sys.minv)
+    return q, qd
+
+
+def foot_motion(sys: System, q, qd, qdd, k: int):
+    """(x', z', x'', z'') of spoke k's foot."""
+    b, r = sys.foot_body[k], sys.foot_r[k]
+    th, w, a = q[3 * b + 2], qd[3 * b + 2], qdd[3 * b + 2]
+    s, c = math.sin(th), math.cos(th)
+    return (qd[3 * b] - r * c * w, qd[3 * b + 1] + r * s * w,
+            qdd[3 * b] - r * c * a + r * s * w * w, qdd[3 * b + 1] + r * s * a + r * c * w * w)
 
 
 def apply_impact(sys: System, q, qd, contacts):
@@ -413,6 +818,41 @@ def apply_impact(sys: System, q, qd, contacts):
     out, imp = np.empty(sys.nq), np.empty(n)
     impact(np.asarray(q, float), np.asarray(qd, float), con, sys.minv, out, imp)
     return out, imp
+
+
+@dataclass(frozen=True)
+class Impact:
+    """Outcome of ``unilateral_impact``."""
+
+    qd: np.ndarray          # post-impact velocities
+    impulse: np.ndarray     # (feet, 2): the floor's impulse (P_x, P_z) on each foot [N s]
+    modes: tuple            # each foot's mode from now on: HELD, SLIDE_POS/NEG or FREE
+    outcomes: int           # 1: determinate; 0: no consistent mode; >1: several
+
+    @property
+    def determinate(self) -> bool:
+        return self.outcomes == 1
+
+
+def unilateral_impact(sys: System, q, qd, contacts, *, coulomb: bool = False,
+                      mu: float = 0.0) -> Impact:
+    """The touchdown impact of any System as a complementarity problem over the feet
+    down (``impact_modes``): ``contacts`` as for ``System.constraints``, the landing
+    foot last, the mode of each (HELD unless given) tried first; ``coulomb``: friction
+    mu, else feet that stay down are held (no slip)."""
+    con = sys.constraints(contacts, mu)
+    nc = len(contacts)
+    n = 2 * len(con[0]) + len(con[3])
+    out, imp = np.empty(sys.nq), np.empty(n)
+    pref = np.array([c[2] if len(c) > 2 else HELD for c in contacts] or [HELD], np.int64)
+    modes = np.zeros(max(nc, 1), np.int64)
+    found = impact_modes(np.asarray(q, float), np.asarray(qd, float), con, sys.minv, nc,
+                         float(mu), bool(coulomb), pref, out, imp, modes)
+    if found == 0:
+        out[:] = np.nan
+        imp[:] = np.nan
+    return Impact(out, imp[:2 * nc].reshape(nc, 2).copy(),
+                  tuple(int(m) for m in modes[:nc]), int(found))
 
 
 @njit(cache=True)

@@ -8,7 +8,8 @@ and reports its steps (one per step of the period) and Floquet multipliers;
 "simulate" walks ``PAPER_SETTLE_TIME`` from the default start and averages the
 ``PAPER_MEAN_STEPS`` steps that start after it, as the paper does. A walker that
 fails gives a result with ``failure`` set, never an exception. VCRW3 is delegated
-to reference_solver.vcrw3.
+to reference_solver.vcrw3. ``friction`` picks the feet's friction law
+(params.FRICTION_LAWS; None: the one of ``opts``, by default no slip).
 """
 from __future__ import annotations
 
@@ -16,11 +17,11 @@ import time
 
 import numpy as np
 
-from .cycle import Cycle, find_cycle, reduced_names
+from .cycle import CYCLE_ATOL, CYCLE_RTOL, Cycle, find_cycle, reduced_names
 from .dynamics import build_system, spring_series
 from .geometry import default_start
 from .hybrid import STEP_TIMEOUT, Options, walk
-from .params import Params
+from .params import Params, check_friction
 from .records import Failure, GaitResult, Run, Trajectory
 
 ENGINE = "reference"
@@ -41,8 +42,19 @@ def _period_of(steps, tol=1e-7) -> int:
     return 0
 
 
-def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float) -> GaitResult:
-    """A GaitResult (method "cycle") from a ``cycle.Cycle``."""
+def options(opts: Options | None, friction: str | None, cycle: bool = False) -> Options | None:
+    """``opts`` with the friction law ``friction`` (None: unchanged); without ``opts``,
+    the defaults of a simulation, or of the limit cycle's map when ``cycle``."""
+    if friction is None:
+        return opts
+    check_friction(friction)
+    base = opts or (Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL) if cycle else Options())
+    return base.with_values(friction=friction)
+
+
+def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float,
+                    opts: Options | None = None) -> GaitResult:
+    """A GaitResult (method "cycle") from a ``cycle.Cycle`` found with ``opts``."""
     res = GaitResult(model, ENGINE, "cycle", p.as_dict(model), [], wall_time_s=wall_time_s)
     res.notes += c.notes
     res.period = c.period
@@ -56,21 +68,35 @@ def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float) -> Gait
         f"fixed point of the {c.period}-step Poincare map, |P(z) - z| = {c.residual:.2g} "
         f"after {c.iterations} Newton iteration(s); z = ("
         + ", ".join(f"{n}={v:.6g}" for n, v in zip(reduced_names(model), c.z)) + ")")
-    res.notes.append(_dip_note(c.max_dip))
+    res.notes += friction_notes(p, c.steps, c.max_dip, opts)
     return res
 
 
-def _dip_note(dip: float) -> str:
-    return (f"released feet dipped up to {dip * 1e3:.3g} mm below the floor after "
-            "lift-off (exact no-slip reading; see reference_solver.hybrid)")
+def friction_notes(p: Params, steps, dip: float, opts: Options | None) -> list[str]:
+    """What the friction law did: under no slip, how deep released feet dipped and
+    whether an impact needed more friction than mu; under Coulomb, the slides."""
+    law = (opts or Options()).friction
+    if law == "coulomb":
+        slid = max((s.slide_distance or 0.0 for s in steps), default=0.0)
+        return [f"friction: coulomb, mu = {p.mu:g}; feet slid up to {slid * 1e3:.4g} mm per "
+                "step"]
+    notes = [f"released feet dipped up to {dip * 1e3:.3g} mm below the floor after "
+             "lift-off (exact no-slip reading; see reference_solver.hybrid)"]
+    worst = max((s.impact_friction_ratio or 0.0 for s in steps), default=0.0)
+    if worst > p.mu:
+        notes.append(f"the no-slip impacts need an impulse ratio |P_t/P_n| up to {worst:.4g}, "
+                     f"above mu = {p.mu:g} (friction coulomb would let the foot slide)")
+    return notes
 
 
 def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None,
-         liftoff: str | None = None) -> GaitResult:
+         liftoff: str | None = None, friction: str | None = None) -> GaitResult:
     """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate").
-    ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default)."""
+    ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default);
+    ``friction`` the friction law (params.FRICTION_LAWS; None: that of ``opts``)."""
     if method not in ("cycle", "simulate"):
         raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
+    opts = options(opts, friction, cycle=method == "cycle")
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
         return vcrw3.gait(p, method, opts, reading=liftoff or vcrw3.DEFAULT_READING)
@@ -78,7 +104,7 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
     res = GaitResult(model, ENGINE, method, p.as_dict(model), [])
     try:
         if method == "cycle":
-            res = gait_from_cycle(model, p, find_cycle(model, p, opts=opts), 0.0)
+            res = gait_from_cycle(model, p, find_cycle(model, p, opts=opts), 0.0, opts)
         else:
             sys = build_system(model, p)
             q, qd = default_start(model, p)
@@ -92,7 +118,7 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
                 res.period = _period_of(res.steps) or 1
                 res.notes.append(f"mean of the {len(res.steps)} steps after "
                                  f"{PAPER_SETTLE_TIME:g} s from the default start")
-                res.notes.append(_dip_note(r.max_dip))
+                res.notes += friction_notes(p, res.steps, r.max_dip, opts)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         res.failure = _numerical(e)
     res.wall_time_s = time.perf_counter() - t0
@@ -100,7 +126,7 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
 
 
 def simulate(model: str, p: Params, duration: float, opts: Options | None = None,
-             liftoff: str | None = None) -> Run:
+             liftoff: str | None = None, friction: str | None = None) -> Run:
     """Walk ``duration`` seconds from the default start, sampling the trajectory.
 
     Samples every ``Options.sample_dt`` (2 ms) plus the event instants (an impact

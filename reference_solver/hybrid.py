@@ -22,15 +22,37 @@ what each event means:
   (``rolled_back``), any other tip (``wrong_tip``), slip, spring collapse, Zeno
   impacts, a step longer than ``Options.step_timeout``, numerical breakdown.
 
-Friction near lift-off: the tangential force of the rear foot does not vanish with
-its normal force, so |lambda_x / lambda_z| diverges in the last instants of every
-double support. The exact model holds the foot (no slip) until lambda_z = 0; the slip
-check, and the reported peak friction ratio, count only while the foot's normal force
-exceeds ``SLIP_CHECK_MIN_NORMAL_FRACTION`` of the walker's weight (default 10 %,
-3.9 N for Table I), so the divergence of the final instants is left out. A
-finite-friction engine will show a short slide there instead.
+Friction laws (``Options.friction``):
 
-Lift-off (the paper's reading): at lambda_z = 0 the foot is released in both
+* ``no_slip`` (the paper's reading, the default): a foot down is held until its
+  normal force reaches zero. The tangential force of the rear foot does not vanish
+  with its normal force, so |lambda_x / lambda_z| diverges in the last instants of
+  every double support; the slip check (failure ``slip`` when the ratio exceeds mu),
+  and the reported peak friction ratio, count only while the foot's normal force
+  exceeds ``records.FRICTION_RATIO_MIN_WEIGHT_SHARE`` of the walker's weight (10 %,
+  3.9 N for Table I), so the divergence of the final instants is left out.
+* ``coulomb``: a held foot sticks while |lambda_x| <= mu lambda_z; when the ratio
+  reaches mu it slides, lambda_x = -mu lambda_z s with s the sign of its tangential
+  velocity (one constraint row, the normal one; ``dynamics``); it sticks again when
+  that velocity returns to zero with its force inside the cone (else it slides on the
+  other way); it lifts off, sticking or sliding, when lambda_z reaches zero. The
+  transitions are guards of the integrator. A sliding foot whose friction makes its
+  normal compliance vanish (Painleve: no consistent or several consistent modes) ends
+  the walk as ``indeterminate_contact`` where that compliance falls to
+  ``PAINLEVE_MARGIN`` of its frictionless value, before the normal force diverges.
+  Steps record how far their feet slid (``Step.slide_distance``).
+
+Impacts are the unilateral complementarity problem of ``dynamics.impact_modes`` over
+the feet down (under Coulomb friction the landing foot's tangential impulse stays in
+the cone: it sticks if it fits, else slides with the impulse on the cone's edge); an
+impact with no consistent or several consistent outcomes ends the walk as
+``indeterminate_contact``. For the VCRWs the standing frame takes no impulse and the
+impact holds both feet, as the paper's Eq. (13); a foot that the impact releases (a
+rigid wheel's rear foot) leaves at once. Each step records the friction ratio
+|P_t/P_n| its landing impulses needed (``Step.impact_friction_ratio``: the touchdown
+that ends the step, and any re-landing within it).
+
+Lift-off under no slip (the paper's reading): at lambda_z = 0 the foot is released in both
 directions. Its tangential force lambda_x is not zero then, so releasing it changes
 the accelerations discontinuously, and the released rear foot typically sinks some
 micrometres below the floor (about 0.02 mm for Table I) before the wheel's rotation
@@ -40,7 +62,8 @@ touchdown candidate until it has risen above the floor; its depth is reported
 (``WalkResult.max_dip``, and in the notes of a gait) and ``RELEASE_DIP_MAX`` bounds
 it: a foot that sinks deeper (it keeps being pushed into the floor, a case where the
 no-slip lift-off has no consistent continuation and a real foot would slide) ends the
-walk as ``slip``.
+walk as ``slip``. Under Coulomb friction a foot leaves with both force components at
+zero (it slides while its normal force falls), so it does not sink.
 
 Steps run from one touchdown that advances the ring to the next; a re-landing of
 the same foot (after ``fore_lift``, ``fore_bounce`` or a flight) stays within the
@@ -55,14 +78,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import integrator as ig
-from .dynamics import System, apply_impact, solve_accel
+from .dynamics import (FREE, HELD, System, foot_motion, painleve_values, project_state,
+                       solve_accel, unilateral_impact)
+from .errors import InputError
 from .geometry import SPOKES
-from .params import Params
-from .records import Event, Failure, Step
+from .params import FRICTION_LAWS, Params, check_friction
+from .records import Event, Failure, Step, friction_ratio_min_force
 
-#: Slip is checked (and the friction ratio reported) only while a foot's normal force
-#: exceeds this fraction of the walker's weight: see the module docstring.
-SLIP_CHECK_MIN_NORMAL_FRACTION = 0.10
 #: Relative and absolute local error tolerances of the DOP853 integrator.
 RTOL, ATOL = 1e-10, 1e-12
 #: Sample interval of recorded trajectories [s].
@@ -84,6 +106,14 @@ FLIGHT_MAX = 0.2
 ZENO_IMPACTS, ZENO_WINDOW = 20, 0.05
 #: Safety cap on integration steps in one phase.
 MAX_STEPS_PER_PHASE = 2_000_000
+#: Coulomb friction: a sliding foot counts as stopped when its velocity has come back
+#: this far past zero [m/s] (its guard starts positive on the zero velocity it starts
+#: sliding from); re-sticking then removes the remainder, a kinetic energy below 1e-18 J.
+SLIDE_SPEED_EPS = 1e-9
+#: Coulomb friction: a sliding foot whose normal compliance under friction falls to this
+#: share of its frictionless value ends the walk as indeterminate_contact (at zero the
+#: sliding mode stops being determinate: Painleve; near it the normal force diverges).
+PAINLEVE_MARGIN = 1e-3
 
 
 @dataclass(frozen=True)
@@ -93,7 +123,7 @@ class Options:
     rtol: float = RTOL
     atol: float = ATOL
     sample_dt: float = SAMPLE_DT
-    slip_min_normal_fraction: float = SLIP_CHECK_MIN_NORMAL_FRACTION
+    friction: str = FRICTION_LAWS[0]     # params.FRICTION_LAWS: "no_slip" | "coulomb"
     spring_min_length: float = SPRING_MIN_LENGTH
     release_dip_max: float = RELEASE_DIP_MAX
     arm_height: float = ARM_HEIGHT
@@ -101,9 +131,18 @@ class Options:
     flight_max: float = FLIGHT_MAX
     zeno_impacts: int = ZENO_IMPACTS
     zeno_window: float = ZENO_WINDOW
+    slide_speed_eps: float = SLIDE_SPEED_EPS
+    painleve_margin: float = PAINLEVE_MARGIN
+
+    def __post_init__(self):
+        check_friction(self.friction)
 
     def with_values(self, **kw) -> "Options":
         return replace(self, **kw)
+
+    @property
+    def coulomb(self) -> bool:
+        return self.friction == "coulomb"
 
 
 @dataclass
@@ -117,6 +156,7 @@ class Touchdown:
     fore: int            # spoke that landed
     x_rear: float
     x_fore: float
+    modes: tuple = (HELD, HELD)   # rear's and fore's contact mode after the impact
 
 
 @dataclass
@@ -136,7 +176,8 @@ class WalkResult:
 
 
 class _OpenStep:
-    __slots__ = ("t0", "spoke", "x", "flags", "dls", "peak_n", "peak_r")
+    __slots__ = ("t0", "spoke", "x", "flags", "dls", "peak_n", "peak_r", "slide",
+                 "impact_r")
 
     def __init__(self, t0, spoke, x):
         self.t0, self.spoke, self.x = t0, spoke, x
@@ -144,6 +185,8 @@ class _OpenStep:
         self.dls = 0.0
         self.peak_n = 0.0
         self.peak_r = 0.0
+        self.slide = 0.0
+        self.impact_r = 0.0
 
     def flag(self, name):
         if name not in self.flags:
@@ -166,7 +209,8 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
          record=False, open_step=False) -> WalkResult:
     """Follow the hybrid dynamics from (t0, q, qd).
 
-    contacts: list of (spoke, floor x) held at the start, rear first; lead: the spoke
+    contacts: list of (spoke, floor x) held at the start, rear first, or (spoke, floor x,
+    mode) with a sliding mode of dynamics (Coulomb friction only); lead: the spoke
     of the latest touchdown (the ring advances to lead + 1). When ``open_step`` the
     state is taken as just after the touchdown of ``lead`` (a step starts at t0 and
     the contact set is resolved first, as after an impact). ``stop_after``: return
@@ -174,6 +218,8 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
     ``record``: sample the trajectory every opts.sample_dt plus the event instants.
     """
     opts = opts or Options()
+    if not opts.coulomb and any(len(c) > 2 and c[2] != HELD for c in contacts):
+        raise InputError("a sliding foot needs friction 'coulomb'")
     w = _Walker(sys, p, opts, record, t_end)
     return w.run(t0, np.array(q, float), np.array(qd, float), contacts, lead,
                  stop_after, open_step, count_from)
@@ -182,15 +228,17 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
 class _Walker:
     def __init__(self, sys, p, opts, record, t_end):
         self.sys, self.p, self.opts, self.record, self.t_end = sys, p, opts, record, t_end
-        weight = p.total_mass(sys.model) * p.g
-        self.gpar = np.array([p.mu, opts.slip_min_normal_fraction * weight,
+        self.coulomb = opts.coulomb
+        self.gpar = np.array([p.mu, friction_ratio_min_force(p, sys.model),
                               opts.spring_min_length, opts.release_dip_max,
-                              opts.arm_height])
+                              opts.arm_height, 1.0 if self.coulomb else 0.0,
+                              opts.slide_speed_eps, opts.painleve_margin])
         self.nq = sys.nq
         self.events: list[Event] = []
         self.steps: list[Step] = []
         self.touchdowns: list[Touchdown] = []
         self.impacts = deque(maxlen=max(1, opts.zeno_impacts))
+        self.switches = deque(maxlen=max(1, opts.zeno_impacts))   # stick-slip changes
         self.drift = 0.0
         self.dip = 0.0
         self.n_int = 0
@@ -201,6 +249,7 @@ class _Walker:
             self.s_y = np.empty((cap, 2 * self.nq))
             self.s_lam = np.empty((cap, 4))
             self.s_ff = np.zeros((cap, 8, 2))
+            self.s_slide = np.zeros((cap, 8), np.int64)
         else:
             self.s_t = np.empty(0)
             self.s_y = np.empty((0, 2 * self.nq))
@@ -211,7 +260,7 @@ class _Walker:
 
     # -- helpers ----------------------------------------------------------------------
     def names(self):
-        return tuple(SPOKES[k] for k, _ in self.contacts)
+        return tuple(SPOKES[c[0]] for c in self.contacts)
 
     def fail(self, reason, detail):
         n = len(self.steps)
@@ -219,26 +268,33 @@ class _Walker:
         self.events.append(Event(float(self.t), "failure", "", f"{reason}: {detail}"))
         return True
 
-    def local_contacts(self, x_ref):
-        return [(k, x - x_ref) for k, x in self.contacts]
+    def local_contacts(self, x_ref, contacts=None):
+        return [(k, x - x_ref, s) for k, x, s in
+                (self.contacts if contacts is None else contacts)]
 
-    def forces_now(self):
-        """(lambda, x_ref) in the current contact set at the current state."""
-        x_ref = self.contacts[0][1] if self.contacts else 0.0
-        _, lam = solve_accel(self.sys, _shift(self.q, -x_ref), self.qd,
-                             self.local_contacts(x_ref))
-        return lam
+    def forces_now(self, contacts=None, with_painleve=False):
+        """lambda in the current contact set (or ``contacts``) at the current state;
+        with_painleve: (qdd, lambda, painleve values)."""
+        contacts = self.contacts if contacts is None else contacts
+        x_ref = contacts[0][1] if contacts else 0.0
+        args = (self.sys, _shift(self.q, -x_ref), self.qd,
+                self.local_contacts(x_ref, contacts), self.p.mu)
+        if with_painleve:
+            return painleve_values(*args)
+        return solve_accel(*args)[1]
 
     def add_event_sample(self):
         if not self.record:
             return
         ff = np.zeros((8, 2))
+        slide = np.zeros(8, np.int64)
         if self.contacts:
             lam = self.forces_now()
-            for i, (k, _) in enumerate(self.contacts):
+            for i, (k, _, s) in enumerate(self.contacts):
                 ff[k] = lam[2 * i:2 * i + 2]
+                slide[k] = s
         self.ev_rows.append((float(self.t), len(self.ev_rows),
-                             np.concatenate([self.q, self.qd]), ff))
+                             np.concatenate([self.q, self.qd]), ff, slide))
 
     def step_flag(self, name, spoke):
         if self.open is not None:
@@ -270,11 +326,101 @@ class _Walker:
                 self.flight_start = self.t
                 self.step_flag("flight", k)
 
+    # -- Coulomb friction: stick and slip ---------------------------------------------
+    def switch(self, i, mode, why) -> bool:
+        """Contact i takes ``mode`` (HELD: pinned where its foot is now); True when the
+        walk ends (stick-slip changes piling up, or an indeterminate sliding mode)."""
+        k, _, old = self.contacts[i]
+        x = _foot_x(self.sys, self.q, k)
+        self.contacts[i] = (k, x, mode)
+        if mode == HELD:
+            x_ref = self.contacts[0][1]
+            self.q, self.qd = project_state(self.sys, _shift(self.q, -x_ref), self.qd,
+                                            self.local_contacts(x_ref), self.p.mu)
+            self.q = _shift(self.q, x_ref)
+        kind = "stick" if mode == HELD else "slide"
+        self.events.append(Event(float(self.t), kind, SPOKES[k], why))
+        self.switches.append(self.t)
+        if (len(self.switches) == self.switches.maxlen
+                and self.t - self.switches[0] < self.opts.zeno_window):
+            return self.fail("zeno", f"{len(self.switches)} stick-slip changes within "
+                                     f"{self.t - self.switches[0]:.3g} s")
+        if mode != HELD:
+            _, lam, pv = self.forces_now(with_painleve=True)
+            if pv[i] <= self.opts.painleve_margin:
+                return self.fail("indeterminate_contact", self.painleve_text(i, pv[i], lam))
+        return False
+
+    def painleve_text(self, i, value, lam):
+        k, _, s = self.contacts[i]
+        b = self.sys.foot_body[k]
+        return (f"foot {SPOKES[k]} sliding {'forward' if s > 0 else 'backward'} (along "
+                f"{'+' if s > 0 else '-'}x) with mu = {self.p.mu:g}: its normal compliance "
+                f"is {value:.4g} of the frictionless one (Painleve: no consistent or "
+                f"several consistent contact modes); limb {b + 1} at theta = "
+                f"{self.q[3 * b + 2]:.6g} rad, lambda = ({lam[2 * i]:.4g}, "
+                f"{lam[2 * i + 1]:.4g}) N")
+
+    def sliding_modes(self, i):
+        """The sliding directions consistent for contact i from zero tangential
+        velocity: the normal force does not pull, the compliance is positive, and the
+        foot accelerates the way its friction assumes."""
+        ok = []
+        for s in (1, -1):
+            trial = list(self.contacts)
+            trial[i] = (trial[i][0], trial[i][1], s)
+            qdd, lam, pv = self.forces_now(trial, with_painleve=True)
+            k = trial[i][0]
+            ax = foot_motion(self.sys, self.q, self.qd, qdd, k)[2]
+            if lam[2 * i + 1] >= 0.0 and pv[i] > self.opts.painleve_margin and s * ax > 0:
+                ok.append(s)
+        return ok
+
+    def start_sliding(self, i) -> bool:
+        """A held foot's friction ratio reached mu (or exceeds it at a phase start)."""
+        k = self.contacts[i][0]
+        lam = self.forces_now()
+        lx, lz = lam[2 * i], lam[2 * i + 1]
+        if lz <= 0.0:         # both components reached zero together: it leaves
+            return self.liftoff(i)
+        why = f"|lambda_x/lambda_z| = |{lx:.4g}/{lz:.4g}| reached mu = {self.p.mu:g}"
+        if abs(lx) <= self.p.mu * lz * (1 + 1e-6):   # on the cone's edge: slide away
+            return self.switch(i, -1 if lx > 0 else 1, why)
+        ways = self.sliding_modes(i)
+        if len(ways) == 1:
+            return self.switch(i, ways[0], why.replace("reached", "exceeds"))
+        return self.fail("indeterminate_contact",
+                         f"foot {SPOKES[k]} needs |lambda_x/lambda_z| = |{lx:.4g}/{lz:.4g}| "
+                         f"> mu = {self.p.mu:g} and {'no' if not ways else 'either'} "
+                         "sliding direction is consistent")
+
+    def stop_sliding(self, i) -> bool:
+        """A sliding foot's tangential velocity came back to zero: it sticks if its
+        force then lies inside the cone (or pulls: it is about to leave), else it
+        slides on, the one consistent way."""
+        k, x, s = self.contacts[i]
+        trial = list(self.contacts)
+        trial[i] = (k, x, HELD)
+        lam = self.forces_now(trial)
+        lx, lz = lam[2 * i], lam[2 * i + 1]
+        if lz < 0.0 or abs(lx) <= self.p.mu * lz:
+            return self.switch(i, HELD, f"sliding stopped; |lambda_x/lambda_z| = "
+                                        f"|{lx:.4g}/{lz:.4g}| inside mu = {self.p.mu:g}")
+        ways = self.sliding_modes(i)
+        if len(ways) == 1:
+            return self.switch(i, ways[0], f"sliding stopped; held it would need "
+                                           f"|{lx:.4g}/{lz:.4g}| > mu = {self.p.mu:g}")
+        return self.fail("indeterminate_contact",
+                         f"foot {SPOKES[k]} stopped sliding, would need |lambda_x/lambda_z| "
+                         f"= |{lx:.4g}/{lz:.4g}| > mu = {self.p.mu:g} to stick, and "
+                         f"{'no' if not ways else 'either'} sliding direction is consistent")
+
     # -- the main loop ----------------------------------------------------------------
     def run(self, t0, q, qd, contacts, lead, stop_after, open_step, count_from):
         sys, opts = self.sys, self.opts
         self.t, self.q, self.qd = t0, q, qd
-        self.contacts = [(int(k), float(x)) for k, x in contacts]
+        self.contacts = [(int(c[0]), float(c[1]), int(c[2]) if len(c) > 2 else HELD)
+                         for c in contacts]
         self.lead = int(lead)
         self.failure = None
         self.flight_start = None
@@ -290,8 +436,8 @@ class _Walker:
         while True:
             nc = len(self.contacts)
             x_ref = self.contacts[0][1] if nc else self.last_x
-            con = sys.constraints(self.local_contacts(x_ref))
-            cspk = np.array([k for k, _ in self.contacts] + [-1] * (2 - nc), np.int64)
+            con = sys.constraints(self.local_contacts(x_ref), self.p.mu)
+            cspk = np.array([c[0] for c in self.contacts] + [-1] * (2 - nc), np.int64)
             lead_body = sys.foot_body[self.contacts[-1][0]] if nc else -1
             t_stop = min(self.t_end, self.last_td + opts.step_timeout)
             if nc == 0:
@@ -311,8 +457,9 @@ class _Walker:
             if self.record and self.s_idx > i0:
                 rows = slice(i0, self.s_idx)
                 self.s_y[rows, 0:self.nq:3] += x_ref
-                for i, (k, _) in enumerate(self.contacts):
+                for i, (k, _, s) in enumerate(self.contacts):
                     self.s_ff[rows, k] = self.s_lam[rows, 2 * i:2 * i + 2]
+                    self.s_slide[rows, k] = s
             if self.open is not None:
                 self.open.peak_n = max(self.open.peak_n, pk_n)
                 self.open.peak_r = max(self.open.peak_r, pk_r)
@@ -321,6 +468,7 @@ class _Walker:
             self.t = t1
             self.q = _shift(y1[:self.nq], x_ref)
             self.qd = y1[self.nq:].copy()
+            self.track_slides()
             if status == ig.ST_END:
                 if self.t >= self.t_end:
                     break
@@ -335,11 +483,15 @@ class _Walker:
                 k = gi - ig.G_FOOT
                 depth = -(self.q[3 * sys.foot_body[k] + 1]
                           - sys.foot_r[k] * math.cos(self.q[3 * sys.foot_body[k] + 2]))
-                self.fail("slip", f"released foot {SPOKES[k]} sank {depth * 1e3:.3g} mm below "
-                                  f"the floor (limit {opts.release_dip_max * 1e3:g} mm): its "
-                                  "tangential force did not vanish with the normal force, so "
-                                  "the no-slip lift-off is inconsistent here (the foot would "
-                                  "slide)")
+                sank = (f"released foot {SPOKES[k]} sank {depth * 1e3:.3g} mm below the "
+                        f"floor (limit {opts.release_dip_max * 1e3:g} mm)")
+                if self.coulomb:
+                    self.fail("indeterminate_contact", sank + ": it left the floor with "
+                              "no consistent continuation")
+                else:
+                    self.fail("slip", sank + ": its tangential force did not vanish with "
+                                      "the normal force, so the no-slip lift-off is "
+                                      "inconsistent here (the foot would slide)")
                 break
             if status != ig.ST_EVENT:
                 self.fail("numerical", f"{ig.STATUS_TEXT[status]} at t = {self.t:.6g} s "
@@ -360,25 +512,28 @@ class _Walker:
                           self.q, self.qd, self.samples, self.drift, self.dip, self.n_int,
                           self.n_rhs)
 
+    def track_slides(self):
+        """Sliding feet: add the distance slid in the phase to the open step, and move
+        their contact point to where they are now."""
+        for i, (k, x, s) in enumerate(self.contacts):
+            if s != HELD:
+                x_now = _foot_x(self.sys, self.q, k)
+                if self.open is not None:
+                    self.open.slide += abs(x_now - x)
+                self.contacts[i] = (k, x_now, s)
+
     def event(self, gi, x_ref) -> bool:
         """Apply the event of guard gi at the current state; True when the walk ends."""
         sys, p = self.sys, self.p
         if gi < ig.G_NORMAL:
             return self.touchdown(gi - ig.G_FOOT)
         if gi < ig.G_SLIP:
-            i = gi - ig.G_NORMAL
-            k = self.contacts[i][0]
-            if len(self.contacts) == 2 and i == 0:
-                self.events.append(Event(float(self.t), "liftoff", SPOKES[k], "rear foot"))
-            elif len(self.contacts) == 2:
-                self.step_flag("fore_lift", k)
-            else:
-                self.flight_start = self.t
-                self.step_flag("flight", k)
-            del self.contacts[i]
-            return False
+            return self.liftoff(gi - ig.G_NORMAL)
         if gi < ig.G_SPIN:
             i = gi - ig.G_SLIP
+            if self.coulomb:
+                return (self.start_sliding(i) if self.contacts[i][2] == HELD
+                        else self.stop_sliding(i))
             k = self.contacts[i][0]
             lam = self.forces_now()
             lx, lz = lam[2 * i], lam[2 * i + 1]
@@ -399,9 +554,26 @@ class _Walker:
             return self.fail("rolled_back", f"limb {b + 1} on foot {SPOKES[k]} began "
                                             f"rotating backwards {lean:.3g} deg past "
                                             f"the vertical")
+        if ig.G_PAINLEVE <= gi < ig.G_SPRING:
+            i = gi - ig.G_PAINLEVE
+            _, lam, pv = self.forces_now(with_painleve=True)
+            return self.fail("indeterminate_contact", self.painleve_text(i, pv[i], lam))
         j = gi - ig.G_SPRING
         return self.fail("spring_collapse", f"spring {j} shorter than "
                                             f"{self.opts.spring_min_length:g} m")
+
+    def liftoff(self, i) -> bool:
+        """Contact i's normal force fell through zero: the foot leaves."""
+        k = self.contacts[i][0]
+        if len(self.contacts) == 2 and i == 0:
+            self.events.append(Event(float(self.t), "liftoff", SPOKES[k], "rear foot"))
+        elif len(self.contacts) == 2:
+            self.step_flag("fore_lift", k)
+        else:
+            self.flight_start = self.t
+            self.step_flag("flight", k)
+        del self.contacts[i]
+        return False
 
     def touchdown(self, k) -> bool:
         sys = self.sys
@@ -439,13 +611,30 @@ class _Walker:
                                      f"{self.t - self.impacts[0]:.3g} s")
         x_new = _foot_x(sys, self.q, k)
         rear = self.contacts[-1] if self.contacts else None
-        self.contacts = ([rear] if rear else []) + [(k, x_new)]
+        self.contacts = ([rear] if rear else []) + [(k, x_new, HELD)]
         x_ref = self.contacts[0][1]
-        qd_plus, _ = apply_impact(sys, _shift(self.q, -x_ref), self.qd,
-                                  self.local_contacts(x_ref))
-        self.qd = qd_plus
-        self.events.append(Event(float(self.t), "touchdown", SPOKES[k],
-                                 "" if advance else "re-landing"))
+        imp = unilateral_impact(sys, _shift(self.q, -x_ref), self.qd,
+                                self.local_contacts(x_ref), coulomb=self.coulomb,
+                                mu=self.p.mu)
+        if not imp.determinate:
+            return self.fail("indeterminate_contact", self.impact_text(k, imp))
+        self.qd = imp.qd
+        px, pz = imp.impulse[-1]
+        impact_r = abs(px) / pz if pz > 0 else 0.0
+        detail = [] if advance else ["re-landing"]
+        if pz < 0:     # no slip only (impact_modes): a grazing landing stopped by a pull
+            detail.append(f"the no-slip impact pulls the foot (P = ({px:.3g}, {pz:.3g}) N s)")
+        self.events.append(Event(float(self.t), "touchdown", SPOKES[k], "; ".join(detail)))
+        kept = []
+        for (spoke, x, _), mode in zip(self.contacts, imp.modes):
+            if mode == FREE:
+                self.events.append(Event(float(self.t), "liftoff", SPOKES[spoke],
+                                         "released by the impact"))
+            else:
+                kept.append((spoke, x, mode))
+        self.contacts = kept
+        if self.open is not None:
+            self.open.impact_r = max(self.open.impact_r, impact_r)
         if advance:
             if self.open is not None:
                 o = self.open
@@ -454,20 +643,34 @@ class _Walker:
                                        dls_fraction=float(o.dls / T) if T > 0 else 0.0,
                                        peak_normal_force=float(o.peak_n),
                                        peak_friction_ratio=float(o.peak_r),
-                                       stance=SPOKES[o.spoke], flags=list(o.flags)))
+                                       stance=SPOKES[o.spoke], flags=list(o.flags),
+                                       slide_distance=float(o.slide),
+                                       impact_friction_ratio=float(o.impact_r)))
             self.open = _OpenStep(self.t, k, x_new)
             self.lead = k
             self.advanced = True
             self.last_td = self.t
             self.touchdowns.append(Touchdown(float(self.t), self.q.copy(), self.qd.copy(),
                                              rear[0] if rear else -1, k,
-                                             rear[1] if rear else math.nan, x_new))
+                                             rear[1] if rear else math.nan, x_new,
+                                             tuple(imp.modes) if rear else (FREE,) + imp.modes))
         elif self.open is not None:
             self.open.x = x_new
         self.last_x = x_new
-        self.flight_start = None
+        if not self.contacts:
+            self.flight_start = self.t
+        else:
+            self.flight_start = None
         self.add_event_sample()
         return False
+
+    def impact_text(self, k, imp) -> str:
+        law = f"Coulomb friction mu = {self.p.mu:g}" if self.coulomb else "no slip"
+        what = ("no combination of contact modes is consistent" if imp.outcomes == 0
+                else f"{imp.outcomes} combinations of contact modes are consistent and "
+                     "disagree")
+        return (f"touchdown of {SPOKES[k]} with {'+'.join(self.names())} down ({law}): "
+                f"{what} (Painleve-type indeterminate impact)")
 
     def close_samples(self):
         if not self.record:
@@ -477,15 +680,19 @@ class _Walker:
         t = self.s_t[:n]
         y = self.s_y[:n]
         ff = self.s_ff[:n]
+        slide = self.s_slide[:n]
         if self.ev_rows:
             et = np.array([r[0] for r in self.ev_rows])
             ey = np.array([r[2] for r in self.ev_rows])
             eff = np.array([r[3] for r in self.ev_rows])
+            esl = np.array([r[4] for r in self.ev_rows])
             t = np.concatenate([t, et])
             y = np.concatenate([y, ey])
             ff = np.concatenate([ff, eff])
+            slide = np.concatenate([slide, esl])
             # periodic samples before event samples at equal times; events in order
             key2 = np.concatenate([np.zeros(n), 1 + np.arange(len(et))])
             order = np.lexsort((key2, t))
-            t, y, ff = t[order], y[order], ff[order]
-        self.samples = {"t": t, "q": y[:, :self.nq], "qd": y[:, self.nq:], "foot_force": ff}
+            t, y, ff, slide = t[order], y[order], ff[order], slide[order]
+        self.samples = {"t": t, "q": y[:, :self.nq], "qd": y[:, self.nq:], "foot_force": ff,
+                        "foot_slide": slide}

@@ -8,7 +8,7 @@ derivative of the unprojected end point (first-same-as-last), which differs from
 projected one by the projection, below 1e-12.
 
 A foot's touchdown guard is armed only once the foot is higher than an arming height
-(gpar[4]), so a foot released at the floor is not taken for a landing while it is
+(gpar[P_ARM]), so a foot released at the floor is not taken for a landing while it is
 still there.
 
 Events are zero crossings, from positive to <= 0, of guard functions (``G_*``
@@ -59,11 +59,17 @@ _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 # Guard layout (indices into the guard vector):
 G_FOOT = 0      # 0..7: height z of each foot not in contact (touchdown)
 G_NORMAL = 8    # 8, 9: normal force lambda_z of contact 0, 1 (lift-off)
-G_SLIP = 10     # 10, 11: mu lambda_z - |lambda_x| of contact 0, 1 while checked
+G_SLIP = 10     # 10, 11 of contact 0, 1: no slip: mu lambda_z - |lambda_x| while
+#                 checked (slip failure); Coulomb, held: mu lambda_z - |lambda_x| (it
+#                 starts sliding); Coulomb, sliding: s x_foot' + SLIDE_EPS (it stops)
 G_SPIN = 12     # rotation rate of the lead limb (the wheel stopping)
 G_CHECK = 13    # 13, 14: lambda_z - slip check threshold of contact 0, 1 (not terminal:
 #                 where the friction ratio is largest inside the checked region)
-G_SPRING = 15   # 15..: spring length minus the collapse length
+G_PAINLEVE = 15  # 15, 16: painleve value minus its margin of a sliding contact 0, 1
+G_SPRING = 17   # 17..: spring length minus the collapse length
+
+# Parameter vector gpar of a phase (indices):
+P_MU, P_FMIN, P_LMIN, P_DIP, P_ARM, P_COULOMB, P_SLIDE_EPS, P_PAINLEVE = range(8)
 
 # Status codes of run_phase.
 ST_END, ST_EVENT, ST_SMALL_STEP, ST_NONFINITE, ST_PENETRATION, ST_MAX_STEPS, ST_BUFFER = range(7)
@@ -95,10 +101,15 @@ def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws):
 
 
 @njit(cache=True)
-def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g):
-    """Fill g (see G_*). gpar = (mu, slip check min normal force [N], spring min
-    length [m], released-foot dip limit [m], arming height [m])."""
-    mu, fmin, lmin = gpar[0], gpar[1], gpar[2]
+def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g, ws):
+    """Fill g (see G_*). gpar (see P_*) = (mu, slip check min normal force [N], spring
+    min length [m], released-foot dip limit [m], arming height [m], 1 for Coulomb
+    friction (else no slip), sliding speed offset [m/s], painleve margin). lam and the
+    painleve values in ws come from the last ``_rhs`` at this state."""
+    mu, fmin, lmin = gpar[P_MU], gpar[P_FMIN], gpar[P_LMIN]
+    coulomb = gpar[P_COULOMB] > 0.0
+    cm, cb, cr = con[5], con[0], con[1]
+    pv = ws[10][4]
     for k in range(8):
         g[G_FOOT + k] = 1.0
     for k in range(8):
@@ -113,12 +124,21 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
         g[G_NORMAL + i] = 1.0
         g[G_SLIP + i] = 1.0
         g[G_CHECK + i] = 1.0
+        g[G_PAINLEVE + i] = 1.0
     for i in range(nc):
         lx, lz = lam[2 * i], lam[2 * i + 1]
         g[G_NORMAL + i] = lz
         g[G_CHECK + i] = lz - fmin
-        # <= 0 exactly when the ratio exceeds mu while lz is at least the threshold
-        g[G_SLIP + i] = max(mu * lz - abs(lx), fmin - lz)
+        if not coulomb:
+            # <= 0 exactly when the ratio exceeds mu while lz is at least the threshold
+            g[G_SLIP + i] = max(mu * lz - abs(lx), fmin - lz)
+        elif cm[i] == 0:
+            g[G_SLIP + i] = mu * lz - abs(lx)
+        else:
+            b, r = cb[i, 0], cr[i, 0]
+            vx = y[nq + 3 * b] - r * math.cos(y[3 * b + 2]) * y[nq + 3 * b + 2]
+            g[G_SLIP + i] = cm[i] * vx + gpar[P_SLIDE_EPS]
+            g[G_PAINLEVE + i] = pv[i] - gpar[P_PAINLEVE]
     if nc == 2 and wants_release(sysa, nq):   # hook: VCRW3's reading (release.py)
         for i in range(2):
             g[G_NORMAL + i] = min(g[G_NORMAL + i], -released_lift(y, nq, sysa, con, i))
@@ -152,7 +172,7 @@ def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, fo
             _rhs(ytmp, nq, sysa, con, fscr, lam_tmp, ws)
             nf += 1
         _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, g_tmp)
+                gpar, g_tmp, ws)
         fc = g_tmp[gi]
         if fc > 0.0:
             if side == -1:
@@ -216,7 +236,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     ncon = 2 * con[0].shape[0] + con[3].shape[0]
     ng = G_SPRING + sysa[3].shape[0]
     minv = sysa[0]
-    fmin = gpar[1]
+    fmin = gpar[P_FMIN]
     y = y0.copy()
     f = np.empty(n)
     lam = np.zeros(ncon)
@@ -249,14 +269,14 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     if not ok:
         return (ST_NONFINITE, -1, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
                 n_acc, n_rej, n_fev, drift, dip)
-    _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g_old)
+    _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g_old, ws)
     for i in range(nc):
         lz = lam[2 * i + 1]
         peak_n = max(peak_n, lz)
         if lz > fmin:
             peak_r = max(peak_r, abs(lam[2 * i]) / lz)
     for gi in range(ng):
-        if g_old[gi] > (gpar[4] if gi < G_NORMAL else 0.0):
+        if g_old[gi] > (gpar[P_ARM] if gi < G_NORMAL else 0.0):
             armed[gi] = True
         elif gi >= G_NORMAL and not (gi == G_CHECK or gi == G_CHECK + 1):
             # a force, spin or length guard violated at the start
@@ -342,7 +362,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         n_acc += 1
 
         _guards(y_new, nq, lam_new, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, g_new)
+                gpar, g_new, ws)
         fired = False
         for gi in range(ng):
             if armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0:
@@ -384,13 +404,13 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 _dense(F, y, t, h, a, ytmp)
                 _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp, ws)
                 _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
-                        lead_body, gpar, g_tmp)
+                        lead_body, gpar, g_tmp, ws)
                 n_fev += 1
                 if a >= t_ev or lam_tmp[2 * i + 1] <= 0.0:
                     continue
                 ratio = abs(lam_tmp[2 * i]) / lam_tmp[2 * i + 1]
                 gs = G_SLIP + i
-                if ratio <= gpar[0]:
+                if ratio <= gpar[P_MU] or gpar[P_COULOMB] > 0.0:   # Coulomb: in the cone
                     pend_r = max(pend_r, ratio)
                     pend_t = min(pend_t, a)
                 elif g_old[gs] > 0.0 and g_tmp[gs] <= 0.0:
@@ -447,10 +467,10 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         for k in range(8):
             if not armed[G_FOOT + k]:
                 dip = max(dip, -g_new[G_FOOT + k])
-                if g_new[G_FOOT + k] < -gpar[3]:
+                if g_new[G_FOOT + k] < -gpar[P_DIP]:
                     return (ST_PENETRATION, G_FOOT + k, t_new, y_new, h_next, k_sample,
                             s_idx, peak_n, peak_r, n_acc, n_rej, n_fev, drift, dip)
-                if g_new[G_FOOT + k] > gpar[4]:
+                if g_new[G_FOOT + k] > gpar[P_ARM]:
                     armed[G_FOOT + k] = True
         for gi in range(G_CHECK, G_CHECK + 2):
             if g_new[gi] > 0.0:

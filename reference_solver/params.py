@@ -13,6 +13,11 @@ from .errors import ParameterError
 
 MODELS = ("vcrw1", "vcrw2", "vcrw3")
 
+#: Friction laws of the exact model's feet: no slip (the paper's reading, the default:
+#: a foot down is held until its normal force reaches zero) and Coulomb friction with
+#: the coefficient mu (a foot slides where it would need more; docs/model.md).
+FRICTION_LAWS = ("no_slip", "coulomb")
+
 #: Largest |slope| on which the eight-spoke wheel can stand in double support:
 #: half the 45-degree spoke angle (rad). Steeper slopes cannot hold it still.
 MAX_STANDING_SLOPE = math.pi / 8
@@ -177,6 +182,13 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
 #: The preset a command uses when none is named (VCRW3: the paper's values do not walk;
 #: `paper_sr` walks and reproduces the paper's specific resistance, docs/vcrw3.md).
 DEFAULT_PRESET = {"vcrw1": "paper", "vcrw2": "paper", "vcrw3": "paper_sr"}
+
+
+def check_friction(friction: str) -> str:
+    if friction not in FRICTION_LAWS:
+        raise ParameterError(f"unknown friction law {friction!r}; known: "
+                             f"{', '.join(FRICTION_LAWS)}")
+    return friction
 
 
 def check_model(model: str) -> str:

@@ -14,8 +14,12 @@ FAILURE_REASONS = {
     "stopped": "the stance limb stopped before the vertical: the wheel came to rest",
     "rolled_back": "the wheel rotated backwards (theta decreasing) before the next step",
     "wrong_tip": "a foot other than the next one in the ring touched the floor",
-    "slip": "the friction ratio |F_t/F_n| of a stance foot exceeded mu (or, in MuJoCo, "
-            "a foot slid farther than the stated distance)",
+    "slip": "the friction ratio |F_t/F_n| of a stance foot exceeded mu (no-slip reading; "
+            "in MuJoCo, a foot slid farther than the stated distance)",
+    "indeterminate_contact": "the rigid contact had no consistent or several consistent "
+                             "modes (Painleve-type: a sliding foot whose friction makes "
+                             "its normal compliance vanish, or an impact without one "
+                             "outcome)",
     "flight": "no foot touched the floor for longer than a short hop",
     "spring_collapse": "a spring-damper shrank to zero length",
     "zeno": "impacts piled up in finite time (Zeno chatter)",
@@ -25,6 +29,18 @@ FAILURE_REASONS = {
 
 #: Flags a step may carry: departures from the nominal sequence that the walker survived.
 STEP_FLAGS = ("fore_lift", "immediate_liftoff", "fore_bounce", "flight")
+
+#: The friction ratio |F_t/F_n| of a foot counts (``Step.peak_friction_ratio`` in both
+#: engines, and the exact model's no-slip slip check) only while its normal force
+#: exceeds this share of the walker's weight (its total mass, VCRW3's upper body
+#: included): the ratio diverges as every rear foot unloads, and its last instants are
+#: left out.
+FRICTION_RATIO_MIN_WEIGHT_SHARE = 0.10
+
+
+def friction_ratio_min_force(p, model: str) -> float:
+    """The normal force [N] above which a foot's friction ratio counts (Params p)."""
+    return FRICTION_RATIO_MIN_WEIGHT_SHARE * (p.total_mass(model) * p.g)
 
 
 @dataclass
@@ -53,6 +69,11 @@ class Step:
     stance: str = ""           # spoke that landed at t0
     flags: list[str] = field(default_factory=list)
     energy_input: float | None = None   # VCRW3: integral |u (th1' - th5')| dt [J]
+    slide_distance: float | None = None  # total tangential slide of feet down [m]
+    #                                     (exact model; 0 under no slip)
+    impact_friction_ratio: float | None = None  # |P_t/P_n| of the landing impulse of
+    #                                     the touchdown that ends the step (or of a
+    #                                     re-landing in it, the largest; exact model) [-]
 
     @property
     def V(self) -> float:
@@ -67,7 +88,7 @@ class Step:
 @dataclass
 class Event:
     t: float
-    kind: str      # "touchdown", "liftoff", "flag", "failure"
+    kind: str      # "touchdown", "liftoff", "flag", "failure"; "slide", "stick" (Coulomb)
     spoke: str = ""
     detail: str = ""
 

@@ -34,8 +34,8 @@ import numpy as np
 from numba import njit
 
 from . import control
-from .cycle import MapValue, map_jacobian
-from .dynamics import System, accel, spring_series
+from .cycle import MapValue, map_jacobian, off_section_slide
+from .dynamics import FREE, HELD, System, accel, spring_series
 from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
@@ -104,7 +104,8 @@ def _open_loop(sys: System, tau: np.ndarray) -> tuple:
 
 
 @njit(cache=True)
-def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
+def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, con_m, con_f, lb, lo,
+               out):
     """A, B (columns 1, 2 of out) at each sample by two open-loop evaluations of the
     constrained dynamics (tau = 0 and tau = e)."""
     nq = q.shape[1]
@@ -115,7 +116,7 @@ def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
         cb = con_b[i, :nc + 3]
         cr = con_r[i, :nc + 3]
         cx = con_x[i, :nc + 3]
-        con = (cb, cr, cx, lb, lo)
+        con = (cb, cr, cx, lb, lo, con_m[i, :nc + 3], con_f[i, :nc + 3])
         n = 2 * (nc + 3)
         lam = np.empty(n)
         accel(q[i], qd[i], sysa0, con, qdd0, lam)
@@ -124,12 +125,14 @@ def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
         out[i, 2] = -qdd0[TH5]
 
 
-def io_coefficients(sys: System, p: Params, q, qd, ff) -> np.ndarray:
+def io_coefficients(sys: System, p: Params, q, qd, ff, slide=None) -> np.ndarray:
     """(N, 3): u, A, B of theta5'' = A u - B at samples (q, qd, floor forces ff), the
-    contact set read from the forces (a foot with a nonzero force is held), A and B
-    from two open-loop evaluations of the constrained dynamics (tau = 0, tau = e)."""
+    contact set read from the forces (a foot with a nonzero force is down; ``slide``
+    (N, 8), each foot's sliding mode, else every foot down is held), A and B from two
+    open-loop evaluations of the constrained dynamics (tau = 0, tau = e)."""
     q, qd = np.atleast_2d(q), np.atleast_2d(qd)
     ff = np.asarray(ff).reshape(len(q), 8, 2)
+    slide = np.zeros((len(q), 8), np.int64) if slide is None else np.asarray(slide)
     N = len(q)
     held = np.abs(ff).sum(axis=2) > 0
     nc = held.sum(axis=1)
@@ -137,27 +140,31 @@ def io_coefficients(sys: System, p: Params, q, qd, ff) -> np.ndarray:
     cb = np.zeros((N, width, 2), np.int64)
     cr = np.zeros((N, width, 2))
     cx = np.zeros((N, width))
+    cm = np.zeros((N, width), np.int64)
+    cf = np.zeros((N, width))
     for i in range(N):
         ks = np.flatnonzero(held[i])
         rows = [(sys.foot_body[k], -1) for k in ks] + [tuple(b) for b in sys.pin_body]
         cb[i, :len(rows)] = rows
         cr[i, :len(ks), 0] = sys.foot_r[ks]
         cr[i, len(ks):len(rows)] = sys.pin_r
+        cm[i, :len(ks)] = slide[i, ks]
+        cf[i, :len(ks)] = p.mu * slide[i, ks]
     e = torque_direction()
     nq = sys.nq
     s0 = _open_loop(sys, np.zeros(nq))
     s1 = _open_loop(sys, e)
     out = np.zeros((N, 3))
     _io_series(np.ascontiguousarray(q), np.ascontiguousarray(qd), nc.astype(np.int64),
-               s0, s1, cb, cr, cx, sys.lock_body, sys.lock_off, out)
+               s0, s1, cb, cr, cx, cm, cf, sys.lock_body, sys.lock_off, out)
     v = p.KP * (p.theta5d - q[:, TH5]) - p.KD * qd[:, TH5]
     out[:, 0] = (v + out[:, 2]) / out[:, 1]
     return out
 
 
-def input_power(sys: System, p: Params, q, qd, ff) -> tuple[np.ndarray, np.ndarray]:
-    """(u, |u (theta1' - theta5')|) at samples."""
-    u = io_coefficients(sys, p, q, qd, ff)[:, 0]
+def input_power(sys: System, p: Params, q, qd, ff, slide=None) -> tuple[np.ndarray, np.ndarray]:
+    """(u, |u (theta1' - theta5')|) at samples (``slide``: see io_coefficients)."""
+    u = io_coefficients(sys, p, q, qd, ff, slide)[:, 0]
     return u, np.abs(u * (qd[:, TH1] - qd[:, TH5]))
 
 
@@ -189,15 +196,16 @@ def run_walk(p: Params, duration: float, sample_dt: float = ENERGY_SAMPLE_DT,
     r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=duration, opts=opts,
              record=True)
     s = r.samples
-    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"], s["foot_slide"])
     fill_energy(r.steps, s["t"], power)
     return r, sys, u
 
 
-def simulate(p: Params, duration: float, reading: str = DEFAULT_READING) -> Run:
+def simulate(p: Params, duration: float, reading: str = DEFAULT_READING,
+             opts: Options | None = None) -> Run:
     """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u)."""
     wall = time.perf_counter()
-    r, sys, u = run_walk(p, duration, reading=reading)
+    r, sys, u = run_walk(p, duration, opts=opts, reading=reading)
     s = r.samples
     ln, f = spring_series(sys, s["q"], s["qd"])
     traj = Trajectory(MODEL, "reference", s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
@@ -257,6 +265,8 @@ def poincare(sys: System, p: Params, z, opts: Options | None = None) -> MapValue
         return MapValue(None, r.steps, Failure(
             "flight", td.t, len(r.steps), (), "the fourth step did not end with 1B landing "
             "while 4A stood (off the Poincare section)"))
+    if any(m != HELD for m in td.modes):
+        return MapValue(None, r.steps, off_section_slide(td, len(r.steps)))
     return MapValue(reduce(sys, td.q, td.qd, 4), r.steps, None)
 
 
@@ -351,16 +361,18 @@ def find_cycle(p: Params, z0=None, multipliers: bool = True,
 
 
 def cycle_steps(p: Params, z, sample_dt: float = ENERGY_SAMPLE_DT,
-                reading: str = "normal_force") -> tuple[list[Step], dict]:
-    """The cycle's four steps with energy_input, walked once more with samples."""
+                reading: str = "normal_force",
+                opts: Options | None = None) -> tuple[list[Step], dict]:
+    """The cycle's four steps with energy_input, walked once more with samples
+    (``opts``: those of the map, e.g. its friction law)."""
     sys = build_system(p, reading)
     q, qd = section_state(p, z)
-    opts = Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL, sample_dt=sample_dt)
+    opts = (opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)).with_values(sample_dt=sample_dt)
     r = walk(sys, p, q, qd, contacts=[(REAR, 0.0), (FORE, float(z[5]))], lead=FORE,
              t_end=(MAP_STEPS + 1) * STEP_TIMEOUT, stop_after=MAP_STEPS, opts=opts,
              open_step=True, record=True)
     s = r.samples
-    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"], s["foot_slide"])
     fill_energy(r.steps, s["t"], power)
     return r.steps, dict(s, u=u)
 
@@ -408,7 +420,7 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None,
         if not c.converged:
             res.failure = c.failure or Failure("numerical", 0.0, 0, (), "; ".join(c.notes))
         else:
-            res.steps, _ = cycle_steps(p, c.z, reading=reading)
+            res.steps, _ = cycle_steps(p, c.z, reading=reading, opts=opts)
             if c.multipliers is not None:
                 res.multipliers = [complex(m) for m in c.multipliers]
             res.notes.append(
@@ -427,14 +439,16 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None,
             res.failure = r.failure
         else:
             td = r.touchdowns[-1]
-            contacts = ([(td.rear, td.x_rear)] if td.rear >= 0 else []) + [(td.fore, td.x_fore)]
+            contacts = [(k, x, m) for k, x, m in ((td.rear, td.x_rear, td.modes[0]),
+                                                  (td.fore, td.x_fore, td.modes[1]))
+                        if k >= 0 and m != FREE]
             # the recorded part restarts the clock (samples are taken at k sample_dt)
             r2 = walk(sys, p, td.q, td.qd, contacts=contacts, lead=td.fore,
                       t_end=(MEAN_STEPS + 1) * STEP_TIMEOUT, stop_after=MEAN_STEPS,
                       opts=o.with_values(sample_dt=ENERGY_SAMPLE_DT), record=True,
                       open_step=True)
             s = r2.samples
-            _, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+            _, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"], s["foot_slide"])
             fill_energy(r2.steps, s["t"], power)
             for st in r2.steps:
                 st.t0 += td.t

@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Union
 
 from reference_solver.errors import InputError
-from reference_solver.params import Params, make_params
+from reference_solver.params import Params, check_friction, make_params
 from reference_solver.records import GaitResult, Run
 
 from .registry import DEFAULT_METHOD, check_engine, engine_module
@@ -64,16 +64,27 @@ def _liftoff(model: str, engine: str, liftoff: str | None) -> dict:
     return {"liftoff": liftoff}
 
 
+def _friction(engine: str, friction: str | None) -> dict:
+    if friction is None:
+        return {}
+    if engine != "reference":
+        raise InputError("--friction applies only to --engine reference (MuJoCo's contact "
+                         "is always Coulomb friction with mu)")
+    return {"friction": check_friction(friction)}
+
+
 def gait(model: str, engine: str = "reference", method: str | None = None,
          slope: float | None = None, preset: str | None = None, *,
          contact: "ContactSettings | Mapping | None" = None, liftoff: str | None = None,
-         **values: float) -> GaitResult:
+         friction: str | None = None, **values: float) -> GaitResult:
     """The steady gait of ``model`` and its descriptors.
 
     ``method``: ``"cycle"`` (reference only, its default: Newton on the Poincare map,
     with Floquet multipliers) or ``"simulate"`` (MuJoCo's default: 100 s from the
     default start, then the mean of 20 steps, as the paper does). ``contact``: MuJoCo's
-    contact settings; ``liftoff``: VCRW3's lift-off reading (reference only).
+    contact settings; ``liftoff``: VCRW3's lift-off reading (reference only);
+    ``friction``: the exact model's friction law, ``"no_slip"`` (the default, the
+    paper's reading) or ``"coulomb"`` (with the parameter mu; reference only).
     """
     check_engine(engine)
     p = params(model, preset, slope, **values)
@@ -83,7 +94,8 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     if method == "cycle" and engine != "reference":
         raise InputError("--method cycle needs --engine reference (MuJoCo has no "
                          "Poincare map)")
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff)}
+    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+            **_friction(engine, friction)}
     return engine_module(engine).gait(model, p, method, **opts)
 
 
@@ -99,15 +111,18 @@ def check_duration(duration: float) -> None:
 def simulate(model: str, duration: float = 10.0, engine: str = "reference",
              slope: float | None = None, preset: str | None = None, *,
              contact: "ContactSettings | Mapping | None" = None,
-             liftoff: str | None = None, **values: float) -> Run:
+             liftoff: str | None = None, friction: str | None = None,
+             **values: float) -> Run:
     """Walk ``duration`` seconds from the default start; ``Run.trajectory`` holds the
     samples, ``Run.steps`` the steps, ``Run.failure`` why it ended early (or None).
+    ``friction``: as for ``gait``.
     Write it out with ``vcrw_mj.outputs.mcap_log.write_run`` and
     ``vcrw_mj.outputs.video.render_run``."""
     check_engine(engine)
     check_duration(duration)
     p = params(model, preset, slope, **values)
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff)}
+    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+            **_friction(engine, friction)}
     return engine_module(engine).simulate(model, p, float(duration), **opts)
 
 

@@ -36,7 +36,8 @@ def _model_call(args) -> dict:
     slope = values.pop("slope", args.slope)
     api.params(args.model, args.preset, slope, **values)   # bad values before any work
     return dict(engine=args.engine, slope=slope, preset=args.preset,
-                contact=contact or None, liftoff=args.liftoff, **values)
+                contact=contact or None, liftoff=args.liftoff, friction=args.friction,
+                **values)
 
 
 def cmd_gait(args) -> int:

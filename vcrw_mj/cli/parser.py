@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 
 from reference_solver.errors import InputError
-from reference_solver.params import DEFAULT_SLOPE_RANGE, MODELS
+from reference_solver.params import DEFAULT_SLOPE_RANGE, FRICTION_LAWS, MODELS
 
 from vcrw_mj.registry import ENGINES
 from vcrw_mj.version import __version__
@@ -29,6 +29,13 @@ def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "re
     p.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
 
 
+def _add_friction_arg(p: argparse.ArgumentParser):
+    p.add_argument("--friction", choices=FRICTION_LAWS, default=None,
+                   help="reference only: the feet's friction law (no_slip: held until "
+                        "they lift, the paper's reading and the default; coulomb: they "
+                        "slide where they would need more than mu)")
+
+
 def _add_liftoff_arg(p: argparse.ArgumentParser):
     p.add_argument("--liftoff", choices=LIFTOFF_READINGS, default=None,
                    help="VCRW3 reference only: when a rear foot leaves in double support "
@@ -45,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gait", help="the steady gait and its descriptors")
     _add_model_args(g)
     _add_liftoff_arg(g)
+    _add_friction_arg(g)
     g.add_argument("--method", choices=("cycle", "simulate"), default=None,
                    help="cycle: Newton on the Poincare map (reference default); "
                         "simulate: 100 s from the default start, mean of 20 steps")
@@ -53,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="walk from the default start")
     _add_model_args(s)
     _add_liftoff_arg(s)
+    _add_friction_arg(s)
     s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
     s.add_argument("--log", metavar="FILE.mcap", help="write every sample to MCAP")
     s.add_argument("--video", metavar="FILE.mp4", help="render a video")
@@ -61,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="descriptors against slope for several b",
                         conflict_handler="resolve")
     _add_model_args(sw)
+    _add_friction_arg(sw)
     sw.add_argument("--slope", default=None, metavar="LIST",  # a LIST here, not one PHI
                     help="slopes [rad]: a,b,c or START:STOP:N "
                          f"(default {DEFAULT_SLOPE_RANGE})")
