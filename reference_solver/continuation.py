@@ -27,6 +27,7 @@ import numpy as np
 
 from .cycle import Cycle, find_cycle
 from .engine import gait_from_cycle
+from .hybrid import Options
 from .params import Params
 from .records import Failure, GaitResult
 
@@ -47,14 +48,14 @@ class Edge:
                 "side": self.side, "detail": self.detail}
 
 
-def _solve(model, p, seed: Cycle | None, fallback: bool = True) -> Cycle:
+def _solve(model, p, seed: Cycle | None, fallback: bool = True, opts=None) -> Cycle:
     """Newton from ``seed``; if that fails (and ``fallback``), from the default start."""
     try:
         if seed is not None and seed.converged:
-            c = find_cycle(model, p, z0=seed.z, period=seed.period)
+            c = find_cycle(model, p, z0=seed.z, period=seed.period, opts=opts)
             if c.converged or not fallback:
                 return c
-        return find_cycle(model, p)
+        return find_cycle(model, p, opts=opts)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         return Cycle(model, False, 1, failure=Failure("numerical", 0.0, 0, (),
                                                       f"{type(e).__name__}: {e}"))
@@ -65,19 +66,21 @@ def _stable(c: Cycle) -> bool:
 
 
 def follow(model: str, base: Params, name: str, values: list[float], tol: float | None = None,
-           seed: Cycle | None = None) -> tuple[list[GaitResult], list[Edge]]:
+           seed: Cycle | None = None,
+           opts: Options | None = None) -> tuple[list[GaitResult], list[Edge]]:
     """Limit cycles of ``model`` at base with ``name`` set to each of ``values``, and
     the edges (existence, stability) between them. See the module docstring.
     seed: a converged cycle near the first value (else the first value starts from
-    the default start); tol: bisection tolerance in units of ``name``."""
+    the default start); tol: bisection tolerance in units of ``name``; opts: the
+    solver's options (e.g. its friction law; None: the map's defaults)."""
     results: list[GaitResult] = []
     cycles: list[Cycle] = []
     prev = seed
     for v in values:
         t0 = time.perf_counter()
         p = base.with_values(**{name: v})
-        c = _solve(model, p, prev)
-        results.append(gait_from_cycle(model, p, c, time.perf_counter() - t0))
+        c = _solve(model, p, prev, opts=opts)
+        results.append(gait_from_cycle(model, p, c, time.perf_counter() - t0, opts))
         cycles.append(c)
         if c.converged:
             prev = c
@@ -86,10 +89,10 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
         if not cycles[i].converged and cycles[i + 1].converged:
             t0 = time.perf_counter()
             p = base.with_values(**{name: values[i]})
-            c = _solve(model, p, cycles[i + 1], fallback=False)
+            c = _solve(model, p, cycles[i + 1], fallback=False, opts=opts)
             if c.converged:
                 cycles[i] = c
-                results[i] = gait_from_cycle(model, p, c, time.perf_counter() - t0)
+                results[i] = gait_from_cycle(model, p, c, time.perf_counter() - t0, opts)
     edges = []
     for i in range(len(values) - 1):
         a, b = cycles[i], cycles[i + 1]
@@ -99,18 +102,20 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
             good, bad = (a, b) if a.converged else (b, a)
             vg, vbad = (va, vb) if a.converged else (vb, va)
             edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
-                                 lambda c: c.converged, "exists_until", bad))
+                                 lambda c: c.converged, "exists_until", bad, opts))
         elif a.converged and _stable(a) != _stable(b):
             good, vg, vbad, bad = (a, va, vb, b) if _stable(a) else (b, vb, va, a)
             edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
-                                 lambda c: c.converged and _stable(c), "stability", bad))
+                                 lambda c: c.converged and _stable(c), "stability", bad,
+                                 opts))
     return results, edges
 
 
-def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind, bad_c: Cycle) -> Edge:
+def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind, bad_c: Cycle,
+            opts=None) -> Edge:
     while abs(vb - vg) > tol:
         vm = 0.5 * (vg + vb)
-        c = _solve(model, base.with_values(**{name: vm}), good)
+        c = _solve(model, base.with_values(**{name: vm}), good, opts=opts)
         if ok(c):
             good, vg = c, vm
         else:

@@ -41,7 +41,7 @@ def _log_call():
         f.write(f"{n}\n")
 
 
-def fake_curve(model, base, axis, values):
+def fake_curve(model, base, axis, values, friction="no_slip"):
     _log_call()
     results = [_fake_gait(model, base.with_values(**{axis: v}), "reference", "cycle")
                for v in values]
@@ -50,12 +50,12 @@ def fake_curve(model, base, axis, values):
     return results, [edge]
 
 
-def fake_points(model, base, axis, values):
+def fake_points(model, base, axis, values, friction="no_slip"):
     return [_fake_gait(model, base.with_values(**{axis: v}), "reference", "cycle")
             for v in values]
 
 
-def fake_curve_that_raises_at_b_03(model, base, axis, values):
+def fake_curve_that_raises_at_b_03(model, base, axis, values, friction="no_slip"):
     if base.b == 0.3:
         raise TypeError("broken continuation")
     return fake_curve(model, base, axis, values)

@@ -131,20 +131,21 @@ def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | Non
           grid: "Mapping[str, ValueList] | Sequence[tuple[str, ValueList]]" = (),
           preset: str | None = None, jobs: int | None = None, executor: str = "local",
           scheduler: str | None = None, fixed: Mapping[str, float] | None = None,
-          **values: float) -> "SweepResult":
+          friction: str | None = None, **values: float) -> "SweepResult":
     """Gait descriptors over a grid (the paper's Figs. 3-4), written to ``out`` (CSV,
     with Parquet, edges and a plot beside it) as the points finish; a second call with
     the same arguments resumes. ``b`` and ``slope`` default to the paper's grid;
     ``grid`` sweeps any other parameter; ``fixed`` (or keywords) holds values at every
     point.
     ``executor``: ``"local"`` (``jobs`` processes) or ``"dask"`` (``scheduler``, else a
-    local cluster)."""
+    local cluster); ``friction``: as for ``gait`` (reference only)."""
     from .studies import sweep as study
     check_engine(engine)
+    _friction(engine, friction)
     if executor not in ("local", "dask"):
         raise InputError(f"unknown executor {executor!r}; known: local, dask")
     plan = study.build_plan(model, engine, preset=preset, fixed={**(fixed or {}), **values},
-                            b=b, slope=slope, grid=grid)
+                            b=b, slope=slope, grid=grid, friction=friction)
     return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
 
 

@@ -99,7 +99,8 @@ def cmd_sweep(args) -> int:
             "and simulate")
     res = api.sweep(args.model, args.out, args.engine, b=args.b, slope=args.slope,
                     grid=_grid_pairs(args.grid or []), preset=args.preset, jobs=args.jobs,
-                    executor=args.executor, scheduler=args.scheduler, fixed=values)
+                    executor=args.executor, scheduler=args.scheduler, fixed=values,
+                    friction=args.friction)
     paths = res.paths
     if res.broken_curves:
         print(f"vcrw sweep: warning: the continuation raised on {res.broken_curves} "

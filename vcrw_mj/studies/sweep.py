@@ -12,6 +12,9 @@ The two engines are used the way each is best at:
 - mujoco: the paper's method, 100 s from the default start and the mean of the 20 steps
   after, in small batches through ``gait_batch`` (MuJoCo's rollout), one per core.
 
+The exact model's friction law (``friction``: no slip or Coulomb, reference only) is
+the same at every point and goes into every row; MuJoCo's contact is Coulomb.
+
 Rows go to the CSV as each task returns; re-running the same command skips the points
 already there. Parquet (rows and edges) is rebuilt from the CSV on resume and at the end,
 the three-panel plot (FILE.png, FILE.pdf) at the end.
@@ -25,9 +28,9 @@ import time
 from dataclasses import dataclass
 
 from reference_solver.errors import InputError
-from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, SPECS,
-                                     ParameterError, Params, make_params, parse_list,
-                                     parse_number)
+from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, FRICTION_LAWS,
+                                     SPECS, ParameterError, Params, check_friction,
+                                     make_params, parse_list, parse_number)
 
 from . import sweep_store as store
 from .executors import ExecutorError, available_cores, make_executor
@@ -52,10 +55,16 @@ class Plan:
     fixed: dict            # --set values
     axes: dict             # swept name -> list of values, in grid order
     axis: str              # the curves' abscissa (and the continuation parameter)
+    friction: str = FRICTION_LAWS[0]   # the exact model's friction law
 
     @property
     def method(self) -> str:
         return METHODS[self.engine]
+
+    @property
+    def friction_law(self) -> str:
+        """The friction law of the rows: the exact model's, or MuJoCo's Coulomb."""
+        return self.friction if self.engine == "reference" else "coulomb"
 
     def params(self, **values: float) -> Params:
         return make_params(self.model, self.preset, **self.fixed, **values)
@@ -91,12 +100,18 @@ def _values(spec, what: str) -> list[float]:
 
 
 def build_plan(model: str, engine: str = "reference", *, preset: str | None = None,
-               fixed: dict | None = None, b=None, slope=None, grid=()) -> Plan:
+               fixed: dict | None = None, b=None, slope=None, grid=(),
+               friction: str | None = None) -> Plan:
     """The grid; every point is validated before any work.
 
     ``fixed``: values held at every point; ``b``, ``slope``: a LIST (text or numbers);
-    ``grid``: (name, LIST) pairs for any other swept parameter, in order.
+    ``grid``: (name, LIST) pairs for any other swept parameter, in order;
+    ``friction``: the exact model's friction law (None: no slip).
     """
+    if friction is not None and engine != "reference":
+        raise InputError("--friction applies only to --engine reference (MuJoCo's contact "
+                         "is always Coulomb friction with mu)")
+    friction = check_friction(friction or FRICTION_LAWS[0])
     fixed = dict(fixed or {})
     axes: dict[str, list[float]] = {}
 
@@ -128,22 +143,26 @@ def build_plan(model: str, engine: str = "reference", *, preset: str | None = No
         axis = "slope"
     else:
         axis = max(axes, key=lambda n: len(axes[n]))  # first of the longest lists
-    plan = Plan(model, engine, preset, fixed, axes, axis)
+    plan = Plan(model, engine, preset, fixed, axes, axis, friction)
     plan.points()  # raises ParameterError at the first invalid point
     return plan
 
 
 # -- the work, as small picklable tasks -----------------------------------------------
-def _reference_curve(model: str, base: Params, axis: str, values: list[float]):
+def _reference_curve(model: str, base: Params, axis: str, values: list[float],
+                     friction: str = FRICTION_LAWS[0]):
     from reference_solver.continuation import follow
-    return follow(model, base, axis, list(values))
+    from reference_solver.engine import options
+    return follow(model, base, axis, list(values), opts=options(None, friction, cycle=True))
 
 
-def _reference_points(model: str, base: Params, axis: str, values: list[float]):
+def _reference_points(model: str, base: Params, axis: str, values: list[float],
+                      friction: str = FRICTION_LAWS[0]):
     """The points of a curve one by one (Newton from the default start each), for a
     curve whose continuation raised: its points are kept, its edges are not located."""
     from reference_solver.engine import gait
-    return [gait(model, base.with_values(**{axis: v}), "cycle") for v in values]
+    return [gait(model, base.with_values(**{axis: v}), "cycle", friction=friction)
+            for v in values]
 
 
 def _mujoco_batch(model: str, params: list[Params], nthread: int):
@@ -168,6 +187,7 @@ class CurveTask:
     values: tuple
     call: object = _reference_curve
     fallback: object = _reference_points
+    friction: str = FRICTION_LAWS[0]
 
 
 @dataclass(frozen=True)
@@ -201,20 +221,22 @@ def execute(task) -> dict:
         points = [task.base.with_values(**{task.axis: v}) for v in task.values]
         engine, edges = "reference", []
         try:
-            results, found = task.call(task.model, task.base, task.axis, task.values)
-            edges = [store.edge_row(task.model, engine, task.base, e) for e in found]
+            results, found = task.call(task.model, task.base, task.axis, task.values,
+                                       task.friction)
+            edges = [store.edge_row(task.model, engine, task.base, e, task.friction)
+                     for e in found]
             errors = [None] * len(points)
         except ImportError:
             raise  # no engine at all: the sweep stops, see main
         except Exception as e:  # a broken curve is recorded, not fatal to the sweep
             edges = [store.edge_row(task.model, engine, task.base, _ContinuationError(
                 task.axis, f"continuation raised {_error_text(e)}; points solved one by "
-                           "one, edges not located"))]
+                           "one, edges not located"), task.friction)]
             results, errors = [], []
             for p in points:
                 try:
                     results.append(task.fallback(task.model, task.base, task.axis,
-                                                 [getattr(p, task.axis)])[0])
+                                                 [getattr(p, task.axis)], task.friction)[0])
                     errors.append(None)
                 except ImportError:
                     raise
@@ -230,7 +252,8 @@ def execute(task) -> dict:
             raise
         except Exception as e:
             results, errors = [None] * len(points), [_error_text(e)] * len(points)
-    rows = [store.result_row(task.model, engine, METHODS[engine], p, r, err)
+    friction = task.friction if engine == "reference" else "coulomb"
+    rows = [store.result_row(task.model, engine, METHODS[engine], p, r, err, friction)
             for p, r, err in zip(points, results, errors)]
     return {"rows": rows, "edges": edges, "cpu_s": time.process_time() - cpu0}
 
@@ -247,7 +270,7 @@ def make_tasks(plan: Plan, done: set) -> list:
             if any(plan.key(p) not in done for p in pts):
                 tasks.append(CurveTask(plan.model, base, plan.axis, tuple(values),
                                        ENGINE_CALLS["reference"],
-                                       ENGINE_CALLS["reference_points"]))
+                                       ENGINE_CALLS["reference_points"], plan.friction))
         return tasks
     todo = [p for p in plan.points() if plan.key(p) not in done]
     return [BatchTask(plan.model, tuple(todo[i:i + MUJOCO_BATCH]), 1, ENGINE_CALLS["mujoco"])
@@ -310,7 +333,7 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
     try:
         existing = rows_t.read()
         store.check_compatible(existing, paths.csv, plan.model, plan.engine,
-                               plan.fixed_values())
+                               plan.fixed_values(), plan.friction_law)
         if existing:
             edges_t.read()
     except store.StoreError as e:
@@ -382,7 +405,7 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
     edges_t.rewrite(edges)
     store.write_parquet(edges_t, paths.edges_parquet)
     plot_sweep(rows, edges, plan.axis, [paths.png, paths.pdf],
-               title=f"{plan.model}, {plan.engine} ({plan.method})")
+               title=f"{plan.model}, {plan.engine} ({plan.method}, {plan.friction_law})")
     walking = sum(1 for r in rows if r["status"] == "walking"
                   and store.point_key(plan.model, plan.engine, r) in planned)
     broken = sum(1 for e in edges if e["kind"] == CONTINUATION_ERROR)

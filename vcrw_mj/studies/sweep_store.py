@@ -18,13 +18,14 @@ import os
 from reference_solver.params import Params
 
 #: Columns that are text; the others are numbers (empty = missing).
-TEXT_COLUMNS = ("model", "engine", "method", "status", "failure_reason", "failure_detail",
-                "multipliers", "flags")
+TEXT_COLUMNS = ("model", "engine", "method", "friction", "status", "failure_reason",
+                "failure_detail", "multipliers", "flags")
+#: slide_distance: mean over the gait's steps of the distance its feet slid [m].
 RESULT_COLUMNS = ("status", "failure_reason", "failure_detail", "T", "S", "V",
-                  "dls_fraction", "period", "floquet_max", "multipliers", "sr",
-                  "flags", "wall_time_s")
+                  "dls_fraction", "slide_distance", "period", "floquet_max", "multipliers",
+                  "sr", "flags", "wall_time_s")
 EDGE_COLUMNS = ("axis", "value", "kind", "side", "detail")
-EDGE_TEXT = ("model", "engine", "axis", "kind", "side", "detail")
+EDGE_TEXT = ("model", "engine", "friction", "axis", "kind", "side", "detail")
 #: Status of a point whose engine raised instead of returning a result.
 STATUS_ERROR = "error"
 
@@ -38,11 +39,11 @@ def param_names(model: str) -> list[str]:
 
 
 def row_columns(model: str) -> list[str]:
-    return ["model", "engine", "method", *param_names(model), *RESULT_COLUMNS]
+    return ["model", "engine", "method", "friction", *param_names(model), *RESULT_COLUMNS]
 
 
 def edge_columns(model: str) -> list[str]:
-    return ["model", "engine", *param_names(model), *EDGE_COLUMNS]
+    return ["model", "engine", "friction", *param_names(model), *EDGE_COLUMNS]
 
 
 def point_key(model: str, engine: str, values: dict) -> tuple:
@@ -55,9 +56,11 @@ def _one_line(text: str) -> str:
 
 
 def result_row(model: str, engine: str, method: str, p: Params, result=None,
-               error: str | None = None) -> dict:
-    """The table row of one point from its GaitResult (or the error it raised)."""
-    row = {"model": model, "engine": engine, "method": method, **p.as_dict(model)}
+               error: str | None = None, friction: str = "no_slip") -> dict:
+    """The table row of one point from its GaitResult (or the error it raised) under
+    the friction law ``friction``."""
+    row = {"model": model, "engine": engine, "method": method, "friction": friction,
+           **p.as_dict(model)}
     row.update({c: None for c in RESULT_COLUMNS})
     if result is None:
         row.update(status=STATUS_ERROR, failure_reason="exception",
@@ -73,6 +76,9 @@ def result_row(model: str, engine: str, method: str, p: Params, result=None,
         row.update(T=result.step_period, S=result.step_length, V=result.speed,
                    dls_fraction=sum(s.dls_fraction * s.T for s in result.steps) / total_t,
                    period=result.period)
+        slides = [s.slide_distance for s in result.steps if s.slide_distance is not None]
+        if slides:
+            row["slide_distance"] = sum(slides) / len(slides)
         flags = sorted({f for s in result.steps for f in s.flags})
         row["flags"] = ";".join(flags) if flags else None
     if result.multipliers is not None:
@@ -83,9 +89,9 @@ def result_row(model: str, engine: str, method: str, p: Params, result=None,
     return row
 
 
-def edge_row(model: str, engine: str, base: Params, edge) -> dict:
+def edge_row(model: str, engine: str, base: Params, edge, friction: str = "no_slip") -> dict:
     """A located edge of a continuation (reference_solver.continuation.Edge)."""
-    row = {"model": model, "engine": engine, **base.as_dict(model)}
+    row = {"model": model, "engine": engine, "friction": friction, **base.as_dict(model)}
     row[edge.name] = None  # the axis varies along the chain
     row.update(axis=edge.name, value=None if edge.value is None else float(edge.value),
                kind=str(edge.kind),
@@ -110,7 +116,7 @@ def bracket_edges(rows: list[dict], model: str, axis: str) -> list[dict]:
             if walks_lo == walks_hi:
                 continue
             bad = hi if walks_lo else lo
-            row = {k: lo[k] for k in ("model", "engine", *names)}
+            row = {k: lo[k] for k in ("model", "engine", "friction", *names)}
             row[axis] = None
             row.update(axis=axis, value=0.5 * (lo[axis] + hi[axis]), kind="bracket",
                        side="below" if walks_lo else "above",
@@ -213,13 +219,18 @@ def edges_table(path: str, model: str) -> Table:
 
 
 def check_compatible(rows: list[dict], path: str, model: str, engine: str,
-                     fixed: dict) -> None:
-    """Refuse a file whose rows come from another model, engine or fixed parameter."""
+                     fixed: dict, friction: str = "no_slip") -> None:
+    """Refuse a file whose rows come from another model, engine, friction law or fixed
+    parameter."""
     for row in rows:
         if (row["model"], row["engine"]) != (model, engine):
             raise StoreError(
                 f"{path} holds a sweep of {row['model']} with engine {row['engine']}, "
                 f"not {model} with {engine}: use another --out")
+        if row["friction"] != friction:
+            raise StoreError(
+                f"{path} holds a sweep with friction {row['friction']}, not {friction}: "
+                "use another --out")
         for name, value in fixed.items():
             if row[name] != float(value):
                 raise StoreError(
