@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from reference_solver.params import Params
+from reference_solver.records import FRICTION_RATIO_MIN_WEIGHT_SHARE, friction_ratio_min_force
 from vcrw_mj.engine import events as E
 DT = 5e-4
 P = Params()
@@ -47,8 +48,8 @@ def split(b, parts):
                                for f, v in vars(b).items()}) for i in idx]
 
 
-def walk(b, parts=1):
-    tr = E.Tracker(P)
+def walk(b, parts=1, model="vcrw2"):
+    tr = E.Tracker(P, model=model)
     for piece in split(b, parts):
         if tr.feed(piece):
             break
@@ -172,9 +173,26 @@ def test_friction_ratio_ignores_an_unloading_foot():
     b = two_steps()
     b.force[:, 0, 0] = 0.5 * W                    # ratio 0.5 while loaded
     tail = (b.t > 0.355) & (b.t < 0.36)
-    b.force[tail, 0, 1] = 0.5 * E.RATIO_MIN_WEIGHT_SHARE * 4 * P.m * P.g   # ratio huge
+    b.force[tail, 0, 1] = 0.5 * friction_ratio_min_force(P, "vcrw2")   # ratio huge
     tr = walk(b)
     assert tr.steps[0].peak_friction_ratio == pytest.approx(0.5)
+
+
+def test_friction_ratio_counts_from_the_same_force_as_the_reference():
+    """One definition in both engines: 10 % of the whole walker's weight, VCRW3's upper
+    body included (a foot at 0.45 m g counts for VCRW2's 4 m, not VCRW3's 5 m)."""
+    assert FRICTION_RATIO_MIN_WEIGHT_SHARE == 0.10
+    assert E.Tracker(P).ratio_min_force == pytest.approx(0.1 * 4 * P.m * P.g, rel=1e-15)
+    assert E.Tracker(P, model="vcrw3").ratio_min_force == pytest.approx(
+        0.1 * (4 * P.m + P.m5) * P.g, rel=1e-15)
+    for model, counted in (("vcrw2", True), ("vcrw3", False)):
+        b = two_steps()
+        b.force[:, 0, 0] = 0.5 * W
+        tail = (b.t > 0.355) & (b.t < 0.36)
+        b.force[tail, 0, 1] = 0.45 * P.m * P.g          # between 0.4 m g and 0.5 m g
+        b.force[tail, 0, 0] = 0.45 * P.m * P.g * 3.0     # ratio 3 there
+        tr = walk(b, model=model)
+        assert tr.steps[0].peak_friction_ratio == pytest.approx(3.0 if counted else 0.5)
 
 
 def test_a_mujoco_warning_ends_the_walk():

@@ -23,7 +23,7 @@ import numpy as np
 
 from reference_solver.geometry import SPOKES
 from reference_solver.params import Params
-from reference_solver.records import Event, Failure, Step
+from reference_solver.records import Event, Failure, Step, friction_ratio_min_force
 
 #: A foot touches the floor while its normal force exceeds this [N].
 CONTACT_FORCE_EPS = 1e-6
@@ -54,9 +54,6 @@ STEP_TIMEOUT_S = 5.0
 MAX_TOUCHDOWNS_PER_STEP = 20
 #: A spring shorter than this has collapsed [m].
 SPRING_COLLAPSE_M = 1e-4
-#: The friction ratio |F_t/F_n| is only checked where F_n is at least this share of the
-#: walker's weight: it diverges as every rear foot unloads (docs/model.md).
-RATIO_MIN_WEIGHT_SHARE = 0.02
 
 
 def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
@@ -87,9 +84,11 @@ class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
     def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
-                 keep_events: bool = True):
+                 keep_events: bool = True, model: str = "vcrw2"):
+        """``model``: which walker (its total mass sets where a foot's friction ratio
+        counts, records.friction_ratio_min_force; VCRW1 and VCRW2 weigh the same)."""
         self.p = p
-        self.weight = 4 * p.m * p.g
+        self.ratio_min_force = friction_ratio_min_force(p, model)
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
         self.down[k0] = True
@@ -265,7 +264,7 @@ class Tracker:
         if self.step_t0 is not None:
             f = fn[seg]
             self.peak_fn = max(self.peak_fn, float(f.max()))
-            checked = f >= RATIO_MIN_WEIGHT_SHARE * self.weight
+            checked = f > self.ratio_min_force
             if checked.any():
                 r = np.abs(force[seg, :, 0][checked]) / f[checked]
                 self.peak_ratio = max(self.peak_ratio, float(r.max()))

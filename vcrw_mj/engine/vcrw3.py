@@ -125,7 +125,7 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     q0, qd0 = default_start(MODEL, p)
     vm.set_paper_state(MODEL, m, d, q0, qd0)
     ctl = Controller(m, lay, p, impact_hold=contact.timeconst)
-    tracker = Tracker(p)
+    tracker = Tracker(p, model=MODEL)
     dt = m.opt.timestep
     nstep = int(round(duration / dt))
     nq, nv, ns = m.nq, m.nv, m.nsensordata
