@@ -67,6 +67,10 @@ MAX_SLIDING = 2
 #: largest pre-impact speed, impulses in units of that times the total mass), and of
 #: telling two consistent outcomes apart.
 IMPACT_TOL = 1e-9
+#: A combination of impact modes whose kept constraints are redundant (a Cholesky pivot
+#: of J M^-1 J^T at or below this share of its diagonal entry: two feet held on one
+#: rigid body) has no unique impulse and is left out.
+IMPACT_RANK_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -305,7 +309,9 @@ def mixed_workspace(nq, n):
     return (np.empty((2 * MAX_SLIDING, n)), np.empty((2 * MAX_SLIDING, n)),
             np.empty((MAX_SLIDING, MAX_SLIDING)), np.empty((MAX_SLIDING, MAX_SLIDING)),
             np.ones(n), np.zeros(n, np.int64), np.zeros(MAX_SLIDING, np.int64),
-            np.empty(n), np.empty(n), np.empty(nq), np.zeros(1, np.int64), np.empty(n))
+            np.empty(n), np.empty(n), np.empty(nq), np.zeros(1, np.int64), np.empty(n),
+            np.empty((MAX_SLIDING, MAX_SLIDING)), np.empty((MAX_SLIDING, MAX_SLIDING)),
+            np.empty(n))
 
 
 @njit(cache=True)
@@ -368,13 +374,14 @@ def accel_ws(q, qd, sysa, con, qdd, lam, ws):
     if ok and sysa[8].shape[0] > nq:   # hook: VCRW3's feedback torque (control.py)
         if sliding:
             ok = _mixed_feedback(q, qd, sysa[8], minv, J, A, con[6], ws[10], qdd, lam)
+            _closed_loop_painleve(J, minv, sysa[8], A, con[6], ws[10])
         else:
             ok = feedback(q, qd, sysa[8], minv, J, A, qdd, lam)
     return ok
 
 
 @njit(cache=True)
-def _mixed_factor(G, mode, cf, mws):
+def _mixed_factor(G, mode, cf, mws, rel=0.0):
     """Factor the multiplier system of a phase or impact with feet not held.
 
     G: J M^-1 J^T of all rows (overwritten by the factor of its held block); mode:
@@ -383,7 +390,8 @@ def _mixed_factor(G, mode, cf, mws):
     S = J_z N W^T (N: the held block's constrained inverse inertia, W = J_z - mu s J_x);
     a leaving point's rows carry nothing. Fills the painleve values mws[4][i] of each
     sliding point i: min(S_ii / S0_ii, det S / det S0), S0 the frictionless S (1 for
-    the others). False if more than MAX_SLIDING points slide or the block is singular.
+    the others). False if more than MAX_SLIDING points slide or the block is singular
+    (``rel``: as for ``linalg.cholesky_solve``).
     """
     C, Y, S, S0, pv, msk, sl = mws[0], mws[1], mws[2], mws[3], mws[4], mws[5], mws[6]
     t1 = mws[7]
@@ -417,7 +425,7 @@ def _mixed_factor(G, mode, cf, mws):
             G[r, r] = 1.0
     for r in range(n):
         t1[r] = 0.0
-    if not cholesky_solve(G, t1, mws[8]):
+    if not cholesky_solve(G, t1, mws[8], rel):
         return False
     for j in range(ns):
         i = sl[j]
@@ -438,6 +446,14 @@ def _mixed_factor(G, mode, cf, mws):
                     s0 -= C[2 * a, r] * Y[2 * b + 1, r]
             S[a, b] = s
             S0[a, b] = s0
+    _painleve(S, S0, ns, sl, pv)
+    mws[10][0] = ns
+    return True
+
+
+@njit(cache=True)
+def _painleve(S, S0, ns, sl, pv):
+    """pv of the sliding points from S and its frictionless value S0 (_mixed_factor)."""
     if ns == 1:
         pv[sl[0]] = S[0, 0] / S0[0, 0]
     elif ns == 2:
@@ -445,8 +461,51 @@ def _mixed_factor(G, mode, cf, mws):
                                                           - S0[0, 1] * S0[1, 0])
         pv[sl[0]] = min(S[0, 0] / S0[0, 0], det)
         pv[sl[1]] = min(S[1, 1] / S0[1, 1], det)
-    mws[10][0] = ns
-    return True
+
+
+@njit(cache=True)
+def _closed_loop_painleve(J, minv, tau, L, cf, mws):
+    """VCRW3: the painleve values with the controller in the loop. Its law holds
+    theta5'' = v in every phase, so the torque acts as the multiplier of one more
+    (nonsymmetric) row, e on the forces and theta5 on the accelerations; eliminating
+    it with the held rows changes S by -(J_z N e)(N W^T)[th5] / (N e)[th5] (N: the
+    held rows' constrained inverse inertia)."""
+    C, Y, S, S0, pv, msk, sl, t1 = (mws[0], mws[1], mws[2], mws[3], mws[4], mws[5],
+                                    mws[6], mws[7])
+    w, Sc, S0c = mws[8], mws[12], mws[13]
+    n, nq = J.shape
+    ns = mws[10][0]
+    ye = mws[14][:n]
+    i5 = int(tau[2 * nq + 3])
+    for r in range(n):
+        s = 0.0
+        for k in range(nq):
+            s += J[r, k] * minv[k] * tau[nq + k]
+        w[r] = s
+        t1[r] = 0.0 if msk[r] == 1 else s
+    cholesky_substitute(L, t1, ye)
+    jte = 0.0
+    for r in range(n):
+        jte += J[r, i5] * ye[r]
+    pivot = minv[i5] * (tau[nq + i5] - jte)
+    for a in range(ns):
+        za = 2 * sl[a] + 1
+        ga = w[za]
+        for r in range(n):
+            if msk[r] == 0:
+                ga -= C[2 * a, r] * ye[r]
+        for b in range(ns):
+            i = sl[b]
+            jy = 0.0
+            jy0 = 0.0
+            for r in range(n):
+                jy += J[r, i5] * Y[2 * b, r]
+                jy0 += J[r, i5] * Y[2 * b + 1, r]
+            hb = minv[i5] * (J[2 * i + 1, i5] - cf[i] * J[2 * i, i5] - jy)
+            hb0 = minv[i5] * (J[2 * i + 1, i5] - jy0)
+            Sc[a, b] = S[a, b] - ga * hb / pivot
+            S0c[a, b] = S0[a, b] - ga * hb0 / pivot
+    _painleve(Sc, S0c, ns, sl, pv)
 
 
 @njit(cache=True)
@@ -629,6 +688,7 @@ def impact_modes(q, qd, con, minv, nc, mu, coulomb, pref, qd_out, impulse, mode_
     foot's normal impulse does not pull (and, under Coulomb, lies inside the friction
     cone mu), every sliding foot's does not pull and it moves the way its friction
     assumes, and every leaving foot's normal velocity does not point into the floor.
+    A combination whose kept constraints are redundant is left out (IMPACT_RANK_TOL).
     Without Coulomb friction the landing foot is held, as in the classical impact,
     whatever its impulse: it cannot slide, and it cannot leave as it moves into the
     floor (a landing that only a pulling impulse stops, as a grazing one can be, has
@@ -693,12 +753,14 @@ def impact_modes(q, qd, con, minv, nc, mu, coulomb, pref, qd_out, impulse, mode_
             cf[i] = mu * mode[i] if (mode[i] == SLIDE_POS or mode[i] == SLIDE_NEG) else 0.0
             if mode[i] != HELD:
                 all_held = False
-        ok = True
+        _gram(J, minv, G)
         if all_held:
-            impact(q, qd, con, minv, v, P)
+            ok = cholesky_solve(G, g, P, IMPACT_RANK_TOL)
+            if ok:
+                impact(q, qd, con, minv, v, P)
         else:
-            _gram(J, minv, G)
-            ok = _mixed_factor(G, mode, cf, mws) and _mixed_back(G, g, cf, mws, P)
+            ok = (_mixed_factor(G, mode, cf, mws, IMPACT_RANK_TOL)
+                  and _mixed_back(G, g, cf, mws, P))
             for k in range(nq):
                 s = 0.0
                 for r in range(n):

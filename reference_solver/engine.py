@@ -133,9 +133,11 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
     appears twice at one time: before and after). foot_force[:, k] is the floor's
     force (lambda_x, lambda_z) on spoke k in ring order, zero off the floor.
     """
+    opts = options(opts, friction)
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
-        return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING)
+        return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING,
+                              opts=opts)
     t0 = time.perf_counter()
     try:
         sys = build_system(model, p)

@@ -302,14 +302,18 @@ class _Walker:
         self.events.append(Event(float(self.t), "flag", SPOKES[spoke], name))
 
     # -- contact resolution after an impact or a lift-off ------------------------------
-    def resolve(self):
+    def resolve(self) -> bool:
+        """Drop the feet whose normal force pulls (after an impact or an event); True
+        when the walk ends (a sliding mode that is indeterminate)."""
         while self.contacts:
+            if self.indeterminate_slide():
+                return True
             lam = self.forces_now()
             lz = [lam[2 * i + 1] for i in range(len(self.contacts))]
             if self.open is not None:
                 self.open.peak_n = max(self.open.peak_n, max(lz))
             if min(lz) >= 0.0:
-                return
+                return False
             if len(self.contacts) == 2:
                 rear, fore = self.contacts
                 if lz[0] < 0.0:            # rear leaves at once (zero-length DLS)
@@ -325,8 +329,21 @@ class _Walker:
                 self.contacts = []
                 self.flight_start = self.t
                 self.step_flag("flight", k)
+        return False
 
     # -- Coulomb friction: stick and slip ---------------------------------------------
+    def indeterminate_slide(self) -> bool:
+        """A sliding foot whose normal compliance is not positive (beyond the margin)
+        has no determinate sliding mode (Painleve), and its normal force no meaning:
+        the walk ends (True) before its sign is read."""
+        if not any(c[2] != HELD for c in self.contacts):
+            return False
+        _, lam, pv = self.forces_now(with_painleve=True)
+        for i in range(len(self.contacts)):
+            if pv[i] <= self.opts.painleve_margin:
+                return self.fail("indeterminate_contact", self.painleve_text(i, pv[i], lam))
+        return False
+
     def switch(self, i, mode, why) -> bool:
         """Contact i takes ``mode`` (HELD: pinned where its foot is now); True when the
         walk ends (stick-slip changes piling up, or an indeterminate sliding mode)."""
@@ -345,11 +362,7 @@ class _Walker:
                 and self.t - self.switches[0] < self.opts.zeno_window):
             return self.fail("zeno", f"{len(self.switches)} stick-slip changes within "
                                      f"{self.t - self.switches[0]:.3g} s")
-        if mode != HELD:
-            _, lam, pv = self.forces_now(with_painleve=True)
-            if pv[i] <= self.opts.painleve_margin:
-                return self.fail("indeterminate_contact", self.painleve_text(i, pv[i], lam))
-        return False
+        return mode != HELD and self.indeterminate_slide()
 
     def painleve_text(self, i, value, lam):
         k, _, s = self.contacts[i]
@@ -431,9 +444,8 @@ class _Walker:
         self.advanced = False
         h = 1e-3
         self.add_event_sample()
-        if open_step:
-            self.resolve()
-        while True:
+        stop = self.resolve() if open_step else self.indeterminate_slide()
+        while not stop:
             nc = len(self.contacts)
             x_ref = self.contacts[0][1] if nc else self.last_x
             con = sys.constraints(self.local_contacts(x_ref), self.p.mu)
@@ -506,7 +518,7 @@ class _Walker:
                 advances += self.t >= count_from
                 if stop_after is not None and advances >= stop_after:
                     break
-            self.resolve()
+            stop = self.resolve()
         self.close_samples()
         return WalkResult(self.steps, self.failure, self.events, self.touchdowns, self.t,
                           self.q, self.qd, self.samples, self.drift, self.dip, self.n_int,

@@ -6,14 +6,17 @@ from numba import njit
 
 
 @njit(cache=True)
-def cholesky_solve(A, rhs, out):
-    """Solve A out = rhs for symmetric positive definite A (A is overwritten)."""
+def cholesky_solve(A, rhs, out, rel=0.0):
+    """Solve A out = rhs for symmetric positive definite A (A is overwritten). False
+    when a pivot falls to ``rel`` times its diagonal entry or below (rel > 0: A is
+    taken as singular where roundoff alone keeps it positive)."""
     n = A.shape[0]
     for j in range(n):
         d = A[j, j]
+        a = d
         for k in range(j):
             d -= A[j, k] * A[j, k]
-        if d <= 0.0:
+        if d <= rel * a:
             return False
         d = math.sqrt(d)
         A[j, j] = d

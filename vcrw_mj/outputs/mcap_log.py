@@ -159,7 +159,9 @@ JSON_SCHEMAS: dict[str, tuple[str, dict]] = {
         "peak_normal_force": _num("[N]"), "peak_friction_ratio": _num("|F_t/F_n|"),
         "stance": _str("spoke that landed at t0"),
         "flags": _arr("departures from the nominal sequence", "string"),
-        "energy_input": _num("VCRW3: integral of |u (th1' - th5')| dt [J]")}),
+        "energy_input": _num("VCRW3: integral of |u (th1' - th5')| dt [J]"),
+        "slide_distance": _num("exact model: distance the feet down slid [m]"),
+        "impact_friction_ratio": _num("exact model: |P_t/P_n| of the landing impulse")}),
     TOPIC_FAILURE: ("vcrw.Failure", {
         "reason": _str("records.FAILURE_REASONS"), "t": _T,
         "step": {"type": "integer", "description": "steps completed before it"},
