@@ -11,7 +11,9 @@ Wall times (``*_s``) and, because the machine may be shared, process CPU times
   ``scipy.integrate.solve_ivp`` (DOP853, same tolerances, a touchdown event, dense
   output for the same 2 ms samples) over the first single-support phase, repeated,
   scaled up to 100 s, against our integrator over the same phase in the same run
-  (CPU times, best of N).
+  (CPU times, best of N);
+* coulomb: the same 100 s walk and cycle under Coulomb friction (mu = 2), and their
+  ratios to the no-slip ones measured in the same run.
 
 Usage: .venv/bin/python benchmarks/bench_reference.py [--repeat N]
 """
@@ -95,6 +97,12 @@ def main():
         t_phase = r.touchdowns[0].t
         t_sp, (_, t_ev) = best_of(lambda: scipy_phase(model, p, t_phase), args.repeat,
                                   time.process_time)
+        engine.simulate(model, p, 1.0, friction="coulomb")
+        c_sim_c, run_c = best_of(lambda: engine.simulate(model, p, 100.0, friction="coulomb"),
+                                 args.repeat, time.process_time)
+        opts_c = engine.options(None, "coulomb", cycle=True)
+        c_cyc_c, cyc_c = best_of(lambda: find_cycle(model, p, opts=opts_c), args.repeat,
+                                 time.process_time)
         out[model] = {
             "sim_100s_s": t_sim,
             "sim_100s_cpu_s": c_sim,
@@ -112,6 +120,15 @@ def main():
             "scipy_touchdown_time_diff_s": abs(t_ev - t_phase),
             "scipy_100s_estimate_s": t_sp * 100.0 / t_phase,
             "scipy_over_ours_same_phase": t_sp / t_ours,
+            "coulomb": {
+                "sim_100s_cpu_s": c_sim_c,
+                "sim_steps": len(run_c.steps),
+                "sim_failure": None if run_c.failure is None else run_c.failure.reason,
+                "cycle_cpu_s": c_cyc_c,
+                "cycle_converged": cyc_c.converged,
+                "sim_over_no_slip": c_sim_c / c_sim,
+                "cycle_over_no_slip": c_cyc_c / c_cyc,
+            },
         }
     print(json.dumps(out, indent=1))
 

@@ -30,7 +30,7 @@ Then M qdd + h = J^T lambda, lambda = (J M^-1 J^T)^-1 (J M^-1 h - Jdot qdot).
 Everything here is numba-compiled; the arrays a phase needs travel as two tuples:
 ``sysa`` (the walker, built once by ``build_system``) and ``con`` (the constraints
 active in the phase: point constraints with the feet in contact first, then locks,
-then each point's contact mode and signed friction coefficient).
+then each point's contact mode s and signed friction coefficient mu s).
 
 Impacts (``impact_modes``): perfectly inelastic in the normal direction and
 unilateral: a small complementarity problem over the feet that are down, solved by
@@ -55,7 +55,7 @@ from .params import Params
 
 #: Floor marker for the second body of a point constraint.
 GROUND = -1
-#: Contact modes of a point constraint (``con[5]``): held (both rows), sliding with
+#: Contact modes of a point constraint (``con[5][:, 0]``): held (both rows), sliding with
 #: tangential velocity along +x or -x (normal row only, Coulomb friction), or (impacts
 #: only) leaving the floor.
 HELD, SLIDE_POS, SLIDE_NEG, FREE = 0, 1, -1, 2
@@ -105,19 +105,17 @@ class System:
         cb = np.empty((npt, 2), np.int64)
         cr = np.zeros((npt, 2))
         cx = np.zeros(npt)
-        cm = np.zeros(npt, np.int64)
-        cf = np.zeros(npt)
+        cs = np.zeros((npt, 2))
         for i, c in enumerate(contacts):
             k, x = c[0], c[1]
             cb[i] = (self.foot_body[k], GROUND)
             cr[i, 0] = self.foot_r[k]
             cx[i] = x
             if len(c) > 2 and c[2] != HELD:
-                cm[i] = c[2]
-                cf[i] = mu * c[2]
+                cs[i] = (c[2], mu * c[2])
         cb[nc:] = self.pin_body
         cr[nc:] = self.pin_r
-        return (cb, cr, cx, self.lock_body, self.lock_off, cm, cf)
+        return (cb, cr, cx, self.lock_body, self.lock_off, cs)
 
 
 def build_system(model: str, p: Params) -> System:
@@ -293,11 +291,13 @@ def _gram(J, minv, A):
 def workspace(nq, ns, n):
     """Scratch arrays for ``accel_ws`` (n: rows of the largest constraint set): h,
     spring lengths and tensions, sin and cos of the angles, J, Jdot qdot, phi, rhs,
-    J M^-1 J^T, and those of the sliding-feet solve (``_mixed_factor``)."""
+    J M^-1 J^T, and the painleve values of the points (``_mixed_factor``; the sliding
+    solve's own scratch is made only when feet slide, so that the no-slip inner loop
+    carries no more arrays than it needs)."""
     nb = nq // 3
     return (np.empty(nq), np.empty(ns), np.empty(ns), np.empty(nb), np.empty(nb),
             np.empty((n, nq)), np.empty(n), np.empty(n), np.empty(n), np.empty((n, n)),
-            mixed_workspace(nq, n))
+            np.ones(n))
 
 
 @njit(cache=True)
@@ -316,10 +316,10 @@ def mixed_workspace(nq, n):
 
 @njit(cache=True)
 def sliding_count(con):
-    cm = con[5]
+    cs = con[5]
     n = 0
-    for i in range(cm.shape[0]):
-        if cm[i] != HELD:
+    for i in range(cs.shape[0]):
+        if cs[i, 0] != HELD:
             n += 1
     return n
 
@@ -338,8 +338,12 @@ def accel(q, qd, sysa, con, qdd, lam):
 
 @njit(cache=True)
 def accel_ws(q, qd, sysa, con, qdd, lam, ws):
-    """``accel`` with caller-owned scratch arrays (no allocation: the inner loop).
-    With sliding feet the painleve values of the phase are left in ws[10][4]."""
+    """``accel`` with caller-owned scratch arrays (no allocation without sliding feet:
+    the inner loop). With sliding feet the painleve values of the points are left in
+    ws[10] (``_accel_sliding``)."""
+    if sliding_count(con) > 0:
+        return _accel_sliding(q, qd, sysa, con, qdd, lam, ws)
+    # the no-slip inner loop, written out: split into helpers it ran 8 % slower
     minv = sysa[0]
     nq = q.shape[0]
     n = n_rows(con)
@@ -358,25 +362,69 @@ def accel_ws(q, qd, sysa, con, qdd, lam, ws):
         for k in range(nq):
             s += J[i, k] * minv[k] * h[k]
         rhs[i] = s
-    sliding = sliding_count(con) > 0
-    if sliding:
-        mws = ws[10]
-        ok = _mixed_factor(A, con[5], con[6], mws)
-        if ok:
-            ok = _mixed_back(A, rhs, con[6], mws, lam)
-    else:
-        ok = cholesky_solve(A, rhs, lam)
+    ok = cholesky_solve(A, rhs, lam)
     for k in range(nq):
         s = -h[k]
         for i in range(n):
             s += J[i, k] * lam[i]
         qdd[k] = minv[k] * s
     if ok and sysa[8].shape[0] > nq:   # hook: VCRW3's feedback torque (control.py)
-        if sliding:
-            ok = _mixed_feedback(q, qd, sysa[8], minv, J, A, con[6], ws[10], qdd, lam)
-            _closed_loop_painleve(J, minv, sysa[8], A, con[6], ws[10])
-        else:
-            ok = feedback(q, qd, sysa[8], minv, J, A, qdd, lam)
+        ok = feedback(q, qd, sysa[8], minv, J, A, qdd, lam)
+    return ok
+
+
+@njit(cache=True)
+def _assemble(q, qd, sysa, con, ws, n):
+    """h, J, the right-hand side J M^-1 h - Jdot qdot and J M^-1 J^T of the
+    multipliers, into ws[0], ws[5], ws[8], ws[9] (n rows)."""
+    minv = sysa[0]
+    nq = q.shape[0]
+    h, lengths, tensions, sn, cs = ws[0], ws[1], ws[2], ws[3], ws[4]
+    J = ws[5][:n]
+    jdqd, phi, rhs = ws[6][:n], ws[7][:n], ws[8][:n]
+    A = ws[9][:n, :n]
+    for b in range(sn.shape[0]):
+        sn[b] = math.sin(q[3 * b + 2])
+        cs[b] = math.cos(q[3 * b + 2])
+    _forces(q, qd, sn, cs, sysa, h, lengths, tensions)
+    _rows(q, qd, sn, cs, con, J, jdqd, phi)
+    _gram(J, minv, A)
+    for i in range(n):
+        s = -jdqd[i]
+        for k in range(nq):
+            s += J[i, k] * minv[k] * h[k]
+        rhs[i] = s
+
+
+@njit(cache=True)
+def _accelerations(sysa, J, h, lam, qdd):
+    """qdd = M^-1 (J^T lambda - h)."""
+    minv = sysa[0]
+    n = J.shape[0]
+    for k in range(qdd.shape[0]):
+        s = -h[k]
+        for i in range(n):
+            s += J[i, k] * lam[i]
+        qdd[k] = minv[k] * s
+
+
+@njit(cache=True)
+def _accel_sliding(q, qd, sysa, con, qdd, lam, ws):
+    """``accel_ws`` with sliding feet (``_mixed_factor``)."""
+    minv = sysa[0]
+    nq = q.shape[0]
+    n = n_rows(con)
+    _assemble(q, qd, sysa, con, ws, n)
+    J, rhs, A = ws[5][:n], ws[8][:n], ws[9][:n, :n]
+    mws = mixed_workspace(nq, n)
+    mode, cf = con[5][:, 0], con[5][:, 1]
+    ok = _mixed_factor(A, mode, cf, mws) and _mixed_back(A, rhs, cf, mws, lam)
+    _accelerations(sysa, J, ws[0], lam, qdd)
+    if ok and sysa[8].shape[0] > nq:   # hook: VCRW3's feedback torque (control.py)
+        ok = _mixed_feedback(q, qd, sysa[8], minv, J, A, cf, mws, qdd, lam)
+        _closed_loop_painleve(J, minv, sysa[8], A, cf, mws)
+    for i in range(n):
+        ws[10][i] = mws[4][i]
     return ok
 
 
@@ -583,7 +631,7 @@ def project(q, qd, con, minv):
     """
     nq = q.shape[0]
     n = n_rows(con)
-    cm = con[5]
+    cm = con[5][:, 0]
     sliding = sliding_count(con) > 0
     J = np.empty((n, nq))
     jdqd = np.empty(n)
@@ -853,7 +901,7 @@ def painleve_values(sys: System, q, qd, contacts, mu: float = 0.0):
     if not accel_ws(np.asarray(q, float), np.asarray(qd, float), sys.sysa, con, qdd, lam,
                     ws):
         raise FloatingPointError("singular constraint matrix J M^-1 J^T")
-    pv = ws[10][4][:len(con[0])].copy() if sliding_count(con) else np.ones(len(con[0]))
+    pv = ws[10][:len(con[0])].copy() if sliding_count(con) else np.ones(len(con[0]))
     return qdd, lam, pv
 
 

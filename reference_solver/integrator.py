@@ -101,15 +101,14 @@ def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws):
 
 
 @njit(cache=True)
-def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g, ws):
+def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g, pv):
     """Fill g (see G_*). gpar (see P_*) = (mu, slip check min normal force [N], spring
     min length [m], released-foot dip limit [m], arming height [m], 1 for Coulomb
     friction (else no slip), sliding speed offset [m/s], painleve margin). lam and the
-    painleve values in ws come from the last ``_rhs`` at this state."""
+    painleve values pv come from the last ``_rhs`` at this state."""
     mu, fmin, lmin = gpar[P_MU], gpar[P_FMIN], gpar[P_LMIN]
     coulomb = gpar[P_COULOMB] > 0.0
-    cm, cb, cr = con[5], con[0], con[1]
-    pv = ws[10][4]
+    cs, cb, cr = con[5], con[0], con[1]
     for k in range(8):
         g[G_FOOT + k] = 1.0
     for k in range(8):
@@ -132,12 +131,12 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
         if not coulomb:
             # <= 0 exactly when the ratio exceeds mu while lz is at least the threshold
             g[G_SLIP + i] = max(mu * lz - abs(lx), fmin - lz)
-        elif cm[i] == 0:
+        elif cs[i, 0] == 0.0:
             g[G_SLIP + i] = mu * lz - abs(lx)
         else:
             b, r = cb[i, 0], cr[i, 0]
             vx = y[nq + 3 * b] - r * math.cos(y[3 * b + 2]) * y[nq + 3 * b + 2]
-            g[G_SLIP + i] = cm[i] * vx + gpar[P_SLIDE_EPS]
+            g[G_SLIP + i] = cs[i, 0] * vx + gpar[P_SLIDE_EPS]
             g[G_PAINLEVE + i] = pv[i] - gpar[P_PAINLEVE]
     if nc == 2 and wants_release(sysa, nq):   # hook: VCRW3's reading (release.py)
         for i in range(2):
@@ -172,7 +171,7 @@ def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, fo
             _rhs(ytmp, nq, sysa, con, fscr, lam_tmp, ws)
             nf += 1
         _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, g_tmp, ws)
+                gpar, g_tmp, ws[10])
         fc = g_tmp[gi]
         if fc > 0.0:
             if side == -1:
@@ -269,7 +268,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     if not ok:
         return (ST_NONFINITE, -1, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
                 n_acc, n_rej, n_fev, drift, dip)
-    _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g_old, ws)
+    _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g_old, ws[10])
     for i in range(nc):
         lz = lam[2 * i + 1]
         peak_n = max(peak_n, lz)
@@ -362,7 +361,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         n_acc += 1
 
         _guards(y_new, nq, lam_new, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, g_new, ws)
+                gpar, g_new, ws[10])
         fired = False
         for gi in range(ng):
             if armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0:
@@ -404,7 +403,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 _dense(F, y, t, h, a, ytmp)
                 _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp, ws)
                 _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
-                        lead_body, gpar, g_tmp, ws)
+                        lead_body, gpar, g_tmp, ws[10])
                 n_fev += 1
                 if a >= t_ev or lam_tmp[2 * i + 1] <= 0.0:
                     continue

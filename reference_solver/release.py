@@ -25,27 +25,25 @@ from .dynamics import accel
 def released_lift(y, nq, sysa, con, i):
     """M z''_free of contact i: its foot's vertical acceleration [m/s^2] times the
     total mass, in the controlled phase without that contact."""
-    cb, cr, cx, lb, lo, cm, cf = con
+    cb, cr, cx, lb, lo, cs = con
     npt = cb.shape[0]
     cb2 = np.empty((npt - 1, 2), np.int64)
     cr2 = np.empty((npt - 1, 2))
     cx2 = np.empty(npt - 1)
-    cm2 = np.zeros(npt - 1, np.int64)
-    cf2 = np.zeros(npt - 1)
+    cs2 = np.empty((npt - 1, 2))
     j = 0
     for r in range(npt):
         if r != i:
             cb2[j] = cb[r]
             cr2[j] = cr[r]
             cx2[j] = cx[r]
-            cm2[j] = cm[r]
-            cf2[j] = cf[r]
+            cs2[j] = cs[r]
             j += 1
     q = y[:nq]
     qd = y[nq:2 * nq]
     qdd = np.empty(nq)
     lam = np.empty(2 * (npt - 1) + lb.shape[0])
-    accel(q, qd, sysa, (cb2, cr2, cx2, lb, lo, cm2, cf2), qdd, lam)
+    accel(q, qd, sysa, (cb2, cr2, cx2, lb, lo, cs2), qdd, lam)
     b = cb[i, 0]
     r = cr[i, 0]
     th, w = q[3 * b + 2], qd[3 * b + 2]

@@ -104,8 +104,7 @@ def _open_loop(sys: System, tau: np.ndarray) -> tuple:
 
 
 @njit(cache=True)
-def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, con_m, con_f, lb, lo,
-               out):
+def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, con_s, lb, lo, out):
     """A, B (columns 1, 2 of out) at each sample by two open-loop evaluations of the
     constrained dynamics (tau = 0 and tau = e)."""
     nq = q.shape[1]
@@ -116,7 +115,7 @@ def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, con_m, con_f, l
         cb = con_b[i, :nc + 3]
         cr = con_r[i, :nc + 3]
         cx = con_x[i, :nc + 3]
-        con = (cb, cr, cx, lb, lo, con_m[i, :nc + 3], con_f[i, :nc + 3])
+        con = (cb, cr, cx, lb, lo, con_s[i, :nc + 3])
         n = 2 * (nc + 3)
         lam = np.empty(n)
         accel(q[i], qd[i], sysa0, con, qdd0, lam)
@@ -140,23 +139,22 @@ def io_coefficients(sys: System, p: Params, q, qd, ff, slide=None) -> np.ndarray
     cb = np.zeros((N, width, 2), np.int64)
     cr = np.zeros((N, width, 2))
     cx = np.zeros((N, width))
-    cm = np.zeros((N, width), np.int64)
-    cf = np.zeros((N, width))
+    cs = np.zeros((N, width, 2))
     for i in range(N):
         ks = np.flatnonzero(held[i])
         rows = [(sys.foot_body[k], -1) for k in ks] + [tuple(b) for b in sys.pin_body]
         cb[i, :len(rows)] = rows
         cr[i, :len(ks), 0] = sys.foot_r[ks]
         cr[i, len(ks):len(rows)] = sys.pin_r
-        cm[i, :len(ks)] = slide[i, ks]
-        cf[i, :len(ks)] = p.mu * slide[i, ks]
+        cs[i, :len(ks), 0] = slide[i, ks]
+        cs[i, :len(ks), 1] = p.mu * slide[i, ks]
     e = torque_direction()
     nq = sys.nq
     s0 = _open_loop(sys, np.zeros(nq))
     s1 = _open_loop(sys, e)
     out = np.zeros((N, 3))
     _io_series(np.ascontiguousarray(q), np.ascontiguousarray(qd), nc.astype(np.int64),
-               s0, s1, cb, cr, cx, cm, cf, sys.lock_body, sys.lock_off, out)
+               s0, s1, cb, cr, cx, cs, sys.lock_body, sys.lock_off, out)
     v = p.KP * (p.theta5d - q[:, TH5]) - p.KD * qd[:, TH5]
     out[:, 0] = (v + out[:, 2]) / out[:, 1]
     return out
