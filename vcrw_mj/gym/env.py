@@ -167,7 +167,7 @@ class VCRW3Env(gymnasium.Env):
                                                 self.reset_noise_scale, m.nv)
         mujoco.mj_forward(m, d)
         take_warnings([d])
-        self.tracker = Tracker(self.params)
+        self.tracker = Tracker(self.params, model=MODEL)
         self._events_seen = self._steps_seen = 0
         if self.render_mode == "human":
             self.render()
