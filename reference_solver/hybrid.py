@@ -249,7 +249,7 @@ class _Walker:
             self.s_y = np.empty((cap, 2 * self.nq))
             self.s_lam = np.empty((cap, 4))
             self.s_ff = np.zeros((cap, 8, 2))
-            self.s_slide = np.zeros((cap, 8), np.int64)
+            self.s_slide = np.zeros((cap, 8), np.int8)
         else:
             self.s_t = np.empty(0)
             self.s_y = np.empty((0, 2 * self.nq))
@@ -287,7 +287,7 @@ class _Walker:
         if not self.record:
             return
         ff = np.zeros((8, 2))
-        slide = np.zeros(8, np.int64)
+        slide = np.zeros(8, np.int8)
         if self.contacts:
             lam = self.forces_now()
             for i, (k, _, s) in enumerate(self.contacts):
