@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Union
 
 from reference_solver.errors import InputError
-from reference_solver.params import Params, make_params
+from reference_solver.params import Params, check_friction, make_params
 from reference_solver.records import GaitResult, Run
 
 from .outputs.rates import LOG_RATE_HZ, check_rate
@@ -65,16 +65,27 @@ def _liftoff(model: str, engine: str, liftoff: str | None) -> dict:
     return {"liftoff": liftoff}
 
 
+def _friction(engine: str, friction: str | None) -> dict:
+    if friction is None:
+        return {}
+    if engine != "reference":
+        raise InputError("--friction applies only to --engine reference (MuJoCo's contact "
+                         "is always Coulomb friction with mu)")
+    return {"friction": check_friction(friction)}
+
+
 def gait(model: str, engine: str = "reference", method: str | None = None,
          slope: float | None = None, preset: str | None = None, *,
          contact: "ContactSettings | Mapping | None" = None, liftoff: str | None = None,
-         **values: float) -> GaitResult:
+         friction: str | None = None, **values: float) -> GaitResult:
     """The steady gait of ``model`` and its descriptors.
 
     ``method``: ``"cycle"`` (reference only, its default: Newton on the Poincare map,
     with Floquet multipliers) or ``"simulate"`` (MuJoCo's default: 100 s from the
     default start, then the mean of 20 steps, as the paper does). ``contact``: MuJoCo's
-    contact settings; ``liftoff``: VCRW3's lift-off reading (reference only).
+    contact settings; ``liftoff``: VCRW3's lift-off reading (reference only);
+    ``friction``: the exact model's friction law, ``"no_slip"`` (the default, the
+    paper's reading) or ``"coulomb"`` (with the parameter mu; reference only).
     """
     check_engine(engine)
     p = params(model, preset, slope, **values)
@@ -84,7 +95,8 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     if method == "cycle" and engine != "reference":
         raise InputError("--method cycle needs --engine reference (MuJoCo has no "
                          "Poincare map)")
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff)}
+    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+            **_friction(engine, friction)}
     return engine_module(engine).gait(model, p, method, **opts)
 
 
@@ -100,11 +112,13 @@ def check_duration(duration: float) -> None:
 def simulate(model: str, duration: float = 10.0, engine: str = "reference",
              slope: float | None = None, preset: str | None = None, *,
              contact: "ContactSettings | Mapping | None" = None,
-             liftoff: str | None = None, log: str | None = None, video: str | None = None,
+             liftoff: str | None = None, friction: str | None = None,
+             log: str | None = None, video: str | None = None,
              log_rate: float | None = LOG_RATE_HZ, keep_trajectory: bool = True,
              **values: float) -> Run:
     """Walk ``duration`` seconds from the default start; ``Run.trajectory`` holds the
     samples, ``Run.steps`` the steps, ``Run.failure`` why it ended early (or None).
+    ``friction``: as for ``gait``.
 
     ``log`` (an .mcap path) and ``video`` (an .mp4 path) are written while the walk
     runs: the samples stream into them as the engine produces them. The log holds
@@ -118,7 +132,8 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
     check_duration(duration)
     check_rate(log_rate, "log_rate")
     p = params(model, preset, slope, **values)
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff)}
+    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+            **_friction(engine, friction)}
     mod = engine_module(engine)
     if log is None and video is None:
         return mod.simulate(model, p, float(duration), keep_trajectory=keep_trajectory,
@@ -171,20 +186,21 @@ def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | Non
           grid: "Mapping[str, ValueList] | Sequence[tuple[str, ValueList]]" = (),
           preset: str | None = None, jobs: int | None = None, executor: str = "local",
           scheduler: str | None = None, fixed: Mapping[str, float] | None = None,
-          **values: float) -> "SweepResult":
+          friction: str | None = None, **values: float) -> "SweepResult":
     """Gait descriptors over a grid (the paper's Figs. 3-4), written to ``out`` (CSV,
     with Parquet, edges and a plot beside it) as the points finish; a second call with
     the same arguments resumes. ``b`` and ``slope`` default to the paper's grid;
     ``grid`` sweeps any other parameter; ``fixed`` (or keywords) holds values at every
     point.
     ``executor``: ``"local"`` (``jobs`` processes) or ``"dask"`` (``scheduler``, else a
-    local cluster)."""
+    local cluster); ``friction``: as for ``gait`` (reference only)."""
     from .studies import sweep as study
     check_engine(engine)
+    _friction(engine, friction)
     if executor not in ("local", "dask"):
         raise InputError(f"unknown executor {executor!r}; known: local, dask")
     plan = study.build_plan(model, engine, preset=preset, fixed={**(fixed or {}), **values},
-                            b=b, slope=slope, grid=grid)
+                            b=b, slope=slope, grid=grid, friction=friction)
     return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
 
 

@@ -38,7 +38,8 @@ def _model_call(args) -> dict:
     slope = values.pop("slope", args.slope)
     api.params(args.model, args.preset, slope, **values)   # bad values before any work
     return dict(engine=args.engine, slope=slope, preset=args.preset,
-                contact=contact or None, liftoff=args.liftoff, **values)
+                contact=contact or None, liftoff=args.liftoff, friction=args.friction,
+                **values)
 
 
 def cmd_gait(args) -> int:
@@ -123,7 +124,8 @@ def cmd_sweep(args) -> int:
             "and simulate")
     res = api.sweep(args.model, args.out, args.engine, b=args.b, slope=args.slope,
                     grid=_grid_pairs(args.grid or []), preset=args.preset, jobs=args.jobs,
-                    executor=args.executor, scheduler=args.scheduler, fixed=values)
+                    executor=args.executor, scheduler=args.scheduler, fixed=values,
+                    friction=args.friction)
     paths = res.paths
     if res.broken_curves:
         print(f"vcrw sweep: warning: the continuation raised on {res.broken_curves} "
