@@ -138,7 +138,7 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
     walk goes; ``keep_trajectory=False`` keeps no samples (Run.trajectory None), so a
     run streamed to a sink takes the same memory whatever its duration.
     """
-    opts = options(opts, friction)
+    opts = options(opts, friction) or Options()
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
         return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING,
