@@ -34,12 +34,13 @@ import numpy as np
 from .jit import njit
 
 from . import control
-from .cycle import MapValue, map_jacobian
-from .dynamics import System, accel, spring_series
+from .cycle import MapValue, map_jacobian, off_section_slide
+from .dynamics import FREE, HELD, System, accel, spring_series
 from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
-from .records import Failure, GaitResult, Run, Step, Trajectory
+from .records import Failure, GaitResult, Run, Step
+from .stream import Feed, Recorder, Tee, check_memory
 
 MODEL = "vcrw3"
 #: Body index of the upper body; coordinates of theta1 and theta5.
@@ -104,7 +105,7 @@ def _open_loop(sys: System, tau: np.ndarray) -> tuple:
 
 
 @njit(cache=True)
-def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
+def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, con_s, lb, lo, out):
     """A, B (columns 1, 2 of out) at each sample by two open-loop evaluations of the
     constrained dynamics (tau = 0 and tau = e)."""
     nq = q.shape[1]
@@ -115,7 +116,7 @@ def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
         cb = con_b[i, :nc + 3]
         cr = con_r[i, :nc + 3]
         cx = con_x[i, :nc + 3]
-        con = (cb, cr, cx, lb, lo)
+        con = (cb, cr, cx, lb, lo, con_s[i, :nc + 3])
         n = 2 * (nc + 3)
         lam = np.empty(n)
         accel(q[i], qd[i], sysa0, con, qdd0, lam)
@@ -124,12 +125,14 @@ def _io_series(q, qd, n_held, sysa0, sysa1, con_b, con_r, con_x, lb, lo, out):
         out[i, 2] = -qdd0[TH5]
 
 
-def io_coefficients(sys: System, p: Params, q, qd, ff) -> np.ndarray:
+def io_coefficients(sys: System, p: Params, q, qd, ff, slide=None) -> np.ndarray:
     """(N, 3): u, A, B of theta5'' = A u - B at samples (q, qd, floor forces ff), the
-    contact set read from the forces (a foot with a nonzero force is held), A and B
-    from two open-loop evaluations of the constrained dynamics (tau = 0, tau = e)."""
+    contact set read from the forces (a foot with a nonzero force is down; ``slide``
+    (N, 8), each foot's sliding mode, else every foot down is held), A and B from two
+    open-loop evaluations of the constrained dynamics (tau = 0, tau = e)."""
     q, qd = np.atleast_2d(q), np.atleast_2d(qd)
     ff = np.asarray(ff).reshape(len(q), 8, 2)
+    slide = np.zeros((len(q), 8), np.int64) if slide is None else np.asarray(slide)
     N = len(q)
     held = np.abs(ff).sum(axis=2) > 0
     nc = held.sum(axis=1)
@@ -137,39 +140,100 @@ def io_coefficients(sys: System, p: Params, q, qd, ff) -> np.ndarray:
     cb = np.zeros((N, width, 2), np.int64)
     cr = np.zeros((N, width, 2))
     cx = np.zeros((N, width))
+    cs = np.zeros((N, width, 2))
     for i in range(N):
         ks = np.flatnonzero(held[i])
         rows = [(sys.foot_body[k], -1) for k in ks] + [tuple(b) for b in sys.pin_body]
         cb[i, :len(rows)] = rows
         cr[i, :len(ks), 0] = sys.foot_r[ks]
         cr[i, len(ks):len(rows)] = sys.pin_r
+        cs[i, :len(ks), 0] = slide[i, ks]
+        cs[i, :len(ks), 1] = p.mu * slide[i, ks]
     e = torque_direction()
     nq = sys.nq
     s0 = _open_loop(sys, np.zeros(nq))
     s1 = _open_loop(sys, e)
     out = np.zeros((N, 3))
     _io_series(np.ascontiguousarray(q), np.ascontiguousarray(qd), nc.astype(np.int64),
-               s0, s1, cb, cr, cx, sys.lock_body, sys.lock_off, out)
+               s0, s1, cb, cr, cx, cs, sys.lock_body, sys.lock_off, out)
     v = p.KP * (p.theta5d - q[:, TH5]) - p.KD * qd[:, TH5]
     out[:, 0] = (v + out[:, 2]) / out[:, 1]
     return out
 
 
-def input_power(sys: System, p: Params, q, qd, ff) -> tuple[np.ndarray, np.ndarray]:
-    """(u, |u (theta1' - theta5')|) at samples."""
-    u = io_coefficients(sys, p, q, qd, ff)[:, 0]
+def input_power(sys: System, p: Params, q, qd, ff, slide=None) -> tuple[np.ndarray, np.ndarray]:
+    """(u, |u (theta1' - theta5')|) at samples (``slide``: see io_coefficients)."""
+    u = io_coefficients(sys, p, q, qd, ff, slide)[:, 0]
     return u, np.abs(u * (qd[:, TH1] - qd[:, TH5]))
 
 
+class EnergyIntegral:
+    """The integral of the input power over samples that come in chunks, and each
+    step's share of it (Step.energy_input). ``rule``: "trapezoid" between samples (this
+    engine; samples at equal times, both sides of an impact, bound zero-width
+    intervals) or "rectangle", each sample's power held over the timestep ``dt`` after
+    it (MuJoCo's, whose integration holds the torque so). Only the samples since the
+    end of the last step filled are kept (the next step starts there), so a stream of
+    any length takes bounded memory."""
+
+    def __init__(self, rule: str = "trapezoid", dt: float | None = None):
+        self.rule, self.dt = rule, dt
+        self.t = np.zeros(0)           # sample times since the last filled step's end
+        self.at = np.zeros(0)          # integral from the start to each of them [J]
+        self.after = 0.0               # ... and past the last one (rectangle rule)
+        self._last: tuple[float, float] | None = None   # last sample: t, power
+        self._sum = 0.0                # running sum (rectangle: of the powers)
+        self.filled = 0                # steps filled so far
+
+    def add(self, t: np.ndarray, power: np.ndarray) -> None:
+        if not len(t):
+            return
+        if self.rule == "rectangle":   # sum of the powers before each sample, times dt
+            s = np.cumsum(np.concatenate(([self._sum], power)))
+            at, self.after = s[:-1] * self.dt, s[-1] * self.dt
+            self._sum = float(s[-1])
+        elif self._last is None:
+            at = np.cumsum(np.concatenate(([0.0], 0.5 * (power[1:] + power[:-1])
+                                           * np.diff(t))))
+        else:
+            t0, p0 = self._last
+            seg = (0.5 * (power + np.concatenate(([p0], power[:-1])))
+                   * np.diff(np.concatenate(([t0], t))))
+            at = np.cumsum(np.concatenate(([self._sum], seg)))[1:]
+        if self.rule != "rectangle":
+            self._sum = float(at[-1])
+        self._last = (float(t[-1]), float(power[-1]))
+        self.t = np.concatenate([self.t, t])
+        self.at = np.concatenate([self.at, at])
+
+    def _integral(self, i: int) -> float:
+        return float(self.at[i]) if i < len(self.at) else self.after
+
+    def fill(self, steps: list[Step], final: bool = False) -> int:
+        """Fill the energy of the steps whose samples are all in (every step when
+        ``final``); returns how many steps are filled."""
+        while self.filled < len(steps):
+            s = steps[self.filled]
+            t1 = s.t0 + s.T
+            if not final and not (len(self.t) and self.t[-1] > t1):
+                break
+            a = int(np.searchsorted(self.t, s.t0, side="left"))
+            if self.rule == "rectangle":
+                b = int(np.searchsorted(self.t, t1, side="left"))
+            else:
+                b = int(np.searchsorted(self.t, t1, side="right")) - 1
+            s.energy_input = self._integral(b) - self._integral(a)
+            self.filled += 1
+            keep = int(np.searchsorted(self.t, t1, side="left"))
+            self.t, self.at = self.t[keep:], self.at[keep:]
+        return self.filled
+
+
 def fill_energy(steps: list[Step], t: np.ndarray, power: np.ndarray) -> None:
-    """Step.energy_input = trapezoid integral of the power over each step [J]. Samples
-    at equal times (both sides of an impact) bound zero-width intervals."""
-    seg = 0.5 * (power[1:] + power[:-1]) * np.diff(t)
-    cum = np.concatenate(([0.0], np.cumsum(seg)))
-    for s in steps:
-        a = int(np.searchsorted(t, s.t0, side="left"))
-        b = int(np.searchsorted(t, s.t0 + s.T, side="right")) - 1
-        s.energy_input = float(cum[b] - cum[a])
+    """Step.energy_input of every step from all its samples at once (EnergyIntegral)."""
+    e = EnergyIntegral()
+    e.add(t, power)
+    e.fill(steps, final=True)
 
 
 def specific_resistance(steps: list[Step], p: Params) -> float:
@@ -180,28 +244,47 @@ def specific_resistance(steps: list[Step], p: Params) -> float:
 
 # -- walking from the default start ---------------------------------------------------
 def run_walk(p: Params, duration: float, sample_dt: float = ENERGY_SAMPLE_DT,
-             opts: Options | None = None, reading: str = "normal_force"):
-    """(WalkResult with samples, System, u at the samples): walk from the default start,
-    every step's energy_input filled."""
+             opts: Options | None = None, reading: str = "normal_force", *,
+             sink=None, record: bool = True):
+    """(WalkResult, System, u at the samples): walk from the default start, every
+    step's energy_input filled. ``sink`` (reference_solver.stream) is handed the
+    samples with u and the spring series, the events and the steps as the walk goes;
+    ``record=False`` keeps no samples (WalkResult.samples and u None)."""
     sys = build_system(p, reading)
     opts = (opts or Options()).with_values(sample_dt=sample_dt)
     q, qd = default_start(MODEL, p)
+    energy = EnergyIntegral()
+    feed = Feed(sink) if sink is not None else None
+    us: list[np.ndarray] = []
+
+    def on_samples(t, q, qd, ff, events, steps, slide):
+        u, power = input_power(sys, p, q, qd, ff, slide)
+        energy.add(t, power)
+        ready = energy.fill(steps)
+        if record:
+            us.append(u)
+        if feed is not None:
+            feed.chunk(t, q, qd, ff, *spring_series(sys, q, qd), u=u, events=events,
+                       steps=steps, steps_ready=ready)
     r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=duration, opts=opts,
-             record=True)
-    s = r.samples
-    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
-    fill_energy(r.steps, s["t"], power)
+             record=record, on_samples=on_samples)
+    energy.fill(r.steps, final=True)
+    if feed is not None:
+        feed.finish(r.events, r.steps, r.failure)
+    u = (np.concatenate(us) if us else np.zeros(0)) if record else None
     return r, sys, u
 
 
-def simulate(p: Params, duration: float, reading: str = DEFAULT_READING) -> Run:
-    """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u)."""
+def simulate(p: Params, duration: float, reading: str = DEFAULT_READING,
+             opts: Options | None = None, *, sink=None, keep_trajectory: bool = True) -> Run:
+    """``simulate`` of the engine interface for VCRW3 (Run.trajectory with u); ``opts``,
+    ``sink`` and ``keep_trajectory`` as in reference_solver.engine.simulate."""
+    check_memory(MODEL, duration, 1.0 / ENERGY_SAMPLE_DT if keep_trajectory else None)
     wall = time.perf_counter()
-    r, sys, u = run_walk(p, duration, reading=reading)
-    s = r.samples
-    ln, f = spring_series(sys, s["q"], s["qd"])
-    traj = Trajectory(MODEL, "reference", s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
-                      u, list(r.events))
+    rec = Recorder() if keep_trajectory else None
+    r, _, _ = run_walk(p, duration, opts=opts, reading=reading, sink=Tee(rec, sink),
+                       record=False)
+    traj = rec.trajectory(MODEL, "reference", r.events) if rec is not None else None
     return Run(MODEL, "reference", p.as_dict(MODEL), traj, r.steps, r.failure,
                float(r.t), time.perf_counter() - wall)
 
@@ -257,6 +340,8 @@ def poincare(sys: System, p: Params, z, opts: Options | None = None) -> MapValue
         return MapValue(None, r.steps, Failure(
             "flight", td.t, len(r.steps), (), "the fourth step did not end with 1B landing "
             "while 4A stood (off the Poincare section)"))
+    if any(m != HELD for m in td.modes):
+        return MapValue(None, r.steps, off_section_slide(td, len(r.steps)))
     return MapValue(reduce(sys, td.q, td.qd, 4), r.steps, None)
 
 
@@ -351,16 +436,18 @@ def find_cycle(p: Params, z0=None, multipliers: bool = True,
 
 
 def cycle_steps(p: Params, z, sample_dt: float = ENERGY_SAMPLE_DT,
-                reading: str = "normal_force") -> tuple[list[Step], dict]:
-    """The cycle's four steps with energy_input, walked once more with samples."""
+                reading: str = "normal_force",
+                opts: Options | None = None) -> tuple[list[Step], dict]:
+    """The cycle's four steps with energy_input, walked once more with samples
+    (``opts``: those of the map, e.g. its friction law)."""
     sys = build_system(p, reading)
     q, qd = section_state(p, z)
-    opts = Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL, sample_dt=sample_dt)
+    opts = (opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)).with_values(sample_dt=sample_dt)
     r = walk(sys, p, q, qd, contacts=[(REAR, 0.0), (FORE, float(z[5]))], lead=FORE,
              t_end=(MAP_STEPS + 1) * STEP_TIMEOUT, stop_after=MAP_STEPS, opts=opts,
              open_step=True, record=True)
     s = r.samples
-    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+    u, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"], s["foot_slide"])
     fill_energy(r.steps, s["t"], power)
     return r.steps, dict(s, u=u)
 
@@ -408,7 +495,7 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None,
         if not c.converged:
             res.failure = c.failure or Failure("numerical", 0.0, 0, (), "; ".join(c.notes))
         else:
-            res.steps, _ = cycle_steps(p, c.z, reading=reading)
+            res.steps, _ = cycle_steps(p, c.z, reading=reading, opts=opts)
             if c.multipliers is not None:
                 res.multipliers = [complex(m) for m in c.multipliers]
             res.notes.append(
@@ -427,14 +514,16 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None,
             res.failure = r.failure
         else:
             td = r.touchdowns[-1]
-            contacts = ([(td.rear, td.x_rear)] if td.rear >= 0 else []) + [(td.fore, td.x_fore)]
+            contacts = [(k, x, m) for k, x, m in ((td.rear, td.x_rear, td.modes[0]),
+                                                  (td.fore, td.x_fore, td.modes[1]))
+                        if k >= 0 and m != FREE]
             # the recorded part restarts the clock (samples are taken at k sample_dt)
             r2 = walk(sys, p, td.q, td.qd, contacts=contacts, lead=td.fore,
                       t_end=(MEAN_STEPS + 1) * STEP_TIMEOUT, stop_after=MEAN_STEPS,
                       opts=o.with_values(sample_dt=ENERGY_SAMPLE_DT), record=True,
                       open_step=True)
             s = r2.samples
-            _, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"])
+            _, power = input_power(sys, p, s["q"], s["qd"], s["foot_force"], s["foot_slide"])
             fill_energy(r2.steps, s["t"], power)
             for st in r2.steps:
                 st.t0 += td.t
