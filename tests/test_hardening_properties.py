@@ -2,7 +2,15 @@
 
 1. Any valid parameter set gives, in both engines, either a gait with finite
    descriptors or a failure classified by one of records.FAILURE_REASONS: never an
-   exception, a NaN, or a hang (each draw runs under an alarm, ALARM_S).
+   exception, a NaN, or a hang (each draw runs under an alarm, ALARM_S, armed only
+   after the compiled code is loaded: ``warm``).
+   Near Table I the answer is stricter: within 15 % of Table I on slopes 0.09-0.14
+   with mu >= 2 every draw walks on a stable cycle (both engines); within a factor of
+   about 2 a draw may fail only where the physics says so: ``stopped``/``rolled_back``
+   below the band's lower edge (a steeper slope does not stop), ``slip`` where the
+   no-slip walk needs more friction than mu (or where the no-slip lift-off has no
+   consistent continuation, the documented dip limit), ``flight`` where a plain walk
+   leaves the floor.
 2. The exact reference conserves energy as the model says: over every step,
    Delta(kinetic + gravity + spring) = - (damper dissipation) - (impact losses),
    with the damper power sum c (dl/dt)^2 integrated from the recorded samples and
@@ -21,10 +29,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scipy.integrate import simpson
 
+import energy_terms
 from reference_solver import engine as ref
-from reference_solver.dynamics import build_system, mechanical_energy, spring_series
+from reference_solver.dynamics import build_system, mechanical_energy
 from reference_solver.hybrid import Options
 from reference_solver.params import (
     MAX_STANDING_SLOPE,
@@ -88,8 +96,23 @@ def near_table1(draw) -> dict[str, float]:
                 mu=f(1.0, 5.0), omega0=f(0.8, 2.5), slope=f(0.06, 0.2))
 
 
-def params_strategy():
-    return st.one_of(near_table1(), wide_params())
+@st.composite
+def core_table1(draw) -> dict[str, float]:
+    """Within 15 % of Table I inside the walking band, with ample friction."""
+    d = Params()
+    f = lambda: draw(_frac(0.85, 1.15))
+    return dict(m=d.m * f(), a=d.a * f(), b=d.b * f(), k=d.k * f(), c=d.c * f(),
+                L0=d.L0 * f(), mu=draw(_frac(2.0, 5.0)), omega0=draw(_frac(1.2, 1.8)),
+                slope=draw(_frac(0.09, 0.14)))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def warm():
+    """Load (or compile, 20-60 s cold) the engines' code before any alarm is armed."""
+    for model in ("vcrw1", "vcrw3"):
+        ref.gait(model, make_params(model), "cycle")
+    mj.gait_batch("vcrw1", [make_params("vcrw1")], nthread=1, warmup=1.0, nsteps=1)
+    mj.simulate("vcrw3", make_params("vcrw3"), 0.1)
 
 
 def _check_gait(res) -> None:
@@ -109,8 +132,8 @@ def _check_gait(res) -> None:
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
-@settings(max_examples=100, **SETTINGS)
-@given(values=params_strategy())
+@settings(max_examples=60, **SETTINGS)
+@given(values=wide_params())
 def test_reference_gait_or_classified_failure(model, values):
     p = make_params(model, **values)
     with alarm(ALARM_S):
@@ -119,8 +142,87 @@ def test_reference_gait_or_classified_failure(model, values):
 
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=40, **SETTINGS)
+@given(values=core_table1())
+def test_reference_walks_near_table_i(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = ref.gait(model, p, "cycle")
+    assert res.failure is None, (res.failure, values)
+    _check_gait(res)
+    assert res.period == 1 and res.floquet_max < 1, (res.floquet_max, values)
+
+
+#: Slopes tried above a draw that stopped: the band's lower edge lies below one of
+#: them if a steeper slope does not stop [rad].
+STEEPER = (0.04, 0.08, 0.14)
+#: Friction coefficient standing for "no slip" when a slip is checked.
+AMPLE_MU = 1e3
+
+
+def _stop_is_below_the_band(model, p) -> bool:
+    for ds in STEEPER:
+        g = ref.gait(model, p.with_values(slope=min(p.slope + ds, 0.25)), "cycle")
+        if g.failure is None or g.failure.reason not in ("stopped", "rolled_back"):
+            return True
+    return False
+
+
+def _slip_needs_more_friction(model, p, failure) -> bool:
+    """The walk without slipping (mu = AMPLE_MU) needs a ratio above mu: in its steady
+    gait, or in the steps from the default start (the slip may be the start's)."""
+    if "sank" in failure.detail:     # the no-slip lift-off's documented dip limit
+        return True
+    ample = p.with_values(mu=AMPLE_MU)
+    g = ref.gait(model, ample, "cycle")
+    if g.failure is None and max(s.peak_friction_ratio for s in g.steps) > p.mu:
+        return True
+    run = ref.simulate(model, ample, 10.0)
+    return any(s.peak_friction_ratio > p.mu for s in run.steps)
+
+
+def _flight_is_flown(model, p) -> bool:
+    """A plain walk from the default start leaves the floor: a step flagged
+    ``flight``, or a walk that ends in one."""
+    run = ref.simulate(model, p, 10.0)
+    return (any("flight" in s.flags for s in run.steps)
+            or (run.failure is not None and run.failure.reason == "flight"))
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=50, **SETTINGS)
+@given(values=near_table1())
+def test_reference_near_table_i_fails_only_where_the_physics_says_so(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = ref.gait(model, p, "cycle")
+        _check_gait(res)
+        f = res.failure
+        if f is None:
+            return
+        assert f.reason in ("stopped", "rolled_back", "slip", "flight"), (f, values)
+        if f.reason == "slip":
+            assert _slip_needs_more_friction(model, p, f), (f, values)
+        elif f.reason == "flight":
+            assert _flight_is_flown(model, p), (f, values)
+        else:
+            assert _stop_is_below_the_band(model, p), (f, values)
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
+@settings(max_examples=15, **SETTINGS)
+@given(values=core_table1())
+def test_mujoco_walks_near_table_i(model, values):
+    p = make_params(model, **values)
+    with alarm(ALARM_S):
+        res = mj.gait_batch(model, [p], nthread=1, warmup=4.0, nsteps=3)[0]
+    assert res.failure is None, (res.failure, values)
+    _check_gait(res)
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
 @settings(max_examples=25, **SETTINGS)
-@given(values=params_strategy())
+@given(values=st.one_of(near_table1(), wide_params()))
 def test_mujoco_gait_or_classified_failure(model, values):
     """MuJoCo's gait after a short warm-up (4 s, 3 steps: the contract, not the paper's
     100 s average), and the samples of a 3 s walk: finite up to any failure."""
@@ -197,63 +299,15 @@ def test_vcrw3_gait_or_classified_failure(model, theta5d, KP, d5, slope):
 
 
 # -- energy balance of the exact model -------------------------------------------------
-def energy_series(sys, p: Params, q, qd, length) -> np.ndarray:
-    """Kinetic + gravitational + elastic energy along samples [J]; the vectorised
-    form of dynamics.mechanical_energy (checked against it)."""
-    minv, mass, grav = sys.sysa[0], sys.sysa[1], sys.sysa[2]
-    ke = 0.5 * (qd * qd / minv).sum(axis=1)
-    nb = len(mass)
-    pg = -sum(mass[b] * (grav[0] * q[:, 3 * b] + grav[1] * q[:, 3 * b + 1]) for b in range(nb))
-    pe = 0.5 * p.k * ((length - p.L0) ** 2).sum(axis=1)
-    return ke + pg + pe
-
-
-def damper_integral(t: np.ndarray, power: np.ndarray, event_t) -> np.ndarray:
-    """Cumulative integral of the damper power [J] at the samples that bound smooth
-    stretches (events, impacts' before/after pairs, the ends; NaN elsewhere): Simpson's
-    rule on each stretch, so the quadrature error (fourth order) stays far below
-    ENERGY_RTOL even for fast, heavily damped draws."""
-    n = len(t)
-    cut = {0, n - 1}
-    same = np.nonzero(np.diff(t) == 0.0)[0]
-    cut.update(same.tolist())
-    cut.update((same + 1).tolist())
-    for te in event_t:
-        i = int(np.searchsorted(t, te, side="left"))
-        if i < n and t[i] == te:
-            cut.add(i)
-    cut = sorted(cut)
-    out = np.full(n, np.nan)
-    out[0] = 0.0
-    for a, b in zip(cut[:-1], cut[1:]):
-        if t[b] == t[a]:
-            seg = 0.0
-        elif b - a == 1:
-            seg = 0.5 * (power[a] + power[b]) * (t[b] - t[a])
-        else:
-            seg = float(simpson(power[a:b + 1], x=t[a:b + 1]))
-        out[b] = out[a] + seg
-    return out
-
-
 def energy_balance(model: str, p: Params, duration: float):
     """(run, per completed step, whole walk up to its end or failure): each a
     (residual, turnover, impact loss) [J] of the energy balance."""
     run = ref.simulate(model, p, duration, opts=Options(sample_dt=ENERGY_SAMPLE_DT))
     tr = run.trajectory
     sys = build_system(model, p)
-    M = 1.0 / sys.minv
-    length, tension = spring_series(sys, tr.q, tr.qd)
-    E = energy_series(sys, p, tr.q, tr.qd, length)
+    E, diss, loss = energy_terms.terms(sys, p, tr.t, tr.q, tr.qd, [e.t for e in tr.events])
     for i in (0, len(tr.t) // 2, len(tr.t) - 1):      # the same as the reference's own
         assert abs(E[i] - mechanical_energy(sys, tr.q[i], tr.qd[i])) <= 1e-12 * (1 + abs(E[i]))
-    damper = tension - p.k * (length - p.L0)          # c dl/dt per element [N]
-    power = (damper ** 2).sum(axis=1) / p.c if p.c > 0 else np.zeros(len(tr.t))
-    dt = np.diff(tr.t)
-    diss = damper_integral(tr.t, power, [e.t for e in tr.events])
-    jump = np.where(dt == 0.0,                          # before/after pairs of an event
-                    0.5 * (((tr.qd[1:] - tr.qd[:-1]) ** 2) * M).sum(axis=1), 0.0)
-    loss = np.concatenate([[0.0], np.cumsum(jump)])
     out = []
     for s in run.steps:
         # just after the impact that starts the step, and the one that ends it
@@ -280,7 +334,7 @@ def test_energy_balance_at_table_i():
 
 @pytest.mark.parametrize("model", ["vcrw1", "vcrw2"])
 @settings(max_examples=30, **SETTINGS)
-@given(values=params_strategy())
+@given(values=st.one_of(near_table1(), wide_params()))
 def test_energy_balance_over_every_step(model, values):
     p = make_params(model, **values)
     with alarm(ALARM_S):
