@@ -1,4 +1,5 @@
-"""The one error type for bad input, shared by both packages.
+"""The one error type for bad input, shared by both packages, and how to tell a Ctrl-C
+that arrived inside compiled code.
 
 It sits at the bottom of the import graph so that any module, in either package, can
 raise it without importing the command line; the CLI turns it into one line on stderr
@@ -14,3 +15,19 @@ class InputError(ValueError):
 
 class ParameterError(InputError):
     """A physical parameter is unknown, malformed or outside its physical range."""
+
+
+def interrupted(e: BaseException) -> bool:
+    """Whether ``e`` is, or was caused by, a Ctrl-C (KeyboardInterrupt).
+
+    A SIGINT that lands while a Numba-compiled function runs surfaces as a
+    ``SystemError`` ("returned a result with an exception set") whose cause is the
+    KeyboardInterrupt; code that records ordinary failures with ``except Exception``
+    must let these through, or a Ctrl-C is written down as a failed point."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import sys
 
-from reference_solver.errors import InputError
+from reference_solver.errors import InputError, interrupted
 
 from .codes import (EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, EXIT_NO_GAIT,
                     EXIT_OK, EXIT_VALIDATION_FAILED)
@@ -33,6 +33,11 @@ def main(argv: list[str] | None = None) -> int:
               "(a shorter --duration, a smaller grid)", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
+        print("vcrw: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except SystemError as e:   # a Ctrl-C that landed inside compiled code
+        if not interrupted(e):
+            raise
         print("vcrw: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:   # e.g. `vcrw gait ... | head`: the reader has all it wants

@@ -27,7 +27,7 @@ import signal
 import time
 from dataclasses import dataclass
 
-from reference_solver.errors import InputError
+from reference_solver.errors import InputError, interrupted
 from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, FRICTION_LAWS,
                                      SPECS, ParameterError, Params, check_friction,
                                      make_params, parse_list, parse_number)
@@ -213,6 +213,12 @@ def _error_text(e: BaseException) -> str:
     return f"{type(e).__name__}: {e}"
 
 
+def _stop_if_interrupted(e: Exception) -> None:
+    """A Ctrl-C inside compiled code arrives as another error: stop, do not record it."""
+    if interrupted(e):
+        raise KeyboardInterrupt from None
+
+
 def execute(task) -> dict:
     """Run one task; returns its rows (and edges), with engine errors as rows, and
     the CPU time it took (so a sweep can say how well it used its cores)."""
@@ -229,6 +235,7 @@ def execute(task) -> dict:
         except ImportError:
             raise  # no engine at all: the sweep stops, see main
         except Exception as e:  # a broken curve is recorded, not fatal to the sweep
+            _stop_if_interrupted(e)
             edges = [store.edge_row(task.model, engine, task.base, _ContinuationError(
                 task.axis, f"continuation raised {_error_text(e)}; points solved one by "
                            "one, edges not located"), task.friction)]
@@ -241,6 +248,7 @@ def execute(task) -> dict:
                 except ImportError:
                     raise
                 except Exception as e2:
+                    _stop_if_interrupted(e2)
                     results.append(None)
                     errors.append(_error_text(e2))
     else:
@@ -251,6 +259,7 @@ def execute(task) -> dict:
         except ImportError:
             raise
         except Exception as e:
+            _stop_if_interrupted(e)
             results, errors = [None] * len(points), [_error_text(e)] * len(points)
     friction = task.friction if engine == "reference" else "coulomb"
     rows = [store.result_row(task.model, engine, METHODS[engine], p, r, err, friction)
