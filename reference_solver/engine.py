@@ -21,6 +21,7 @@ from .dynamics import build_system, spring_series
 from .geometry import default_start
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
+from .records import FLOQUET_POINCARE_JACOBIAN as FLOQUET_METHOD
 from .records import Failure, GaitResult, Run, Trajectory
 
 ENGINE = "reference"
@@ -52,6 +53,7 @@ def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float) -> Gait
     res.steps = c.steps
     if c.multipliers is not None:
         res.multipliers = [complex(m) for m in c.multipliers]
+        res.floquet_method = FLOQUET_METHOD
     res.notes.append(
         f"fixed point of the {c.period}-step Poincare map, |P(z) - z| = {c.residual:.2g} "
         f"after {c.iterations} Newton iteration(s); z = ("

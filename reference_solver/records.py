@@ -23,6 +23,10 @@ FAILURE_REASONS = {
     "timeout": "no touchdown within the allowed time for one step",
 }
 
+#: ``GaitResult.floquet_method`` of the exact solver: the eigenvalues of the
+#: central-difference Jacobian of its Poincare map at the fixed point (cycle.py).
+FLOQUET_POINCARE_JACOBIAN = "poincare_jacobian"
+
 #: Flags a step may carry: departures from the nominal sequence that the walker survived.
 STEP_FLAGS = ("fore_lift", "immediate_liftoff", "fore_bounce", "flight")
 
@@ -53,6 +57,8 @@ class Step:
     stance: str = ""           # spoke that landed at t0
     flags: list[str] = field(default_factory=list)
     energy_input: float | None = None   # VCRW3: integral |u (th1' - th5')| dt [J]
+    slide_distance: float | None = None  # total tangential slide of feet down [m]
+    impact_energy_loss: float | None = None  # mechanical energy the step's impact took [J]
 
     @property
     def V(self) -> float:
@@ -106,6 +112,7 @@ class GaitResult:
     failure: Failure | None = None
     period: int = 1
     multipliers: list[complex] | None = None
+    floquet_method: str | None = None   # how the multipliers were found
     sr: float | None = None
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)
@@ -143,7 +150,7 @@ class GaitResult:
             "period": self.period, "steps": [s.to_json() for s in self.steps],
             "step_period": self.step_period, "step_length": self.step_length,
             "speed": self.speed, "floquet_max": self.floquet_max,
-            "multipliers": mult, "sr": self.sr, "wall_time_s": self.wall_time_s,
+            "multipliers": mult, "floquet_method": self.floquet_method, "sr": self.sr, "wall_time_s": self.wall_time_s,
             "notes": self.notes,
         }
 

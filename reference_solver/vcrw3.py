@@ -39,6 +39,7 @@ from .dynamics import System, accel, spring_series
 from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
+from .records import FLOQUET_POINCARE_JACOBIAN as FLOQUET_METHOD
 from .records import Failure, GaitResult, Run, Step, Trajectory
 
 MODEL = "vcrw3"
@@ -411,6 +412,7 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None,
             res.steps, _ = cycle_steps(p, c.z, reading=reading)
             if c.multipliers is not None:
                 res.multipliers = [complex(m) for m in c.multipliers]
+                res.floquet_method = FLOQUET_METHOD
             res.notes.append(
                 f"fixed point of the 4-step Poincare map (relabelling theta_i - pi, the "
                 f"smallest symmetry of VCRW3), |P(z) - z| = {c.residual:.2g}; steps i and "

@@ -72,7 +72,7 @@ def test_mujoco_1000_s_no_warnings_steady(model):
         return tracker.feed(block)
 
     run_many(model, [m], [p], [initial_state(model, m, *default_start(model, p))],
-             [consume], t_max=LONG_S, nthread=1)
+             [consume], t_max=LONG_S, contact=DEFAULT, nthread=1)
     assert tracker.failure is None, tracker.failure
     assert warnings == []
     assert all(final_ok)

@@ -14,6 +14,16 @@ first. The lift-off is dated at the start of that zero run. Shorter gaps are cha
 and are ignored. A touchdown is dated where the tip's height crosses zero, interpolated
 between the last sample above the floor and the first with a contact force (the
 floor sits at z = 0 for the tip whatever the foot radius, vcrw_mj.engine.model).
+
+Phase descriptors the exact model has too (records.Step): MuJoCo's impact is not
+instantaneous but lasts a few contact time constants, so the tracker takes each
+touchdown's ``impact_window`` (IMPACT_TIMECONSTS contact time constants) as its soft
+impact. ``impact_energy_loss`` is the mechanical energy (kinetic, gravitational,
+elastic) lost across that window less what the dampers dissipated in it: the energy
+the impact took, as KE- - KE+ in the exact model. ``peak_normal_force`` leaves out
+the window after every rise of a foot's force from zero, touchdowns and micro-bounces
+alike (the exact model's peak has no impulse in it). ``slide_distance`` sums how
+far each loaded foot's tip moved along the floor.
 """
 from __future__ import annotations
 
@@ -24,6 +34,22 @@ import numpy as np
 from reference_solver.geometry import SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step
+
+
+def mechanical_energy(p: Params, model: str, q: np.ndarray, qd: np.ndarray,
+                      spring_length: np.ndarray) -> np.ndarray:
+    """Kinetic + gravitational + elastic energy [J] of sampled states in the paper's
+    coordinates, (N, nq) -> (N,): limbs of mass m and inertia m a^2, VCRW3's upper
+    body (m5, I5) at its centre of mass, the springs' k (l - L0)^2 / 2."""
+    mass = [p.m] * 4 + ([p.m5] if model == "vcrw3" else [])
+    inertia = [p.inertia] * 4 + ([p.I5] if model == "vcrw3" else [])
+    e = 0.5 * p.k * np.sum((spring_length - p.L0) ** 2, axis=-1)
+    gx, gz = p.g * np.sin(p.slope), -p.g * np.cos(p.slope)   # gravity in the slope frame
+    for b, (mb, ib) in enumerate(zip(mass, inertia)):
+        x, z, w = qd[..., 3 * b], qd[..., 3 * b + 1], qd[..., 3 * b + 2]
+        e = e + 0.5 * mb * (x * x + z * z) + 0.5 * ib * w * w
+        e = e - mb * (gx * q[..., 3 * b] + gz * q[..., 3 * b + 1])
+    return e
 
 #: A foot touches the floor while its normal force exceeds this [N].
 CONTACT_FORCE_EPS = 1e-6
@@ -54,9 +80,17 @@ STEP_TIMEOUT_S = 5.0
 MAX_TOUCHDOWNS_PER_STEP = 20
 #: A spring shorter than this has collapsed [m].
 SPRING_COLLAPSE_M = 1e-4
+#: MuJoCo's soft impact is taken to last this many contact time constants after a
+#: touchdown (a critically damped contact has settled to 0.3 % after eight).
+IMPACT_TIMECONSTS = 8.0
 #: The friction ratio |F_t/F_n| is only checked where F_n is at least this share of the
 #: walker's weight: it diverges as every rear foot unloads (docs/model.md).
 RATIO_MIN_WEIGHT_SHARE = 0.02
+
+
+def impact_window(contact) -> float:
+    """The soft impact's length [s] for ContactSettings ``contact``."""
+    return IMPACT_TIMECONSTS * contact.effective_timeconst
 
 
 def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
@@ -87,8 +121,14 @@ class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
     def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
-                 keep_events: bool = True):
+                 keep_events: bool = True, impact_window: float = 0.0):
         self.p = p
+        self.impact_window = impact_window
+        self.last_rose = -np.inf         # latest time a foot's force rose from zero
+        self.impacts: list[dict] = []    # soft impacts whose energy is still open
+        self.last_sample: tuple | None = None   # (t, energy, damper power) of the last
+        self.slide = 0.0
+        self.open_loss: float | None = None   # impact energy of the open step [J]
         self.weight = 4 * p.m * p.g
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
@@ -109,6 +149,8 @@ class Tracker:
         self.flight_since: float | None = None
         self.stop_since: float | None = None
         self.steps: list[Step] = []
+        #: (time, rear spoke index) of every touchdown that advanced the ring
+        self.touchdowns: list[tuple[float, int]] = []
         self.events: list[Event] = []
         self.keep_events = keep_events
         self.failure: Failure | None = None
@@ -126,9 +168,20 @@ class Tracker:
         if self.prev_z is None:
             self.td_x[:] = tip[0, :, 0]
             self.prev_z, self.prev_t = tip[0, :, 1], float(t[0])
+            self.prev_x = tip[0, :, 0].copy()
         self._t, self._z = t, tip[..., 1]
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
+        # tangential motion of each loaded tip since the sample before (slide_distance)
+        was = np.vstack([self.raw[None], raw[:-1]])
+        x_prev = np.vstack([self.prev_x[None], tip[:-1, :, 0]])
+        self._moved = np.abs(tip[:, :, 0] - x_prev) * (raw & was)
+        # samples clear of a soft impact: impact_window after any foot's force rose
+        # from zero (touchdowns, and the micro-bounces the debounce leaves out)
+        rose = np.where((raw & ~was).any(axis=1), t, -np.inf)
+        last_rose = np.maximum.accumulate(np.r_[self.last_rose, rose])[1:]
+        self._clear = t - last_rose >= self.impact_window
+        self.last_rose = float(last_rose[-1])
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length,
                               getattr(b, "warnings", ()))
         # contact transitions of every foot, in time order
@@ -178,9 +231,11 @@ class Tracker:
         if bad is not None:
             self._fail(bad[1], float(t[bad[0]]), bad[2])
             return True
+        self._impact_energy(b)
         self.raw = raw[-1].copy()
         self.t_end = float(t[-1])
         self.prev_z, self.prev_t = tip[-1, :, 1].copy(), float(t[-1])
+        self.prev_x = tip[-1, :, 0].copy()
         return False
 
     def _touch_time(self, i: int, k: int) -> float:
@@ -264,7 +319,10 @@ class Tracker:
             return True
         if self.step_t0 is not None:
             f = fn[seg]
-            self.peak_fn = max(self.peak_fn, float(f.max()))
+            clear = self._clear[seg]
+            if clear.any():
+                self.peak_fn = max(self.peak_fn, float(f[clear].max()))
+            self.slide += float(self._moved[seg][:, self.down].sum())
             checked = f >= RATIO_MIN_WEIGHT_SHARE * self.weight
             if checked.any():
                 r = np.abs(force[seg, :, 0][checked]) / f[checked]
@@ -291,7 +349,11 @@ class Tracker:
             elif flew:
                 self.step_flags.append("flight")
             self.rear, self.fore = self.fore, k
+            self.touchdowns.append((t, self.rear))
             self.step_t0, self.step_rear_lift = t, None
+            if self.impact_window > 0:
+                self.impacts.append({"t": t, "until": t + self.impact_window,
+                                     "step": len(self.steps)})
             self.step_touchdowns = 1
             self.last_new_step = t
             if not self.down[self.rear]:
@@ -332,10 +394,51 @@ class Tracker:
         self.steps.append(Step(
             t0=self.step_t0, T=T, S=float(S), dls_fraction=max(0.0, dls) / T,
             peak_normal_force=self.peak_fn, peak_friction_ratio=self.peak_ratio,
-            stance=SPOKES[self.fore], flags=list(dict.fromkeys(self.step_flags))))
+            stance=SPOKES[self.fore], flags=list(dict.fromkeys(self.step_flags)),
+            slide_distance=self.slide, impact_energy_loss=self.open_loss))
         self.step_flags = []
         self.peak_fn = 0.0
         self.peak_ratio = 0.0
+        self.slide = 0.0
+        self.open_loss = None
+
+    def _impact_energy(self, b) -> None:
+        """Advance the soft impacts' energy balance over this block (module docstring).
+        Needs the block's state (q, qd, springs); synthetic blocks without it skip."""
+        if not hasattr(b, "qd"):
+            self.impacts.clear()
+            return
+        t = b.t
+        if self.impacts:
+            e = mechanical_energy(self.p, b.model, b.q, b.qd, b.spring_length)
+            pw = self.p.c * np.sum(b.spring_rate ** 2, axis=1)
+            if self.last_sample is not None:        # the sample before this block
+                t0, e0, p0 = self.last_sample
+                t, e, pw = np.r_[t0, t], np.r_[e0, e], np.r_[p0, pw]
+            for imp in list(self.impacts):
+                if "e0" not in imp:                  # the last sample before the landing
+                    i = int(np.searchsorted(t, imp["t"])) - 1
+                    imp.update(e0=float(e[max(i, 0)]), dissipated=0.0, t_last=float(t[max(i, 0)]),
+                               p_last=float(pw[max(i, 0)]))
+                now = (t > imp["t_last"]) & (t <= t[-1])
+                end = np.flatnonzero(now & (t >= imp["until"]))
+                upto = int(end[0]) + 1 if len(end) else len(t)
+                tt = np.r_[imp["t_last"], t[now][:upto - int(np.argmax(now))]]
+                pp = np.r_[imp["p_last"], pw[now][:upto - int(np.argmax(now))]]
+                imp["dissipated"] += float(np.sum(0.5 * (pp[1:] + pp[:-1]) * np.diff(tt)))
+                imp["t_last"], imp["p_last"] = float(tt[-1]), float(pp[-1])
+                if len(end):
+                    loss = imp["e0"] - float(e[end[0]]) - imp["dissipated"]
+                    if imp["step"] < len(self.steps):     # its step closed already
+                        self.steps[imp["step"]].impact_energy_loss = loss
+                    else:
+                        self.open_loss = loss
+                    self.impacts.remove(imp)
+        last = slice(len(b.t) - 1, len(b.t))
+        self.last_sample = (float(b.t[-1]),
+                            float(mechanical_energy(self.p, b.model, b.q[last], b.qd[last],
+                                                    b.spring_length[last])[0]),
+                            float(self.p.c * np.sum(b.spring_rate[-1] ** 2)))
 
     def _fail(self, reason: str, t: float, detail: str) -> None:
         if self.failure is None:

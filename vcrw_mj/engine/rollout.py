@@ -1,26 +1,30 @@
-"""Chunked rollouts of many walkers at once through mujoco.rollout (MuJoCo's threads).
+"""Chunked runs of many walkers at once, on threads.
 
-A run advances in chunks of CHUNK_S simulated seconds; after each chunk the samples go
-to the run's consumer (event tracking, trajectory recording), and runs whose consumer
-says "done" drop out of the next chunk. One rollout call serves every active run, each
-with its own compiled model (same file, so the same sizes), on ``nthread`` threads.
+A run advances in chunks of CHUNK_S simulated seconds through the event-aware stepper
+(vcrw_mj.engine.stepper: a compiled loop, one MjData per run); after each chunk the
+samples go to the run's consumer (event tracking, trajectory recording), and runs whose
+consumer says "done" drop out of the next chunk. The chunks of the active runs step in
+parallel on ``nthread`` threads (the loop releases the GIL); the consumers run in turn,
+so results do not depend on the thread count.
 """
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from functools import cached_property
 from typing import Callable
 
 import mujoco
 import numpy as np
-from mujoco import rollout as mj_rollout
 
 from reference_solver.params import Params
 
 from . import model as vm
+from .contact import ContactSettings
 from .names import Layout
+from .stepper import Ladder, advance
 
-#: Simulated time per rollout call [s]: long enough that Python's share is small, short
+#: Simulated time per chunk [s]: long enough that Python's share is small, short
 #: enough that finished runs stop soon and memory stays small.
 CHUNK_S = 1.0
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -36,9 +40,7 @@ class Block:
         self.t = state[:, 0]
         self.qpos, self.qvel = state[:, 1:1 + nq], state[:, 1 + nq:1 + nq + nv]
         self.sensordata = sensordata
-        #: MuJoCo warnings raised during this chunk, when they can be told apart (one
-        #: run in the rollout call; in a batch a warning's run is unknown, and the
-        #: tracker relies on MuJoCo's reset after bad accelerations and on NaN checks).
+        #: MuJoCo warnings raised during this chunk.
         self.warnings: tuple[str, ...] = ()
 
     def __len__(self) -> int:
@@ -103,8 +105,9 @@ def default_threads() -> int:
 
 def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
              states: list[np.ndarray], consumers: list[Consumer], t_max: float,
-             nthread: int | None = None) -> list[np.ndarray]:
-    """Advance every run until its consumer is done or t_max; returns final states."""
+             contact: ContactSettings, nthread: int | None = None) -> list[np.ndarray]:
+    """Advance every run until its consumer is done or t_max; returns final states.
+    ``models`` were built with ``contact`` (vcrw_mj.engine.model.build)."""
     nthread = default_threads() if nthread is None else max(1, int(nthread))
     m0 = models[0]
     layout = Layout.of(model, m0)
@@ -112,36 +115,45 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
     if mujoco.mj_stateSize(m0, STATE_SPEC) != 1 + nq + nv:
         raise RuntimeError("unexpected MuJoCo state layout (time, qpos, qvel)")
     d5 = [p.d5 if model == "vcrw3" else 0.0 for p in params]
-    datas = [mujoco.MjData(m0) for _ in range(min(nthread, len(models)))]
-    state = [s.copy() for s in states]
+    ladders = [Ladder(m, contact) for m in models]
+    for lad, m, s in zip(ladders, models, states):
+        mujoco.mj_setState(m, lad.data, s, STATE_SPEC)
+    rows = int(np.ceil(CHUNK_S / contact.timestep)) + 2
+    buffers = [(np.empty((rows, 1 + nq + nv)), np.empty((rows, m0.nsensordata)))
+               for _ in range(min(nthread, len(models)))]
+
+    def chunk(r: int, buf) -> int:
+        lad = ladders[r]
+        return advance(lad, layout, min(t_max, lad.data.time + CHUNK_S), *buf)
+
     active = list(range(len(models)))
-    nstep = max(1, int(round(CHUNK_S / m0.opt.timestep)))
-    with mj_rollout.Rollout(nthread=len(datas)) as roller:
+    with ThreadPoolExecutor(max_workers=len(buffers)) as pool:
         while active:
-            init = np.stack([state[r] for r in active])
-            out_state, out_sens = roller.rollout([models[r] for r in active], datas, init,
-                                                  nstep=nstep)
-            raised = _take_warnings(datas)
             still = []
-            for j, r in enumerate(active):
-                pre = np.vstack([init[j][None], out_state[j, :-1]])  # state each sensor saw
-                block = Block(model, layout, d5[j], nq, nv, pre, out_sens[j])
-                if len(active) == 1:
-                    block.warnings = raised
-                state[r] = out_state[j, -1].copy()
-                done = consumers[r](block)
-                if not done and state[r][0] < t_max - 0.5 * m0.opt.timestep:
-                    still.append(r)
+            for start in range(0, len(active), len(buffers)):
+                group = active[start:start + len(buffers)]
+                counts = list(pool.map(chunk, group, buffers))
+                for r, n, (out, sens) in zip(group, counts, buffers):
+                    block = Block(model, layout, d5[r], nq, nv, out[:n].copy(),
+                                  sens[:n].copy())
+                    block.warnings = _take_warnings(ladders[r].data)
+                    done = consumers[r](block)
+                    if not done and ladders[r].data.time < t_max - 0.5 * contact.timestep:
+                        still.append(r)
             active = still
-    return state
+    final = []
+    for lad, m in zip(ladders, models):
+        s = np.empty(mujoco.mj_stateSize(m, STATE_SPEC))
+        mujoco.mj_getState(m, lad.data, s, STATE_SPEC)
+        final.append(s)
+    return final
 
 
-def _take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
-    """Names of the MuJoCo warnings counted in ``datas`` since the last call (reset)."""
+def _take_warnings(d: mujoco.MjData) -> tuple[str, ...]:
+    """Names of the MuJoCo warnings counted in ``d`` since the last call (reset)."""
     names = []
-    for d in datas:
-        for i in range(int(mujoco.mjtWarning.mjNWARNING)):
-            if d.warning[i].number:
-                names.append(mujoco.mjtWarning(i).name)
-                d.warning[i].number = 0
-    return tuple(dict.fromkeys(names))
+    for i in range(int(mujoco.mjtWarning.mjNWARNING)):
+        if d.warning[i].number:
+            names.append(mujoco.mjtWarning(i).name)
+            d.warning[i].number = 0
+    return tuple(names)

@@ -16,9 +16,10 @@ from reference_solver.geometry import coordinate_count, default_start
 from reference_solver.params import Params, ParameterError, check_model
 from reference_solver.records import GaitResult, Run, Trajectory
 
+from . import floquet
 from . import model as vm
 from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings
-from .events import Tracker
+from .events import Tracker, impact_window
 from .rollout import Block, initial_state, run_many
 
 ENGINE = "mujoco"
@@ -63,7 +64,7 @@ def simulate(model: str, p: Params, duration: float,
     wall = time.perf_counter()
     m = vm.build(model, p, c)
     q0, qd0 = default_start(model, p)
-    tracker = Tracker(p)
+    tracker = Tracker(p, impact_window=impact_window(c))
     blocks: list[Block] = []
 
     def consume(b: Block) -> bool:
@@ -74,7 +75,7 @@ def simulate(model: str, p: Params, duration: float,
         return tracker.feed(b)
 
     run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
-             t_max=duration + m.opt.timestep, nthread=1)
+             t_max=duration + m.opt.timestep, contact=c, nthread=1)
     cat = lambda name: np.concatenate([getattr(b, name) for b in blocks])  # noqa: E731
     t_all = cat("t")
     if tracker.failure is not None:      # samples end at the failure
@@ -101,15 +102,18 @@ def gait(model: str, p: Params, method: str = "simulate",
     if check_model(model) == "vcrw3":
         from . import vcrw3
         return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact)
-    return gait_batch(model, [p], nthread=1, contact=contact)[0]
+    return gait_batch(model, [p], contact=contact, multipliers=True)[0]
 
 
 def gait_batch(model: str, params_list: list[Params], nthread: int | None = None,
                contact: ContactSettings | None = None,
-               warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS) -> list[GaitResult]:
+               warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS,
+               multipliers: bool = False) -> list[GaitResult]:
     """``gait`` for many parameter sets (initial states follow each set's omega0,
-    theta1), on ``nthread`` threads (default: all cores) through mujoco.rollout.
-    VCRW3's controller needs the state at every step, so its runs go one by one."""
+    theta1), on ``nthread`` threads (default: all cores). ``multipliers``: also the
+    Floquet multipliers from MuJoCo's return map (vcrw_mj.engine.floquet; a batch of
+    perturbed walks per gait). VCRW3's controller needs the state at every step, so
+    its runs go one by one, without multipliers."""
     _check(model)
     if model == "vcrw3":
         from . import vcrw3
@@ -123,21 +127,50 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     models = [vm.build(model, p, c) for p in params_list]
     states = [initial_state(model, m, *default_start(model, p))
               for m, p in zip(models, params_list)]
-    trackers = [Tracker(p, keep_events=False) for p in params_list]
+    recorders = [floquet.SectionRecorder(model, p, Tracker(
+        p, keep_events=False, impact_window=impact_window(c))) for p in params_list]
 
-    def consumer(tr: Tracker):
+    def consumer(rec: floquet.SectionRecorder):
         def consume(b: Block) -> bool:
-            if tr.feed(b):
+            if rec(b):
                 return True
-            return sum(s.t0 >= warmup for s in tr.steps) >= nsteps
+            return sum(s.t0 >= warmup for s in rec.tracker.steps) >= nsteps
         return consume
 
     t_max = warmup + (nsteps + 1) * 5.0
-    run_many(model, models, params_list, states, [consumer(tr) for tr in trackers],
-             t_max=t_max, nthread=nthread)
+    run_many(model, models, params_list, states, [consumer(r) for r in recorders],
+             t_max=t_max, contact=c, nthread=nthread)
     wall = (time.perf_counter() - wall) / max(1, len(params_list))
-    return [_result(model, p, tr, c, warmup, nsteps, wall)
-            for p, tr in zip(params_list, trackers)]
+    results = [_result(model, p, r.tracker, c, warmup, nsteps, wall)
+               for p, r in zip(params_list, recorders)]
+    if multipliers:
+        for res, p, rec in zip(results, params_list, recorders):
+            _multipliers(res, model, p, c, rec, warmup, nthread)
+    return results
+
+
+def _multipliers(res: GaitResult, model: str, p: Params, c: ContactSettings,
+                 rec, warmup: float, nthread: int | None) -> None:
+    """Fill res.multipliers from MuJoCo's return map about the averaged steps'
+    section states (a period-1 gait only: the map is one step)."""
+    if res.failure is not None:
+        return
+    if res.period != 1:
+        res.notes.append(f"Floquet multipliers not estimated: the gait repeats after "
+                         f"{res.period} steps, the return map is one step")
+        return
+    wall = time.perf_counter()
+    z = np.mean([z for z, t in zip(rec.z, rec.t) if t >= warmup], axis=0)
+    mult = floquet.multipliers(model, p, c, z, nthread)
+    if mult is None:
+        res.notes.append("Floquet multipliers not estimated: a perturbed walk failed")
+    else:
+        res.multipliers = [complex(m) for m in mult]
+        res.floquet_method = floquet.METHOD
+        res.notes.append(f"Floquet multipliers from MuJoCo's return map: least squares "
+                         f"over {floquet.STEPS} steps of walks started +-"
+                         f"{floquet.PERTURBATION:g} along each section coordinate")
+    res.wall_time_s += time.perf_counter() - wall
 
 
 def _result(model, p, tr: Tracker, c: ContactSettings, warmup, nsteps, wall) -> GaitResult:

@@ -25,7 +25,7 @@ from reference_solver.vcrw3 import preset_note
 
 from . import model as vm
 from .contact import DEFAULT, ContactSettings
-from .events import STEP_TIMEOUT_S, Tracker
+from .events import STEP_TIMEOUT_S, Tracker, impact_window
 from .names import Layout
 from .rollout import Block
 
@@ -125,7 +125,7 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     q0, qd0 = default_start(MODEL, p)
     vm.set_paper_state(MODEL, m, d, q0, qd0)
     ctl = Controller(m, lay, p, impact_hold=contact.timeconst)
-    tracker = Tracker(p)
+    tracker = Tracker(p, impact_window=impact_window(contact))
     dt = m.opt.timestep
     nstep = int(round(duration / dt))
     nq, nv, ns = m.nq, m.nv, m.nsensordata

@@ -1,10 +1,19 @@
 """Cross-validation of the MuJoCo engine against the exact reference (``vcrw validate``).
 
-Both engines walk the same walker with the same parameters; the table lists each
-engine's step period T, step length S and speed V, their relative errors, and
-pass/fail against a stated tolerance: TABLE_I_TOL at Table I (slope 0.1), GRID_TOL on a
-grid of b and slopes. A point where one engine walks and the other does not fails and
-says so; a point where neither walks passes as agreement and says that too.
+Both engines walk the same walker with the same parameters under the same friction
+law: Coulomb friction at the same mu, since MuJoCo's contact is Coulomb (the exact
+model's no-slip reading would hold a foot that MuJoCo lets slide). Each row is one
+point at one mu (MUS: the user default 2 and 10): Table I at slope 0.1, a grid of b
+and slopes, and OFF_GRID points where k, c, a, L0 (and b, slope) differ from Table I.
+
+The verdict of a row compares the step period T, step length S and speed V (relative
+tolerance TABLE_I_TOL at Table I, GRID_TOL elsewhere) and the largest Floquet
+multiplier (absolute FLOQUET_TOL; MuJoCo's from its own return map,
+vcrw_mj.engine.floquet). A point where one engine walks and the other does not fails
+and says so; a point where neither walks passes as agreement and says that too.
+The phase-level descriptors (double-support duration, energy lost per impact, peak
+normal force, slide distance) are printed beside, MuJoCo against exact, for reading
+where an error comes from; they are not part of the verdict.
 
 The reference finds the limit cycle (method "cycle"); MuJoCo walks WARMUP_S from the
 default start and averages the GAIT_STEPS steps after, as the paper did.
@@ -22,41 +31,105 @@ from vcrw_mj.engine.contact import DEFAULT, ContactSettings
 
 MODELS = ("vcrw1", "vcrw2")
 #: Relative tolerance on T, S and V at Table I, slope 0.1 rad.
-TABLE_I_TOL = 0.01
-#: Relative tolerance on T, S and V on every grid point.
-GRID_TOL = 0.02
+TABLE_I_TOL = 0.005
+#: Relative tolerance on T, S and V on every other point.
+GRID_TOL = 0.01
+#: Absolute tolerance on the largest Floquet multiplier's modulus.
+FLOQUET_TOL = 0.05
 #: The grid: b [m] x slope [rad] (Table I otherwise).
 GRID_B = (0.16, 0.20, 0.25, 0.30)
 GRID_SLOPES = (0.06, 0.09, 0.10, 0.14, 0.20)
+#: Off the grid: three points per walker where the springs, dampers, limb inertia and
+#: natural length differ from Table I (all walk in both engines at both mu).
+OFF_GRID = (
+    dict(slope=0.11, k=260.0, c=12.0, b=0.27, a=0.13),
+    dict(slope=0.12, k=160.0, c=8.0, L0=0.12, b=0.22),
+    dict(slope=0.08, k=230.0, c=9.0, a=0.17, L0=0.09, b=0.24),
+)
+#: The friction law of both engines, and the coefficients compared.
+FRICTION = "coulomb"
+MUS = (2.0, 10.0)
 #: MuJoCo's walk before averaging [s]; the paper's 100 s (transients decay as the
 #: largest Floquet multiplier, about 0.6 per step, so far less would do).
 WARMUP_S = mj.GAIT_WARMUP_S
-#: Friction coefficient both engines use here. The reference's gait assumes the feet
-#: never slip (it only checks the ratio), so MuJoCo is compared at a friction high
-#: enough not to slide; docs/contact_settings.md measures what mu = 2 costs.
-VALIDATION_MU = 10.0
+#: The verdict's quantities: (name, GaitResult attribute).
+QUANTITIES = (("T", "step_period"), ("S", "step_length"), ("V", "speed"))
+#: The phase-level descriptors: (name, unit, scale for printing, value of a step).
+PHASES = (
+    ("DLS", "ms", 1e3, lambda s: s.dls_fraction * s.T),
+    ("impact loss", "mJ", 1e3, lambda s: s.impact_energy_loss),
+    ("peak Fn", "N", 1.0, lambda s: s.peak_normal_force),
+    ("slide", "um", 1e6, lambda s: s.slide_distance),
+)
+
+
+@dataclass(frozen=True)
+class Point:
+    """One row's walker and parameters (mu included), and its tolerance on T, S, V."""
+
+    model: str
+    where: str          # "Table I", "grid" or "off-grid"
+    p: Params
+    tol: float
+
+
+def points(quick: bool = False) -> list[Point]:
+    """The rows of the validation table (``quick``: Table I and two b at slope 0.1,
+    at mu = 2 only)."""
+    out = []
+    bs, slopes = ((0.16, 0.30), (0.10,)) if quick else (GRID_B, GRID_SLOPES)
+    for model in MODELS:
+        for mu in MUS[:1] if quick else MUS:
+            base = make_params(model).with_values(mu=mu)
+            out.append(Point(model, "Table I", base.with_values(slope=0.1), TABLE_I_TOL))
+            out += [Point(model, "grid", base.with_values(b=b, slope=s), GRID_TOL)
+                    for b in bs for s in slopes if not (b == base.b and s == 0.1)]
+            if not quick:
+                out += [Point(model, "off-grid", base.with_values(**v), GRID_TOL)
+                        for v in OFF_GRID]
+    return out
+
+
+def _mean(steps, value) -> float | None:
+    vals = [value(s) for s in steps]
+    return None if not vals or any(v is None for v in vals) else sum(vals) / len(vals)
 
 
 @dataclass
 class Row:
-    model: str
-    p: Params
-    tol: float
+    point: Point
     ref: GaitResult
     mj: GaitResult
 
+    @property
+    def walking(self) -> bool:
+        return self.ref.failure is None and self.mj.failure is None
+
     def errors(self) -> dict[str, float] | None:
-        if self.ref.failure is not None or self.mj.failure is not None:
+        """Relative errors of T, S, V; absolute difference of |Floquet| max."""
+        if not self.walking:
             return None
-        return {k: getattr(self.mj, a) / getattr(self.ref, a) - 1.0
-                for k, a in (("T", "step_period"), ("S", "step_length"), ("V", "speed"))}
+        e = {k: getattr(self.mj, a) / getattr(self.ref, a) - 1.0 for k, a in QUANTITIES}
+        if self.mj.floquet_max is not None and self.ref.floquet_max is not None:
+            e["Floquet"] = self.mj.floquet_max - self.ref.floquet_max
+        return e
+
+    def phases(self) -> dict[str, tuple[float | None, float | None]]:
+        """(MuJoCo, exact) of each phase-level descriptor, mean over the steps."""
+        return {name: (_mean(self.mj.steps, value), _mean(self.ref.steps, value))
+                for name, _, _, value in PHASES}
 
     @property
     def verdict(self) -> tuple[bool, str]:
         rw, mw = self.ref.failure is None, self.mj.failure is None
         if rw and mw:
-            worst = max(abs(e) for e in self.errors().values())
-            return worst <= self.tol, ("pass" if worst <= self.tol else "FAIL")
+            e = self.errors()
+            bad = [k for k, _ in QUANTITIES if abs(e[k]) > self.point.tol]
+            if "Floquet" not in e:
+                bad.append("Floquet (not estimated)")
+            elif abs(e["Floquet"]) > FLOQUET_TOL:
+                bad.append("Floquet")
+            return not bad, ("pass" if not bad else "FAIL: " + ", ".join(bad))
         if not rw and not mw:
             return True, (f"pass: no gait in either (reference {self.ref.failure.reason}, "
                           f"mujoco {self.mj.failure.reason})")
@@ -64,33 +137,23 @@ class Row:
         return False, f"FAIL: only {who} walks (other: {other.failure.reason})"
 
 
-def points(quick: bool = False) -> list[tuple[str, Params, float]]:
-    """(model, params, tolerance) of the validation table."""
-    out = []
-    bs, slopes = ((0.16, 0.30), (0.10,)) if quick else (GRID_B, GRID_SLOPES)
-    for model in MODELS:
-        base = make_params(model).with_values(mu=VALIDATION_MU)
-        out.append((model, base.with_values(slope=0.1), TABLE_I_TOL))
-        for b in bs:
-            for s in slopes:
-                if b == base.b and s == 0.1:
-                    continue
-                out.append((model, base.with_values(b=b, slope=s), GRID_TOL))
-    return out
-
-
-def compare(pts, contact: ContactSettings | None = None, warmup: float = WARMUP_S,
-            nthread: int | None = None) -> list[Row]:
+def compare(pts: list[Point], contact: ContactSettings | None = None,
+            warmup: float = WARMUP_S, nthread: int | None = None,
+            friction: str = FRICTION, progress=None) -> list[Row]:
+    """Both engines on every point; MuJoCo's gaits in batches on ``nthread`` threads.
+    ``progress(n)`` is called as rows finish."""
     from reference_solver import engine as ref
     rows = []
     for model in MODELS:
-        mine = [(p, tol) for m, p, tol in pts if m == model]
+        mine = [pt for pt in pts if pt.model == model]
         if not mine:
             continue
-        mjr = mj.gait_batch(model, [p for p, _ in mine], nthread=nthread, contact=contact,
-                            warmup=warmup)
-        for (p, tol), g in zip(mine, mjr):
-            rows.append(Row(model, p, tol, ref.gait(model, p, "cycle"), g))
+        mjr = mj.gait_batch(model, [pt.p for pt in mine], nthread=nthread, contact=contact,
+                            warmup=warmup, multipliers=True)
+        for pt, g in zip(mine, mjr):
+            rows.append(Row(pt, ref.gait(model, pt.p, "cycle", friction=friction), g))
+            if progress is not None:
+                progress(1)
     return rows
 
 
@@ -98,21 +161,48 @@ def _num(x, fmt="{:.5f}"):
     return "-" if x is None else fmt.format(x)
 
 
-def format_table(rows: list[Row], contact: ContactSettings) -> str:
-    lines = [f"MuJoCo (contact settings {contact.version}, dt = {contact.timestep:g} s) "
-             f"against the reference (limit cycle); mu = {VALIDATION_MU:g}",
-             f"{'model':6} {'b':>5} {'slope':>6} {'T ref':>8} {'T mj':>8} {'err':>7} "
-             f"{'S ref':>8} {'S mj':>8} {'err':>7} {'V ref':>8} {'V mj':>8} {'err':>7} "
-             f"{'tol':>5}  verdict"]
+def format_table(rows: list[Row], contact: ContactSettings, friction: str = FRICTION) -> str:
+    head = (f"MuJoCo (contact settings {contact.version}) against the exact model's limit "
+            f"cycle; both with {friction} friction at the row's mu. Tolerances: T, S, V "
+            f"{TABLE_I_TOL:.1%} at Table I, {GRID_TOL:.0%} elsewhere; |Floquet| max "
+            f"+-{FLOQUET_TOL:g}")
+    cols = (f"{'model':6} {'where':9} {'b':>5} {'slope':>6} {'friction':>8} {'mu':>4} "
+            + " ".join(f"{k + ' ref':>8} {k + ' mj':>8} {'err':>7}" for k, _ in QUANTITIES)
+            + f" {'|F| ref':>7} {'|F| mj':>7} {'tol':>5}  verdict")
+    lines = [head, cols]
     for r in rows:
         e = r.errors() or {}
         cells = []
-        for k, a in (("T", "step_period"), ("S", "step_length"), ("V", "speed")):
-            cells += [_num(getattr(r.ref, a)), _num(getattr(r.mj, a)),
-                      _num(e.get(k), "{:+.2%}") if k in e else "-"]
-        lines.append(f"{r.model:6} {r.p.b:5.2f} {r.p.slope:6.3f} " +
-                     " ".join(f"{c:>8}" if i % 3 != 2 else f"{c:>7}" for i, c in enumerate(cells)) +
-                     f" {r.tol:5.0%}  {r.verdict[1]}")
+        for k, a in QUANTITIES:
+            cells += [f"{_num(getattr(r.ref, a)):>8}", f"{_num(getattr(r.mj, a)):>8}",
+                      f"{_num(e.get(k), '{:+.2%}'):>7}"]
+        pt = r.point
+        lines.append(f"{pt.model:6} {pt.where:9} {pt.p.b:5.2f} {pt.p.slope:6.3f} "
+                     f"{friction:>8} {pt.p.mu:4g} " + " ".join(cells)
+                     + f" {_num(r.ref.floquet_max, '{:.3f}'):>7}"
+                     f" {_num(r.mj.floquet_max, '{:.3f}'):>7} {pt.tol:5.1%}  {r.verdict[1]}")
+    return "\n".join(lines)
+
+
+def format_phases(rows: list[Row]) -> str:
+    """The phase-level descriptors, MuJoCo against exact (mean over the steps)."""
+    lines = ["Phase-level descriptors, MuJoCo / exact (relative difference): "
+             + ", ".join(f"{n} [{u}]" for n, u, _, _ in PHASES),
+             f"{'model':6} {'where':9} {'b':>5} {'slope':>6} {'mu':>4} "
+             + " ".join(f"{n:>26}" for n, _, _, _ in PHASES)]
+    for r in rows:
+        if not r.walking:
+            continue
+        cells = []
+        for (name, _, scale, _), (m, x) in zip(PHASES, r.phases().values()):
+            if m is None or x is None:
+                cells.append(f"{'-':>26}")
+                continue
+            rel = f"({m / x - 1:+.1%})" if x else "(-)"
+            cells.append(f"{m * scale:9.4g} / {x * scale:<9.4g}{rel:>7}")
+        pt = r.point
+        lines.append(f"{pt.model:6} {pt.where:9} {pt.p.b:5.2f} {pt.p.slope:6.3f} "
+                     f"{pt.p.mu:4g} " + " ".join(cells))
     return "\n".join(lines)
 
 
@@ -134,13 +224,19 @@ class Report:
         n_ok = sum(r.verdict[0] for r in self.rows)
         return "\n".join([format_table(self.rows, self.contact),
                           f"{n_ok}/{len(self.rows)} rows pass ({self.wall_s:.0f} s wall)",
+                          "", format_phases(self.rows), "",
                           vcrw3_validate.format_rows(self.rows3)])
 
 
 def run(quick: bool = False) -> Report:
-    """Every row of the validation table (``quick``: Table I and two b at slope 0.1)."""
+    """Every row of the validation table (``quick``: Table I and two b at slope 0.1,
+    mu = 2), with a progress bar."""
+    from vcrw_mj.outputs.progress import progress
+
     from . import vcrw3_validate          # hook: VCRW3's rows (T, S, V, SR; 3 %)
     wall = time.perf_counter()
-    rows = compare(points(quick))
-    wall = time.perf_counter() - wall
-    return Report(rows, vcrw3_validate.rows(), DEFAULT, wall)
+    pts = points(quick)
+    with progress(total=len(pts), desc="validate", unit="row") as pb:
+        rows = compare(pts, progress=pb.update)
+    rows3 = vcrw3_validate.rows()
+    return Report(rows, rows3, DEFAULT, time.perf_counter() - wall)

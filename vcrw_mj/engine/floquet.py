@@ -1,0 +1,152 @@
+"""MuJoCo's Floquet multipliers, from its own step-to-step return map.
+
+MuJoCo has no Poincare map to differentiate, so the map is sampled: the section is the
+instant a foot touches the floor (the state just before MuJoCo's soft impact begins),
+relabelled as in reference_solver.cycle so that the rear foot is 1A and the landing
+foot 2A. Its reduced coordinates are the exact section's (VCRW2: theta1..4, the foot
+separation d, theta1'..4'; VCRW1: theta1, theta2, d, theta1', theta2') plus the
+landing frame's centre velocity (x2', z2'), which the exact section need not carry
+because its impact has already stopped the landing foot. The map P takes a reduced
+state through MuJoCo's impact and one step to the next touchdown. Its Jacobian near
+the gait's section state is fitted (least squares, z_{k+1} = c + J z_k) to the
+touchdowns of a batch of walks (run_many, on threads) started from the section state
+perturbed along each coordinate, STEPS steps each: MuJoCo's own gait scatters at the
+section, so one difference per coordinate would be noise, and the later steps of
+each walk add samples along the slow modes. The eigenvalues of J are the
+multipliers; the two extra coordinates add two near zero (the impact removes them).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from reference_solver.cycle import reduce, relabel
+from reference_solver.params import Params
+
+from . import model as vm
+from .contact import ContactSettings
+from .events import Tracker, impact_window
+from .rollout import Block, initial_state, run_many
+
+#: ``GaitResult.floquet_method`` of the MuJoCo engine.
+METHOD = "mujoco_return_map_least_squares"
+#: Perturbation of each reduced coordinate: rad, m, rad/s, m/s alike. MuJoCo's own
+#: gait scatters at the section by up to about 6e-4 (the stance foot's soft contact
+#: is never quite at rest), so the perturbation is well above that.
+PERTURBATION = 1e-2
+#: Steps walked from each perturbed start; every touchdown is a sample of the map.
+STEPS = 6
+#: A perturbed rollout stops this long after its start if no step closed [s].
+STEP_LIMIT_S = 5.0
+#: Touchdowns before this time are the start's own landing, not the map's image [s].
+FIRST_CROSSING_S = 0.05
+
+
+def reduced_size(model: str) -> int:
+    return 7 if model == "vcrw1" else 11
+
+
+def section_reduced(model: str, p: Params, q: np.ndarray, qd: np.ndarray,
+                    rear: int) -> np.ndarray:
+    """Reduced coordinates of a state at a touchdown whose rear foot is spoke ``rear``."""
+    q1, qd1 = relabel(q, qd, rear)
+    return np.concatenate([reduce(model, p, q1, qd1), qd1[3:5]])
+
+
+def section_state(model: str, p: Params, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The paper-coordinate state of reduced coordinates z: foot 1A held at x = 0,
+    foot 2A touching the floor at x = d, frame 2's centre moving at (z[-2], z[-1])."""
+    if model == "vcrw1":
+        th = np.array([z[0], z[1], z[0] - math.pi / 2, z[1] - math.pi / 2])
+        w = np.array([z[3], z[4], z[3], z[4]])
+        d = z[2]
+    else:
+        th, d, w = np.asarray(z[0:4]), z[4], np.asarray(z[5:9])
+    L = p.L
+    q, qd = np.zeros(12), np.zeros(12)
+    for limb, frame in ((0, 0), (1, 1), (2, 0), (3, 1)):
+        foot_x = 0.0 if frame == 0 else d
+        q[3 * limb:3 * limb + 3] = (foot_x + L * math.sin(th[frame]), L * math.cos(th[frame]),
+                                    th[limb])
+        if frame == 0:     # frame 1 turns about the held foot
+            qd[3 * limb:3 * limb + 2] = (L * math.cos(th[0]) * w[0], -L * math.sin(th[0]) * w[0])
+        else:
+            qd[3 * limb:3 * limb + 2] = z[-2:]
+        qd[3 * limb + 2] = w[limb]
+    return q, qd
+
+
+class SectionRecorder:
+    """A run's consumer: feeds its Tracker and keeps the reduced state at each touchdown
+    that advances the ring (extrapolated from the last two samples before it)."""
+
+    def __init__(self, model: str, p: Params, tracker: Tracker):
+        self.model, self.p, self.tracker = model, p, tracker
+        self.z: list[np.ndarray] = []
+        self.t: list[float] = []            # the touchdowns' times
+        self._seen = 0
+        self._tail: tuple | None = None     # (t, q, qd) of the previous block's last 2
+
+    def __call__(self, b: Block) -> bool:
+        done = self.tracker.feed(b)
+        t, q, qd = b.t, b.q, b.qd
+        if self._tail is not None:
+            t, q, qd = (np.r_[self._tail[0], t], np.vstack([self._tail[1], q]),
+                        np.vstack([self._tail[2], qd]))
+        for t_td, rear in self.tracker.touchdowns[self._seen:]:
+            i = int(np.searchsorted(t, t_td)) - 1
+            if i < 1:
+                continue
+            acc = (qd[i] - qd[i - 1]) / (t[i] - t[i - 1])
+            h = t_td - t[i]
+            self.z.append(section_reduced(self.model, self.p, q[i] + qd[i] * h + 0.5 * acc * h * h,
+                                          qd[i] + acc * h, rear))
+            self.t.append(t_td)
+        self._seen = len(self.tracker.touchdowns)
+        self._tail = (t[-2:], q[-2:], qd[-2:])
+        return done
+
+
+def walk_sections(model: str, p: Params, contact: ContactSettings, zs: list[np.ndarray],
+                  steps: int, nthread: int | None = None) -> list[list[np.ndarray]]:
+    """From each reduced state, MuJoCo's impact and ``steps`` steps: the reduced
+    states at the touchdowns that follow (fewer if the walk failed)."""
+    m = vm.build(model, p, contact)
+    states = [initial_state(model, m, *section_state(model, p, z)) for z in zs]
+    recorders = [SectionRecorder(model, p, Tracker(p, stance="1A", keep_events=False,
+                                                   impact_window=impact_window(contact)))
+                 for _ in zs]
+
+    def after(rec: SectionRecorder) -> list[np.ndarray]:
+        # the landing of 2A at the start is not a crossing of the map; the next are
+        return [z for z, t in zip(rec.z, rec.t) if t > FIRST_CROSSING_S][:steps]
+
+    def consumer(rec: SectionRecorder):
+        def consume(b: Block) -> bool:
+            return rec(b) or len(after(rec)) >= steps
+        return consume
+
+    run_many(model, [m] * len(zs), [p] * len(zs), states, [consumer(r) for r in recorders],
+             t_max=steps * STEP_LIMIT_S, contact=contact, nthread=nthread)
+    return [after(r) if r.tracker.failure is None else [] for r in recorders]
+
+
+def multipliers(model: str, p: Params, contact: ContactSettings, z_star: np.ndarray,
+                nthread: int | None = None) -> np.ndarray | None:
+    """The Floquet multipliers near the gait's section state z_star, largest first
+    (None if a perturbed walk failed): z_{k+1} = c + J z_k fitted by least squares
+    over the touchdowns of walks started at z_star +- PERTURBATION along each
+    coordinate (module docstring)."""
+    n = len(z_star)
+    eye = np.eye(n) * PERTURBATION
+    starts = [z_star + e for e in eye] + [z_star - e for e in eye]
+    walks = walk_sections(model, p, contact, starts, STEPS, nthread)
+    if any(len(w) < STEPS for w in walks):
+        return None
+    before = np.array([z for z0, w in zip(starts, walks) for z in [z0] + w[:-1]])
+    after = np.array([z for w in walks for z in w])
+    fit, *_ = np.linalg.lstsq(np.column_stack([before, np.ones(len(before))]), after,
+                              rcond=None)
+    ev = np.linalg.eigvals(fit[:n].T)
+    return ev[np.argsort(-np.abs(ev))]

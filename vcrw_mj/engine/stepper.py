@@ -1,0 +1,190 @@
+"""Event-aware stepping: MuJoCo's mj_step in a compiled loop, with the timestep chosen
+anew before every step (ContactSettings, "Event-aware stepping").
+
+The walkers' dynamics are smooth except at contact events, so a fine step is needed
+only around touchdowns and lift-offs. MuJoCo lets the timestep change between steps,
+but its batched rollouts fix it per model and cannot stop on a condition, and a Python
+loop around mj_step would cost as much as the step. So the loop is compiled (numba,
+like the reference solver) and calls MuJoCo's C library directly: each run keeps one
+MjData and a ladder of MjModel copies that differ only in opt.timestep (timestep * 2^j),
+and every step picks its rung from the contact sensors of the last two samples:
+
+* a tip that is off the floor and coming down limits the step to ``event_fraction`` of
+  its predicted time to reach the floor;
+* in double support, a loaded foot whose normal force is falling limits it to the same
+  fraction of its predicted time to reach zero (the rear foot's lift-off);
+* for ``event_hold`` after any foot's contact starts or ends, the step is the finest;
+* the step grows by at most one rung (a factor 2) per step.
+
+The predictions use sensors one step old (mj_step computes them at the state it
+starts from), which the fraction and the one-rung growth absorb. With a single rung
+the loop is plain uniform stepping, sample for sample what mujoco.rollout returns.
+"""
+from __future__ import annotations
+
+import copy
+import ctypes
+import glob
+import os
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+import numba.experimental.function_type  # noqa: F401  (registers the typing of _CFunction)
+from numba import njit
+from numba.core import types as nbtypes
+
+from .contact import ContactSettings
+from .events import CONTACT_FORCE_EPS
+from .names import Layout
+
+#: A step never takes the finest rung's place for less than this share of its length
+#: (floating-point slack in the comparisons of times) [-].
+_SLACK = 1e-9
+
+
+class _CFunction(nbtypes.WrapperAddressProtocol):
+    """A function of MuJoCo's C library that compiled code can call (and cache)."""
+
+    def __init__(self, name: str, signature):
+        self._address = ctypes.cast(getattr(_library(), name), ctypes.c_void_p).value
+        self._signature = signature
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+    def signature(self):
+        return self._signature
+
+
+@lru_cache(maxsize=None)
+def _library() -> ctypes.CDLL:
+    """The MuJoCo library the Python bindings loaded (same file, so the same copy)."""
+    folder = os.path.dirname(mujoco.__file__)
+    found = sorted(glob.glob(os.path.join(folder, "libmujoco.so*"))
+                   + glob.glob(os.path.join(folder, "libmujoco*.dylib"))
+                   + glob.glob(os.path.join(folder, "mujoco.dll")))
+    if not found:
+        raise RuntimeError(f"MuJoCo's C library not found in {folder}")
+    return ctypes.CDLL(found[0])
+
+
+@lru_cache(maxsize=None)
+def _mj_step() -> _CFunction:
+    # mj_step(const mjModel*, mjData*): the pointers go as integers of the same width
+    return _CFunction("mj_step", nbtypes.void(nbtypes.intp, nbtypes.intp))
+
+
+class Ladder:
+    """One run's MjData and its models, one per timestep of ``contact.timesteps``."""
+
+    def __init__(self, m: mujoco.MjModel, contact: ContactSettings):
+        self.dt = np.array(contact.timesteps)
+        if abs(m.opt.timestep - self.dt[0]) > _SLACK * self.dt[0]:
+            raise ValueError("the model was built with other contact settings")
+        self.models = [m]
+        for dt in self.dt[1:]:
+            c = copy.copy(m)
+            c.opt.timestep = dt
+            c.geom_solref[:, 1] = contact.smooth_dampratio   # contact geoms only collide
+            self.models.append(c)
+        self.addresses = np.array([mm._address for mm in self.models], np.int64)
+        self.fraction = contact.event_fraction
+        self.hold = contact.event_hold
+        self.data = mujoco.MjData(m)
+        # predictor memory, carried from chunk to chunk (see _advance)
+        self.hist_t = np.zeros(2)
+        self.hist_z = np.zeros((2, 8))
+        self.hist_f = np.zeros((2, 8))
+        self.marks = np.array([-np.inf, -np.inf, 0.0, 0.0])  # last on, last off, rung, n
+
+
+@njit(cache=True, nogil=True)
+def _rung(t, dts, hist_t, hist_z, hist_f, marks, fraction, hold):
+    """The rung of the next step (module docstring)."""
+    top = dts.shape[0] - 1
+    if top == 0:
+        return 0
+    if marks[3] < 2 or t - marks[0] < hold or t - marks[1] < hold:
+        want = 0
+    else:
+        h = hist_t[0] - hist_t[1]
+        lead = t - hist_t[0]
+        loaded = 0
+        for k in range(8):
+            if hist_f[0, k] > CONTACT_FORCE_EPS:
+                loaded += 1
+        limit = np.inf
+        for k in range(8):
+            if hist_f[0, k] > CONTACT_FORCE_EPS:
+                if loaded >= 2:
+                    rate = (hist_f[0, k] - hist_f[1, k]) / h
+                    if rate < 0:
+                        left = max(hist_f[0, k] + rate * lead, 0.0)
+                        limit = min(limit, left / -rate)
+            else:
+                rate = (hist_z[0, k] - hist_z[1, k]) / h
+                if rate < 0:
+                    left = max(hist_z[0, k] + rate * lead, 0.0)
+                    limit = min(limit, left / -rate)
+        want = 0
+        while want < top and dts[want + 1] <= fraction * limit * (1 + 1e-9):
+            want += 1
+    return min(want, int(marks[2]) + 1)
+
+
+@njit(cache=True, nogil=True)
+def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, iz, ifn, t, t_stop,
+             hist_t, hist_z, hist_f, marks, fraction, hold, out, out_sens):
+    """Step from time t until t_stop (or the buffer is full, or qacc is not finite).
+    Row i of ``out`` holds (t, qpos, qvel) before step i, ``out_sens`` the sensors at
+    that state; returns (rows, t)."""
+    nq, nv = qpos.shape[0], qvel.shape[0]
+    n = 0
+    while n < out.shape[0] and t < t_stop - _SLACK * dts[0]:
+        j = _rung(t, dts, hist_t, hist_z, hist_f, marks, fraction, hold)
+        out[n, 0] = t
+        out[n, 1:1 + nq] = qpos
+        out[n, 1 + nq:1 + nq + nv] = qvel
+        step(addresses[j], daddr)
+        out_sens[n] = sens
+        # the sensors just read describe the state at time t
+        hist_t[1] = hist_t[0]
+        hist_t[0] = t
+        for k in range(8):
+            f = -sens[ifn[k]]            # floor force on the foot (Layout.foot_forces)
+            was = hist_f[0, k] > CONTACT_FORCE_EPS
+            now = f > CONTACT_FORCE_EPS
+            if now and not was:
+                marks[0] = t
+            elif was and not now:
+                marks[1] = t
+            hist_f[1, k] = hist_f[0, k]
+            hist_f[0, k] = f
+            hist_z[1, k] = hist_z[0, k]
+            hist_z[0, k] = sens[iz[k]]
+        marks[2] = j
+        marks[3] = min(marks[3] + 1, 2)
+        t = t + dts[j]
+        n += 1
+        bad = False
+        for i in range(nv):
+            if not np.isfinite(qacc[i]):
+                bad = True
+        if bad:
+            break
+    return n, t
+
+
+def advance(ladder: Ladder, layout: Layout, t_stop: float, out: np.ndarray,
+            out_sens: np.ndarray) -> int:
+    """Step ``ladder.data`` until ``t_stop``, or until ``out`` is full; the rows written.
+    Releases the GIL, so runs on separate threads step in parallel."""
+    d = ladder.data
+    n, t = _advance(_mj_step(), ladder.addresses, ladder.dt, d._address, d.qpos, d.qvel,
+                    d.qacc, d.sensordata, layout.tip + 2, layout.contact + 3,
+                    float(d.time), float(t_stop), ladder.hist_t, ladder.hist_z,
+                    ladder.hist_f, ladder.marks, ladder.fraction, ladder.hold, out,
+                    out_sens)
+    d.time = t          # MuJoCo advanced it by the same sums; kept exact here
+    return int(n)
