@@ -22,7 +22,7 @@ def test_the_two_readings_give_different_cycles(capsys):
 
 
 @pytest.mark.parametrize("argv", [["gait", "vcrw2", "--liftoff", "consistent_release"],
-                                  ["gait", "vcrw3", "--engine", "mujoco",
+                                  ["gait", "vcrw2", "--engine", "mujoco",
                                    "--liftoff", "normal_force"],
                                   ["gait", "vcrw3", "--liftoff", "sometimes"]])
 def test_liftoff_elsewhere_is_bad_input(capsys, argv):

@@ -1,5 +1,6 @@
 """VCRW3 in MuJoCo: the motor's sign, the controller's A and B against the exact model,
-theta5 tracking, energy per step, and the cross-validation rows of docs/vcrw3.md."""
+its sensed contact phase, theta5 tracking, energy per step, the lift-off that MuJoCo's
+contact takes, and the cross-validation rows of docs/vcrw3.md."""
 import mujoco
 import numpy as np
 import pytest
@@ -23,7 +24,7 @@ def _loaded(p):
     d = mujoco.MjData(m)
     lay = Layout.of("vcrw3", m)
     vm.set_paper_state("vcrw3", m, d, *default_start("vcrw3", p))
-    ctl = m3.Controller(m, lay, p, impact_hold=m3.CONTACT.timeconst)
+    ctl = m3.Controller(m, lay, p)
     for _ in range(5):
         mujoco.mj_step1(m, d)
         ctl.torque(d)
@@ -42,19 +43,43 @@ def test_motor_puts_plus_u_on_limb1_and_minus_u_on_the_upper_body(p):
     assert f[lay.qvel["th1"]] == pytest.approx(0.0)
 
 
-def test_A_and_B_match_the_exact_single_support(p):
-    """MuJoCo's two-evaluation A, B in single support against the exact model's at the
-    same state (soft contact: within 1 %)."""
+@pytest.mark.parametrize("feet", [[0], [0, 1], [7, 0]])
+def test_A_and_B_match_the_exact_phase(p, feet):
+    """MuJoCo's A, B (its mass matrix, forces and foot Jacobians, the phase's feet held
+    rigidly) against the exact model's io_coefficients at the same state, in single
+    and double support: the same formula, so to rounding (1e-9)."""
     m, d, lay, ctl = _loaded(p)
     mujoco.mj_step1(m, d)
-    A, B = ctl.coefficients(d)
+    A, B = ctl.coefficients(d, feet)
     q, qd = vm.paper_from_state("vcrw3", m, d)
     sys = r3.build_system(p)
     ff = np.zeros((8, 2))
-    ff[0] = (0.0, 1.0)                   # foot 1A held
+    ff[feet, 1] = 1.0                    # these feet held
     _, A_ref, B_ref = r3.io_coefficients(sys, p, q, qd, ff)[0]
-    assert A == pytest.approx(A_ref, rel=1e-2)
-    assert B == pytest.approx(B_ref, rel=1e-2, abs=0.05)
+    assert A == pytest.approx(A_ref, rel=1e-9)
+    assert B == pytest.approx(B_ref, rel=1e-9, abs=1e-9)
+
+
+def test_a_one_step_dropout_keeps_the_phase(p):
+    """Hysteresis: a held foot whose contact force vanishes for one step stays in the
+    phase; after RELEASE_HOLD_S of zero force it leaves."""
+    m, d, lay, ctl = _loaded(p)
+    assert ctl.held == [0]
+    fz = lay.contact[0] + 3              # sensor: the foot's force on the floor (z)
+    loaded = d.sensordata[fz]
+    d.sensordata[fz] = 0.0
+    ctl.sense(d)
+    assert ctl.held == [0]
+    d.sensordata[fz] = loaded
+    ctl.sense(d)
+    d.sensordata[fz] = 0.0
+    t0 = d.time
+    ctl.sense(d)                         # zero from t0 on
+    d.time = t0 + 0.5 * m3.RELEASE_HOLD_S
+    ctl.sense(d)
+    assert ctl.held == [0]
+    d.time = t0 + 1.01 * m3.RELEASE_HOLD_S
+    assert ctl.sense(d) == []
 
 
 def test_theta5_tracks_in_single_support(p):
@@ -85,8 +110,9 @@ def test_energy_filled_per_step(gaits):
 
 
 def test_cross_validation_within_3_percent(gaits):
-    """MuJoCo against the exact model under the lift-off reading that a compliant
-    contact realises (consistent_release, docs/vcrw3.md): T, S, V, SR within 3 %."""
+    """MuJoCo against the exact model under the lift-off reading whose lift-off its
+    contact realises (consistent_release, docs/vcrw3.md): T, S, V, SR within 3 %;
+    against docs/model.md's normal_force reading T is 6.6 % longer (docs/vcrw3.md)."""
     mj, ref = gaits
     g = ref["consistent_release"]
     assert g.failure is None and mj.failure is None
@@ -94,22 +120,58 @@ def test_cross_validation_within_3_percent(gaits):
     assert mj.step_length == pytest.approx(g.step_length, rel=0.03)
     assert mj.speed == pytest.approx(g.speed, rel=0.03)
     assert mj.sr == pytest.approx(g.sr, rel=0.03)
+    held = ref["normal_force"]
+    assert 0.05 < mj.step_period / held.step_period - 1 < 0.08
 
 
 def test_no_torque_impulse_at_impacts(p):
-    """Linearising through MuJoCo's few-step impact would put hundreds of N m on limb 1
-    as frame 1 lands; the controller holds u for one contact time constant instead,
-    so the torque stays of the exact model's size (a few N m)."""
+    """MuJoCo's impact lasts a few timesteps; a linearisation of MuJoCo's contact
+    solution would cancel it on the upper body with hundreds of N m on limb 1. The
+    phase's rigid linearisation gives the exact model's torque through impacts: a few
+    N m, the largest |u| over the first 1.5 s the reference's within 10 %."""
     held = m3.walk(p, 1.5)
+    u_ref = r3.run_walk(p, 1.5, reading="consistent_release")[2]
     assert np.max(np.abs(held.trajectory.u)) < 10.0
+    assert np.max(np.abs(held.trajectory.u)) == pytest.approx(np.max(np.abs(u_ref)), rel=0.10)
+
+
+def test_mujoco_releases_the_rear_foot_where_releasing_becomes_consistent(p):
+    """The evidence of docs/vcrw3.md: with the exact model's torque u(t) (reading
+    normal_force) replayed open loop, MuJoCo's rear foot 1A still leaves within 10 ms
+    of the consistent_release lift-off, more than 20 ms before the normal force of
+    the held foot reaches zero. The release is the contact's, not the controller's."""
+    r, _, u = r3.run_walk(p, 0.3)                       # normal_force
+    held_lift = [e.t for e in r.events if e.kind == "liftoff"][0]
+    rel = r3.run_walk(p, 0.3, reading="consistent_release")[0]
+    consistent_lift = [e.t for e in rel.events if e.kind == "liftoff"][0]
+    t_ref = r.samples["t"]
+
+    class Replay(m3.Controller):
+        def __call__(self, d):
+            self.u = float(np.interp(d.time, t_ref, u))
+            d.ctrl[self.a] = self.u
+            return self.u
+        torque = __call__
+
     m = vm.build("vcrw3", p, m3.CONTACT)
     d = mujoco.MjData(m)
     lay = Layout.of("vcrw3", m)
     vm.set_paper_state("vcrw3", m, d, *default_start("vcrw3", p))
-    ctl = m3.Controller(m, lay, p, impact_hold=0.0)
-    peak = 0.0
-    while d.time < 1.5:
+    ctl = Replay(m, lay, p)
+    lifted = None                        # start of 1A's first 10 ms without force
+    zero_since = None
+    landed = False
+    while d.time < 0.3 and lifted is None:
         mujoco.mj_step1(m, d)
-        peak = max(peak, abs(ctl.torque(d)))
+        ctl(d)
         mujoco.mj_step2(m, d)
-    assert peak > 50.0
+        fz = lay.foot_forces(d.sensordata)[:, 1]
+        landed = landed or fz[1] > 0
+        if landed and fz[0] <= 0:
+            zero_since = d.time if zero_since is None else zero_since
+            if d.time - zero_since >= 0.01:
+                lifted = zero_since
+        else:
+            zero_since = None
+    assert held_lift - consistent_lift > 0.02
+    assert lifted is not None and abs(lifted - consistent_lift) < 0.01, (lifted, consistent_lift)

@@ -50,17 +50,16 @@ def _contact(engine: str, contact) -> dict:
     if engine != "mujoco":
         raise InputError("contact settings apply only to engine 'mujoco'")
     if isinstance(contact, Mapping):
-        from .engine.contact import DEFAULT
-        contact = DEFAULT.with_values(**contact)
+        from .engine.contact import from_values
+        contact = from_values(contact)
     return {"contact": contact}
 
 
 def _liftoff(model: str, engine: str, liftoff: str | None) -> dict:
     if liftoff is None:
         return {}
-    if engine != "reference" or model != "vcrw3":
-        raise InputError("--liftoff applies only to vcrw3 with --engine reference "
-                         "(docs/vcrw3.md)")
+    if model != "vcrw3":
+        raise InputError("--liftoff applies only to vcrw3 (docs/vcrw3.md)")
     return {"liftoff": liftoff}
 
 
@@ -73,7 +72,8 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     ``method``: ``"cycle"`` (reference only, its default: Newton on the Poincare map,
     with Floquet multipliers) or ``"simulate"`` (MuJoCo's default: 100 s from the
     default start, then the mean of 20 steps, as the paper does). ``contact``: MuJoCo's
-    contact settings; ``liftoff``: VCRW3's lift-off reading (reference only).
+    contact settings; ``liftoff``: VCRW3's lift-off reading (in MuJoCo, the contact
+    phase its controller uses).
     """
     check_engine(engine)
     p = params(model, preset, slope, **values)

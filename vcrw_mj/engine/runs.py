@@ -51,8 +51,9 @@ def _check_memory(model: str, duration: float, timestep: float) -> None:
 
 
 def simulate(model: str, p: Params, duration: float,
-             contact: ContactSettings | None = None) -> Run:
-    """Walk from the default start for ``duration`` s; every sample is recorded."""
+             contact: ContactSettings | None = None, liftoff: str | None = None) -> Run:
+    """Walk from the default start for ``duration`` s; every sample is recorded.
+    ``liftoff``: VCRW3's controller phase reading (vcrw_mj.engine.vcrw3)."""
     _check(model)
     if not duration > 0:
         raise ParameterError(f"duration must be positive, got {duration!r}")
@@ -60,7 +61,7 @@ def simulate(model: str, p: Params, duration: float,
     _check_memory(model, duration, c.timestep)
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
-        return vcrw3.simulate(p, duration, c)
+        return vcrw3.simulate(p, duration, c, **_reading(liftoff))
     wall = time.perf_counter()
     m = vm.build(model, p, c)
     q0, qd0 = default_start(model, p)
@@ -93,15 +94,21 @@ def simulate(model: str, p: Params, duration: float,
                wall_time_s=time.perf_counter() - wall, contact=c.as_dict())
 
 
+def _reading(liftoff: str | None) -> dict:
+    return {} if liftoff is None else {"liftoff": liftoff}
+
+
 def gait(model: str, p: Params, method: str = "simulate",
-         contact: ContactSettings | None = None) -> GaitResult:
-    """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking."""
+         contact: ContactSettings | None = None, liftoff: str | None = None) -> GaitResult:
+    """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking, with the
+    Floquet multipliers of MuJoCo's return map (VCRW1, VCRW2)."""
     if method != "simulate":
         raise ParameterError(f"method {method!r} is not supported by the MuJoCo engine "
                              "(it has no Poincare map); use 'simulate'")
     if check_model(model) == "vcrw3":
         from . import vcrw3
-        return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact)
+        return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact,
+                          **_reading(liftoff))
     return gait_batch(model, [p], contact=contact, multipliers=True)[0]
 
 
@@ -141,7 +148,7 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     run_many(model, models, params_list, states, [consumer(r) for r in recorders],
              t_max=t_max, contact=c, nthread=nthread)
     wall = (time.perf_counter() - wall) / max(1, len(params_list))
-    results = [_result(model, p, r.tracker, c, warmup, nsteps, wall)
+    results = [gait_result(model, p, r.tracker, c, warmup, nsteps, wall)
                for p, r in zip(params_list, recorders)]
     if multipliers:
         for res, p, rec in zip(results, params_list, recorders):
@@ -173,7 +180,9 @@ def _multipliers(res: GaitResult, model: str, p: Params, c: ContactSettings,
     res.wall_time_s += time.perf_counter() - wall
 
 
-def _result(model, p, tr: Tracker, c: ContactSettings, warmup, nsteps, wall) -> GaitResult:
+def gait_result(model: str, p: Params, tr: Tracker, c: ContactSettings, warmup: float,
+                nsteps: int, wall: float) -> GaitResult:
+    """The GaitResult of a tracked walk: the ``nsteps`` steps after ``warmup``."""
     notes = [f"contact settings {c.version}",
              f"mean of {nsteps} steps after {warmup:g} s of walking"]
     steps = [s for s in tr.steps if s.t0 >= warmup][:nsteps]

@@ -1,14 +1,20 @@
 """VCRW3 in MuJoCo: the upper body's controller (input-output linearisation) and the
-closed-loop walk that the batched rollouts of vcrw_mj.engine.rollout cannot do.
+closed-loop walk that the batched runs of vcrw_mj.engine.rollout cannot do.
 
 The torque u depends on the state at every step, so VCRW3 runs its own loop of
-mj_step1 / (controller) / mj_step2. The controller takes A and B of
-theta5'' = A u - B from MuJoCo's own constrained dynamics, contacts included:
-after mj_step1 (positions, velocities), the acceleration stage is evaluated twice
-(mj_forwardSkip from the velocity stage) with ctrl = u_prev and ctrl = u_prev + 1;
-theta5'' is affine in u for a fixed contact solution, so the difference is A and the
-intercept gives B. Then u = (v + B) / A with the stable PD law
-v = KP (theta5d - theta5) - KD theta5' (docs/model.md), and mj_step2 integrates with it.
+mj_step1 / (controller) / mj_step2. The controller is the exact model's law
+(docs/model.md): theta5'' = A u - B in the current contact phase, u = (v + B) / A with
+v = KP (theta5d - theta5) - KD theta5'. A and B come from MuJoCo's own model (mass
+matrix, bias and passive forces, the feet's Jacobians) with the feet of the phase
+held rigidly, as the exact model holds them, not from MuJoCo's soft contact solution:
+differencing that solution takes A across changes of its active set (a loaded foot
+flickering out for a step), and a torque that follows those flickers chatters against
+the soft contact. The phase is what the controller senses, with hysteresis
+(``Controller``): a foot joins it when its contact force appears and leaves it when
+the force has stayed zero for RELEASE_HOLD_S, or at once when its tip rises
+RELEASE_RISE_M, so one-step flickers of a loaded foot do not change it.
+``liftoff="consistent_release"`` also lets a foot in double support go as soon as the
+phase without it would lift it (the reference's second reading, docs/vcrw3.md).
 theta5'' = qacc[th1] + qacc[th5] because the hinge th5 reads theta5 - theta1.
 """
 from __future__ import annotations
@@ -18,14 +24,15 @@ import time
 import mujoco
 import numpy as np
 
-from reference_solver.geometry import default_start
+from reference_solver.geometry import SPOKES, default_start
 from reference_solver.params import Params
 from reference_solver.records import GaitResult, Run, Step, Trajectory
-from reference_solver.vcrw3 import preset_note
+from reference_solver.vcrw3 import DEFAULT_READING, READINGS, preset_note
 
 from . import model as vm
-from .contact import DEFAULT, ContactSettings
-from .events import STEP_TIMEOUT_S, Tracker, impact_window
+from . import names
+from .contact import CLOSED_LOOP_DEFAULT, ContactSettings
+from .events import CONTACT_FORCE_EPS, STEP_TIMEOUT_S, Tracker, impact_window
 from .names import Layout
 from .rollout import Block
 
@@ -35,77 +42,132 @@ BLOCK = 4000
 #: ``gait`` walks this long from the default start, then averages the next steps [s]
 #: (the paper's Figs. 3-4 procedure, docs/cli.md).
 SETTLE_S = 100.0
-#: VCRW3's contact settings unless told otherwise: implicitfast at 0.5 ms (splits a
-#: step around the controller, mj_step1/2) with the contact time constant at two
-#: timesteps; the cross-validation of docs/vcrw3.md was measured with these.
-CONTACT = DEFAULT.with_values(timestep=5e-4, timeconst=1e-3, integrator="implicitfast")
+#: VCRW3's contact settings unless told otherwise: mj-contact-1 (implicitfast at
+#: 0.5 ms, which splits a step around the controller, mj_step1/2).
+CONTACT = CLOSED_LOOP_DEFAULT
 #: Steps averaged by ``gait`` after SETTLE_S: five whole 4-step cycles.
 AVERAGED_STEPS = 20
+#: A foot leaves the sensed phase when its contact force has been zero this long [s]
+#: (a loaded foot's force flickers to zero for a step or two as it unloads) ...
+RELEASE_HOLD_S = 2e-3
+#: ... or at once when its tip is this far above the floor [m].
+RELEASE_RISE_M = 20e-6
 
 
 class Controller:
-    """theta5 -> theta5d by input-output linearisation on MuJoCo's dynamics.
+    """theta5 -> theta5d by input-output linearisation on the contact phase it senses.
 
-    Impacts: the exact model's impact is instantaneous and carries no torque impulse
-    (u stays finite through it, theta5' jumps with frame 1's velocity). MuJoCo's
-    impact lasts a few timesteps; linearising through it would cancel the impact on the
-    upper body with a torque of hundreds of N m on limb 1. So for ``impact_hold`` after
-    a foot enters MuJoCo's contact set (default: the contact time constant, solref[0],
-    over which MuJoCo's impact is done) the torque is held at its last value, and the
-    linearisation resumes on the state the impact left. Holds from 0.5 to 2 ms give
-    the same gait within 0.2 % (docs/vcrw3.md); 0 reproduces the impulsive torque.
+    ``u = controller(d)`` with positions and velocities computed (after mj_step1, or
+    mj_fwdPosition and mj_fwdVelocity): it reads the contact forces of the last step
+    from the sensors, updates the phase, writes u to ``d.ctrl`` and returns it.
     """
 
-    def __init__(self, m: mujoco.MjModel, layout: Layout, p: Params, impact_hold: float):
-        self.m, self.p = m, p
+    def __init__(self, m: mujoco.MjModel, layout: Layout, p: Params,
+                 liftoff: str = DEFAULT_READING):
+        if liftoff not in READINGS:
+            raise ValueError(f"unknown lift-off reading {liftoff!r}; known: {', '.join(READINGS)}")
+        self.m, self.p, self.layout, self.liftoff = m, p, layout, liftoff
         self.i1 = layout.qvel["th1"]
         self.i5 = layout.qvel["th5"]
         self.j5 = layout.qpos["th5"]
         self.a = layout.motor
-        self.feet = {int(g) for g in layout.foot}
-        self.hold = impact_hold
+        self.site = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, names.foot_site(s))
+                     for s in SPOKES]
+        self.body = [int(m.site_bodyid[i]) for i in self.site]
+        # the generalized force of a unit control (a motor: independent of the state)
+        d = mujoco.MjData(m)
+        d.ctrl[self.a] = 1.0
+        mujoco.mj_forward(m, d)
+        self.e = d.qfrc_actuator.copy()
         self.u = 0.0
-        self.down: set[int] = set()
-        self.hold_until = -1.0
+        self.held: list[int] = [0]          # the default start stands on 1A
+        self.zero_since: dict[int, float] = {}
+        self._M = np.zeros((m.nv, m.nv))
+        self._jac = np.zeros((3, m.nv))
+        self._jacdot = np.zeros((3, m.nv))
 
     def theta5(self, d: mujoco.MjData) -> tuple[float, float]:
         """(theta5, theta5') from the root and hinge joints."""
         return (float(d.qpos[2] + d.qpos[self.j5]),
                 float(d.qvel[self.i1] + d.qvel[self.i5]))
 
-    def coefficients(self, d: mujoco.MjData) -> tuple[float, float]:
-        """(A, B) of theta5'' = A u - B at the current positions and velocities.
+    def sense(self, d: mujoco.MjData) -> list[int]:
+        """Update the phase (the feet held) from the last step's contact forces."""
+        lay = self.layout
+        fn = lay.foot_forces(d.sensordata)[:, 1]
+        z = lay.tips(d.sensordata)[:, 1]
+        t = float(d.time)
+        held = []
+        for k in range(8):
+            if fn[k] > CONTACT_FORCE_EPS:
+                self.zero_since.pop(k, None)
+                held.append(k)
+            elif k in self.held:
+                since = self.zero_since.setdefault(k, t)
+                if t - since < RELEASE_HOLD_S and z[k] < RELEASE_RISE_M:
+                    held.append(k)
+        if self.liftoff == "consistent_release" and len(held) == 2:
+            held = [k for k in held if not self._lifts(d, [j for j in held if j != k], k)]
+        self.held = held
+        return held
 
-        Needs the position and velocity stages done (mj_step1 or mj_forward)."""
-        acc = []
-        for u in (self.u, self.u + 1.0):
-            d.ctrl[self.a] = u
-            mujoco.mj_forwardSkip(self.m, d, mujoco.mjtStage.mjSTAGE_VEL, 1)
-            acc.append(d.qacc[self.i1] + d.qacc[self.i5])
-        A = acc[1] - acc[0]
-        return A, A * self.u - acc[0]
+    def _rows(self, d: mujoco.MjData, feet: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """(J, J' qd) of the held feet's tips along x and z (2 rows per foot)."""
+        J, Jdqd = [], []
+        for k in feet:
+            mujoco.mj_jacSite(self.m, d, self._jac, None, self.site[k])
+            mujoco.mj_jacDot(self.m, d, self._jacdot, None, d.site_xpos[self.site[k]],
+                             self.body[k])
+            J.append(self._jac[[0, 2]].copy())
+            Jdqd.append(self._jacdot[[0, 2]] @ d.qvel)
+        if not J:
+            return np.zeros((0, self.m.nv)), np.zeros(0)
+        return np.vstack(J), np.concatenate(Jdqd)
 
-    def _feet_down(self, d: mujoco.MjData) -> set[int]:
-        n = d.ncon
-        c = d.contact
-        return ({int(g) for g in c.geom1[:n]} | {int(g) for g in c.geom2[:n]}) & self.feet
+    def phase_accel(self, d: mujoco.MjData, feet: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """(qacc with u = 0, qacc per unit u) with the feet ``feet`` held rigidly."""
+        mujoco.mj_fullM(self.m, d, self._M)
+        f = d.qfrc_passive - d.qfrc_bias
+        J, Jdqd = self._rows(d, feet)
+        nv, nc = self.m.nv, len(Jdqd)
+        K = np.zeros((nv + nc, nv + nc))
+        K[:nv, :nv] = self._M
+        K[:nv, nv:] = J.T
+        K[nv:, :nv] = J
+        rhs = np.zeros((nv + nc, 2))
+        rhs[:nv, 0], rhs[nv:, 0] = f, -Jdqd
+        rhs[:nv, 1] = self.e
+        sol = np.linalg.solve(K, rhs)
+        return sol[:nv, 0], sol[:nv, 1]
 
-    def torque(self, d: mujoco.MjData) -> float:
-        """u = (v + B) / A, written to ctrl (held through impacts, see the class doc)."""
-        if self.hold > 0:
-            now = self._feet_down(d)
-            if now - self.down and d.time > 0:
-                self.hold_until = d.time + self.hold
-            self.down = now
-            if d.time < self.hold_until:
-                d.ctrl[self.a] = self.u
-                return self.u
-        A, B = self.coefficients(d)
+    def coefficients(self, d: mujoco.MjData, feet: list[int] | None = None) -> tuple[float, float]:
+        """(A, B) of theta5'' = A u - B with ``feet`` (default: the phase) held."""
+        qdd0, per_u = self.phase_accel(d, self.held if feet is None else feet)
+        return (float(per_u[self.i1] + per_u[self.i5]),
+                -float(qdd0[self.i1] + qdd0[self.i5]))
+
+    def law(self, d: mujoco.MjData, feet: list[int]) -> tuple[float, np.ndarray]:
+        """(u, qacc) of the closed loop with ``feet`` held."""
+        qdd0, per_u = self.phase_accel(d, feet)
+        A = per_u[self.i1] + per_u[self.i5]
+        B = -(qdd0[self.i1] + qdd0[self.i5])
         th5, w5 = self.theta5(d)
-        v = self.p.KP * (self.p.theta5d - th5) - self.p.KD * w5
-        self.u = (v + B) / A
+        u = (self.p.KP * (self.p.theta5d - th5) - self.p.KD * w5 + B) / A
+        return float(u), qdd0 + u * per_u
+
+    def _lifts(self, d: mujoco.MjData, others: list[int], k: int) -> bool:
+        """Whether foot k, released from the phase, would accelerate off the floor."""
+        _, qdd = self.law(d, others)
+        J, Jdqd = self._rows(d, [k])
+        return float(J[1] @ qdd + Jdqd[1]) > 0.0
+
+    def __call__(self, d: mujoco.MjData) -> float:
+        """u for the sensed phase, written to ctrl."""
+        self.u, _ = self.law(d, self.sense(d))
         d.ctrl[self.a] = self.u
         return self.u
+
+    torque = __call__
 
 
 def _spring_force(p: Params, length: np.ndarray, rate: np.ndarray) -> np.ndarray:
@@ -113,9 +175,11 @@ def _spring_force(p: Params, length: np.ndarray, rate: np.ndarray) -> np.ndarray
 
 
 def walk(p: Params, duration: float, contact: ContactSettings | None = None,
-         record: bool = True, stop_after: tuple[float, int] | None = None) -> Run:
+         record: bool = True, stop_after: tuple[float, int] | None = None,
+         liftoff: str = DEFAULT_READING) -> Run:
     """Walk VCRW3 from the default start for ``duration`` s (or, with stop_after =
-    (t, n), until n steps have closed after time t). Steps carry energy_input."""
+    (t, n), until n steps have closed after time t). Steps carry energy_input.
+    ``liftoff``: the phase reading of the controller (Controller)."""
     wall = time.perf_counter()
     contact = CONTACT if contact is None else contact
     m = vm.build(MODEL, p, contact)
@@ -124,7 +188,7 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     lay = Layout.of(MODEL, m)
     q0, qd0 = default_start(MODEL, p)
     vm.set_paper_state(MODEL, m, d, q0, qd0)
-    ctl = Controller(m, lay, p, impact_hold=contact.timeconst)
+    ctl = Controller(m, lay, p, liftoff)
     tracker = Tracker(p, impact_window=impact_window(contact))
     dt = m.opt.timestep
     nstep = int(round(duration / dt))
@@ -196,9 +260,10 @@ def _with_energy(steps: list[Step], t: np.ndarray, power: np.ndarray, dt: float)
     return steps
 
 
-def simulate(p: Params, duration: float, contact: ContactSettings | None = None) -> Run:
+def simulate(p: Params, duration: float, contact: ContactSettings | None = None,
+             liftoff: str = DEFAULT_READING) -> Run:
     """``vcrw simulate vcrw3 --engine mujoco``: the walk with its trajectory."""
-    return walk(p, duration, contact, record=True)
+    return walk(p, duration, contact, record=True, liftoff=liftoff)
 
 
 def specific_resistance(steps: list[Step], p: Params) -> float:
@@ -208,14 +273,15 @@ def specific_resistance(steps: list[Step], p: Params) -> float:
 
 
 def gait(p: Params, method: str = "simulate", contact: ContactSettings | None = None,
-         settle: float = SETTLE_S, n_steps: int = AVERAGED_STEPS) -> GaitResult:
+         settle: float = SETTLE_S, n_steps: int = AVERAGED_STEPS,
+         liftoff: str = DEFAULT_READING) -> GaitResult:
     """The steady gait: walk ``settle`` s, then average ``n_steps`` whole steps."""
     if method != "simulate":
         raise ValueError("MuJoCo finds gaits by simulation only (method 'simulate')")
     wall = time.perf_counter()
     # the walk's length is only a bound: it stops once n_steps have closed after settle
     run = walk(p, settle + (n_steps + 2) * STEP_TIMEOUT_S, contact, record=False,
-               stop_after=(settle, n_steps))
+               stop_after=(settle, n_steps), liftoff=liftoff)
     steps = [s for s in run.steps if s.t0 >= settle][:n_steps]
     res = GaitResult(MODEL, "mujoco", "simulate", p.as_dict(MODEL), steps, run.failure,
                      period=4, wall_time_s=time.perf_counter() - wall)
@@ -228,4 +294,5 @@ def gait(p: Params, method: str = "simulate", contact: ContactSettings | None = 
         res.sr = specific_resistance(steps, p)
     res.notes.append(f"mean of {len(steps)} steps after {settle:g} s of walking; period 4: "
                      "the torque acts on limb 1 only (docs/vcrw3.md)")
+    res.notes.append(f"controller's contact phase: lift-off reading {liftoff}")
     return res

@@ -59,8 +59,9 @@ def rows(presets=PRESETS, settle: float = m3.SETTLE_S) -> list[Row]:
 
 def format_rows(rs: list[Row]) -> str:
     lines = [f"VCRW3: MuJoCo ({m3.CONTACT.version}, {m3.SETTLE_S:g} s then "
-             f"{m3.AVERAGED_STEPS} steps) against the reference's 4-step cycle; verdict "
-             f"on the {VERDICT_READING} reading, tolerance {TOL:.0%}"]
+             f"{m3.AVERAGED_STEPS} steps, controller phase normal_force) against the "
+             f"reference's 4-step cycle (no slip); verdict on the {VERDICT_READING} "
+             f"reading, tolerance {TOL:.0%}"]
     for r in rs:
         lines.append(f"{r.preset} (theta5d = {r.p.theta5d:g} rad, d5 = {r.p.d5:g} m): "
                      f"{'pass' if r.passed else 'FAIL'}")

@@ -1,0 +1,264 @@
+"""The measurements behind docs/contact_settings.md: MuJoCo's error against its cost
+over contact settings (the fidelity-speed front) and as the timestep and the contact
+time constant go to zero (convergence), against the exact model under the same
+friction law (Coulomb) at the same mu.
+
+    python -m vcrw_mj.studies.contact_study front --out DIR        # about 15 min
+    python -m vcrw_mj.studies.contact_study convergence --out DIR  # about 10 min
+
+Each writes a Markdown table (``front.md``, ``convergence.md``) and a plot (PNG)
+into DIR. The cost of a setting is counted, not timed: MuJoCo steps per simulated
+second (a deterministic number) and force evaluations per simulated second (RK4
+takes four per step); the CPU time per simulated second is measured beside it, and
+the exact solver's for its 100 s walk in the same run, as the reference line.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from reference_solver.geometry import default_start
+from reference_solver.params import Params, make_params
+
+from vcrw_mj.engine import runs
+from vcrw_mj.engine import model as vm
+from vcrw_mj.engine.contact import CONTACT_V1, CONTACT_V2, DEFAULT, ContactSettings
+from vcrw_mj.engine.events import Tracker, impact_window
+from vcrw_mj.engine.rollout import initial_state, run_many
+
+from .validate import FRICTION, MODELS, OFF_GRID
+
+#: MuJoCo's walk before the 20 averaged steps [s]: with the largest Floquet multiplier
+#: near 0.6 per step the start has decayed below 1e-9 by then.
+WARMUP_S = 20.0
+#: Force evaluations per step of each integrator.
+STAGES = {"rk4": 4, "euler": 1, "implicitfast": 1, "implicit": 1}
+#: The uniform settings of the front: integrator x timestep, time constant two steps,
+#: critically damped (mj-contact-2's family).
+UNIFORM = [(integ, dt) for integ in ("rk4", "implicitfast", "euler")
+           for dt in (2e-3, 1e-3, 5e-4, 2.5e-4)]
+#: The event-aware settings of the front: finest step, coarsest step, event_hold.
+EVENT_AWARE = [(dt, top, hold) for dt in (5e-4, 2.5e-4, 1.25e-4) for top in (1e-3, 2e-3, 4e-3)
+               for hold in (4e-3,)] + [(2.5e-4, 2e-3, 1e-3), (2.5e-4, 2e-3, 8e-3),
+                                       (1.25e-4, 2e-3, 2e-3)]
+#: Convergence: uniform RK4 steps, time constant two steps, both damping ratios.
+LEVELS = (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)
+DAMPRATIOS = (1.0, 2.0)
+
+
+def rows(mu: float) -> list[tuple[str, str, Params]]:
+    """(model, where, params) of the front: Table I and the off-grid points."""
+    out = []
+    for model in MODELS:
+        base = make_params(model).with_values(mu=mu)
+        out.append((model, "Table I", base))
+        out += [(model, "off-grid", base.with_values(**v)) for v in OFF_GRID]
+    return out
+
+
+@dataclass
+class Measure:
+    """One setting on the rows: relative errors of T and V, and the cost."""
+
+    contact: ContactSettings
+    errors: list[tuple[str, str, float, float]]     # model, where, T error, V error
+    steps_per_s: float          # MuJoCo steps per simulated second
+    cpu_ms_per_s: float         # CPU time per simulated second [ms]
+
+    @property
+    def evaluations_per_s(self) -> float:
+        return self.steps_per_s * STAGES[self.contact.integrator]
+
+    def worst(self, where: str) -> float:
+        vals = [max(abs(t), abs(v)) for _, w, t, v in self.errors if w == where]
+        return max(vals) if vals else float("nan")
+
+
+def _walk(model: str, p: Params, c: ContactSettings, warmup: float):
+    """MuJoCo's gait at p, its number of MuJoCo steps and its CPU time [s]."""
+    m = vm.build(model, p, c)
+    tracker = Tracker(p, keep_events=False, impact_window=impact_window(c))
+    count = [0]
+
+    def consume(b) -> bool:
+        count[0] += len(b.t)
+        return (tracker.feed(b)
+                or sum(s.t0 >= warmup for s in tracker.steps) >= runs.GAIT_STEPS)
+
+    cpu = time.process_time()
+    run_many(model, [m], [p], [initial_state(model, m, *default_start(model, p))],
+             [consume], t_max=warmup + 30.0, contact=c, nthread=1)
+    cpu = time.process_time() - cpu
+    g = runs.gait_result(model, p, tracker, c, warmup, runs.GAIT_STEPS, cpu)
+    return g, count[0], cpu, tracker.t_end
+
+
+def measure(c: ContactSettings, pts, refs: dict, warmup: float = WARMUP_S) -> Measure:
+    errors, steps, cpu, sim = [], 0, 0.0, 0.0
+    for model, where, p in pts:
+        g, n, secs, t_end = _walk(model, p, c, warmup)
+        steps, cpu, sim = steps + n, cpu + secs, sim + t_end
+        r = refs[(model, p)]
+        if g.failure is None and r.failure is None:
+            errors.append((model, where, g.step_period / r.step_period - 1,
+                           g.speed / r.speed - 1))
+        else:
+            errors.append((model, where, float("nan"), float("nan")))
+    return Measure(c, errors, steps / sim, cpu / sim * 1e3)
+
+
+def references(pts, friction: str = FRICTION) -> dict:
+    from reference_solver import engine as ref
+    return {(model, p): ref.gait(model, p, "cycle", friction=friction)
+            for model, _, p in pts}
+
+
+def reference_cpu_ms_per_s(friction: str = FRICTION) -> float:
+    """The exact solver's CPU time per simulated second of its 100 s walk (VCRW2,
+    Table I, mu = 2: ``gait --method simulate``), after a warm-up call."""
+    from reference_solver import engine as ref
+    p = make_params("vcrw2")
+    ref.gait("vcrw2", p, "simulate", friction=friction)
+    cpu = time.process_time()
+    g = ref.gait("vcrw2", p, "simulate", friction=friction)
+    cpu = time.process_time() - cpu
+    return cpu / (g.steps[-1].t0 + g.steps[-1].T) * 1e3
+
+
+def front_settings() -> list[tuple[str, ContactSettings]]:
+    out = [("mj-contact-1", CONTACT_V1), ("mj-contact-2", CONTACT_V2)]
+    for integ, dt in UNIFORM:
+        out.append((f"uniform {integ}", CONTACT_V2.with_values(
+            integrator=integ, timestep=dt, timeconst=2 * dt)))
+    for dt, top, hold in EVENT_AWARE:
+        out.append(("event-aware rk4", DEFAULT.with_values(
+            timestep=dt, timeconst=2 * dt, timestep_max=top, event_hold=hold)))
+    out.append(("default", DEFAULT))
+    return out
+
+
+def front(out: Path, mu: float = 2.0) -> str:
+    pts = rows(mu)
+    refs = references(pts)
+    ref_ms = reference_cpu_ms_per_s()
+    results = [(label, measure(c, pts, refs)) for label, c in front_settings()]
+    lines = [f"MuJoCo against the exact model ({FRICTION} friction, mu = {mu:g}); worst "
+             f"|error| of T and V. Exact solver's 100 s walk: {ref_ms:.2f} ms CPU per "
+             "simulated second.", "",
+             "| family | settings | steps / s | evaluations / s | CPU ms / s | "
+             "Table I | off-grid |", "|---|---|---|---|---|---|---|"]
+    for label, r in results:
+        lines.append(f"| {label} | {r.contact.version} | {r.steps_per_s:.0f} | "
+                     f"{r.evaluations_per_s:.0f} | {r.cpu_ms_per_s:.1f} | "
+                     f"{r.worst('Table I'):.2%} | {r.worst('off-grid'):.2%} |")
+    text = "\n".join(lines)
+    (out / "front.md").write_text(text + "\n")
+    _plot_front(results, ref_ms, out / "front.png")
+    return text
+
+
+def _plot_front(results, ref_ms: float, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    styles = {"uniform rk4": "o-", "uniform implicitfast": "s-", "uniform euler": "^-",
+              "event-aware rk4": "D"}
+    for family, style in styles.items():
+        pts = [(r.cpu_ms_per_s, r.worst("Table I"), r.worst("off-grid"))
+               for label, r in results if label == family]
+        if pts:
+            x, y, z = np.array(pts).T
+            ax.plot(x, y, style, label=f"{family}, Table I", ms=5)
+            ax.plot(x, z, style[0], mfc="none", ms=5, label=f"{family}, off-grid")
+    for label, r in results:
+        if label in ("default", "mj-contact-1", "mj-contact-2"):
+            ax.plot(r.cpu_ms_per_s, r.worst("Table I"), "k*", ms=12)
+            ax.annotate(r.contact.version, (r.cpu_ms_per_s, r.worst("Table I")),
+                        textcoords="offset points", xytext=(6, 6), fontsize=8)
+    ax.axvline(ref_ms, color="grey", ls="--", lw=1)
+    ax.text(ref_ms, ax.get_ylim()[0] if ax.get_yscale() == "linear" else 1e-4,
+            " exact solver, 100 s walk", rotation=90, va="bottom", fontsize=8, color="grey")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("CPU time per simulated second [ms] (one thread)")
+    ax.set_ylabel("worst |error| of T, V against the exact model")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def convergence(out: Path, mus=(2.0, 10.0)) -> str:
+    pts = [(model, "Table I", make_params(model).with_values(mu=mu))
+           for mu in mus for model in MODELS]
+    refs = references(pts)
+    table = {}
+    for dr in DAMPRATIOS:
+        for dt in LEVELS:
+            c = CONTACT_V2.with_values(timestep=dt, timeconst=2 * dt, dampratio=dr)
+            table[(dr, dt)] = measure(c, pts, refs).errors
+    lines = [f"MuJoCo (uniform RK4, time constant two steps) against the exact model's "
+             f"limit cycle ({FRICTION} friction), Table I: relative error of T", "",
+             "| dampratio | timestep [ms] | " + " | ".join(
+                 f"{m} mu = {p.mu:g}" for m, _, p in pts) + " |",
+             "|---|---|" + "---|" * len(pts)]
+    for (dr, dt), errs in table.items():
+        lines.append(f"| {dr:g} | {dt * 1e3:g} | "
+                     + " | ".join(f"{e[2]:+.3%}" for e in errs) + " |")
+    lines.append("")
+    lines.append("First-order extrapolation to zero from the two finest levels "
+                 "(2 e(h) - e(2h)):")
+    for dr in DAMPRATIOS:
+        fine, coarse = table[(dr, LEVELS[-1])], table[(dr, LEVELS[-2])]
+        lines.append(f"- dampratio {dr:g}: " + ", ".join(
+            f"{m} mu = {p.mu:g} {2 * a[2] - b[2]:+.3%}"
+            for (m, _, p), a, b in zip(pts, fine, coarse)))
+    text = "\n".join(lines)
+    (out / "convergence.md").write_text(text + "\n")
+    _plot_convergence(table, pts, out / "convergence.png")
+    return text
+
+
+def _plot_convergence(table, pts, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for dr, style in zip(DAMPRATIOS, ("o--", "s-")):
+        for i, (model, _, p) in enumerate(pts):
+            err = [abs(table[(dr, dt)][i][2]) for dt in LEVELS]
+            ax.plot(np.array(LEVELS) * 1e3, err, style, ms=4,
+                    label=f"dampratio {dr:g}, {model}, mu = {p.mu:g}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("timestep [ms] (contact time constant: two timesteps)")
+    ax.set_ylabel("|error of T| against the exact model")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m vcrw_mj.studies.contact_study",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("study", choices=("front", "convergence"))
+    ap.add_argument("--out", default=".", help="folder for the table and the plot")
+    ap.add_argument("--mu", type=float, default=2.0, help="friction coefficient (front)")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(front(out, args.mu) if args.study == "front" else convergence(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
