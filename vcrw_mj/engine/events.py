@@ -18,9 +18,10 @@ floor sits at z = 0 for the tip whatever the foot radius, vcrw_mj.engine.model).
 Phase descriptors the exact model has too (records.Step): MuJoCo's impact is not
 instantaneous but lasts a few contact time constants, so the tracker takes each
 touchdown's ``impact_window`` (IMPACT_TIMECONSTS contact time constants) as its soft
-impact. ``impact_energy_loss`` is the mechanical energy (kinetic, gravitational,
-elastic) lost across that window less what the dampers dissipated in it: the energy
-the impact took, as KE- - KE+ in the exact model. ``peak_normal_force`` leaves out
+impact. A step's ``impact_energy_loss`` is, for the touchdown that ends it, the
+mechanical energy (kinetic, gravitational, elastic) lost across that window less what
+the dampers dissipated in it: the energy the impact took, as KE- - KE+ in the exact
+model (the last step of a walk has none until its window has closed). ``peak_normal_force`` leaves out
 the window after every rise of a foot's force from zero, touchdowns and micro-bounces
 alike (the exact model's peak has no impulse in it). ``slide_distance`` sums how
 far each loaded foot's tip moved along the floor.
@@ -128,7 +129,6 @@ class Tracker:
         self.impacts: list[dict] = []    # soft impacts whose energy is still open
         self.last_sample: tuple | None = None   # (t, energy, damper power) of the last
         self.slide = 0.0
-        self.open_loss: float | None = None   # impact energy of the open step [J]
         self.weight = 4 * p.m * p.g
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
@@ -348,12 +348,12 @@ class Tracker:
                 self._close_step(t, tip_now[k, 0] - tip_now[self.fore, 0])
             elif flew:
                 self.step_flags.append("flight")
+            if self.impact_window > 0 and self.step_t0 is not None:   # it closed a step
+                self.impacts.append({"t": t, "until": t + self.impact_window,
+                                     "step": len(self.steps) - 1})
             self.rear, self.fore = self.fore, k
             self.touchdowns.append((t, self.rear))
             self.step_t0, self.step_rear_lift = t, None
-            if self.impact_window > 0:
-                self.impacts.append({"t": t, "until": t + self.impact_window,
-                                     "step": len(self.steps)})
             self.step_touchdowns = 1
             self.last_new_step = t
             if not self.down[self.rear]:
@@ -395,12 +395,11 @@ class Tracker:
             t0=self.step_t0, T=T, S=float(S), dls_fraction=max(0.0, dls) / T,
             peak_normal_force=self.peak_fn, peak_friction_ratio=self.peak_ratio,
             stance=SPOKES[self.fore], flags=list(dict.fromkeys(self.step_flags)),
-            slide_distance=self.slide, impact_energy_loss=self.open_loss))
+            slide_distance=self.slide))
         self.step_flags = []
         self.peak_fn = 0.0
         self.peak_ratio = 0.0
         self.slide = 0.0
-        self.open_loss = None
 
     def _impact_energy(self, b) -> None:
         """Advance the soft impacts' energy balance over this block (module docstring).
@@ -427,12 +426,9 @@ class Tracker:
                 pp = np.r_[imp["p_last"], pw[now][:upto - int(np.argmax(now))]]
                 imp["dissipated"] += float(np.sum(0.5 * (pp[1:] + pp[:-1]) * np.diff(tt)))
                 imp["t_last"], imp["p_last"] = float(tt[-1]), float(pp[-1])
-                if len(end):
-                    loss = imp["e0"] - float(e[end[0]]) - imp["dissipated"]
-                    if imp["step"] < len(self.steps):     # its step closed already
-                        self.steps[imp["step"]].impact_energy_loss = loss
-                    else:
-                        self.open_loss = loss
+                if len(end):            # the step this touchdown closed
+                    self.steps[imp["step"]].impact_energy_loss = (
+                        imp["e0"] - float(e[end[0]]) - imp["dissipated"])
                     self.impacts.remove(imp)
         last = slice(len(b.t) - 1, len(b.t))
         self.last_sample = (float(b.t[-1]),

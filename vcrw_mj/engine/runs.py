@@ -141,7 +141,9 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
         def consume(b: Block) -> bool:
             if rec(b):
                 return True
-            return sum(s.t0 >= warmup for s in rec.tracker.steps) >= nsteps
+            # the last step's impact energy needs its closing impact's window
+            return (sum(s.t0 >= warmup for s in rec.tracker.steps) >= nsteps
+                    and not rec.tracker.impacts)
         return consume
 
     t_max = warmup + (nsteps + 1) * 5.0
