@@ -149,9 +149,10 @@ CONTACT_V1 = ContactSettings(version="mj-contact-1", timestep=5e-4, timeconst=1e
                              integrator="implicitfast", timestep_max=5e-4)
 
 #: The settings every command uses unless told otherwise (docs/contact_settings.md,
-#: "The default"): event-aware RK4 from 0.25 ms at contact events to 2 ms between.
+#: "The default"): event-aware RK4 from 0.25 ms at contact events to 2 ms between,
+#: the impacts' contact over-damped (2) so that a landing foot hardly rebounds.
 DEFAULT = ContactSettings(version="mj-contact-3", timestep=2.5e-4, timeconst=5e-4,
-                          timestep_max=2e-3)
+                          dampratio=2.0, timestep_max=2e-3, event_hold=8e-3)
 
 #: For closed loops stepping with mj_step1 / mj_step2 (VCRW3's controller): MuJoCo's
 #: split step cannot run RK4 (it falls back to Euler), so they keep mj-contact-1.

@@ -21,10 +21,13 @@ touchdown's ``impact_window`` (IMPACT_TIMECONSTS contact time constants) as its 
 impact. A step's ``impact_energy_loss`` is, for the touchdown that ends it, the
 mechanical energy (kinetic, gravitational, elastic) lost across that window less what
 the dampers dissipated in it: the energy the impact took, as KE- - KE+ in the exact
-model (the last step of a walk has none until its window has closed). ``peak_normal_force`` leaves out
-the window after every rise of a foot's force from zero, touchdowns and micro-bounces
-alike (the exact model's peak has no impulse in it). ``slide_distance`` sums how
-far each loaded foot's tip moved along the floor.
+model (the last step of a walk has none until its window has closed). ``peak_normal_force`` is the peak of
+the feet's normal forces averaged over PEAK_AVERAGE_S, leaving out the window after
+every rise of a foot's force from zero, touchdowns and micro-bounces alike (the exact
+model's peak has no impulse in it, and its force does not flicker). ``slide_distance``
+sums, over the feet that lift off in the step, how far each slid between its
+touchdown and its last loaded sample (the net distance: a sticking soft contact
+creeps back and forth by micrometres).
 """
 from __future__ import annotations
 
@@ -84,6 +87,8 @@ SPRING_COLLAPSE_M = 1e-4
 #: MuJoCo's soft impact is taken to last this many contact time constants after a
 #: touchdown (a critically damped contact has settled to 0.3 % after eight).
 IMPACT_TIMECONSTS = 8.0
+#: ``peak_normal_force`` is the peak of the normal forces averaged over this long [s].
+PEAK_AVERAGE_S = 5e-3
 #: The friction ratio |F_t/F_n| is only checked where F_n is at least this share of the
 #: walker's weight: it diverges as every rear foot unloads (docs/model.md).
 RATIO_MIN_WEIGHT_SHARE = 0.02
@@ -129,6 +134,8 @@ class Tracker:
         self.impacts: list[dict] = []    # soft impacts whose energy is still open
         self.last_sample: tuple | None = None   # (t, energy, damper power) of the last
         self.slide = 0.0
+        self.x_loaded = np.zeros(8)           # tip x at each foot's last loaded sample
+        self.fn_tail: tuple | None = None     # the last PEAK_AVERAGE_S of samples
         self.weight = 4 * p.m * p.g
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
@@ -172,16 +179,21 @@ class Tracker:
         self._t, self._z = t, tip[..., 1]
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
-        # tangential motion of each loaded tip since the sample before (slide_distance)
-        was = np.vstack([self.raw[None], raw[:-1]])
-        x_prev = np.vstack([self.prev_x[None], tip[:-1, :, 0]])
-        self._moved = np.abs(tip[:, :, 0] - x_prev) * (raw & was)
+        # where each foot's tip was at its last loaded sample (slide_distance)
+        loaded_at = np.where(raw, np.arange(len(t))[:, None], -1)
+        last = np.maximum.accumulate(loaded_at, axis=0)
+        self._x_loaded = np.where(last >= 0, tip[np.maximum(last, 0), np.arange(8), 0],
+                                  self.x_loaded)
+        self.x_loaded = self._x_loaded[-1].copy()
         # samples clear of a soft impact: impact_window after any foot's force rose
-        # from zero (touchdowns, and the micro-bounces the debounce leaves out)
+        # from zero (touchdowns, and the micro-bounces the debounce leaves out), and
+        # the normal forces averaged over PEAK_AVERAGE_S (peak_normal_force)
+        was = np.vstack([self.raw[None], raw[:-1]])
         rose = np.where((raw & ~was).any(axis=1), t, -np.inf)
         last_rose = np.maximum.accumulate(np.r_[self.last_rose, rose])[1:]
-        self._clear = t - last_rose >= self.impact_window
+        self._clear = t - last_rose >= self.impact_window + PEAK_AVERAGE_S
         self.last_rose = float(last_rose[-1])
+        self._fn_mean = self._averaged(t, fn)
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length,
                               getattr(b, "warnings", ()))
         # contact transitions of every foot, in time order
@@ -321,8 +333,7 @@ class Tracker:
             f = fn[seg]
             clear = self._clear[seg]
             if clear.any():
-                self.peak_fn = max(self.peak_fn, float(f[clear].max()))
-            self.slide += float(self._moved[seg][:, self.down].sum())
+                self.peak_fn = max(self.peak_fn, float(self._fn_mean[seg][clear].max()))
             checked = f >= RATIO_MIN_WEIGHT_SHARE * self.weight
             if checked.any():
                 r = np.abs(force[seg, :, 0][checked]) / f[checked]
@@ -372,7 +383,29 @@ class Tracker:
         self._fail("wrong_tip", t, f"foot {SPOKES[k]} touched the floor ({which}); the "
                    f"next in the ring is {SPOKES[nxt]}")
 
+    def _averaged(self, t: np.ndarray, fn: np.ndarray) -> np.ndarray:
+        """(N, 8) normal forces averaged (time-weighted, whole intervals) over the
+        PEAK_AVERAGE_S before each sample: MuJoCo's soft contact force flickers from
+        step to step, most where the step size changes (the contact's stiffness
+        follows it); the exact model's does not. The same for blocks of any length."""
+        tt, ff = t, fn
+        if self.fn_tail is not None:
+            tt, ff = np.r_[self.fn_tail[0], t], np.vstack([self.fn_tail[1], fn])
+        seg = np.vstack([0.5 * (ff[1:] + ff[:-1]) * np.diff(tt)[:, None], np.zeros((1, 8))])
+        idx = np.arange(len(tt) - len(t), len(tt))
+        start = np.searchsorted(tt, tt[idx] - PEAK_AVERAGE_S, side="left")
+        empty = start >= idx
+        bounds = np.column_stack([np.where(empty, idx, start), idx]).ravel()
+        area = np.add.reduceat(seg, np.minimum(bounds, len(seg) - 1), axis=0)[::2]
+        span = tt[idx] - tt[np.minimum(start, idx)]
+        mean = np.where(empty[:, None], ff[idx], area / np.where(empty, 1.0, span)[:, None])
+        keep = max(int(np.searchsorted(tt, tt[-1] - PEAK_AVERAGE_S)) - 1, 0)
+        self.fn_tail = (tt[keep:], ff[keep:])
+        return mean
+
     def _liftoff(self, k: int, date: float) -> None:
+        # the distance the foot slid while down, touchdown to its last loaded sample
+        self.slide += abs(float(self.x_loaded[k]) - float(self.td_x[k]))
         self.down[k] = False
         self._event(date, "liftoff", SPOKES[k])
         if self.step_t0 is not None:

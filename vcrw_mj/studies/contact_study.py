@@ -42,10 +42,10 @@ STAGES = {"rk4": 4, "euler": 1, "implicitfast": 1, "implicit": 1}
 #: critically damped (mj-contact-2's family).
 UNIFORM = [(integ, dt) for integ in ("rk4", "implicitfast", "euler")
            for dt in (2e-3, 1e-3, 5e-4, 2.5e-4)]
-#: The event-aware settings of the front: finest step, coarsest step, event_hold.
+#: The event-aware settings of the front (the default's contact otherwise): finest
+#: step, coarsest step, event_hold.
 EVENT_AWARE = [(dt, top, hold) for dt in (5e-4, 2.5e-4, 1.25e-4) for top in (1e-3, 2e-3, 4e-3)
-               for hold in (4e-3,)] + [(2.5e-4, 2e-3, 1e-3), (2.5e-4, 2e-3, 8e-3),
-                                       (1.25e-4, 2e-3, 2e-3)]
+               for hold in (4e-3, 8e-3)]
 #: Convergence: uniform RK4 steps, time constant two steps, both damping ratios.
 LEVELS = (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)
 DAMPRATIOS = (1.0, 2.0)
