@@ -1,36 +1,108 @@
-"""MuJoCo against the exact reference on a small grid, with the tolerances of
-vcrw_mj.studies.validate (1 % at Table I, 2 % elsewhere). MuJoCo walks WARMUP_S here rather
-than 100 s: with Floquet multipliers near 0.6 the start has decayed to 1e-9 by then."""
+"""MuJoCo against the exact model over the whole table ``vcrw validate`` reports (both
+walkers, Coulomb friction in both engines, mu = 2 and 10: Table I, the b x slope grid,
+the off-grid points), on the descriptors that are sensitive to the physics (T, V,
+the energy each impact takes, |Floquet| max) rather than S alone, with the tolerances
+the documentation claims written here (README "How close is MuJoCo?"), not taken from
+the code under test; and a check that a 1 % error in k, c or m in one engine only is
+caught. MuJoCo walks WARMUP_S rather than 100 s: with Floquet multipliers near 0.6 the
+start has decayed to 1e-4 of itself after 20 steps."""
 import pytest
 
-from vcrw_mj.studies import validate as V
+from reference_solver import engine as ref
+from reference_solver.params import make_params
+from reference_solver.records import Failure
+from vcrw_mj import engine as mj
 from vcrw_mj.engine.contact import DEFAULT
+from vcrw_mj.studies import validate as V
 
+# The claims, README "How close is MuJoCo?":
+TABLE_I_TV = 0.003      # T and V at Table I (relative)
+ELSEWHERE_TV = 0.01     # T and V on the grid and off it (relative)
+FLOQUET = 0.05          # |Floquet| max (absolute)
+IMPACT_ENERGY = 0.005   # energy an impact takes, Table I (relative)
+IMPACT_ENERGY_ELSEWHERE = 0.01
+NO_GAIT_SLOPE = 0.06    # neither engine walks there (the walking band's lower edge)
 WARMUP_S = 20.0
-
-pytest.importorskip("reference_solver.engine")
 
 
 @pytest.fixture(scope="module")
 def rows():
-    return V.compare(V.points(quick=True), warmup=WARMUP_S, nthread=2)
+    return V.compare(V.points(), warmup=WARMUP_S, nthread=2)
 
 
-def test_small_grid_within_tolerance(rows):
-    table = V.format_table(rows, DEFAULT)
-    assert len(rows) == 6
+def _claims(row):
+    """The claim each compared quantity of a row must meet: (name, error, bound)."""
+    table_i = row.point.where == "Table I"
+    tv = TABLE_I_TV if table_i else ELSEWHERE_TV
+    e = row.errors()
+    mj_e, ref_e = row.phases()["impact loss"]
+    return [("T", e["T"], tv), ("V", e["V"], tv), ("S", e["S"], tv),
+            ("Floquet", e["Floquet"], FLOQUET),
+            ("impact energy", mj_e / ref_e - 1,
+             IMPACT_ENERGY if table_i else IMPACT_ENERGY_ELSEWHERE)]
+
+
+@pytest.mark.slow
+def test_the_whole_table_meets_the_claims(rows):
+    """Every row where the exact model walks: MuJoCo walks too and meets every claim;
+    at slope 0.06 neither walks; the table has its 92 rows, both friction
+    coefficients, and says which law and mu each row used."""
+    assert len(rows) == 2 * 2 * (1 + 19 + 3)
+    assert {r.point.p.mu for r in rows} == {2.0, 10.0}
+    bad = []
     for r in rows:
-        assert r.ref.failure is None and r.mj.failure is None, table
-        assert r.verdict[0], table
-    assert {r.tol for r in rows} == {V.TABLE_I_TOL, V.GRID_TOL}
+        if r.point.p.slope == NO_GAIT_SLOPE:
+            assert r.ref.failure is not None and r.mj.failure is not None, r.point
+            continue
+        assert r.ref.failure is None and r.mj.failure is None, (r.point, r.mj.failure)
+        bad += [(r.point.model, r.point.where, r.point.p.b, r.point.p.slope, r.point.p.mu,
+                 name, f"{err:+.4f}") for name, err, bound in _claims(r) if abs(err) > bound]
+    assert not bad, bad
+    table = V.format_table(rows, DEFAULT)
+    assert "coulomb" in table and " 10 " in table
 
 
-def test_table_reports_disagreement_on_existence(rows):
-    """A row where only one engine walks fails and says which."""
-    r = rows[0]
-    fake = V.Row(r.model, r.p, r.tol, r.ref, type(r.mj)(**{**vars(r.mj), "steps": []}))
-    from reference_solver.records import Failure
-    fake.mj.failure = Failure("stopped", 1.0, 0)
-    ok, text = fake.verdict
+@pytest.fixture(scope="module")
+def table_i():
+    """Both walkers at Table I, mu = 2: the exact cycle and MuJoCo's gait."""
+    out = {}
+    for model in V.MODELS:
+        p = make_params(model)
+        out[model] = (p, ref.gait(model, p, "cycle", friction=V.FRICTION),
+                      mj.gait_batch(model, [p], nthread=1, warmup=WARMUP_S)[0])
+    return out
+
+
+def _violations(cycle, g):
+    e = {"T": g.step_period / cycle.step_period - 1, "V": g.speed / cycle.speed - 1,
+         "impact energy": (sum(s.impact_energy_loss for s in g.steps) / len(g.steps))
+         / cycle.steps[0].impact_energy_loss - 1}
+    bounds = {"T": TABLE_I_TV, "V": TABLE_I_TV, "impact energy": IMPACT_ENERGY}
+    return [k for k in e if abs(e[k]) > bounds[k]]
+
+
+def test_table_i_meets_the_claims(table_i):
+    for model, (_, cycle, g) in table_i.items():
+        assert g.failure is None
+        assert not _violations(cycle, g), model
+
+
+@pytest.mark.parametrize("name", ["k", "c", "m"])
+@pytest.mark.parametrize("factor", [1.01, 0.99])
+def test_a_one_percent_error_in_one_engine_fails_validation(table_i, name, factor):
+    """k, c or m off by 1 % in MuJoCo only: some claimed quantity leaves its tolerance
+    (T and V for k and c, about 0.53 % per %; the impact's energy for m, 0.6 % per %)."""
+    for model, (p, cycle, _) in table_i.items():
+        wrong = p.with_values(**{name: getattr(p, name) * factor})
+        g = mj.gait_batch(model, [wrong], nthread=1, warmup=WARMUP_S)[0]
+        assert g.failure is None
+        assert _violations(cycle, g), (model, name, factor)
+
+
+def test_a_row_where_only_one_engine_walks_fails_and_says_which(table_i):
+    p, cycle, g = table_i["vcrw2"]
+    stopped = type(g)(**{**vars(g), "steps": [], "failure": Failure("stopped", 1.0, 0)})
+    row = V.Row(V.Point("vcrw2", "Table I", p, V.TABLE_I_TOL), cycle, stopped)
+    ok, text = row.verdict
     assert not ok and "only reference walks" in text
-    assert "only reference walks" in V.format_table([fake], DEFAULT)
+    assert "only reference walks" in V.format_table([row], DEFAULT)

@@ -5,9 +5,10 @@ friction law (Coulomb) at the same mu.
 
     python -m vcrw_mj.studies.contact_study front --out DIR        # about 15 min
     python -m vcrw_mj.studies.contact_study convergence --out DIR  # about 10 min
+    python -m vcrw_mj.studies.contact_study attribution --out DIR  # about 2 min
 
-Each writes a Markdown table (``front.md``, ``convergence.md``) and a plot (PNG)
-into DIR. The cost of a setting is counted, not timed: MuJoCo steps per simulated
+Each writes a Markdown table (``front.md``, ``convergence.md``, ``attribution.md``)
+into DIR, the first two with a plot (PNG). The cost of a setting is counted, not timed: MuJoCo steps per simulated
 second (a deterministic number) and force evaluations per simulated second (RK4
 takes four per step); the CPU time per simulated second is measured beside it, and
 the exact solver's for its 100 s walk in the same run, as the reference line.
@@ -247,16 +248,44 @@ def _plot_convergence(table, pts, path: Path) -> None:
     plt.close(fig)
 
 
+def attribution(out: Path, mu: float = 2.0) -> str:
+    """The default's error at Table I taken apart by changing one thing at a time."""
+    uniform = DEFAULT.with_values(timestep_max=DEFAULT.timestep)
+    critical = uniform.with_values(dampratio=1.0)
+    steps = [
+        ("the default", DEFAULT, mu),
+        ("uniform steps at its finest step (no coarse steps)", uniform, mu),
+        ("the same, critically damped impacts (dampratio 1)", critical, mu),
+        ("uniform, foot radius 0.1 mm", uniform.with_values(foot_radius=1e-4), mu),
+        ("uniform, mu = 100 (the slide near lift-off gone)", uniform, 100.0),
+    ]
+    pts = {m: [(model, "Table I", make_params(model).with_values(mu=m))
+               for model in MODELS] for m in {s[2] for s in steps}}
+    refs = {m: references(p) for m, p in pts.items()}
+    lines = [f"The default's error on T at Table I ({FRICTION} friction), one change at a "
+             "time", "", "| settings | " + " | ".join(MODELS) + " |",
+             "|---|" + "---|" * len(MODELS)]
+    for label, c, m in steps:
+        errs = measure(c, pts[m], refs[m]).errors
+        lines.append(f"| {label} (mu = {m:g}) | "
+                     + " | ".join(f"{e[2]:+.3%}" for e in errs) + " |")
+    text = "\n".join(lines)
+    (out / "attribution.md").write_text(text + "\n")
+    return text
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m vcrw_mj.studies.contact_study",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("study", choices=("front", "convergence"))
+    ap.add_argument("study", choices=("front", "convergence", "attribution"))
     ap.add_argument("--out", default=".", help="folder for the table and the plot")
     ap.add_argument("--mu", type=float, default=2.0, help="friction coefficient (front)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(front(out, args.mu) if args.study == "front" else convergence(out))
+    run = {"front": lambda: front(out, args.mu), "convergence": lambda: convergence(out),
+           "attribution": lambda: attribution(out, args.mu)}[args.study]
+    print(run())
     return 0
 
 

@@ -1,0 +1,78 @@
+"""Event-aware stepping (vcrw_mj.engine.stepper): the compiled loop is MuJoCo's own
+mj_step, sample for sample, and its step sizes follow the contact events."""
+import mujoco
+import numpy as np
+import pytest
+from mujoco import rollout as mj_rollout
+
+from reference_solver.geometry import default_start
+from reference_solver.params import make_params
+from vcrw_mj.engine import model as vm
+from vcrw_mj.engine.contact import CONTACT_V2, DEFAULT
+from vcrw_mj.engine.events import CONTACT_FORCE_EPS
+from vcrw_mj.engine.names import Layout
+from vcrw_mj.engine.rollout import STATE_SPEC, initial_state
+from vcrw_mj.engine.stepper import Ladder, advance
+
+MODEL = "vcrw2"
+
+
+def _walk(c, duration):
+    p = make_params(MODEL)
+    m = vm.build(MODEL, p, c)
+    lad = Ladder(m, c)
+    s0 = initial_state(MODEL, m, *default_start(MODEL, p))
+    mujoco.mj_setState(m, lad.data, s0, STATE_SPEC)
+    rows = int(duration / c.timestep) + 2
+    out, sens = np.empty((rows, 1 + m.nq + m.nv)), np.empty((rows, m.nsensordata))
+    n = advance(lad, Layout.of(MODEL, m), duration, out, sens)
+    return m, s0, lad, out[:n], sens[:n]
+
+
+def test_uniform_stepping_is_mujocos_rollout_bit_for_bit():
+    """One rung: the samples are exactly those of mujoco.rollout (state before each
+    step, the sensors computed at it), and MuJoCo's clock is the samples' time."""
+    m, s0, lad, out, sens = _walk(CONTACT_V2, 1.0)
+    state, sensor = mj_rollout.rollout(m, mujoco.MjData(m), s0, nstep=len(out))
+    np.testing.assert_array_equal(out[1:], state[0, :-1])
+    np.testing.assert_array_equal(sens, sensor[0])
+    assert lad.data.time == state[0, -1, 0]
+
+
+@pytest.fixture(scope="module")
+def adaptive():
+    m, _, lad, out, sens = _walk(DEFAULT, 3.0)
+    lay = Layout.of(MODEL, m)
+    dt = np.diff(np.r_[out[:, 0], lad.data.time])
+    return out, dt, lay.foot_forces(sens)[:, :, 1]
+
+
+def test_steps_are_rungs_of_the_ladder_and_grow_one_rung_at_a_time(adaptive):
+    _, dt, _ = adaptive
+    rung = np.log2(dt / DEFAULT.timestep)
+    np.testing.assert_allclose(rung, np.round(rung), atol=1e-9)
+    rung = np.round(rung)
+    assert rung.min() == 0 and rung.max() == len(DEFAULT.timesteps) - 1
+    assert np.diff(rung).max() <= 1
+
+
+def test_every_touchdown_is_taken_at_the_finest_step(adaptive):
+    """A foot landing (its force rising from zero after 10 ms without any, unlike the
+    flickers of a loaded foot) does so in a step of the finest size: the touchdown and
+    its soft impact are resolved at ``timestep``."""
+    out, dt, fn = adaptive
+    t = out[:, 0]
+    loaded = fn > CONTACT_FORCE_EPS
+    rises = np.argwhere(loaded[1:] & ~loaded[:-1]) + [1, 0]
+    landings = [i for i, k in rises
+                if not loaded[np.searchsorted(t, t[i] - 0.01):i, k].any()]
+    assert len(landings) >= 6
+    for i in landings:
+        assert dt[i - 1] == pytest.approx(DEFAULT.timestep, rel=1e-9)
+
+
+def test_single_support_runs_at_the_coarsest_step(adaptive):
+    """Most of the simulated time is in single support, at ``timestep_max``."""
+    _, dt, fn = adaptive
+    share = dt[np.isclose(dt, DEFAULT.timestep_max)].sum() / dt.sum()
+    assert share > 0.8
