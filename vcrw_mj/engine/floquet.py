@@ -37,6 +37,9 @@ METHOD = "mujoco_return_map_least_squares"
 PERTURBATION = 1e-2
 #: Steps walked from each perturbed start; every touchdown is a sample of the map.
 STEPS = 6
+#: Next to the edge of the walking band a perturbed walk can stop; the perturbation
+#: then shrinks by these factors before the estimate gives up.
+SHRINK = (1.0, 0.3, 0.1)
 #: A perturbed rollout stops this long after its start if no step closed [s].
 STEP_LIMIT_S = 5.0
 #: Touchdowns before this time are the start's own landing, not the map's image [s].
@@ -133,20 +136,23 @@ def walk_sections(model: str, p: Params, contact: ContactSettings, zs: list[np.n
 
 
 def multipliers(model: str, p: Params, contact: ContactSettings, z_star: np.ndarray,
-                nthread: int | None = None) -> np.ndarray | None:
-    """The Floquet multipliers near the gait's section state z_star, largest first
-    (None if a perturbed walk failed): z_{k+1} = c + J z_k fitted by least squares
-    over the touchdowns of walks started at z_star +- PERTURBATION along each
-    coordinate (module docstring)."""
+                nthread: int | None = None) -> tuple[np.ndarray, float] | None:
+    """(The Floquet multipliers near the gait's section state z_star, largest first,
+    the perturbation used), or None if a perturbed walk failed at every size in SHRINK: z_{k+1} = c + J z_k
+    fitted by least squares over the touchdowns of walks started at z_star +-
+    PERTURBATION along each coordinate (module docstring)."""
     n = len(z_star)
-    eye = np.eye(n) * PERTURBATION
-    starts = [z_star + e for e in eye] + [z_star - e for e in eye]
-    walks = walk_sections(model, p, contact, starts, STEPS, nthread)
-    if any(len(w) < STEPS for w in walks):
+    for size in PERTURBATION * np.array(SHRINK):
+        eye = np.eye(n) * size
+        starts = [z_star + e for e in eye] + [z_star - e for e in eye]
+        walks = walk_sections(model, p, contact, starts, STEPS, nthread)
+        if all(len(w) == STEPS for w in walks):
+            break
+    else:
         return None
     before = np.array([z for z0, w in zip(starts, walks) for z in [z0] + w[:-1]])
     after = np.array([z for w in walks for z in w])
     fit, *_ = np.linalg.lstsq(np.column_stack([before, np.ones(len(before))]), after,
                               rcond=None)
     ev = np.linalg.eigvals(fit[:n].T)
-    return ev[np.argsort(-np.abs(ev))]
+    return ev[np.argsort(-np.abs(ev))], float(size)

@@ -170,15 +170,15 @@ def _multipliers(res: GaitResult, model: str, p: Params, c: ContactSettings,
         return
     wall = time.perf_counter()
     z = np.mean([z for z, t in zip(rec.z, rec.t) if t >= warmup], axis=0)
-    mult = floquet.multipliers(model, p, c, z, nthread)
-    if mult is None:
+    found = floquet.multipliers(model, p, c, z, nthread)
+    if found is None:
         res.notes.append("Floquet multipliers not estimated: a perturbed walk failed")
     else:
-        res.multipliers = [complex(m) for m in mult]
+        res.multipliers = [complex(m) for m in found[0]]
         res.floquet_method = floquet.METHOD
         res.notes.append(f"Floquet multipliers from MuJoCo's return map: least squares "
-                         f"over {floquet.STEPS} steps of walks started +-"
-                         f"{floquet.PERTURBATION:g} along each section coordinate")
+                         f"over {floquet.STEPS} steps of walks started +-{found[1]:g} "
+                         "along each section coordinate")
     res.wall_time_s += time.perf_counter() - wall
 
 
