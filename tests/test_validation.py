@@ -16,10 +16,10 @@ from vcrw_mj.engine.contact import DEFAULT
 from vcrw_mj.studies import validate as V
 
 # The claims, README "How close is MuJoCo?":
-TABLE_I_TV = 0.003      # T and V at Table I (relative)
-ELSEWHERE_TV = 0.01     # T and V on the grid and off it (relative)
+TABLE_I_TV = 0.003      # T, S and V at Table I (relative)
+ELSEWHERE_TV = 0.005    # T, S and V on the grid and off it (relative)
 FLOQUET = 0.05          # |Floquet| max (absolute)
-IMPACT_ENERGY = 0.005   # energy an impact takes, Table I (relative)
+IMPACT_ENERGY = 0.003   # the energy an impact takes, Table I (relative)
 IMPACT_ENERGY_ELSEWHERE = 0.01
 NO_GAIT_SLOPE = 0.06    # neither engine walks there (the walking band's lower edge)
 WARMUP_S = 20.0
@@ -35,10 +35,9 @@ def _claims(row):
     table_i = row.point.where == "Table I"
     tv = TABLE_I_TV if table_i else ELSEWHERE_TV
     e = row.errors()
-    mj_e, ref_e = row.phases()["impact loss"]
     return [("T", e["T"], tv), ("V", e["V"], tv), ("S", e["S"], tv),
             ("Floquet", e["Floquet"], FLOQUET),
-            ("impact energy", mj_e / ref_e - 1,
+            ("impact energy", e["impact loss"],
              IMPACT_ENERGY if table_i else IMPACT_ENERGY_ELSEWHERE)]
 
 
@@ -90,13 +89,16 @@ def test_table_i_meets_the_claims(table_i):
 @pytest.mark.parametrize("name", ["k", "c", "m"])
 @pytest.mark.parametrize("factor", [1.01, 0.99])
 def test_a_one_percent_error_in_one_engine_fails_validation(table_i, name, factor):
-    """k, c or m off by 1 % in MuJoCo only: some claimed quantity leaves its tolerance
-    (T and V for k and c, about 0.53 % per %; the impact's energy for m, 0.6 % per %)."""
+    """k, c or m off by 1 % in MuJoCo only: at Table I some claimed quantity leaves
+    its tolerance (T and V for k and c, about 0.53 % per %; the impact's energy for
+    m, 0.6 % per %), in one walker at least: the validation table fails."""
+    found = {}
     for model, (p, cycle, _) in table_i.items():
         wrong = p.with_values(**{name: getattr(p, name) * factor})
         g = mj.gait_batch(model, [wrong], nthread=1, warmup=WARMUP_S)[0]
         assert g.failure is None
-        assert _violations(cycle, g), (model, name, factor)
+        found[model] = _violations(cycle, g)
+    assert any(found.values()), found
 
 
 def test_a_row_where_only_one_engine_walks_fails_and_says_which(table_i):

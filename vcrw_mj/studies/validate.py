@@ -6,14 +6,17 @@ model's no-slip reading would hold a foot that MuJoCo lets slide). Each row is o
 point at one mu (MUS: the user default 2 and 10): Table I at slope 0.1, a grid of b
 and slopes, and OFF_GRID points where k, c, a, L0 (and b, slope) differ from Table I.
 
-The verdict of a row compares the step period T, step length S and speed V (relative
-tolerance TABLE_I_TOL at Table I, GRID_TOL elsewhere) and the largest Floquet
-multiplier (absolute FLOQUET_TOL; MuJoCo's from its own return map,
-vcrw_mj.engine.floquet). A point where one engine walks and the other does not fails
-and says so; a point where neither walks passes as agreement and says that too.
-The phase-level descriptors (double-support duration, energy lost per impact, peak
+The verdict of a row compares the step period T, step length S, speed V and the
+energy each impact takes (relative tolerance TABLE_I_TOL at Table I, GRID_TOL
+elsewhere), and the largest Floquet multiplier (absolute FLOQUET_TOL; MuJoCo's from
+its own return map, vcrw_mj.engine.floquet). T and V are what the springs and dampers
+move most (about 0.53 % per % of k or c), the impact's energy what the masses move
+(0.6 % per % of m); S moves by 0.02 % or less. A point where one engine walks and the
+other does not fails and says so; a point where neither walks passes as agreement
+and says that too. The other phase-level descriptors (double-support duration, peak
 normal force, slide distance) are printed beside, MuJoCo against exact, for reading
-where an error comes from; they are not part of the verdict.
+where an error comes from; the soft contact defines them differently enough
+(docs/contact_settings.md) that they are not part of the verdict.
 
 The reference finds the limit cycle (method "cycle"); MuJoCo walks WARMUP_S from the
 default start and averages the GAIT_STEPS steps after, as the paper did.
@@ -106,10 +109,14 @@ class Row:
         return self.ref.failure is None and self.mj.failure is None
 
     def errors(self) -> dict[str, float] | None:
-        """Relative errors of T, S, V; absolute difference of |Floquet| max."""
+        """Relative errors of T, S, V and the impact's energy; absolute difference of
+        |Floquet| max."""
         if not self.walking:
             return None
         e = {k: getattr(self.mj, a) / getattr(self.ref, a) - 1.0 for k, a in QUANTITIES}
+        mj_e, ref_e = self.phases()["impact loss"]
+        if mj_e is not None and ref_e:
+            e["impact loss"] = mj_e / ref_e - 1.0
         if self.mj.floquet_max is not None and self.ref.floquet_max is not None:
             e["Floquet"] = self.mj.floquet_max - self.ref.floquet_max
         return e
@@ -124,7 +131,10 @@ class Row:
         rw, mw = self.ref.failure is None, self.mj.failure is None
         if rw and mw:
             e = self.errors()
-            bad = [k for k, _ in QUANTITIES if abs(e[k]) > self.point.tol]
+            bad = [k for k in [q for q, _ in QUANTITIES] + ["impact loss"]
+                   if k in e and abs(e[k]) > self.point.tol]
+            if "impact loss" not in e:
+                bad.append("impact loss (not measured)")
             if "Floquet" not in e:
                 bad.append("Floquet (not estimated)")
             elif abs(e["Floquet"]) > FLOQUET_TOL:
@@ -164,11 +174,11 @@ def _num(x, fmt="{:.5f}"):
 def format_table(rows: list[Row], contact: ContactSettings, friction: str = FRICTION) -> str:
     head = (f"MuJoCo (contact settings {contact.version}) against the exact model's limit "
             f"cycle; both with {friction} friction at the row's mu. Tolerances: T, S, V "
-            f"{TABLE_I_TOL:.1%} at Table I, {GRID_TOL:.0%} elsewhere; |Floquet| max "
-            f"+-{FLOQUET_TOL:g}")
+            f"and the energy per impact {TABLE_I_TOL:.1%} at Table I, {GRID_TOL:.0%} "
+            f"elsewhere; |Floquet| max +-{FLOQUET_TOL:g}")
     cols = (f"{'model':6} {'where':9} {'b':>5} {'slope':>6} {'friction':>8} {'mu':>4} "
             + " ".join(f"{k + ' ref':>8} {k + ' mj':>8} {'err':>7}" for k, _ in QUANTITIES)
-            + f" {'|F| ref':>7} {'|F| mj':>7} {'tol':>5}  verdict")
+            + f" {'E err':>7} {'|F| ref':>7} {'|F| mj':>7} {'tol':>5}  verdict")
     lines = [head, cols]
     for r in rows:
         e = r.errors() or {}
@@ -179,6 +189,7 @@ def format_table(rows: list[Row], contact: ContactSettings, friction: str = FRIC
         pt = r.point
         lines.append(f"{pt.model:6} {pt.where:9} {pt.p.b:5.2f} {pt.p.slope:6.3f} "
                      f"{friction:>8} {pt.p.mu:4g} " + " ".join(cells)
+                     + f" {_num(e.get('impact loss'), '{:+.2%}'):>7}"
                      + f" {_num(r.ref.floquet_max, '{:.3f}'):>7}"
                      f" {_num(r.mj.floquet_max, '{:.3f}'):>7} {pt.tol:5.1%}  {r.verdict[1]}")
     return "\n".join(lines)
