@@ -16,6 +16,7 @@ the exact solver's for its 100 s walk in the same run, as the reference line.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from dataclasses import dataclass
@@ -147,6 +148,7 @@ def front(out: Path, mu: float = 2.0) -> str:
     pts = rows(mu)
     refs = references(pts)
     ref_ms = reference_cpu_ms_per_s()
+    _walk("vcrw2", make_params("vcrw2"), DEFAULT, 1.0)     # compiled code loaded first
     results = [(label, measure(c, pts, refs)) for label, c in front_settings()]
     lines = [f"MuJoCo against the exact model ({FRICTION} friction, mu = {mu:g}); worst "
              f"|error| of T and V. Exact solver's 100 s walk: {ref_ms:.2f} ms CPU per "
@@ -159,32 +161,34 @@ def front(out: Path, mu: float = 2.0) -> str:
                      f"{r.worst('Table I'):.2%} | {r.worst('off-grid'):.2%} |")
     text = "\n".join(lines)
     (out / "front.md").write_text(text + "\n")
-    _plot_front(results, ref_ms, out / "front.png")
+    points = [(label, r.contact.version, r.cpu_ms_per_s, r.worst("Table I"),
+               r.worst("off-grid")) for label, r in results]
+    (out / "front.json").write_text(json.dumps({"exact_ms_per_s": ref_ms, "points": points}))
+    plot_front(points, ref_ms, out / "front.png")
     return text
 
 
-def _plot_front(results, ref_ms: float, path: Path) -> None:
+def plot_front(points, ref_ms: float, path: Path) -> None:
+    """The front from (family, version, CPU ms per s, Table I error, off-grid error)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    styles = {"uniform rk4": "o-", "uniform implicitfast": "s-", "uniform euler": "^-",
-              "event-aware rk4": "D"}
-    for family, style in styles.items():
-        pts = [(r.cpu_ms_per_s, r.worst("Table I"), r.worst("off-grid"))
-               for label, r in results if label == family]
+    styles = {"uniform rk4": ("o-", "C0"), "uniform implicitfast": ("s-", "C2"),
+              "uniform euler": ("^-", "C4"), "event-aware rk4": ("D", "C3")}
+    for family, (style, color) in styles.items():
+        pts = sorted((x, y, z) for label, _, x, y, z in points if label == family)
         if pts:
             x, y, z = np.array(pts).T
-            ax.plot(x, y, style, label=f"{family}, Table I", ms=5)
-            ax.plot(x, z, style[0], mfc="none", ms=5, label=f"{family}, off-grid")
-    for label, r in results:
-        if label in ("default", "mj-contact-1", "mj-contact-2"):
-            ax.plot(r.cpu_ms_per_s, r.worst("Table I"), "k*", ms=12)
-            ax.annotate(r.contact.version, (r.cpu_ms_per_s, r.worst("Table I")),
-                        textcoords="offset points", xytext=(6, 6), fontsize=8)
-    ax.axvline(ref_ms, color="grey", ls="--", lw=1)
-    ax.text(ref_ms, ax.get_ylim()[0] if ax.get_yscale() == "linear" else 1e-4,
-            " exact solver, 100 s walk", rotation=90, va="bottom", fontsize=8, color="grey")
+            ax.plot(x, y, style, color=color, label=f"{family}: Table I", ms=5)
+            ax.plot(x, z, style[0], color=color, mfc="none", ms=5,
+                    label=f"{family}: off-grid")
+    for label, version, x, y, _ in points:
+        if label == "default":
+            ax.plot(x, y, "k*", ms=13)
+            ax.annotate(f"{version} (default)", (x, y), textcoords="offset points",
+                        xytext=(6, -12), fontsize=8)
+    ax.axvline(ref_ms, color="grey", ls="--", lw=1, label="exact solver's 100 s walk")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("CPU time per simulated second [ms] (one thread)")
