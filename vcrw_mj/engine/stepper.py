@@ -14,7 +14,8 @@ and every step picks its rung from the contact sensors of the last two samples:
 * in double support, a loaded foot whose normal force is falling limits it to the same
   fraction of its predicted time to reach zero (the rear foot's lift-off);
 * for ``event_hold`` after any foot's contact starts or ends, the step is the finest;
-* the step grows by at most one rung (a factor 2) per step.
+* the step grows by at most one rung (a factor 2) per step, and shrinks where it
+  would pass the end of the chunk, so that a run ends on the time asked for.
 
 The predictions use sensors one step old (mj_step computes them at the state it
 starts from), which the fraction and the one-rung growth absorb. With a single rung
@@ -143,6 +144,8 @@ def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, iz, ifn, t, t_
     n = 0
     while n < out.shape[0] and t < t_stop - _SLACK * dts[0]:
         j = _rung(t, dts, hist_t, hist_z, hist_f, marks, fraction, hold)
+        while j > 0 and t + dts[j] > t_stop + _SLACK * dts[0]:   # end on t_stop
+            j -= 1
         out[n, 0] = t
         out[n, 1:1 + nq] = qpos
         out[n, 1 + nq:1 + nq + nv] = qvel
