@@ -211,3 +211,10 @@ def from_values(values: Mapping) -> ContactSettings:
     values = dict(values)
     base = by_name(values.pop("version")) if "version" in values else DEFAULT
     return base.with_values(**values)
+
+
+def default_for(model: str) -> ContactSettings:
+    """The settings a walker runs with unless told otherwise, and that its MJCF file
+    carries: VCRW3's closed loop needs the split step (CLOSED_LOOP_DEFAULT), the passive
+    walkers DEFAULT (a plain MJCF file steps uniformly, at DEFAULT's finest step)."""
+    return CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT

@@ -136,7 +136,7 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
                 for r, n, (out, sens) in zip(group, counts, buffers):
                     block = Block(model, layout, d5[r], nq, nv, out[:n].copy(),
                                   sens[:n].copy())
-                    block.warnings = _take_warnings(ladders[r].data)
+                    block.warnings = take_warnings([ladders[r].data])
                     done = consumers[r](block)
                     if not done and ladders[r].data.time < t_max - 0.5 * contact.timestep:
                         still.append(r)
@@ -149,11 +149,12 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
     return final
 
 
-def _take_warnings(d: mujoco.MjData) -> tuple[str, ...]:
-    """Names of the MuJoCo warnings counted in ``d`` since the last call (reset)."""
+def take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
+    """Names of the MuJoCo warnings counted in ``datas`` since the last call (reset)."""
     names = []
-    for i in range(int(mujoco.mjtWarning.mjNWARNING)):
-        if d.warning[i].number:
-            names.append(mujoco.mjtWarning(i).name)
-            d.warning[i].number = 0
-    return tuple(names)
+    for d in datas:
+        for i in range(int(mujoco.mjtWarning.mjNWARNING)):
+            if d.warning[i].number:
+                names.append(mujoco.mjtWarning(i).name)
+                d.warning[i].number = 0
+    return tuple(dict.fromkeys(names))

@@ -18,7 +18,7 @@ from reference_solver.records import GaitResult, Run, Trajectory
 
 from . import floquet
 from . import model as vm
-from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings
+from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings, default_for
 from .events import Tracker, impact_window
 from .rollout import Block, initial_state, run_many
 
@@ -57,7 +57,7 @@ def simulate(model: str, p: Params, duration: float,
     _check(model)
     if not duration > 0:
         raise ParameterError(f"duration must be positive, got {duration!r}")
-    c = (CLOSED_LOOP_DEFAULT if model == "vcrw3" else DEFAULT) if contact is None else contact
+    c = default_for(model) if contact is None else contact
     _check_memory(model, duration, c.timestep)
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
