@@ -74,11 +74,7 @@ class Controller:
         self.site = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, names.foot_site(s))
                      for s in SPOKES]
         self.body = [int(m.site_bodyid[i]) for i in self.site]
-        # the generalized force of a unit control (a motor: independent of the state)
-        d = mujoco.MjData(m)
-        d.ctrl[self.a] = 1.0
-        mujoco.mj_forward(m, d)
-        self.e = d.qfrc_actuator.copy()
+        self.e = _unit_torque(m, self.a)
         self.u = 0.0
         self.held: list[int] = [0]          # the default start stands on 1A
         self.zero_since: dict[int, float] = {}
@@ -168,6 +164,19 @@ class Controller:
         return self.u
 
     torque = __call__
+
+
+def _unit_torque(m: mujoco.MjModel, a: int) -> np.ndarray:
+    """The generalized force of ctrl = 1 on motor a: gear x gain on its joint's dof
+    (read from the model, not by a forward pass, which a control callback would see)."""
+    if (m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT
+            or m.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED
+            or m.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE
+            or m.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE):
+        raise ValueError("the upper-body actuator must be a motor on a joint")
+    e = np.zeros(m.nv)
+    e[m.jnt_dofadr[m.actuator_trnid[a, 0]]] = m.actuator_gear[a, 0] * m.actuator_gainprm[a, 0]
+    return e
 
 
 def _spring_force(p: Params, length: np.ndarray, rate: np.ndarray) -> np.ndarray:
