@@ -61,25 +61,20 @@ def test_A_and_B_match_the_exact_phase(p, feet):
 
 
 def test_a_one_step_dropout_keeps_the_phase(p):
-    """Hysteresis: a held foot whose contact force vanishes for one step stays in the
-    phase; after RELEASE_HOLD_S of zero force it leaves."""
+    """Hysteresis: a held foot off the floor for one step stays in the phase; after
+    RELEASE_HOLD_S off it leaves, and at once if its tip rises RELEASE_RISE_M."""
     m, d, lay, ctl = _loaded(p)
     assert ctl.held == [0]
-    fz = lay.contact[0] + 3              # sensor: the foot's force on the floor (z)
-    loaded = d.sensordata[fz]
-    d.sensordata[fz] = 0.0
-    ctl.sense(d)
-    assert ctl.held == [0]
-    d.sensordata[fz] = loaded
-    ctl.sense(d)
-    d.sensordata[fz] = 0.0
+    low = [0.0] * 8
     t0 = d.time
-    ctl.sense(d)                         # zero from t0 on
-    d.time = t0 + 0.5 * m3.RELEASE_HOLD_S
-    ctl.sense(d)
-    assert ctl.held == [0]
-    d.time = t0 + 1.01 * m3.RELEASE_HOLD_S
-    assert ctl.sense(d) == []
+    assert ctl.update(t0, [], low) == [0]                     # one step off
+    assert ctl.update(t0 + 5e-4, [0], low) == [0]             # back
+    assert ctl.update(t0 + 1e-3, [], low) == [0]              # off from here
+    assert ctl.update(t0 + 1e-3 + 0.5 * m3.RELEASE_HOLD_S, [], low) == [0]
+    assert ctl.update(t0 + 1e-3 + 1.01 * m3.RELEASE_HOLD_S, [], low) == []
+    ctl.update(t0, [0, 1], low)
+    up = [2 * m3.RELEASE_RISE_M] + [0.0] * 7
+    assert ctl.update(t0 + 1e-4, [1], up) == [1]              # 1A's tip is up: gone
 
 
 def test_theta5_tracks_in_single_support(p):

@@ -10,9 +10,10 @@ held rigidly, as the exact model holds them, not from MuJoCo's soft contact solu
 differencing that solution takes A across changes of its active set (a loaded foot
 flickering out for a step), and a torque that follows those flickers chatters against
 the soft contact. The phase is what the controller senses, with hysteresis
-(``Controller``): a foot joins it when its contact force appears and leaves it when
-the force has stayed zero for RELEASE_HOLD_S, or at once when its tip rises
-RELEASE_RISE_M, so one-step flickers of a loaded foot do not change it.
+(``Controller``): a foot joins it when it touches the floor (MuJoCo's contact list
+after the position stage) and leaves it when it has been off for RELEASE_HOLD_S, or at
+once when its tip rises RELEASE_RISE_M, so one-step flickers of a loaded foot do not
+change it.
 ``liftoff="consistent_release"`` also lets a foot in double support go as soon as the
 phase without it would lift it (the reference's second reading, docs/vcrw3.md).
 theta5'' = qacc[th1] + qacc[th5] because the hinge th5 reads theta5 - theta1.
@@ -47,8 +48,8 @@ SETTLE_S = 100.0
 CONTACT = CLOSED_LOOP_DEFAULT
 #: Steps averaged by ``gait`` after SETTLE_S: five whole 4-step cycles.
 AVERAGED_STEPS = 20
-#: A foot leaves the sensed phase when its contact force has been zero this long [s]
-#: (a loaded foot's force flickers to zero for a step or two as it unloads) ...
+#: A foot leaves the sensed phase when it has been off the floor this long [s] (a
+#: loaded foot flickers out of contact for a step or two as it unloads) ...
 RELEASE_HOLD_S = 2e-3
 #: ... or at once when its tip is this far above the floor [m].
 RELEASE_RISE_M = 20e-6
@@ -58,8 +59,8 @@ class Controller:
     """theta5 -> theta5d by input-output linearisation on the contact phase it senses.
 
     ``u = controller(d)`` with positions and velocities computed (after mj_step1, or
-    mj_fwdPosition and mj_fwdVelocity): it reads the contact forces of the last step
-    from the sensors, updates the phase, writes u to ``d.ctrl`` and returns it.
+    mj_fwdPosition and mj_fwdVelocity): it reads the feet touching the floor from the
+    position stage's contacts, updates the phase, writes u to ``d.ctrl`` and returns it.
     """
 
     def __init__(self, m: mujoco.MjModel, layout: Layout, p: Params,
@@ -77,7 +78,7 @@ class Controller:
         self.e = _unit_torque(m, self.a)
         self.u = 0.0
         self.held: list[int] = [0]          # the default start stands on 1A
-        self.zero_since: dict[int, float] = {}
+        self.off_since: dict[int, float] = {}
         self._M = np.zeros((m.nv, m.nv))
         self._jac = np.zeros((3, m.nv))
         self._jacdot = np.zeros((3, m.nv))
@@ -88,22 +89,29 @@ class Controller:
                 float(d.qvel[self.i1] + d.qvel[self.i5]))
 
     def sense(self, d: mujoco.MjData) -> list[int]:
-        """Update the phase (the feet held) from the last step's contact forces."""
-        lay = self.layout
-        fn = lay.foot_forces(d.sensordata)[:, 1]
-        z = lay.tips(d.sensordata)[:, 1]
-        t = float(d.time)
+        """Update the phase (the feet held) from the contacts MuJoCo's position stage
+        found: the state alone, so any loop that has run that stage can call it."""
+        geoms = set(d.contact.geom1[:d.ncon]) | set(d.contact.geom2[:d.ncon]) if d.ncon else set()
+        touching = [k for k in range(8) if self.layout.foot[k] in geoms]
+        heights = [float(d.site_xpos[i][2]) for i in self.site]
+        held = self.update(float(d.time), touching, heights)
+        if self.liftoff == "consistent_release" and len(held) == 2:
+            self.held = [k for k in held if not self._lifts(d, [j for j in held if j != k], k)]
+        return self.held
+
+    def update(self, t: float, touching: list[int], heights: list[float]) -> list[int]:
+        """The hysteresis of the phase: a foot touching the floor at time t is held; a
+        held foot that stopped touching stays held until it has been off for
+        RELEASE_HOLD_S or its tip is RELEASE_RISE_M up."""
         held = []
         for k in range(8):
-            if fn[k] > CONTACT_FORCE_EPS:
-                self.zero_since.pop(k, None)
+            if k in touching:
+                self.off_since.pop(k, None)
                 held.append(k)
             elif k in self.held:
-                since = self.zero_since.setdefault(k, t)
-                if t - since < RELEASE_HOLD_S and z[k] < RELEASE_RISE_M:
+                since = self.off_since.setdefault(k, t)
+                if t - since < RELEASE_HOLD_S and heights[k] < RELEASE_RISE_M:
                     held.append(k)
-        if self.liftoff == "consistent_release" and len(held) == 2:
-            held = [k for k in held if not self._lifts(d, [j for j in held if j != k], k)]
         self.held = held
         return held
 
