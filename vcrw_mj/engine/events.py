@@ -37,7 +37,7 @@ import numpy as np
 
 from reference_solver.geometry import SPOKES
 from reference_solver.params import Params
-from reference_solver.records import Event, Failure, Step
+from reference_solver.records import Event, Failure, Step, friction_ratio_min_force
 
 
 def mechanical_energy(p: Params, model: str, q: np.ndarray, qd: np.ndarray,
@@ -89,9 +89,6 @@ SPRING_COLLAPSE_M = 1e-4
 IMPACT_TIMECONSTS = 8.0
 #: ``peak_normal_force`` is the peak of the normal forces averaged over this long [s].
 PEAK_AVERAGE_S = 5e-3
-#: The friction ratio |F_t/F_n| is only checked where F_n is at least this share of the
-#: walker's weight: it diverges as every rear foot unloads (docs/model.md).
-RATIO_MIN_WEIGHT_SHARE = 0.02
 
 
 def impact_window(contact) -> float:
@@ -127,7 +124,11 @@ class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
     def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
-                 keep_events: bool = True, impact_window: float = 0.0):
+                 keep_events: bool = True, impact_window: float = 0.0,
+                 model: str = "vcrw2"):
+        """``model``: which walker (its total mass sets where a foot's friction ratio
+        counts, records.friction_ratio_min_force; VCRW1 and VCRW2 weigh the same);
+        ``impact_window``: the soft impact's length (module docstring)."""
         self.p = p
         self.impact_window = impact_window
         self.last_rose = -np.inf         # latest time a foot's force rose from zero
@@ -136,7 +137,7 @@ class Tracker:
         self.slide = 0.0
         self.x_loaded = np.zeros(8)           # tip x at each foot's last loaded sample
         self.fn_tail: tuple | None = None     # the last PEAK_AVERAGE_S of samples
-        self.weight = 4 * p.m * p.g
+        self.ratio_min_force = friction_ratio_min_force(p, model)
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
         self.down[k0] = True
@@ -334,7 +335,7 @@ class Tracker:
             clear = self._clear[seg]
             if clear.any():
                 self.peak_fn = max(self.peak_fn, float(self._fn_mean[seg][clear].max()))
-            checked = f >= RATIO_MIN_WEIGHT_SHARE * self.weight
+            checked = f > self.ratio_min_force
             if checked.any():
                 r = np.abs(force[seg, :, 0][checked]) / f[checked]
                 self.peak_ratio = max(self.peak_ratio, float(r.max()))

@@ -206,7 +206,7 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     q0, qd0 = default_start(MODEL, p)
     vm.set_paper_state(MODEL, m, d, q0, qd0)
     ctl = Controller(m, lay, p, liftoff)
-    tracker = Tracker(p, impact_window=impact_window(contact))
+    tracker = Tracker(p, impact_window=impact_window(contact), model=MODEL)
     dt = m.opt.timestep
     nstep = int(round(duration / dt))
     nq, nv, ns = m.nq, m.nv, m.nsensordata
