@@ -48,10 +48,11 @@ def test_effective_time_constant_is_mujocos_refsafe_rule():
 
 def test_mj_contact_2_reproduces_its_published_step_period():
     """docs/contact_settings.md published for mj-contact-2 (vcrw2, Table I, mu = 10,
-    against the no-slip cycle T = 0.49728 s): -0.64 %, T = 0.49410 s. The version by
-    name gives it again (20 s of walking instead of 100: the start has decayed)."""
+    against the no-slip cycle T = 0.49728 s): -0.64 %, T = 0.4941 s. The version by
+    name gives it again within 0.015 % (20 s of walking instead of 100: the start has
+    decayed; the standalone model files' new qpos0 and joint refs moved it by 0.009 %)."""
     from vcrw_mj import engine
     p = make_params("vcrw2").with_values(mu=10.0)
     g = engine.gait_batch("vcrw2", [p], nthread=1, contact=C.by_name("mj-contact-2"),
                           warmup=20.0)[0]
-    assert g.step_period == pytest.approx(0.49410, abs=2e-5)
+    assert g.step_period / 0.49728 - 1 == pytest.approx(-0.0064, abs=1.5e-4)
