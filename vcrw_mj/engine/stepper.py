@@ -39,8 +39,7 @@ from .contact import ContactSettings
 from .events import CONTACT_FORCE_EPS
 from .names import Layout
 
-#: A step never takes the finest rung's place for less than this share of its length
-#: (floating-point slack in the comparisons of times) [-].
+#: Slack in the comparisons of times, as a share of the finest step [-].
 _SLACK = 1e-9
 
 
