@@ -449,20 +449,19 @@ class Tracker:
                 t0, e0, p0 = self.last_sample
                 t, e, pw = np.r_[t0, t], np.r_[e0, e], np.r_[p0, pw]
             for imp in list(self.impacts):
-                if "e0" not in imp:                  # the last sample before the landing
-                    i = int(np.searchsorted(t, imp["t"])) - 1
-                    imp.update(e0=float(e[max(i, 0)]), dissipated=0.0, t_last=float(t[max(i, 0)]),
-                               p_last=float(pw[max(i, 0)]))
-                now = (t > imp["t_last"]) & (t <= t[-1])
-                end = np.flatnonzero(now & (t >= imp["until"]))
-                upto = int(end[0]) + 1 if len(end) else len(t)
-                tt = np.r_[imp["t_last"], t[now][:upto - int(np.argmax(now))]]
-                pp = np.r_[imp["p_last"], pw[now][:upto - int(np.argmax(now))]]
+                if "e0" not in imp:              # the last sample before the landing
+                    i = max(int(np.searchsorted(t, imp["t"])) - 1, 0)
+                    imp.update(e0=float(e[i]), dissipated=0.0, t_last=float(t[i]),
+                               p_last=float(pw[i]))
+                a = int(np.searchsorted(t, imp["t_last"], side="right"))
+                j = int(np.searchsorted(t, imp["until"]))   # first sample past the window
+                tt = np.r_[imp["t_last"], t[a:j + 1]]
+                pp = np.r_[imp["p_last"], pw[a:j + 1]]
                 imp["dissipated"] += float(np.sum(0.5 * (pp[1:] + pp[:-1]) * np.diff(tt)))
                 imp["t_last"], imp["p_last"] = float(tt[-1]), float(pp[-1])
-                if len(end):            # the step this touchdown closed
+                if j < len(t):                   # closed: the step this touchdown ended
                     self.steps[imp["step"]].impact_energy_loss = (
-                        imp["e0"] - float(e[end[0]]) - imp["dissipated"])
+                        imp["e0"] - float(e[j]) - imp["dissipated"])
                     self.impacts.remove(imp)
         last = slice(len(b.t) - 1, len(b.t))
         self.last_sample = (float(b.t[-1]),
