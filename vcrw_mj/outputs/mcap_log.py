@@ -160,7 +160,8 @@ JSON_SCHEMAS: dict[str, tuple[str, dict]] = {
         "stance": _str("spoke that landed at t0"),
         "flags": _arr("departures from the nominal sequence", "string"),
         "energy_input": _num("VCRW3: integral of |u (th1' - th5')| dt [J]"),
-        "slide_distance": _num("exact model: distance the feet down slid [m]"),
+        "slide_distance": _num("distance the feet down slid [m]"),
+        "impact_energy_loss": _num("energy the impact that ends the step took [J]"),
         "impact_friction_ratio": _num("exact model: |P_t/P_n| of the landing impulse")}),
     TOPIC_FAILURE: ("vcrw.Failure", {
         "reason": _str("records.FAILURE_REASONS"), "t": _T,
