@@ -179,7 +179,7 @@ class WalkResult:
 
 class _OpenStep:
     __slots__ = ("t0", "spoke", "x", "flags", "dls", "peak_n", "peak_r", "slide",
-                 "impact_r")
+                 "impact_r", "impact_e")
 
     def __init__(self, t0, spoke, x):
         self.t0, self.spoke, self.x = t0, spoke, x
@@ -189,6 +189,7 @@ class _OpenStep:
         self.peak_r = 0.0
         self.slide = 0.0
         self.impact_r = 0.0
+        self.impact_e = 0.0
 
     def flag(self, name):
         if name not in self.flags:
@@ -645,6 +646,7 @@ class _Walker:
                                 mu=self.p.mu)
         if not imp.determinate:
             return self.fail("indeterminate_contact", self.impact_text(k, imp))
+        lost = 0.5 * float(np.sum(self.qd ** 2 / sys.minv) - np.sum(imp.qd ** 2 / sys.minv))
         self.qd = imp.qd
         px, pz = imp.impulse[-1]
         impact_r = abs(px) / pz if pz > 0 else 0.0
@@ -662,6 +664,7 @@ class _Walker:
         self.contacts = kept
         if self.open is not None:
             self.open.impact_r = max(self.open.impact_r, impact_r)
+            self.open.impact_e += lost
         if advance:
             if self.open is not None:
                 o = self.open
@@ -672,7 +675,8 @@ class _Walker:
                                        peak_friction_ratio=float(o.peak_r),
                                        stance=SPOKES[o.spoke], flags=list(o.flags),
                                        slide_distance=float(o.slide),
-                                       impact_friction_ratio=float(o.impact_r)))
+                                       impact_friction_ratio=float(o.impact_r),
+                                       impact_energy_loss=float(o.impact_e)))
             self.open = _OpenStep(self.t, k, x_new)
             self.lead = k
             self.advanced = True

@@ -2,7 +2,8 @@
 callback.
 
 ``PaperControl`` wraps the engine's controller (vcrw_mj.engine.vcrw3.Controller, the
-paper's input-output linearisation with its impact hold) behind one call, ``torque(d)``:
+paper's input-output linearisation on the contact phase it senses) behind one call,
+``torque(d)``:
 the MjData's positions and velocities in (their stages computed, as after mj_step1),
 the upper-body torque u [N m] out, also written to ``d.ctrl``. The law itself stays in
 vcrw3.py, so the walk of ``vcrw simulate vcrw3 --engine mujoco`` and a plain
@@ -26,6 +27,7 @@ from __future__ import annotations
 import mujoco
 
 from reference_solver.params import Params, make_params
+from reference_solver.vcrw3 import DEFAULT_READING
 
 from .names import Layout, TORSO_HINGE
 from .vcrw3 import MODEL, Controller
@@ -35,22 +37,21 @@ class PaperControl:
     """The paper's upper-body law on one compiled VCRW3 model.
 
     p supplies KP, KD and theta5d (default: VCRW3's default preset, the values the
-    model file holds). impact_hold [s] defaults to the feet's contact time constant
-    (solref[0] of the model), as in the engine's walk."""
+    model file holds); liftoff the phase reading of the controller (vcrw3.Controller),
+    as in the engine's walk."""
 
     def __init__(self, m: mujoco.MjModel, p: Params | None = None,
-                 impact_hold: float | None = None):
+                 liftoff: str = DEFAULT_READING):
         self.m = m
         self.p = make_params(MODEL) if p is None else p
         self.layout = Layout.of(MODEL, m)
-        self.hold = (float(m.geom_solref[self.layout.foot[0]][0]) if impact_hold is None
-                     else impact_hold)
+        self.liftoff = liftoff
         self._busy = False
         self.reset()
 
     def reset(self) -> None:
-        """Forget the last torque and contact set (a new walk from a new state)."""
-        self._law = Controller(self.m, self.layout, self.p, self.hold)
+        """Forget the last torque and contact phase (a new walk from a new state)."""
+        self._law = Controller(self.m, self.layout, self.p, self.liftoff)
         self._last_time = -1.0
 
     def torque(self, d: mujoco.MjData) -> float:
@@ -59,7 +60,7 @@ class PaperControl:
         if d.time < self._last_time:
             self.reset()
         self._last_time = d.time
-        self._busy = True        # the law evaluates the dynamics, which calls back here
+        self._busy = True        # MuJoCo calls back from inside its own forward passes
         try:
             return self._law.torque(d)
         finally:
