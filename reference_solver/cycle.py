@@ -12,7 +12,10 @@ both feet on the floor with zero velocity, G1 = G3, G2 = G4, VCRW1's locks):
 * VCRW2, 9 numbers: z = (theta1, theta2, theta3, theta4, d, theta1', theta2',
   theta3', theta4'), d = x of foot 2A minus x of foot 1A (the foot separation);
 * VCRW1, 5 numbers: z = (theta1, theta2, d, theta1', theta2') (theta3 = theta1 - pi/2,
-  theta4 = theta2 - pi/2).
+  theta4 = theta2 - pi/2);
+* tw4, 17 numbers: z = (theta1, theta2, d, x3, z3, theta3, x4, z4, theta4, theta1',
+  theta2', x3', z3', theta3', x4', z4', theta4'): limbs 1 and 2 stand on the held feet,
+  limbs 3 and 4 are free bodies (x relative to foot 1A).
 
 The map P_n takes z through n steps (``hybrid.walk``, the same code as a simulation,
 so flags and failures are the same) and relabels n times. Newton solves
@@ -49,37 +52,60 @@ WARMUP_STEPS = 20
 PERIODS = (1, 2, 4)
 
 
+#: Names of the reduced state on the section, per model (module docstring).
+_REDUCED = {
+    "vcrw1": ("theta1", "theta2", "d", "theta1'", "theta2'"),
+    "vcrw2": ("theta1", "theta2", "theta3", "theta4", "d",
+              "theta1'", "theta2'", "theta3'", "theta4'"),
+    "tw4": ("theta1", "theta2", "d", "x3", "z3", "theta3", "x4", "z4", "theta4",
+            "theta1'", "theta2'", "x3'", "z3'", "theta3'", "x4'", "z4'", "theta4'"),
+}
+
+
 def reduced_size(model: str) -> int:
-    return 5 if model == "vcrw1" else 9
+    return len(_REDUCED[model])
 
 
 def reduced_names(model: str) -> tuple[str, ...]:
-    if model == "vcrw1":
-        return ("theta1", "theta2", "d", "theta1'", "theta2'")
-    return ("theta1", "theta2", "theta3", "theta4", "d",
-            "theta1'", "theta2'", "theta3'", "theta4'")
+    return _REDUCED[model]
 
 
 def _angles(model, z):
+    """(limb angles, limb rates, d) of the limbs the section determines by rotation about
+    a held foot (all four for VCRW1/2, limbs 1 and 2 for tw4)."""
     if model == "vcrw1":
         th = np.array([z[0], z[1], z[0] - math.pi / 2, z[1] - math.pi / 2])
         w = np.array([z[3], z[4], z[3], z[4]])
         return th, w, z[2]
+    if model == "tw4":
+        return (np.array([z[0], z[1]]), np.array([z[9], z[10]]), z[2])
     return np.asarray(z[0:4], float), np.asarray(z[5:9], float), z[4]
 
 
+def foot_separation(model: str, z) -> float:
+    """d of a reduced state: x of the fore foot 2A minus x of the rear foot 1A [m]."""
+    return float(_angles(model, z)[2])
+
+
 def section_state(model: str, p: Params, z) -> tuple[np.ndarray, np.ndarray]:
-    """Full post-impact state (q, qd) of reduced state z: foot 1A at x = 0, 2A at d."""
+    """Full post-impact state (q, qd) of reduced state z: foot 1A at x = 0, 2A at d.
+
+    Limbs in a frame with a held foot turn about it: frame 1 (limbs 1, 3) about 1A,
+    frame 2 (limbs 2, 4) about 2A; tw4's limbs 3 and 4 are free and given outright."""
     th, w, d = _angles(model, z)
     q, qd = np.zeros(12), np.zeros(12)
     L = p.L
-    for limb, frame_foot in ((0, 0), (1, 1), (2, 0), (3, 1)):
-        foot_x = 0.0 if frame_foot == 0 else d
-        stance = frame_foot        # limb 1 (frame 1) or limb 2 (frame 2) holds the foot
+    held = ((0, 0), (1, 1)) if model == "tw4" else ((0, 0), (1, 1), (2, 0), (3, 1))
+    for limb, stance in held:
+        foot_x = 0.0 if stance == 0 else d
         ts, ws = th[stance], w[stance]
         gx, gz = foot_x + L * math.sin(ts), L * math.cos(ts)
         q[3 * limb:3 * limb + 3] = (gx, gz, th[limb])
         qd[3 * limb:3 * limb + 3] = (L * math.cos(ts) * ws, -L * math.sin(ts) * ws, w[limb])
+    if model == "tw4":
+        q[6:12] = z[3:9]
+        qd[6:8], qd[8] = z[11:13], z[13]
+        qd[9:11], qd[11] = z[14:16], z[16]
     return q, qd
 
 
@@ -96,14 +122,19 @@ def relabel(q, qd, times: int = 1):
 def reduce(model: str, p: Params, q, qd) -> np.ndarray:
     """Reduced state of a post-impact state standing on 1A (rear) and 2A (fore)."""
     q = np.array(q, float)
+    qd = np.asarray(qd, float)
     x1a = q[0] - p.L * math.sin(q[2])
     x2a = q[3] - p.L * math.sin(q[5])
     wrap = 2 * math.pi * math.floor((q[2] + math.pi) / (2 * math.pi))
     th = q[2::3] - wrap
-    w = np.asarray(qd)[2::3]
+    w = qd[2::3]
     d = x2a - x1a
     if model == "vcrw1":
         return np.array([th[0], th[1], d, w[0], w[1]])
+    if model == "tw4":
+        free = [(q[3 * i] - x1a, q[3 * i + 1], th[i]) for i in (2, 3)]
+        return np.array([th[0], th[1], d, *free[0], *free[1],
+                         w[0], w[1], *qd[6:9], *qd[9:12]])
     return np.concatenate([th, [d], w])
 
 
@@ -128,7 +159,7 @@ def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None)
     """P_n(z): n steps from the section state z, relabelled back onto the section."""
     opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
     q, qd = section_state(sys.model, p, z)
-    d = float(_angles(sys.model, z)[2])
+    d = foot_separation(sys.model, z)
     r = walk(sys, p, q, qd, contacts=[(0, 0.0), (1, d)], lead=1,
              t_end=(n + 1) * STEP_TIMEOUT, stop_after=n, opts=opts, open_step=True)
     if r.failure is not None or len(r.touchdowns) < n:

@@ -30,7 +30,8 @@ from numba import njit
 
 from .control import feedback
 from .linalg import cholesky_solve
-from .geometry import FRAMES, SPRINGS, coordinate_count, spoke_limb, spoke_sign
+from .geometry import (FRAMES, NOMINAL_OFFSETS, SPRINGS, coordinate_count, spoke_limb,
+                       spoke_sign)
 from .params import Params
 
 #: Floor marker for the second body of a point constraint.
@@ -76,17 +77,23 @@ class System:
         return (cb, cr, cx, self.lock_body, self.lock_off)
 
 
-def build_system(model: str, p: Params) -> System:
-    """The arrays of VCRW1 or VCRW2 (VCRW3 is not implemented yet).
+#: rw8's extra constraints on VCRW1: frame 2's centre on frame 1's (G2 = G1) and the
+#: weld at the nominal shape, theta1 - theta2 = pi/4 (MODEL.md, "model family").
+RW8_WELD = (0, 1)
 
-    VCRW3 plugs in here: a fifth body (mass m5, inertia I5), a pin between limb 1's
-    centre (r = 0) and the upper body's hinge (r = d5 on body 4, the hinge lying at
-    -d5 along the upper body's upward axis), and the torque through ``tau`` (+u on
-    theta1, -u on theta5) - none of the compiled code assumes 12 coordinates.
+
+def build_system(model: str, p: Params) -> System:
+    """The arrays of VCRW1, VCRW2, rw8 or tw4 (VCRW3: reference_solver.vcrw3).
+
+    The four limbs and eight spring-dampers are common; the models differ by their
+    permanent constraints: VCRW2 pins each frame's two limbs at a common centre, VCRW1
+    also locks their angles, rw8 adds a pin and a lock that weld frame 2 to frame 1 at
+    the nominal shape (one rigid body, its springs k = c = 0: they cannot act), tw4
+    has none (four free bodies coupled only by the springs).
     """
     if model == "vcrw3":
-        raise NotImplementedError("the reference solver does not model VCRW3 yet")
-    if model not in ("vcrw1", "vcrw2"):
+        raise NotImplementedError("VCRW3 is built by reference_solver.vcrw3")
+    if model not in ("vcrw1", "vcrw2", "rw8", "tw4"):
         raise ValueError(f"unknown model {model!r}")
     nq = coordinate_count(model)
     nb = nq // 3
@@ -98,16 +105,21 @@ def build_system(model: str, p: Params) -> System:
     ns = len(SPRINGS)
     sp_body = np.array([[spoke_limb(i), spoke_limb(j)] for i, j in SPRINGS], np.int64)
     sp_r = np.array([[spoke_sign(i) * p.b, spoke_sign(j) * p.b] for i, j in SPRINGS])
-    sysa = (minv, mass, grav, sp_body, sp_r, np.full(ns, p.k), np.full(ns, p.c),
+    sp_k, sp_c = (0.0, 0.0) if model == "rw8" else (p.k, p.c)
+    sysa = (minv, mass, grav, sp_body, sp_r, np.full(ns, sp_k), np.full(ns, sp_c),
             np.full(ns, p.L0), np.zeros(nq))
-    pin_body = np.array(FRAMES, np.int64)          # centre of limb 1 on limb 3, 2 on 4
-    pin_r = np.zeros((len(FRAMES), 2))
-    if model == "vcrw1":   # theta1 - theta3 = theta2 - theta4 = pi/2 (MODEL.md)
-        lock_body = np.array(FRAMES, np.int64)
-        lock_off = np.full(len(FRAMES), math.pi / 2)
-    else:
-        lock_body = np.zeros((0, 2), np.int64)
-        lock_off = np.zeros(0)
+    pins, locks = [], []
+    if model != "tw4":
+        pins += FRAMES                 # centre of limb 1 on limb 3, of 2 on 4
+    if model in ("vcrw1", "rw8"):      # theta1 - theta3 = theta2 - theta4 = pi/2
+        locks += [(frame, math.pi / 2) for frame in FRAMES]
+    if model == "rw8":
+        pins.append(RW8_WELD)
+        locks.append((RW8_WELD, NOMINAL_OFFSETS[1]))
+    pin_body = np.array(pins, np.int64).reshape(-1, 2)
+    pin_r = np.zeros((len(pins), 2))
+    lock_body = np.array([b for b, _ in locks], np.int64).reshape(-1, 2)
+    lock_off = np.array([o for _, o in locks], float)
     foot_body = np.array([spoke_limb(k) for k in range(8)], np.int64)
     foot_r = np.array([spoke_sign(k) * p.L for k in range(8)])
     return System(model, nq, sysa, pin_body, pin_r, lock_body, lock_off, foot_body, foot_r)

@@ -19,7 +19,8 @@ what each event means:
 * failures end the walk with a ``records.Failure``: the lead limb's rotation rate
   falling through zero (``stopped`` if its centre of mass had not passed over the
   stance foot along gravity, else ``rolled_back``), the rear foot touching again
-  (``rolled_back``), any other tip (``wrong_tip``), slip, spring collapse, Zeno
+  (``rolled_back``), any other tip (``wrong_tip``; ``fold`` for tw4, whose limbs no
+  pin holds together), slip, spring collapse, Zeno
   impacts, a step longer than ``Options.step_timeout``, numerical breakdown.
 
 Friction near lift-off: the tangential force of the rear foot does not vanish with
@@ -403,6 +404,17 @@ class _Walker:
         return self.fail("spring_collapse", f"spring {j} shorter than "
                                             f"{self.opts.spring_min_length:g} m")
 
+    def out_of_turn(self, detail) -> bool:
+        """A foot out of turn touched the floor: ``wrong_tip``, or ``fold`` for a walker
+        whose limbs no pin holds together (tw4), where only its shape collapsing under
+        its weight lets such a foot reach the floor."""
+        if len(self.sys.pin_body):
+            return self.fail("wrong_tip", detail)
+        centres = self.q.reshape(-1, 3)[:, :2]
+        spread = max(float(np.hypot(*(a - b))) for a in centres for b in centres)
+        return self.fail("fold", f"{detail}; the limb centres are up to "
+                                 f"{spread * 1e3:.0f} mm apart")
+
     def touchdown(self, k) -> bool:
         sys = self.sys
         front = self.contacts[-1][0] if self.contacts else None
@@ -412,26 +424,28 @@ class _Walker:
                 return self.fail("rolled_back", f"foot {SPOKES[k]} behind the stance foot "
                                                 f"{SPOKES[front]} touched the floor")
             if k != (front + 1) % 8:
-                return self.fail("wrong_tip", f"foot {SPOKES[k]} touched the floor while "
-                                              f"{'+'.join(self.names())} stood; expected "
-                                              f"{SPOKES[(front + 1) % 8]}")
+                return self.out_of_turn(f"foot {SPOKES[k]} touched the floor while "
+                                        f"{'+'.join(self.names())} stood; expected "
+                                        f"{SPOKES[(front + 1) % 8]}")
             if len(self.contacts) == 2:
                 rear = self.contacts[0][0]
-                return self.fail("wrong_tip", f"foot {SPOKES[k]}, the next in the ring, "
-                                              f"touched the floor before the rear foot "
-                                              f"{SPOKES[rear]} had lifted (three feet down "
-                                              f"is outside the model)")
+                return self.out_of_turn(f"foot {SPOKES[k]}, the next in the ring, "
+                                        f"touched the floor before the rear foot "
+                                        f"{SPOKES[rear]} had lifted (three feet down "
+                                        f"is outside the model)")
             advance = k == (self.lead + 1) % 8
             if not advance and k != self.lead:
-                return self.fail("wrong_tip", f"foot {SPOKES[k]} touched the floor; "
-                                              f"expected {SPOKES[(self.lead + 1) % 8]}")
+                return self.out_of_turn(f"foot {SPOKES[k]} touched the floor; "
+                                        f"expected {SPOKES[(self.lead + 1) % 8]}")
         else:
             if k == (self.lead + 1) % 8:
                 advance = True
             elif k != self.lead:
-                return self.fail("wrong_tip" if k != (self.lead - 1) % 8 else "rolled_back",
-                                 f"foot {SPOKES[k]} landed after a flight; expected "
-                                 f"{SPOKES[self.lead]} or {SPOKES[(self.lead + 1) % 8]}")
+                detail = (f"foot {SPOKES[k]} landed after a flight; expected "
+                          f"{SPOKES[self.lead]} or {SPOKES[(self.lead + 1) % 8]}")
+                if k == (self.lead - 1) % 8:
+                    return self.fail("rolled_back", detail)
+                return self.out_of_turn(detail)
         self.impacts.append(self.t)
         if (len(self.impacts) == self.impacts.maxlen
                 and self.t - self.impacts[0] < self.opts.zeno_window):

@@ -11,7 +11,14 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from .errors import ParameterError
 
-MODELS = ("vcrw1", "vcrw2", "vcrw3")
+MODELS = ("vcrw1", "vcrw2", "vcrw3", "rw8", "tw4")
+#: The walkers of the model family (docs/family.md): the rigid eight-legged rimless
+#: wheel, VCRW1, VCRW2 and the four-frame tensegrity walker, from most to least rigid.
+FAMILY = ("rw8", "vcrw1", "vcrw2", "tw4")
+#: Models without spring-dampers: the springs' parameters do not apply to them.
+SPRINGLESS_MODELS = ("rw8",)
+#: Parameters of the spring-dampers (and of where they attach).
+SPRING_PARAMS = ("b", "k", "c", "L0")
 
 #: Largest |slope| on which the eight-spoke wheel can stand in double support:
 #: half the 45-degree spoke angle (rad). Steeper slopes cannot hold it still.
@@ -39,6 +46,12 @@ class Spec:
     lo_open: bool = True
     hi_open: bool = True
     vcrw3_only: bool = False
+
+    def applies_to(self, model: str, name: str) -> bool:
+        """Whether this parameter (called ``name``) is one of ``model``'s."""
+        if self.vcrw3_only:
+            return model == "vcrw3"
+        return not (name in SPRING_PARAMS and model in SPRINGLESS_MODELS)
 
     def range_text(self) -> str:
         left = "(" if self.lo_open else "["
@@ -113,8 +126,8 @@ class Params:
     def as_dict(self, model: str | None = None) -> dict[str, float]:
         """The parameters that matter to ``model`` (all when None)."""
         d = asdict(self)
-        if model is not None and model != "vcrw3":
-            d = {k: v for k, v in d.items() if not SPECS[k].vcrw3_only}
+        if model is not None:
+            d = {k: v for k, v in d.items() if SPECS[k].applies_to(model, k)}
         return d
 
     # -- derived quantities -------------------------------------------------------
@@ -162,6 +175,9 @@ SPECS: dict[str, Spec] = {
 PRESETS: dict[str, dict[str, dict[str, float]]] = {
     "vcrw1": {"paper": {}},
     "vcrw2": {"paper": {}},
+    # The model family (docs/family.md): Table I's limbs, the paper's slope.
+    "rw8": {"paper": {}},
+    "tw4": {"paper": {}},
     # VCRW3 (docs/vcrw3.md; `python -m reference_solver.vcrw3_study` prints the numbers):
     # the paper's theta5d = 0.3 gives no level gait in the exact model under MODEL.md's
     # readings, so beside `paper` there are, per reading of the upper body's COM, the
@@ -176,7 +192,8 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
 
 #: The preset a command uses when none is named (VCRW3: the paper's values do not walk;
 #: `paper_sr` walks and reproduces the paper's specific resistance, docs/vcrw3.md).
-DEFAULT_PRESET = {"vcrw1": "paper", "vcrw2": "paper", "vcrw3": "paper_sr"}
+DEFAULT_PRESET = {"vcrw1": "paper", "vcrw2": "paper", "vcrw3": "paper_sr",
+                  "rw8": "paper", "tw4": "paper"}
 
 
 def check_model(model: str) -> str:
@@ -195,13 +212,20 @@ def make_params(model: str, preset: str | None = None, slope: float | None = Non
         raise ParameterError(
             f"unknown preset {name!r} for {model}; known: {', '.join(PRESETS[model])}")
     for key in values:
-        if key in SPECS and SPECS[key].vcrw3_only and model != "vcrw3":
-            raise ParameterError(f"parameter {key} applies only to vcrw3, not {model}")
+        if key in SPECS and not SPECS[key].applies_to(model, key):
+            raise ParameterError(f"parameter {key} is not one of {model}'s: "
+                                 + _not_applying(model, key))
     merged = dict(PRESETS[model][name])
     if slope is not None:
         merged["slope"] = slope
     merged.update(values)
     return Params().with_values(**merged)
+
+
+def _not_applying(model: str, key: str) -> str:
+    if SPECS[key].vcrw3_only:
+        return "it applies only to vcrw3"
+    return f"{model} has no spring-dampers ({', '.join(SPRING_PARAMS)} do not apply)"
 
 
 def parse_assignment(text: str) -> tuple[str, float]:

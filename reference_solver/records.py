@@ -14,6 +14,9 @@ FAILURE_REASONS = {
     "stopped": "the stance limb stopped before the vertical: the wheel came to rest",
     "rolled_back": "the wheel rotated backwards (theta decreasing) before the next step",
     "wrong_tip": "a foot other than the next one in the ring touched the floor",
+    "fold": "the walker's shape collapsed under its weight: with no pin between its "
+            "limbs (tw4), a foot out of turn reached the floor (a third foot down, or a "
+            "sagging limb)",
     "slip": "the friction ratio |F_t/F_n| of a stance foot exceeded mu (or, in MuJoCo, "
             "a foot slid farther than the stated distance)",
     "flight": "no foot touched the floor for longer than a short hop",

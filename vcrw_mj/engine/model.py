@@ -11,7 +11,9 @@ Joint conventions (models/vcrw1.xml): frame roots are planar (slide x, slide z, 
 y); a hinge angle about +y is the paper's clockwise theta. Limbs 3 and 4 are child
 bodies turned by -pi/2, so in VCRW2 their hinge reads theta3 - theta1 + pi/2 (zero in
 the nominal shape). VCRW3's upper-body hinge, at frame 1's centre in an unturned
-child body, reads theta5 - theta1.
+child body, reads theta5 - theta1. rw8 is one body on limb 1's root joints (the other
+limbs at their nominal offsets); tw4's four limbs each have their own planar root, so
+its joints are the paper's twelve coordinates as they are.
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count, spoke_sign
+from reference_solver.geometry import (NOMINAL_OFFSETS, SPOKES, SPRING_NAMES,
+                                       coordinate_count, spoke_limb, spoke_sign)
 from reference_solver.params import ParameterError, Params, check_model
 
 from . import names
@@ -42,6 +45,11 @@ CHILD_OFFSET = -math.pi / 2
 #: qpos address of frame 2's root (x2): VCRW3's torso hinge (qpos 4) sits in limb 1's
 #: subtree, so it comes before frame 2 (models/vcrw3.xml).
 _FRAME2_QPOS = {"vcrw1": 3, "vcrw2": 4, "vcrw3": 5}
+
+
+#: Models whose joints carry a subset of the paper's coordinates as they are: rw8's
+#: wheel (limb 1's x, z, theta; the other limbs follow) and tw4's four free limbs.
+_PLAIN = {"rw8": [0, 1, 2], "tw4": list(range(12))}
 
 
 #: Environment variable naming a folder of MJCF files (vcrw1.xml, ...) to use instead
@@ -95,26 +103,23 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
     s = _Elements(raw, path)
     c.apply_options(raw.option)
     raw.option.gravity = [p.g * math.sin(p.slope), 0.0, -p.g * math.cos(p.slope)]
-    for body in names.LIMB_BODIES:
-        b = s.body(body)
-        b.mass = p.m
-        b.inertia = [p.inertia] * 3   # only the y component acts in the plane
-        b.ipos = [0.0, 0.0, 0.0]
+    _masses(model, s, p)
     for i, body in enumerate(names.LIMB_BODIES):
-        s.geom(names.BAR_GEOMS[i]).fromto = [0, 0, -p.L, 0, 0, p.L]
+        s.geom(names.BAR_GEOMS[i]).fromto = [*_local(model, i, -p.L), *_local(model, i, p.L)]
     for k, spoke in enumerate(SPOKES):
-        along = -spoke_sign(k)     # A tips at local z = -L, B tips at +L
+        i, r = spoke_limb(k), spoke_sign(k)
         foot = s.geom(names.foot_geom(spoke))
-        foot.pos = [0, 0, along * p.L]
+        foot.pos = _local(model, i, r * p.L)
         foot.size = [c.foot_radius, 0, 0]
         _contact_values(foot, p, c)
-        s.geom(names.tip_geom(spoke)).pos = [0, 0, along * p.L]
-        s.site(names.foot_site(spoke)).pos = [0, 0, along * p.L]
-        s.site(names.attach_site(spoke)).pos = [0, 0, along * p.b]
+        s.geom(names.tip_geom(spoke)).pos = _local(model, i, r * p.L)
+        s.site(names.foot_site(spoke)).pos = _local(model, i, r * p.L)
+        s.site(names.attach_site(spoke)).pos = _local(model, i, r * p.b)
+    springs = model != "rw8"     # rw8's tendons stay inert (models/rw8.xml)
     for spring in SPRING_NAMES:
         t = s.tendon(names.spring_tendon(spring))
-        t.stiffness = [p.k, 0, 0]
-        t.damping = [p.c, 0, 0]
+        t.stiffness = [p.k if springs else 0.0, 0, 0]
+        t.damping = [p.c if springs else 0.0, 0, 0]
         t.springlength = [p.L0, p.L0]
     floor = s.geom(names.FLOOR)
     floor.pos = [0, 0, -c.foot_radius]   # a tip touches when it reaches z = 0
@@ -122,6 +127,29 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
     if model == "vcrw3":
         _upper_body(s, p)
     return raw
+
+
+def _masses(model: str, s: "_Elements", p: Params) -> None:
+    """Each limb body carries m and m a^2 about its centre; rw8's one wheel all four."""
+    if model == "rw8":
+        bodies, n = (names.WHEEL_BODY,), len(names.LIMB_BODIES)
+    else:
+        bodies, n = names.LIMB_BODIES, 1
+    for body in bodies:
+        b = s.body(body)
+        b.mass = n * p.m
+        b.inertia = [n * p.inertia] * 3   # only the y component acts in the plane
+        b.ipos = [0.0, 0.0, 0.0]
+
+
+def _local(model: str, limb: int, r: float) -> list[float]:
+    """The point at signed distance r along limb ``limb``'s A direction, in the frame of
+    the body carrying it: its own body's local -z axis, except in rw8's wheel, where limb
+    i lies at its nominal offset from limb 1 (theta_i = theta1 - offset_i)."""
+    if model != "rw8":
+        return [0.0, 0.0, -r]
+    o = NOMINAL_OFFSETS[limb]
+    return [r * math.sin(o), 0.0, -r * math.cos(o)]
 
 
 def _contact_values(geom, p: Params, c: ContactSettings) -> None:
@@ -167,6 +195,8 @@ def qpos_from_paper(model: str, q: np.ndarray) -> np.ndarray:
     and are not read: the caller's q must satisfy the model's constraints.
     """
     q = _checked(model, q)
+    if model in _PLAIN:
+        return q[..., _PLAIN[model]]
     cols = [q[..., 0], q[..., 1], q[..., 2]]
     if model != "vcrw1":
         cols.append(q[..., 8] - q[..., 2] - CHILD_OFFSET)
@@ -181,6 +211,8 @@ def qpos_from_paper(model: str, q: np.ndarray) -> np.ndarray:
 def qvel_from_paper(model: str, qd: np.ndarray) -> np.ndarray:
     """MuJoCo qvel from paper velocities (same layout as qpos: all joints are 1-dof)."""
     qd = _checked(model, qd)
+    if model in _PLAIN:
+        return qd[..., _PLAIN[model]]
     cols = [qd[..., 0], qd[..., 1], qd[..., 2]]
     if model != "vcrw1":
         cols.append(qd[..., 8] - qd[..., 2])
@@ -196,7 +228,11 @@ def paper_from_qpos(model: str, qpos: np.ndarray, d5: float = 0.0) -> np.ndarray
     """Paper coordinates from qpos, (..., nq). d5 places VCRW3's upper-body centre."""
     check_model(model)
     qpos = np.asarray(qpos, dtype=float)
+    if model == "tw4":
+        return qpos.copy()
     x1, z1, th1 = qpos[..., 0], qpos[..., 1], qpos[..., 2]
+    if model == "rw8":
+        return np.stack([c for o in NOMINAL_OFFSETS for c in (x1, z1, th1 - o)], axis=-1)
     f2 = _FRAME2_QPOS[model]
     x2, z2, th2 = qpos[..., f2], qpos[..., f2 + 1], qpos[..., f2 + 2]
     if model == "vcrw1":
@@ -215,6 +251,10 @@ def paper_from_qvel(model: str, qpos: np.ndarray, qvel: np.ndarray, d5: float = 
     """Paper velocities from qpos and qvel, (..., nv)."""
     check_model(model)
     qvel = np.asarray(qvel, dtype=float)
+    if model == "tw4":
+        return qvel.copy()
+    if model == "rw8":
+        return np.concatenate([qvel[..., :3]] * 4, axis=-1)
     f2 = _FRAME2_QPOS[model]
     x1, z1, w1 = qvel[..., 0], qvel[..., 1], qvel[..., 2]
     x2, z2, w2 = qvel[..., f2], qvel[..., f2 + 1], qvel[..., f2 + 2]
@@ -233,7 +273,11 @@ def paper_from_qvel(model: str, qpos: np.ndarray, qvel: np.ndarray, d5: float = 
 def limb_rates(model: str, qvel: np.ndarray) -> np.ndarray:
     """(..., 4) angular velocities of limbs 1..4 from qvel [rad/s]."""
     qvel = np.asarray(qvel, dtype=float)
+    if model == "tw4":
+        return qvel[..., 2::3].copy()
     w1 = qvel[..., 2]
+    if model == "rw8":
+        return np.stack([w1] * 4, axis=-1)
     if model == "vcrw1":
         w2 = qvel[..., 5]
         return np.stack([w1, w2, w1, w2], axis=-1)

@@ -15,11 +15,16 @@ from reference_solver.geometry import SPOKES, SPRING_NAMES
 
 MODEL_DIR = Path(__file__).resolve().parents[2] / "models"
 
-#: Bodies: one per limb (limb 3 / limb 4 are children of limb 1 / limb 2), VCRW3's torso.
+#: Bodies: one per limb (limb 3 / limb 4 are children of limb 1 / limb 2; in tw4 all four
+#: are free), VCRW3's torso, rw8's one rigid wheel that carries all four limbs.
 LIMB_BODIES = ("limb1", "limb2", "limb3", "limb4")
 TORSO_BODY = "torso"
-#: Planar root joints of the two frames (slide x, slide z, hinge y), limb 1 and limb 2.
-ROOT_JOINTS = (("x1", "z1", "th1"), ("x2", "z2", "th2"))
+WHEEL_BODY = "wheel"
+#: Planar root joints (slide x, slide z, hinge y) of limbs 1..4: the two frames' roots
+#: are limb 1 and limb 2 (rw8's wheel: limb 1 alone; tw4: all four limbs).
+ROOT_JOINTS = tuple((f"x{i}", f"z{i}", f"th{i}") for i in range(1, 5))
+#: How many of ROOT_JOINTS each model has.
+N_ROOTS = {"vcrw1": 2, "vcrw2": 2, "vcrw3": 2, "rw8": 1, "tw4": 4}
 #: VCRW2/VCRW3 hinges of limbs 3 and 4 at their frame centres; VCRW3's upper-body hinge.
 LIMB_HINGES = ("th3", "th4")
 TORSO_HINGE = "th5"
@@ -93,7 +98,7 @@ class Layout:
     rate: np.ndarray              # (8,) sensordata address of each spring's rate
     tendon: np.ndarray            # (8,) tendon ids, geometry.SPRINGS order
     foot: np.ndarray              # (8,) foot geom ids, ring order
-    limb_body: np.ndarray         # (4,) body ids of limbs 1..4
+    limb_body: np.ndarray         # (4,) body ids of limbs 1..4 (rw8: the wheel, four times)
     torso_body: int = -1
     motor: int = -1
 
@@ -102,8 +107,8 @@ class Layout:
         J, S, T, G, B = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SENSOR,
                          mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_GEOM,
                          mujoco.mjtObj.mjOBJ_BODY)
-        joints = [j for r in ROOT_JOINTS for j in r]
-        if model != "vcrw1":
+        joints = [j for r in ROOT_JOINTS[:N_ROOTS[model]] for j in r]
+        if model in ("vcrw2", "vcrw3"):
             joints += list(LIMB_HINGES)
         if model == "vcrw3":
             joints.append(TORSO_HINGE)
@@ -119,7 +124,8 @@ class Layout:
             rate=np.array([sadr(rate_sensor(s)) for s in SPRING_NAMES]),
             tendon=np.array([_id(m, T, spring_tendon(s)) for s in SPRING_NAMES]),
             foot=np.array([_id(m, G, foot_geom(s)) for s in SPOKES]),
-            limb_body=np.array([_id(m, B, b) for b in LIMB_BODIES]),
+            limb_body=np.array([_id(m, B, WHEEL_BODY if model == "rw8" else b)
+                                for b in LIMB_BODIES]),
             torso_body=_id(m, B, TORSO_BODY) if model == "vcrw3" else -1,
             motor=_id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, HIP_MOTOR) if model == "vcrw3" else -1,
         )

@@ -1,6 +1,7 @@
 """``vcrw sweep``: gait descriptors over a grid of parameters (the paper's Figs. 3-4).
 
-The grid is the product of the swept lists: b (default DEFAULT_B_GRID), slope (default
+The grid is the product of the swept lists: b (default DEFAULT_B_GRID, for the walkers
+with springs), slope (default
 DEFAULT_SLOPE_RANGE for the passive walkers) and any parameter of Params given with
 ``--grid NAME=LIST``. Its *axis* is the parameter the curves are drawn against: slope
 when it has several values, else the longest list.
@@ -35,7 +36,7 @@ from .executors import ExecutorError, available_cores, make_executor
 #: The method each engine's sweep uses (CLI.md ``--method``).
 METHODS = {"reference": "cycle", "mujoco": "simulate"}
 #: Models that walk passively down a slope; the others sweep at their preset's slope.
-PASSIVE_MODELS = ("vcrw1", "vcrw2")
+PASSIVE_MODELS = ("vcrw1", "vcrw2", "rw8", "tw4")
 #: MuJoCo points per task (one gait_batch call on one thread). Tasks run on a pool of
 #: --jobs processes: on 2 cores that measured 1.8x over one core, against 1.5x for
 #: one process whose gait_batch runs 2 MuJoCo threads (its event tracking is Python,
@@ -118,7 +119,7 @@ def build_plan(model: str, engine: str = "reference", *, preset: str | None = No
         add(name, spec, f"--grid {name}")
     if slope is not None:
         add("slope", slope, "--slope")
-    if "b" not in axes and "b" not in fixed:
+    if "b" not in axes and "b" not in fixed and SPECS["b"].applies_to(model, "b"):
         axes = {"b": list(DEFAULT_B_GRID), **axes}
     if "slope" not in axes and "slope" not in fixed and model in PASSIVE_MODELS:
         axes["slope"] = parse_list(DEFAULT_SLOPE_RANGE, "default slope range")

@@ -1,0 +1,160 @@
+<!-- tw4: the four-frame tensegrity walker. The four limbs of VCRW2 with no pin at all:
+     each limb a free planar body, coupled to the others only by the eight spring-dampers.
+
+     The same conventions as vcrw1.xml (read its header for the coordinates): each limb is
+     a body on its own planar root joints (slide x, slide z, hinge y), so its joints read
+     the paper's coordinates x_i, z_i, theta_i directly, twelve in all.
+
+     Values are Table I of Asano et al. (IROS 2022); every one of them is overwritten from
+     Params by vcrw_mj.engine.model.build. -->
+<mujoco model="tw4">
+  <include file="scene.xml"/>
+
+  <compiler angle="degree" autolimits="true"/>
+  <option timestep="0.001" gravity="0.979 0 -9.761" cone="elliptic" integrator="RK4"/>
+
+  <default>
+    <default class="walker">
+      <joint limited="false" damping="0" armature="0"/>
+      <!-- The bar of a limb: drawn only, no mass (the inertial carries it), no contact. -->
+      <default class="limb">
+        <geom type="capsule" size="0.008" fromto="0 0 -0.3 0 0 0.3"
+              contype="0" conaffinity="0" group="1" mass="0"/>
+      </default>
+      <!-- A foot: the only geom that collides, and only with the floor. -->
+      <default class="foot">
+        <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
+              friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
+              group="3" mass="0"/>
+      </default>
+      <!-- A visible ball at each tip, for rendering only. -->
+      <default class="tip">
+        <geom type="sphere" size="0.012" contype="0" conaffinity="0" group="1" mass="0"/>
+      </default>
+      <default class="attach">
+        <site type="sphere" size="0.006" group="2" rgba="0.9 0.6 0.1 1"/>
+      </default>
+      <default class="foot_site">
+        <site type="sphere" size="0.004" group="2" rgba="0.1 0.1 0.1 1"/>
+      </default>
+      <!-- k = 200 N/m, c = 10 N s/m, L0 = 0.1 m. -->
+      <default class="spring">
+        <tendon stiffness="200" damping="10" springlength="0.1" width="0.003"
+                rgba="0.2 0.6 0.3 1"/>
+      </default>
+    </default>
+  </default>
+
+  <worldbody>
+    <!-- Limb i: mass m = 1 kg, inertia m a^2 = 0.0225 kg m^2; no joint between limbs. -->
+    <body name="limb1" childclass="walker">
+      <joint name="x1" type="slide" axis="1 0 0"/>
+      <joint name="z1" type="slide" axis="0 0 1"/>
+      <joint name="th1" type="hinge" axis="0 1 0"/>
+      <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
+      <geom name="bar1" class="limb" rgba="0.15 0.35 0.75 1"/>
+      <geom name="foot_1A" class="foot" pos="0 0 -0.3"/>
+      <geom name="foot_1B" class="foot" pos="0 0 0.3"/>
+      <geom name="tip_1A" class="tip" pos="0 0 -0.3" rgba="0.15 0.35 0.75 1"/>
+      <geom name="tip_1B" class="tip" pos="0 0 0.3" rgba="0.15 0.35 0.75 1"/>
+      <site name="foot_1A" class="foot_site" pos="0 0 -0.3"/>
+      <site name="foot_1B" class="foot_site" pos="0 0 0.3"/>
+      <site name="att_1A" class="attach" pos="0 0 -0.25"/>
+      <site name="att_1B" class="attach" pos="0 0 0.25"/>
+    </body>
+    <body name="limb2" childclass="walker">
+      <joint name="x2" type="slide" axis="1 0 0"/>
+      <joint name="z2" type="slide" axis="0 0 1"/>
+      <joint name="th2" type="hinge" axis="0 1 0"/>
+      <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
+      <geom name="bar2" class="limb" rgba="0.80 0.30 0.15 1"/>
+      <geom name="foot_2A" class="foot" pos="0 0 -0.3"/>
+      <geom name="foot_2B" class="foot" pos="0 0 0.3"/>
+      <geom name="tip_2A" class="tip" pos="0 0 -0.3" rgba="0.80 0.30 0.15 1"/>
+      <geom name="tip_2B" class="tip" pos="0 0 0.3" rgba="0.80 0.30 0.15 1"/>
+      <site name="foot_2A" class="foot_site" pos="0 0 -0.3"/>
+      <site name="foot_2B" class="foot_site" pos="0 0 0.3"/>
+      <site name="att_2A" class="attach" pos="0 0 -0.25"/>
+      <site name="att_2B" class="attach" pos="0 0 0.25"/>
+    </body>
+    <body name="limb3" childclass="walker">
+      <joint name="x3" type="slide" axis="1 0 0"/>
+      <joint name="z3" type="slide" axis="0 0 1"/>
+      <joint name="th3" type="hinge" axis="0 1 0"/>
+      <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
+      <geom name="bar3" class="limb" rgba="0.20 0.60 0.45 1"/>
+      <geom name="foot_3A" class="foot" pos="0 0 -0.3"/>
+      <geom name="foot_3B" class="foot" pos="0 0 0.3"/>
+      <geom name="tip_3A" class="tip" pos="0 0 -0.3" rgba="0.20 0.60 0.45 1"/>
+      <geom name="tip_3B" class="tip" pos="0 0 0.3" rgba="0.20 0.60 0.45 1"/>
+      <site name="foot_3A" class="foot_site" pos="0 0 -0.3"/>
+      <site name="foot_3B" class="foot_site" pos="0 0 0.3"/>
+      <site name="att_3A" class="attach" pos="0 0 -0.25"/>
+      <site name="att_3B" class="attach" pos="0 0 0.25"/>
+    </body>
+    <body name="limb4" childclass="walker">
+      <joint name="x4" type="slide" axis="1 0 0"/>
+      <joint name="z4" type="slide" axis="0 0 1"/>
+      <joint name="th4" type="hinge" axis="0 1 0"/>
+      <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
+      <geom name="bar4" class="limb" rgba="0.60 0.35 0.70 1"/>
+      <geom name="foot_4A" class="foot" pos="0 0 -0.3"/>
+      <geom name="foot_4B" class="foot" pos="0 0 0.3"/>
+      <geom name="tip_4A" class="tip" pos="0 0 -0.3" rgba="0.60 0.35 0.70 1"/>
+      <geom name="tip_4B" class="tip" pos="0 0 0.3" rgba="0.60 0.35 0.70 1"/>
+      <site name="foot_4A" class="foot_site" pos="0 0 -0.3"/>
+      <site name="foot_4B" class="foot_site" pos="0 0 0.3"/>
+      <site name="att_4A" class="attach" pos="0 0 -0.25"/>
+      <site name="att_4B" class="attach" pos="0 0 0.25"/>
+    </body>
+  </worldbody>
+
+  <!-- The octagon: neighbours in the ring 1A 2A 3A 4A 1B 2B 3B 4B. -->
+  <tendon>
+    <spatial name="spring_1A-2A" class="spring"><site site="att_1A"/><site site="att_2A"/></spatial>
+    <spatial name="spring_2A-3A" class="spring"><site site="att_2A"/><site site="att_3A"/></spatial>
+    <spatial name="spring_3A-4A" class="spring"><site site="att_3A"/><site site="att_4A"/></spatial>
+    <spatial name="spring_4A-1B" class="spring"><site site="att_4A"/><site site="att_1B"/></spatial>
+    <spatial name="spring_1B-2B" class="spring"><site site="att_1B"/><site site="att_2B"/></spatial>
+    <spatial name="spring_2B-3B" class="spring"><site site="att_2B"/><site site="att_3B"/></spatial>
+    <spatial name="spring_3B-4B" class="spring"><site site="att_3B"/><site site="att_4B"/></spatial>
+    <spatial name="spring_4B-1A" class="spring"><site site="att_4B"/><site site="att_1A"/></spatial>
+  </tendon>
+
+  <!-- Floor force on each foot (found flag, then the net force in world coordinates),
+       each tip's position, and the length and rate of each spring. -->
+  <sensor>
+    <contact name="contact_1A" geom1="foot_1A" geom2="floor" data="found force" reduce="netforce"/>
+    <contact name="contact_2A" geom1="foot_2A" geom2="floor" data="found force" reduce="netforce"/>
+    <contact name="contact_3A" geom1="foot_3A" geom2="floor" data="found force" reduce="netforce"/>
+    <contact name="contact_4A" geom1="foot_4A" geom2="floor" data="found force" reduce="netforce"/>
+    <contact name="contact_1B" geom1="foot_1B" geom2="floor" data="found force" reduce="netforce"/>
+    <contact name="contact_2B" geom1="foot_2B" geom2="floor" data="found force" reduce="netforce"/>
+    <contact name="contact_3B" geom1="foot_3B" geom2="floor" data="found force" reduce="netforce"/>
+    <contact name="contact_4B" geom1="foot_4B" geom2="floor" data="found force" reduce="netforce"/>
+    <framepos name="tip_1A" objtype="site" objname="foot_1A"/>
+    <framepos name="tip_2A" objtype="site" objname="foot_2A"/>
+    <framepos name="tip_3A" objtype="site" objname="foot_3A"/>
+    <framepos name="tip_4A" objtype="site" objname="foot_4A"/>
+    <framepos name="tip_1B" objtype="site" objname="foot_1B"/>
+    <framepos name="tip_2B" objtype="site" objname="foot_2B"/>
+    <framepos name="tip_3B" objtype="site" objname="foot_3B"/>
+    <framepos name="tip_4B" objtype="site" objname="foot_4B"/>
+    <tendonpos name="length_1A-2A" tendon="spring_1A-2A"/>
+    <tendonpos name="length_2A-3A" tendon="spring_2A-3A"/>
+    <tendonpos name="length_3A-4A" tendon="spring_3A-4A"/>
+    <tendonpos name="length_4A-1B" tendon="spring_4A-1B"/>
+    <tendonpos name="length_1B-2B" tendon="spring_1B-2B"/>
+    <tendonpos name="length_2B-3B" tendon="spring_2B-3B"/>
+    <tendonpos name="length_3B-4B" tendon="spring_3B-4B"/>
+    <tendonpos name="length_4B-1A" tendon="spring_4B-1A"/>
+    <tendonvel name="rate_1A-2A" tendon="spring_1A-2A"/>
+    <tendonvel name="rate_2A-3A" tendon="spring_2A-3A"/>
+    <tendonvel name="rate_3A-4A" tendon="spring_3A-4A"/>
+    <tendonvel name="rate_4A-1B" tendon="spring_4A-1B"/>
+    <tendonvel name="rate_1B-2B" tendon="spring_1B-2B"/>
+    <tendonvel name="rate_2B-3B" tendon="spring_2B-3B"/>
+    <tendonvel name="rate_3B-4B" tendon="spring_3B-4B"/>
+    <tendonvel name="rate_4B-1A" tendon="spring_4B-1A"/>
+  </sensor>
+</mujoco>
