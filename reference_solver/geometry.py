@@ -19,6 +19,9 @@ SPRINGS = tuple((k, (k + 1) % 8) for k in range(8))
 SPRING_NAMES = tuple(f"{SPOKES[i]}-{SPOKES[j]}" for i, j in SPRINGS)
 #: Limbs pinned together at a common centre: frame 1 = limbs 1, 3; frame 2 = 2, 4.
 FRAMES = ((0, 2), (1, 3))
+#: Walkers whose limbs no pin holds together (each limb a free body): a foot out of
+#: turn reaching the floor means their shape has collapsed (failure ``fold``).
+FREE_LIMB_MODELS = ("tw4",)
 #: Nominal angle offsets of the eight-spoke shape, theta_i = theta1 - offset_i.
 NOMINAL_OFFSETS = (0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4)
 
@@ -81,7 +84,8 @@ def upper_body_axis(theta5: np.ndarray | float) -> np.ndarray:
 
 
 def coordinate_count(model: str) -> int:
-    """12 for VCRW1/2, 15 for VCRW3 (upper body x5, z5, theta5 appended)."""
+    """12 for VCRW1/2, rw8 and tw4 (four limbs, whatever holds them together), 15 for
+    VCRW3 (upper body x5, z5, theta5 appended)."""
     return 15 if model == "vcrw3" else 12
 
 

@@ -57,7 +57,7 @@ import numpy as np
 
 from . import integrator as ig
 from .dynamics import System, apply_impact, solve_accel
-from .geometry import SPOKES
+from .geometry import FREE_LIMB_MODELS, SPOKES
 from .params import Params
 from .records import Event, Failure, Step
 
@@ -408,7 +408,7 @@ class _Walker:
         """A foot out of turn touched the floor: ``wrong_tip``, or ``fold`` for a walker
         whose limbs no pin holds together (tw4), where only its shape collapsing under
         its weight lets such a foot reach the floor."""
-        if len(self.sys.pin_body):
+        if self.sys.model not in FREE_LIMB_MODELS:
             return self.fail("wrong_tip", detail)
         centres = self.q.reshape(-1, 3)[:, :2]
         spread = max(float(np.hypot(*(a - b))) for a in centres for b in centres)

@@ -21,7 +21,7 @@ import heapq
 
 import numpy as np
 
-from reference_solver.geometry import SPOKES
+from reference_solver.geometry import FREE_LIMB_MODELS, SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step
 
@@ -87,8 +87,11 @@ class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
     def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
-                 keep_events: bool = True):
+                 keep_events: bool = True, model: str = ""):
         self.p = p
+        #: a foot out of turn is ``fold`` for walkers of free limbs (tw4), as in the
+        #: reference (reference_solver.hybrid)
+        self.out_of_turn = "fold" if model in FREE_LIMB_MODELS else "wrong_tip"
         self.weight = 4 * p.m * p.g
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
@@ -307,7 +310,8 @@ class Tracker:
                            "in one step")
             return
         which = "the rear foot touched again" if k == self.rear else "out of ring order"
-        self._fail("wrong_tip", t, f"foot {SPOKES[k]} touched the floor ({which}); the "
+        reason = "wrong_tip" if k == self.rear else self.out_of_turn
+        self._fail(reason, t, f"foot {SPOKES[k]} touched the floor ({which}); the "
                    f"next in the ring is {SPOKES[nxt]}")
 
     def _liftoff(self, k: int, date: float) -> None:

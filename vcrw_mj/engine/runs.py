@@ -63,7 +63,7 @@ def simulate(model: str, p: Params, duration: float,
     wall = time.perf_counter()
     m = vm.build(model, p, c)
     q0, qd0 = default_start(model, p)
-    tracker = Tracker(p)
+    tracker = Tracker(p, model=model)
     blocks: list[Block] = []
 
     def consume(b: Block) -> bool:
@@ -123,7 +123,7 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     models = [vm.build(model, p, c) for p in params_list]
     states = [initial_state(model, m, *default_start(model, p))
               for m, p in zip(models, params_list)]
-    trackers = [Tracker(p, keep_events=False) for p in params_list]
+    trackers = [Tracker(p, keep_events=False, model=model) for p in params_list]
 
     def consumer(tr: Tracker):
         def consume(b: Block) -> bool:

@@ -18,7 +18,7 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
                                Vector3)
 
-from reference_solver.params import Params
+from reference_solver.params import SPRINGLESS_MODELS, Params
 
 #: Drawing sizes [m]: limb bar diameter, foot ball diameter, spring line width,
 #: floor thickness and width (along y). Visual only.
@@ -119,7 +119,10 @@ class WalkerScene:
     def springs(self, t: float, s) -> SceneUpdate:
         """The eight elements: they join neighbours in the ring (geometry.SPRINGS), so
         one closed line through the attachment points ``s`` (8 x [x, z] floats, ring
-        order, as geometry.attachments gives them) draws them all."""
+        order, as geometry.attachments gives them) draws them all. rw8 has none."""
+        if self.model in SPRINGLESS_MODELS:
+            return SceneUpdate(entities=[SceneEntity(timestamp=stamp(t), frame_id="slope",
+                                                     id="springs")])
         pts = [Point3(x=x, y=0.0, z=z) for x, z in s]
         line = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=self._origin,
                              thickness=SPRING_WIDTH, points=pts, color=self._spring_colour)
