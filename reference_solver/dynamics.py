@@ -78,7 +78,7 @@ class System:
 
 
 #: rw8's extra constraints on VCRW1: frame 2's centre on frame 1's (G2 = G1) and the
-#: weld at the nominal shape, theta1 - theta2 = pi/4 (MODEL.md, "model family").
+#: weld at the nominal shape, theta1 - theta2 = pi/4 (docs/family.md).
 RW8_WELD = (0, 1)
 
 

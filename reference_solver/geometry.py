@@ -109,3 +109,16 @@ def default_start(model: str, p: Params) -> tuple[np.ndarray, np.ndarray]:
         q[3 * i:3 * i + 3] = (pos[0], pos[1], th)
         qd[3 * i:3 * i + 3] = (w * pos[1], -w * pos[0], w)
     return q, qd
+
+
+def drop_start(model: str, p: Params, height: float, spin: float = 0.0):
+    """The release state of the drop test: the nominal shape at theta1 = p.theta1 with
+    its lowest foot (1A) ``height`` above the floor, still or spinning rigidly about
+    its centre at ``spin`` [rad/s] (clockwise positive). Returns (q, qd)."""
+    n = coordinate_count(model)
+    q, qd = np.zeros(n), np.zeros(n)
+    centre = np.array([0.0, height + p.L * math.cos(p.theta1)])
+    for i, o in enumerate(NOMINAL_OFFSETS):
+        q[3 * i:3 * i + 3] = (centre[0], centre[1], p.theta1 - o)
+        qd[3 * i + 2] = spin
+    return q, qd

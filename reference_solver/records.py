@@ -172,3 +172,39 @@ class Run:
                 "failure": None if self.failure is None else self.failure.to_json(),
                 "steps": [s.to_json() for s in self.steps],
                 "simulated_time_s": self.duration, "wall_time_s": self.wall_time_s}
+
+
+@dataclass
+class DropResult:
+    """The drop test (``vcrw drop``): a fall from rest onto level ground, both engines.
+
+    The exact engine gives the impact's impulse and energy (the impact is
+    instantaneous: its contact force is unbounded, so ``peak_contact_force`` is None);
+    MuJoCo gives the peak contact force, which depends on its contact stiffness
+    (``contact``), and integrates its impulse over the contact's transient.
+    """
+
+    model: str
+    engine: str
+    params: dict
+    height: float                  # lowest foot above the floor at release [m]
+    spin: float                    # rotation rate at release, clockwise [rad/s]
+    landing_foot: str              # the spoke that landed first
+    t_impact: float                # time of the landing [s]
+    impact_speed: float            # the foot's speed into the floor just before [m/s]
+    impulse: list[float]           # floor's impulse on the walker (x, z) [N s]
+    limb_impulse: list[float]      # |change of momentum| of limbs 1..4 at the impact [N s]
+    kinetic_energy: float          # kinetic energy just before the impact [J]
+    energy_impact: float           # kinetic energy the impact dissipated [J]
+    energy_damped: float           # energy the dampers dissipated after it, in the window [J]
+    peak_spring_force: float       # largest spring tension after the impact [N]
+    spring_force_release: float    # largest spring tension at release (the prestress) [N]
+    max_deformation: float         # largest |change of a spring's length| from release [m]
+    peak_contact_force: float | None   # MuJoCo: largest normal force on a foot [N]
+    contact: dict | None           # MuJoCo: contact settings (its stiffness)
+    window: float                  # time followed after the impact [s]
+    ended: str                     # how the window ended
+    wall_time_s: float = 0.0
+
+    def to_json(self) -> dict:
+        return asdict(self)
