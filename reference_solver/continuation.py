@@ -70,6 +70,14 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
     the edges (existence, stability) between them. See the module docstring.
     seed: a converged cycle near the first value (else the first value starts from
     the default start); tol: bisection tolerance in units of ``name``."""
+    _, results, edges = follow_cycles(model, base, name, values, tol, seed)
+    return results, edges
+
+
+def follow_cycles(model: str, base: Params, name: str, values: list[float],
+                  tol: float | None = None, seed: Cycle | None = None
+                  ) -> tuple[list[Cycle], list[GaitResult], list[Edge]]:
+    """``follow``, with the Cycle of each value as well (its state on the section)."""
     results: list[GaitResult] = []
     cycles: list[Cycle] = []
     prev = seed
@@ -104,7 +112,7 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
             good, vg, vbad, bad = (a, va, vb, b) if _stable(a) else (b, vb, va, a)
             edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
                                  lambda c: c.converged and _stable(c), "stability", bad))
-    return results, edges
+    return cycles, results, edges
 
 
 def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind, bad_c: Cycle) -> Edge:

@@ -155,13 +155,21 @@ class MapValue:
     max_dip: float = 0.0      # deepest a released foot went below the floor [m]
 
 
-def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None) -> MapValue:
-    """P_n(z): n steps from the section state z, relabelled back onto the section."""
+def walk_from_section(sys: System, p: Params, z, n: int = 1, opts: Options | None = None,
+                      record: bool = False):
+    """``hybrid.walk`` through n steps from the section state z (a WalkResult; with
+    ``record``, its samples, the touchdown that ends the last step included)."""
     opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
     q, qd = section_state(sys.model, p, z)
     d = foot_separation(sys.model, z)
-    r = walk(sys, p, q, qd, contacts=[(0, 0.0), (1, d)], lead=1,
-             t_end=(n + 1) * STEP_TIMEOUT, stop_after=n, opts=opts, open_step=True)
+    return walk(sys, p, q, qd, contacts=[(0, 0.0), (1, d)], lead=1,
+                t_end=(n + 1) * STEP_TIMEOUT, stop_after=n, opts=opts, open_step=True,
+                record=record)
+
+
+def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None) -> MapValue:
+    """P_n(z): n steps from the section state z, relabelled back onto the section."""
+    r = walk_from_section(sys, p, z, n, opts)
     if r.failure is not None or len(r.touchdowns) < n:
         return MapValue(None, r.steps, r.failure)
     td = r.touchdowns[-1]

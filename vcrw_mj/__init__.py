@@ -17,9 +17,9 @@ from reference_solver.errors import InputError, ParameterError
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, GaitResult, Run, Step, Trajectory
 
-from .api import gait, params, simulate, sweep, validate
+from .api import drop, drop_study, family, gait, params, simulate, sweep, validate
 from .version import __version__
 
 __all__ = ["Event", "Failure", "GaitResult", "InputError", "ParameterError", "Params",
-           "Run", "Step", "Trajectory", "__version__", "gait", "params", "simulate",
-           "sweep", "validate"]
+           "Run", "Step", "Trajectory", "__version__", "drop", "drop_study", "family",
+           "gait", "params", "simulate", "sweep", "validate"]

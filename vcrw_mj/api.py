@@ -27,7 +27,11 @@ from reference_solver.records import GaitResult, Run
 from .registry import DEFAULT_METHOD, check_engine, engine_module
 
 if TYPE_CHECKING:   # heavy modules, imported only when a call needs them
+    from reference_solver.records import DropResult
+
     from .engine.contact import ContactSettings
+    from .studies.drop import DropStudy
+    from .studies.family import FamilyResult
     from .studies.sweep import SweepResult
     from .studies.validate import Report
 
@@ -138,3 +142,49 @@ def validate(quick: bool = False) -> "Report":
     two values of b at slope 0.1). ``report.passed`` and ``report.text()``."""
     from .studies import validate as study
     return study.run(quick=quick)
+
+
+def drop(model: str, height: float, engine: str = "reference", spin: float = 0.0,
+         preset: str | None = None, *, contact: "ContactSettings | Mapping | None" = None,
+         **values: float) -> "DropResult":
+    """The drop test: ``model`` (rw8, vcrw1, vcrw2 or tw4) released ``height`` metres
+    above level ground (its lowest foot), still or spinning forward at ``spin`` rad/s,
+    and followed through its first impact (docs/family.md)."""
+    from .studies.drop import check_drop
+    check_engine(engine)
+    check_drop(model, height, spin)
+    if values.get("slope", 0.0) != 0.0:
+        raise InputError("the drop test is onto level ground: it takes no slope")
+    values.pop("slope", None)
+    p = params(model, preset, 0.0, **values)
+    return engine_module(engine).drop(model, p, float(height), float(spin),
+                                      **_contact(engine, contact))
+
+
+def drop_study(out: str, models: Sequence[str] | None = None,
+               heights: ValueList | None = None, engines: Sequence[str] | None = None,
+               spin: float = 0.0) -> "DropStudy":
+    """The drop test over models x heights x engines: ``out`` (CSV) and a figure beside."""
+    from reference_solver.params import FAMILY, parse_list
+
+    from .outputs.paths import check_writable
+    from .registry import ENGINES
+    from .studies import drop as study
+    hs = parse_list(heights, "--height") if isinstance(heights, str) else heights
+    check_writable(out)
+    return study.run(out, models=tuple(models or FAMILY), heights=hs,
+                     engines=tuple(engines or ENGINES), spin=spin)
+
+
+def family(out_dir: str, slopes: ValueList | None = None, heights: ValueList | None = None,
+           preset: str | None = None) -> "FamilyResult":
+    """rw8, VCRW1, VCRW2 and tw4 compared against the slope, and dropped: tables and
+    figures in ``out_dir`` (docs/family.md)."""
+    from reference_solver.params import parse_list
+
+    from .outputs.paths import ensure_dir
+    from .studies import family as study
+    hs = parse_list(heights, "--height") if isinstance(heights, str) else heights
+    ensure_dir(out_dir)
+    return study.run(out_dir, slopes=slopes or study.DEFAULT_SLOPES, heights=hs,
+                     preset=preset)

@@ -151,6 +151,41 @@ def cmd_validate(args) -> int:
     return EXIT_OK if report.passed else EXIT_VALIDATION_FAILED
 
 
+def cmd_family(args) -> int:
+    res = api.family(args.out, slopes=args.slope, heights=args.height, preset=args.preset)
+    print(res.summary())
+    print(f"vcrw family: {len(res.paths)} files in {args.out}")
+    for p in res.paths:
+        print(f"  {p}")
+    return EXIT_OK
+
+
+def cmd_drop(args) -> int:
+    from reference_solver.params import parse_list, parse_number
+    values, contact = split_set(args)
+    if contact and args.engine != "mujoco":
+        raise InputError("contact settings apply only to --engine mujoco")
+    if args.out:
+        if values or contact or args.preset:
+            raise InputError("vcrw drop --out runs each model's default parameters; "
+                             "--set and --preset are for a single drop")
+        engines = None if args.engine is None else [args.engine]
+        study = api.drop_study(args.out, models=[args.model],
+                               heights=parse_list(args.height, "--height"),
+                               engines=engines, spin=args.spin)
+        print(f"vcrw drop: {len(study.results)} drops -> {', '.join(study.paths)}")
+        return EXIT_OK
+    r = api.drop(args.model, parse_number(args.height, "--height"),
+                 engine=args.engine or "reference",
+                 spin=args.spin, preset=args.preset, contact=contact or None, **values)
+    if args.json:
+        print(json.dumps(r.to_json()))
+    else:
+        from .report import drop_table
+        print(drop_table(r))
+    return EXIT_OK
+
+
 def cmd_demo(args) -> int:
     from vcrw_mj.studies import demo
     demo.run(args.out)
@@ -159,4 +194,4 @@ def cmd_demo(args) -> int:
 
 COMMANDS = {"gait": cmd_gait, "simulate": cmd_simulate, "sweep": cmd_sweep,
             "render": cmd_render, "figures": cmd_figures, "validate": cmd_validate,
-            "demo": cmd_demo}
+            "family": cmd_family, "drop": cmd_drop, "demo": cmd_demo}

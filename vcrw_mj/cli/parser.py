@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 
 from reference_solver.errors import InputError
-from reference_solver.params import DEFAULT_SLOPE_RANGE, MODELS
+from reference_solver.params import DEFAULT_SLOPE_RANGE, FAMILY, MODELS
 
 from vcrw_mj.registry import ENGINES
 from vcrw_mj.version import __version__
@@ -82,6 +82,32 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--out", required=True, metavar="DIR")
 
     sub.add_parser("validate", help="MuJoCo against the reference, with tolerances")
+
+    fam = sub.add_parser("family", help="rw8, vcrw1, vcrw2 and tw4 compared against the "
+                                        "slope, and dropped (docs/family.md)")
+    fam.add_argument("--out", required=True, metavar="DIR")
+    fam.add_argument("--slope", default=None, metavar="LIST",
+                     help="slopes [rad]: a,b,c or START:STOP:N (default 0.01:0.25:25)")
+    fam.add_argument("--height", default=None, metavar="LIST",
+                     help="drop heights [m] (default 0.05,0.1,0.2,0.3,0.5)")
+    fam.add_argument("--preset", default=None, help="named parameter set of every model")
+
+    dr = sub.add_parser("drop", help="dropped from rest onto level ground: the impact's "
+                                     "loads (docs/family.md)")
+    dr.add_argument("model", choices=FAMILY, metavar="MODEL", help=", ".join(FAMILY))
+    dr.add_argument("--height", required=True, metavar="H",
+                    help="lowest foot above the floor at release [m]; with --out a LIST")
+    dr.add_argument("--spin", type=float, default=0.0,
+                    help="forward (clockwise) rotation rate at release [rad/s]")
+    dr.add_argument("--engine", choices=ENGINES, default=None,
+                    help="reference (exact impact, the default) or mujoco (soft contact)")
+    dr.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="set a parameter, or a MuJoCo contact setting (repeatable)")
+    dr.add_argument("--preset", default=None, help="named parameter set")
+    dr.add_argument("--json", action="store_true", help="print one JSON object")
+    dr.add_argument("--out", default=None, metavar="FILE.csv",
+                    help="a table (one row per height and engine: both engines unless "
+                         "--engine is given) and a figure beside it")
 
     d = sub.add_parser("demo", help="the main job on the defaults: runs, logs, videos, figures")
     d.add_argument("--out", default="out/demo", metavar="DIR")

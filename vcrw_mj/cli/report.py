@@ -1,7 +1,7 @@
 """Short readable tables for the terminal (the non-JSON output of the CLI)."""
 from __future__ import annotations
 
-from reference_solver.records import GaitResult, Run
+from reference_solver.records import DropResult, GaitResult, Run
 
 
 def _fmt(v, unit="", digits=5):
@@ -42,4 +42,27 @@ def run_table(run: Run) -> str:
         f = run.failure
         lines.append(f"  failure: {f.reason} at t = {f.t:.4g} s, step {f.step}"
                      f"{' (' + f.detail + ')' if f.detail else ''}")
+    return "\n".join(lines)
+
+
+def drop_table(r: DropResult) -> str:
+    lines = [f"{r.model} dropped from {r.height:g} m (spin {r.spin:g} rad/s), engine "
+             f"{r.engine}: foot {r.landing_foot} lands at t = {r.t_impact:.4g} s, "
+             f"{r.impact_speed:.4g} m/s",
+             f"  impulse (x, z)       {_fmt(r.impulse[0], digits=4)}, "
+             f"{_fmt(r.impulse[1], 'N s')}",
+             "  limb impulses        " + ", ".join(f"{v:.4g}" for v in r.limb_impulse)
+             + " N s",
+             f"  kinetic energy       {_fmt(r.kinetic_energy, 'J')}",
+             f"  taken by the impact  {_fmt(r.energy_impact, 'J')}",
+             f"  damped afterwards    {_fmt(r.energy_damped, 'J')}",
+             f"  peak spring force    {_fmt(r.peak_spring_force, 'N')} "
+             f"(prestress {_fmt(r.spring_force_release, 'N')})",
+             f"  largest deformation  {_fmt(r.max_deformation, 'm')}"]
+    if r.peak_contact_force is not None:
+        c = r.contact
+        lines.append(f"  peak contact force   {_fmt(r.peak_contact_force, 'N')} (contact "
+                     f"time constant {c['timeconst']:g} s, damping ratio "
+                     f"{c['dampratio']:g}, {c['version']})")
+    lines.append(f"  window               {r.window:.4g} s: {r.ended}")
     return "\n".join(lines)
