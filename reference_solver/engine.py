@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from .cycle import Cycle, find_cycle, reduced_names
-from .drop import drop  # noqa: F401  (the engine interface: the drop test)
+from .drop_test import drop  # noqa: F401  (the engine interface: the drop test)
 from .dynamics import build_system, spring_series
 from .geometry import default_start
 from .hybrid import STEP_TIMEOUT, Options, walk

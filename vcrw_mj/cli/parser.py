@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
                                         "slope, and dropped (docs/family.md)")
     fam.add_argument("--out", required=True, metavar="DIR")
     fam.add_argument("--slope", default=None, metavar="LIST",
-                     help="slopes [rad]: a,b,c or START:STOP:N (default 0.01:0.25:25)")
+                     help="slopes [rad]: a,b,c or START:STOP:N (default 0.002:0.25:32)")
     fam.add_argument("--height", default=None, metavar="LIST",
                      help="drop heights [m] (default 0.05,0.1,0.2,0.3,0.5)")
     fam.add_argument("--preset", default=None, help="named parameter set of every model")

@@ -12,8 +12,8 @@ __all__ = ["ENGINE", "GAIT_STEPS", "GAIT_WARMUP_S", "PERIOD_RTOL", "drop", "gait
 
 
 def __getattr__(name: str):
-    if name == "drop":              # the drop test (vcrw_mj.engine.drop)
-        from .drop import drop
+    if name == "drop":              # the drop test (vcrw_mj.engine.drop_test)
+        from .drop_test import drop
         return drop
     if name in __all__:
         from . import runs

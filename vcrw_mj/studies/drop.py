@@ -1,8 +1,8 @@
 """``vcrw drop``: the drop test over models, heights and engines, a table and a figure.
 
 One drop is ``engine.drop(model, p, height, spin)`` in either engine
-(reference_solver.drop, vcrw_mj.engine.drop); this study runs the grid, writes one CSV
-row per drop (DropResult's fields, lists flattened) and draws the loads against the
+(reference_solver.drop_test, vcrw_mj.engine.drop_test); this study runs the grid,
+writes one CSV row per drop (DropResult's fields, lists flattened) and draws the loads against the
 height: the floor's impulse, the energy the impact dissipates, the peak spring tension
 above the prestress, and MuJoCo's peak contact force with its contact time constant.
 """

@@ -27,7 +27,7 @@ from reference_solver.params import FAMILY, Params, make_params, parse_list
 
 #: The slopes of the comparison (rad): from below every model's lower edge to the
 #: steep end where the stiff walkers' lift-offs stop being consistent.
-DEFAULT_SLOPES = "0.01:0.25:25"
+DEFAULT_SLOPES = "0.002:0.25:32"
 #: Sample interval of the re-walked period (the spring peaks) [s].
 IMPACT_SAMPLE_DT = 2e-4
 COLUMNS = ("model", "slope", "status", "failure_reason", "T", "S", "V", "floquet_max",

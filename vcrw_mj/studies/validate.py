@@ -20,7 +20,15 @@ from reference_solver.records import GaitResult
 from vcrw_mj import engine as mj
 from vcrw_mj.engine.contact import DEFAULT, ContactSettings
 
-MODELS = ("vcrw1", "vcrw2")
+MODELS = ("vcrw1", "vcrw2", "rw8", "tw4")
+#: The b x slope grid is VCRW1's and VCRW2's; the model family's walkers have their own
+#: rows (docs/family.md): rw8 on its whole band at 1 % (its gait is a closed form),
+#: tw4 on its band below slope 0.1, where its gait is the nominal one, at 2 % (above
+#: it the fore foot lifts again and the exact no-slip lift-off sinks the released
+#: feet by millimetres).
+GRID_MODELS = ("vcrw1", "vcrw2")
+FAMILY_ROWS = {"rw8": ((0.06, 0.10, 0.14, 0.20), 0.01),
+               "tw4": ((0.03, 0.06, 0.08, 0.10), 0.02)}
 #: Relative tolerance on T, S and V at Table I, slope 0.1 rad.
 TABLE_I_TOL = 0.01
 #: Relative tolerance on T, S and V on every grid point.
@@ -68,7 +76,7 @@ def points(quick: bool = False) -> list[tuple[str, Params, float]]:
     """(model, params, tolerance) of the validation table."""
     out = []
     bs, slopes = ((0.16, 0.30), (0.10,)) if quick else (GRID_B, GRID_SLOPES)
-    for model in MODELS:
+    for model in GRID_MODELS:
         base = make_params(model).with_values(mu=VALIDATION_MU)
         out.append((model, base.with_values(slope=0.1), TABLE_I_TOL))
         for b in bs:
@@ -76,6 +84,10 @@ def points(quick: bool = False) -> list[tuple[str, Params, float]]:
                 if b == base.b and s == 0.1:
                     continue
                 out.append((model, base.with_values(b=b, slope=s), GRID_TOL))
+    if not quick:
+        for model, (slopes, tol) in FAMILY_ROWS.items():
+            base = make_params(model).with_values(mu=VALIDATION_MU)
+            out += [(model, base.with_values(slope=s), tol) for s in slopes]
     return out
 
 
@@ -110,7 +122,8 @@ def format_table(rows: list[Row], contact: ContactSettings) -> str:
         for k, a in (("T", "step_period"), ("S", "step_length"), ("V", "speed")):
             cells += [_num(getattr(r.ref, a)), _num(getattr(r.mj, a)),
                       _num(e.get(k), "{:+.2%}") if k in e else "-"]
-        lines.append(f"{r.model:6} {r.p.b:5.2f} {r.p.slope:6.3f} " +
+        b = f"{r.p.b:5.2f}" if "b" in r.p.as_dict(r.model) else f"{'-':>5}"
+        lines.append(f"{r.model:6} {b} {r.p.slope:6.3f} " +
                      " ".join(f"{c:>8}" if i % 3 != 2 else f"{c:>7}" for i, c in enumerate(cells)) +
                      f" {r.tol:5.0%}  {r.verdict[1]}")
     return "\n".join(lines)

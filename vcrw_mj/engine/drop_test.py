@@ -1,4 +1,5 @@
-"""The drop test in MuJoCo: the same release as the exact engine (reference_solver.drop).
+"""The drop test in MuJoCo, from the same release as the exact engine's
+(reference_solver.drop_test).
 
 The walker falls from geometry.drop_start onto level ground and is followed for the
 exact engine's window after its first contact. MuJoCo's contact is soft, so besides the
@@ -14,7 +15,7 @@ import time
 import mujoco
 import numpy as np
 
-from reference_solver.drop import DROP_WINDOW_S
+from reference_solver.drop_test import DROP_WINDOW_S
 from reference_solver.geometry import (SPOKES, drop_start, spoke_limb, spoke_sign,
                                        spring_lengths)
 from reference_solver.params import SPRINGLESS_MODELS, Params

@@ -1,0 +1,99 @@
+"""The drop test: exact impulses and energies against the rigid-body derivation, MuJoCo
+beside them, and the commands' outputs and one-line errors.
+
+Released with theta1 = 0, every model lands on foot 1A, straight below its centre,
+at v = sqrt(2 g H). The impact stops exactly the bodies the foot is joined to: rw8's
+wheel (4 m), VCRW1's and VCRW2's frame 1 (2 m: limb 3 is pinned at the centre that
+stops), tw4's limb 1 (m). So the floor's impulse is n m v and the impact takes n/4 of
+the kinetic energy, n = 4, 2, 2, 1.
+"""
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from reference_solver.drop_test import drop
+from reference_solver.params import make_params
+
+LANDING = {"rw8": 4, "vcrw1": 2, "vcrw2": 2, "tw4": 1}
+
+
+@pytest.mark.parametrize("model", list(LANDING))
+@pytest.mark.parametrize("height", [0.1, 0.4])
+def test_exact_impulse_and_energy(model, height):
+    p = make_params(model, slope=0.0)
+    r = drop(model, p, height)
+    v = math.sqrt(2 * p.g * height)
+    n = LANDING[model]
+    assert r.landing_foot == "1A"
+    assert r.impact_speed == pytest.approx(v, rel=1e-7)
+    assert r.impulse[1] == pytest.approx(n * p.m * v, rel=1e-7)
+    assert abs(r.impulse[0]) < 1e-9
+    assert r.kinetic_energy == pytest.approx(4 * p.m * p.g * height, rel=1e-7)
+    assert r.energy_impact == pytest.approx(n / 4 * r.kinetic_energy, rel=1e-7)
+    moved = [i for i, j in enumerate(r.limb_impulse) if j > 1e-9]
+    assert len(moved) == {4: 4, 2: 2, 1: 1}[n]
+    if model == "rw8":
+        assert r.peak_spring_force == 0 and r.max_deformation == pytest.approx(0, abs=1e-12)
+    else:   # the other frames go on falling: the springs stretch beyond the prestress
+        assert r.peak_spring_force > r.spring_force_release > 0
+        assert r.max_deformation > 0
+        assert r.energy_damped > 0
+
+
+def test_mujoco_drop_is_near_the_exact_one():
+    from vcrw_mj.engine.drop_test import drop as mj_drop
+    p = make_params("rw8", slope=0.0)
+    exact, soft = drop("rw8", p, 0.3), mj_drop("rw8", p, 0.3)
+    # the walker's change of momentum over the contact's transient: the exact impulse,
+    # give or take gravity's 0.8 N s over those 20 ms and a small rebound
+    assert soft.impulse[1] == pytest.approx(exact.impulse[1], rel=0.06)
+    assert soft.energy_impact == pytest.approx(exact.energy_impact, rel=0.03)
+    assert soft.peak_contact_force > exact.impulse[1] / (10 * soft.contact["timeconst"])
+    p2 = make_params("vcrw1", slope=0.0)
+    e2, s2 = drop("vcrw1", p2, 0.1), mj_drop("vcrw1", p2, 0.1)
+    assert s2.peak_spring_force == pytest.approx(e2.peak_spring_force, rel=0.1)
+    assert s2.max_deformation == pytest.approx(e2.max_deformation, rel=0.05)
+
+
+def _vcrw(*args):
+    return subprocess.run([sys.executable, "-m", "vcrw_mj", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["drop", "vcrw3", "--height", "0.1"], "invalid choice"),
+    (["drop", "tw4", "--height", "-0.2"], "--height must be positive"),
+    (["drop", "tw4", "--height", "abc"], "not a number"),
+    (["drop", "rw8", "--height", "0.1", "--set", "k=100"], "no spring-dampers"),
+    (["drop", "tw4", "--height", "0.1", "--set", "slope=0.1"], "level ground"),
+    (["drop", "tw4", "--height", "0.1", "--spin", "-1"], "--spin"),
+    (["gait", "tw4", "--set", "L5=0.2"], "applies only to vcrw3"),
+    (["gait", "rw8", "--set", "c=1"], "no spring-dampers"),
+    (["family", "--out", "/dev/null/x", "--slope", "0.1"], "cannot create"),
+    (["family", "--out", "/tmp", "--slope", "0.1:0.2:x"], "must be an integer"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, needle):
+    r = _vcrw(*args)
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in r.stderr
+
+
+def test_drop_json_and_table(tmp_path):
+    r = _vcrw("drop", "tw4", "--height", "0.2", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["model"] == "tw4" and d["engine"] == "reference"
+    assert d["impulse"][1] == pytest.approx(math.sqrt(2 * 9.81 * 0.2), rel=1e-7)
+    out = tmp_path / "drops.csv"
+    r = _vcrw("drop", "vcrw2", "--height", "0.1,0.2", "--engine", "reference",
+              "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert [float(x["height"]) for x in rows] == [0.1, 0.2]
+    assert (tmp_path / "drops.png").stat().st_size > 0
