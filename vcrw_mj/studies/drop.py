@@ -63,7 +63,7 @@ def run(out: str, models=FAMILY, heights=None, engines=ENGINES, spin: float = 0.
     ``params``: model -> Params (default: each model's default preset, level ground)."""
     from vcrw_mj.outputs.progress import progress
 
-    from .family import write_csv
+    from .tables import write_csv
     heights = list(DEFAULT_HEIGHTS if heights is None else heights)
     for e in engines:
         check_engine(e)

@@ -16,7 +16,6 @@ DIR/drop.png.
 """
 from __future__ import annotations
 
-import csv
 import math
 import os
 from dataclasses import dataclass
@@ -24,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference_solver.params import FAMILY, Params, make_params, parse_list
+
+from .tables import write_csv
 
 #: The slopes of the comparison (rad): from below every model's lower edge to the
 #: steep end where the stiff walkers' lift-offs stop being consistent.
@@ -107,17 +108,6 @@ def lower_edges(rows: list[dict], edges: list[dict]) -> dict[str, float | None]:
         low = [v for v in low if walking and v <= min(walking) + 1e-12]
         out[model] = min(low) if low else (min(walking) if walking else None)
     return out
-
-
-def write_csv(path: str, rows: list[dict], columns) -> None:
-    """All rows at once through a temporary file: a table is whole or absent."""
-    tmp = f"{path}.part"
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r.get(k, "")) for k in columns})
-    os.replace(tmp, path)
 
 
 def plot(rows: list[dict], lows: dict, path_png: str) -> list[str]:
