@@ -8,13 +8,20 @@
      of the other walkers' octagon are kept with stiffness and damping zero, undrawn: they
      cannot act in one rigid body, and they give rw8 the same sensors as the others.
 
+     Standing alone: qpos0 is the wheel standing on foot 1A (centre at height L, theta1 =
+     0) and each joint's ref is that pose. The keyframe "start" is the default start:
+     `python -m mujoco.viewer --mjcf=models/rw8.xml`, then load key 0 and run.
+
      Values are Table I of Asano et al. (IROS 2022); every one of them is overwritten from
      Params by vcrw_mj.engine.model.build. -->
 <mujoco model="rw8">
   <include file="scene.xml"/>
 
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.001" gravity="0.979 0 -9.761" cone="elliptic" integrator="RK4"/>
+  <!-- Slope phi = 0.1 rad: gravity (g sin phi, 0, -g cos phi), g = 9.81 m/s^2.
+       Contact and solver settings: the default, vcrw_mj.engine.contact.DEFAULT. -->
+  <option timestep="0.001" gravity="0.979365817305 0 -9.760990861377" cone="elliptic"
+          integrator="RK4" iterations="100" tolerance="1e-10"/>
 
   <default>
     <default class="walker">
@@ -24,10 +31,11 @@
         <geom type="capsule" size="0.008" fromto="0 0 -0.3 0 0 0.3"
               contype="0" conaffinity="0" group="1" mass="0"/>
       </default>
-      <!-- A foot: the only geom that collides, and only with the floor. -->
+      <!-- A foot: the only geom that collides, and only with the floor. Its priority
+           makes its friction and solver values the contact's, whatever the floor's. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->
@@ -50,9 +58,9 @@
 
   <worldbody>
     <!-- The wheel: mass 4 m = 4 kg, inertia 4 m a^2 = 0.09 kg m^2 about its centre. -->
-    <body name="wheel" childclass="walker">
+    <body name="wheel" childclass="walker" pos="0 0 0.3">
       <joint name="x1" type="slide" axis="1 0 0"/>
-      <joint name="z1" type="slide" axis="0 0 1"/>
+      <joint name="z1" type="slide" axis="0 0 1" ref="0.3"/>
       <joint name="th1" type="hinge" axis="0 1 0"/>
       <inertial pos="0 0 0" mass="4" diaginertia="0.09 0.09 0.09"/>
       <!-- Limb 1: theta1 = theta1. -->
@@ -67,16 +75,16 @@
       <site name="att_1A" class="attach" pos="0 0 -0.25"/>
       <site name="att_1B" class="attach" pos="0 0 0.25"/>
       <!-- Limb 2: theta2 = theta1 - 45 deg. -->
-      <geom name="bar2" class="limb" fromto="0.212132 0 -0.212132 -0.212132 0 0.212132"
+      <geom name="bar2" class="limb" fromto="0.212132034356 0 -0.212132034356 -0.212132034356 0 0.212132034356"
             rgba="0.80 0.30 0.15 1"/>
-      <geom name="foot_2A" class="foot" pos="0.212132 0 -0.212132"/>
-      <geom name="foot_2B" class="foot" pos="-0.212132 0 0.212132"/>
-      <geom name="tip_2A" class="tip" pos="0.212132 0 -0.212132" rgba="0.80 0.30 0.15 1"/>
-      <geom name="tip_2B" class="tip" pos="-0.212132 0 0.212132" rgba="0.80 0.30 0.15 1"/>
-      <site name="foot_2A" class="foot_site" pos="0.212132 0 -0.212132"/>
-      <site name="foot_2B" class="foot_site" pos="-0.212132 0 0.212132"/>
-      <site name="att_2A" class="attach" pos="0.176777 0 -0.176777"/>
-      <site name="att_2B" class="attach" pos="-0.176777 0 0.176777"/>
+      <geom name="foot_2A" class="foot" pos="0.212132034356 0 -0.212132034356"/>
+      <geom name="foot_2B" class="foot" pos="-0.212132034356 0 0.212132034356"/>
+      <geom name="tip_2A" class="tip" pos="0.212132034356 0 -0.212132034356" rgba="0.80 0.30 0.15 1"/>
+      <geom name="tip_2B" class="tip" pos="-0.212132034356 0 0.212132034356" rgba="0.80 0.30 0.15 1"/>
+      <site name="foot_2A" class="foot_site" pos="0.212132034356 0 -0.212132034356"/>
+      <site name="foot_2B" class="foot_site" pos="-0.212132034356 0 0.212132034356"/>
+      <site name="att_2A" class="attach" pos="0.176776695297 0 -0.176776695297"/>
+      <site name="att_2B" class="attach" pos="-0.176776695297 0 0.176776695297"/>
       <!-- Limb 3: theta3 = theta1 - 90 deg. -->
       <geom name="bar3" class="limb" fromto="0.3 0 0 -0.3 0 0"
             rgba="0.15 0.35 0.75 1"/>
@@ -89,16 +97,16 @@
       <site name="att_3A" class="attach" pos="0.25 0 0"/>
       <site name="att_3B" class="attach" pos="-0.25 0 0"/>
       <!-- Limb 4: theta4 = theta1 - 135 deg. -->
-      <geom name="bar4" class="limb" fromto="0.212132 0 0.212132 -0.212132 0 -0.212132"
+      <geom name="bar4" class="limb" fromto="0.212132034356 0 0.212132034356 -0.212132034356 0 -0.212132034356"
             rgba="0.80 0.30 0.15 1"/>
-      <geom name="foot_4A" class="foot" pos="0.212132 0 0.212132"/>
-      <geom name="foot_4B" class="foot" pos="-0.212132 0 -0.212132"/>
-      <geom name="tip_4A" class="tip" pos="0.212132 0 0.212132" rgba="0.80 0.30 0.15 1"/>
-      <geom name="tip_4B" class="tip" pos="-0.212132 0 -0.212132" rgba="0.80 0.30 0.15 1"/>
-      <site name="foot_4A" class="foot_site" pos="0.212132 0 0.212132"/>
-      <site name="foot_4B" class="foot_site" pos="-0.212132 0 -0.212132"/>
-      <site name="att_4A" class="attach" pos="0.176777 0 0.176777"/>
-      <site name="att_4B" class="attach" pos="-0.176777 0 -0.176777"/>
+      <geom name="foot_4A" class="foot" pos="0.212132034356 0 0.212132034356"/>
+      <geom name="foot_4B" class="foot" pos="-0.212132034356 0 -0.212132034356"/>
+      <geom name="tip_4A" class="tip" pos="0.212132034356 0 0.212132034356" rgba="0.80 0.30 0.15 1"/>
+      <geom name="tip_4B" class="tip" pos="-0.212132034356 0 -0.212132034356" rgba="0.80 0.30 0.15 1"/>
+      <site name="foot_4A" class="foot_site" pos="0.212132034356 0 0.212132034356"/>
+      <site name="foot_4B" class="foot_site" pos="-0.212132034356 0 -0.212132034356"/>
+      <site name="att_4A" class="attach" pos="0.176776695297 0 0.176776695297"/>
+      <site name="att_4B" class="attach" pos="-0.176776695297 0 -0.176776695297"/>
     </body>
   </worldbody>
 
@@ -113,6 +121,13 @@
     <spatial name="spring_3B-4B" class="spring"><site site="att_3B"/><site site="att_4B"/></spatial>
     <spatial name="spring_4B-1A" class="spring"><site site="att_4B"/><site site="att_1A"/></spatial>
   </tendon>
+
+  <!-- The default start (docs/model.md): the wheel on foot 1A at x = 0 with
+       theta1 = 0, turning about that foot at omega0 = 1.5 rad/s (clockwise: down the
+       slope). qpos and qvel in joint order (x1 z1 th1). -->
+  <keyframe>
+    <key name="start" qpos="0 0.3 0" qvel="0.45 0 1.5"/>
+  </keyframe>
 
   <!-- Floor force on each foot (found flag, then the net force in world coordinates),
        each tip's position, and the length and rate of each spring. -->

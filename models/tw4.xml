@@ -5,13 +5,22 @@
      a body on its own planar root joints (slide x, slide z, hinge y), so its joints read
      the paper's coordinates x_i, z_i, theta_i directly, twelve in all.
 
+     Standing alone: qpos0 is the nominal shape standing on foot 1A (all four centres at
+     height L, limb i turned by -(i - 1) 45 degrees, so each slide's axis is world x or
+     world z written in its limb's turned frame) and each joint's ref is that pose. The
+     keyframe "start" is the default start: `python -m mujoco.viewer --mjcf=models/tw4.xml`,
+     then load key 0 and run; it walks down the slope.
+
      Values are Table I of Asano et al. (IROS 2022); every one of them is overwritten from
      Params by vcrw_mj.engine.model.build. -->
 <mujoco model="tw4">
   <include file="scene.xml"/>
 
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.001" gravity="0.979 0 -9.761" cone="elliptic" integrator="RK4"/>
+  <!-- Slope phi = 0.1 rad: gravity (g sin phi, 0, -g cos phi), g = 9.81 m/s^2.
+       Contact and solver settings: the default, vcrw_mj.engine.contact.DEFAULT. -->
+  <option timestep="0.001" gravity="0.979365817305 0 -9.760990861377" cone="elliptic"
+          integrator="RK4" iterations="100" tolerance="1e-10"/>
 
   <default>
     <default class="walker">
@@ -21,10 +30,11 @@
         <geom type="capsule" size="0.008" fromto="0 0 -0.3 0 0 0.3"
               contype="0" conaffinity="0" group="1" mass="0"/>
       </default>
-      <!-- A foot: the only geom that collides, and only with the floor. -->
+      <!-- A foot: the only geom that collides, and only with the floor. Its priority
+           makes its friction and solver values the contact's, whatever the floor's. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->
@@ -47,9 +57,9 @@
 
   <worldbody>
     <!-- Limb i: mass m = 1 kg, inertia m a^2 = 0.0225 kg m^2; no joint between limbs. -->
-    <body name="limb1" childclass="walker">
+    <body name="limb1" childclass="walker" pos="0 0 0.3">
       <joint name="x1" type="slide" axis="1 0 0"/>
-      <joint name="z1" type="slide" axis="0 0 1"/>
+      <joint name="z1" type="slide" axis="0 0 1" ref="0.3"/>
       <joint name="th1" type="hinge" axis="0 1 0"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar1" class="limb" rgba="0.15 0.35 0.75 1"/>
@@ -62,10 +72,10 @@
       <site name="att_1A" class="attach" pos="0 0 -0.25"/>
       <site name="att_1B" class="attach" pos="0 0 0.25"/>
     </body>
-    <body name="limb2" childclass="walker">
-      <joint name="x2" type="slide" axis="1 0 0"/>
-      <joint name="z2" type="slide" axis="0 0 1"/>
-      <joint name="th2" type="hinge" axis="0 1 0"/>
+    <body name="limb2" childclass="walker" pos="0 0 0.3" euler="0 -45 0">
+      <joint name="x2" type="slide" axis="1 0 -1"/>
+      <joint name="z2" type="slide" axis="1 0 1" ref="0.3"/>
+      <joint name="th2" type="hinge" axis="0 1 0" ref="-45"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar2" class="limb" rgba="0.80 0.30 0.15 1"/>
       <geom name="foot_2A" class="foot" pos="0 0 -0.3"/>
@@ -77,10 +87,10 @@
       <site name="att_2A" class="attach" pos="0 0 -0.25"/>
       <site name="att_2B" class="attach" pos="0 0 0.25"/>
     </body>
-    <body name="limb3" childclass="walker">
-      <joint name="x3" type="slide" axis="1 0 0"/>
-      <joint name="z3" type="slide" axis="0 0 1"/>
-      <joint name="th3" type="hinge" axis="0 1 0"/>
+    <body name="limb3" childclass="walker" pos="0 0 0.3" euler="0 -90 0">
+      <joint name="x3" type="slide" axis="0 0 -1"/>
+      <joint name="z3" type="slide" axis="1 0 0" ref="0.3"/>
+      <joint name="th3" type="hinge" axis="0 1 0" ref="-90"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar3" class="limb" rgba="0.20 0.60 0.45 1"/>
       <geom name="foot_3A" class="foot" pos="0 0 -0.3"/>
@@ -92,10 +102,10 @@
       <site name="att_3A" class="attach" pos="0 0 -0.25"/>
       <site name="att_3B" class="attach" pos="0 0 0.25"/>
     </body>
-    <body name="limb4" childclass="walker">
-      <joint name="x4" type="slide" axis="1 0 0"/>
-      <joint name="z4" type="slide" axis="0 0 1"/>
-      <joint name="th4" type="hinge" axis="0 1 0"/>
+    <body name="limb4" childclass="walker" pos="0 0 0.3" euler="0 -135 0">
+      <joint name="x4" type="slide" axis="-1 0 -1"/>
+      <joint name="z4" type="slide" axis="1 0 -1" ref="0.3"/>
+      <joint name="th4" type="hinge" axis="0 1 0" ref="-135"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.0225 0.0225 0.0225"/>
       <geom name="bar4" class="limb" rgba="0.60 0.35 0.70 1"/>
       <geom name="foot_4A" class="foot" pos="0 0 -0.3"/>
@@ -120,6 +130,16 @@
     <spatial name="spring_3B-4B" class="spring"><site site="att_3B"/><site site="att_4B"/></spatial>
     <spatial name="spring_4B-1A" class="spring"><site site="att_4B"/><site site="att_1A"/></spatial>
   </tendon>
+
+  <!-- The default start (docs/model.md): the nominal shape on foot 1A at x = 0 with
+       theta1 = 0, the whole walker turning rigidly about that foot at omega0 = 1.5 rad/s
+       (clockwise: down the slope). qpos and qvel in joint order (x_i z_i th_i, limbs
+       1..4). -->
+  <keyframe>
+    <key name="start" qpos="0 0.3 0  0 0.3 -0.785398163397  0 0.3 -1.570796326795
+                            0 0.3 -2.356194490192"
+         qvel="0.45 0 1.5  0.45 0 1.5  0.45 0 1.5  0.45 0 1.5"/>
+  </keyframe>
 
   <!-- Floor force on each foot (found flag, then the net force in world coordinates),
        each tip's position, and the length and rate of each spring. -->

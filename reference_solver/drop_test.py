@@ -24,7 +24,7 @@ from . import integrator as ig
 from .dynamics import (apply_impact, build_system, forces, mechanical_energy, solve_accel,
                        spring_series)
 from .geometry import SPOKES, drop_start
-from .hybrid import ATOL, MAX_STEPS_PER_PHASE, RTOL, SLIP_CHECK_MIN_NORMAL_FRACTION
+from .hybrid import ATOL, MAX_STEPS_PER_PHASE, RTOL, Options
 from .params import Params
 from .records import DropResult
 
@@ -34,6 +34,9 @@ DROP_WINDOW_S = 0.5
 #: Sample interval of the post-impact phase, where the spring peaks are read [s]
 #: (the springs' fastest period is some 40 ms: 0.1 ms resolves a peak to 1e-5).
 DROP_SAMPLE_DT = 1e-4
+#: The guards' settings: the walker's, with no released foot to limit (no lift-off
+#: before the window ends is followed).
+_OPTIONS = Options(release_dip_max=math.inf)
 
 
 def _phase(sys, p, t, q, qd, contacts, t_stop, sample_dt=0.0):
@@ -42,8 +45,7 @@ def _phase(sys, p, t, q, qd, contacts, t_stop, sample_dt=0.0):
     con = sys.constraints(contacts)
     nc = len(contacts)
     cspk = np.array([k for k, _ in contacts] + [-1] * (2 - nc), np.int64)
-    gpar = np.array([p.mu, SLIP_CHECK_MIN_NORMAL_FRACTION * p.total_mass(sys.model) * p.g,
-                     1e-4, math.inf, 1e-9])
+    gpar = _OPTIONS.phase_params(p, sys.model)
     cap = int(math.ceil((t_stop - t) / sample_dt)) + 2 if sample_dt > 0 else 0
     s_t, s_y, s_lam = np.empty(cap), np.empty((cap, 2 * nq)), np.empty((cap, 4))
     k0 = int(math.ceil(t / sample_dt)) if sample_dt > 0 else 0

@@ -8,7 +8,8 @@ and reports its steps (one per step of the period) and Floquet multipliers;
 "simulate" walks ``PAPER_SETTLE_TIME`` from the default start and averages the
 ``PAPER_MEAN_STEPS`` steps that start after it, as the paper does. A walker that
 fails gives a result with ``failure`` set, never an exception. VCRW3 is delegated
-to reference_solver.vcrw3.
+to reference_solver.vcrw3. ``friction`` picks the feet's friction law
+(params.FRICTION_LAWS; None: the one of ``opts``, by default no slip).
 """
 from __future__ import annotations
 
@@ -16,13 +17,14 @@ import time
 
 import numpy as np
 
-from .cycle import Cycle, find_cycle, reduced_names
+from .cycle import CYCLE_ATOL, CYCLE_RTOL, Cycle, find_cycle, reduced_names
 from .drop_test import drop  # noqa: F401  (the engine interface: the drop test)
 from .dynamics import build_system, spring_series
 from .geometry import default_start
 from .hybrid import STEP_TIMEOUT, Options, walk
-from .params import Params
-from .records import Failure, GaitResult, Run, Trajectory
+from .params import Params, check_friction
+from .records import Failure, GaitResult, Run
+from .stream import Feed, Recorder, Tee, check_memory
 
 ENGINE = "reference"
 #: The paper's averaging: 20 steps after 100 s of walking (Section III-B).
@@ -42,8 +44,19 @@ def _period_of(steps, tol=1e-7) -> int:
     return 0
 
 
-def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float) -> GaitResult:
-    """A GaitResult (method "cycle") from a ``cycle.Cycle``."""
+def options(opts: Options | None, friction: str | None, cycle: bool = False) -> Options | None:
+    """``opts`` with the friction law ``friction`` (None: unchanged); without ``opts``,
+    the defaults of a simulation, or of the limit cycle's map when ``cycle``."""
+    if friction is None:
+        return opts
+    check_friction(friction)
+    base = opts or (Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL) if cycle else Options())
+    return base.with_values(friction=friction)
+
+
+def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float,
+                    opts: Options | None = None) -> GaitResult:
+    """A GaitResult (method "cycle") from a ``cycle.Cycle`` found with ``opts``."""
     res = GaitResult(model, ENGINE, "cycle", p.as_dict(model), [], wall_time_s=wall_time_s)
     res.notes += c.notes
     res.period = c.period
@@ -57,21 +70,35 @@ def gait_from_cycle(model: str, p: Params, c: Cycle, wall_time_s: float) -> Gait
         f"fixed point of the {c.period}-step Poincare map, |P(z) - z| = {c.residual:.2g} "
         f"after {c.iterations} Newton iteration(s); z = ("
         + ", ".join(f"{n}={v:.6g}" for n, v in zip(reduced_names(model), c.z)) + ")")
-    res.notes.append(_dip_note(c.max_dip))
+    res.notes += friction_notes(p, c.steps, c.max_dip, opts)
     return res
 
 
-def _dip_note(dip: float) -> str:
-    return (f"released feet dipped up to {dip * 1e3:.3g} mm below the floor after "
-            "lift-off (exact no-slip reading; see reference_solver.hybrid)")
+def friction_notes(p: Params, steps, dip: float, opts: Options | None) -> list[str]:
+    """What the friction law did: under no slip, how deep released feet dipped and
+    whether an impact needed more friction than mu; under Coulomb, the slides."""
+    law = (opts or Options()).friction
+    if law == "coulomb":
+        slid = max((s.slide_distance or 0.0 for s in steps), default=0.0)
+        return [f"friction: coulomb, mu = {p.mu:g}; feet slid up to {slid * 1e3:.4g} mm per "
+                "step"]
+    notes = [f"released feet dipped up to {dip * 1e3:.3g} mm below the floor after "
+             "lift-off (exact no-slip reading; see reference_solver.hybrid)"]
+    worst = max((s.impact_friction_ratio or 0.0 for s in steps), default=0.0)
+    if worst > p.mu:
+        notes.append(f"the no-slip impacts need an impulse ratio |P_t/P_n| up to {worst:.4g}, "
+                     f"above mu = {p.mu:g} (friction coulomb would let the foot slide)")
+    return notes
 
 
 def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None,
-         liftoff: str | None = None) -> GaitResult:
+         liftoff: str | None = None, friction: str | None = None) -> GaitResult:
     """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate").
-    ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default)."""
+    ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default);
+    ``friction`` the friction law (params.FRICTION_LAWS; None: that of ``opts``)."""
     if method not in ("cycle", "simulate"):
         raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
+    opts = options(opts, friction, cycle=method == "cycle")
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
         return vcrw3.gait(p, method, opts, reading=liftoff or vcrw3.DEFAULT_READING)
@@ -79,7 +106,7 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
     res = GaitResult(model, ENGINE, method, p.as_dict(model), [])
     try:
         if method == "cycle":
-            res = gait_from_cycle(model, p, find_cycle(model, p, opts=opts), 0.0)
+            res = gait_from_cycle(model, p, find_cycle(model, p, opts=opts), 0.0, opts)
         else:
             sys = build_system(model, p)
             q, qd = default_start(model, p)
@@ -93,7 +120,7 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
                 res.period = _period_of(res.steps) or 1
                 res.notes.append(f"mean of the {len(res.steps)} steps after "
                                  f"{PAPER_SETTLE_TIME:g} s from the default start")
-                res.notes.append(_dip_note(r.max_dip))
+                res.notes += friction_notes(p, res.steps, r.max_dip, opts)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         res.failure = _numerical(e)
     res.wall_time_s = time.perf_counter() - t0
@@ -101,28 +128,41 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
 
 
 def simulate(model: str, p: Params, duration: float, opts: Options | None = None,
-             liftoff: str | None = None) -> Run:
+             liftoff: str | None = None, friction: str | None = None, *, sink=None,
+             keep_trajectory: bool = True) -> Run:
     """Walk ``duration`` seconds from the default start, sampling the trajectory.
 
     Samples every ``Options.sample_dt`` (2 ms) plus the event instants (an impact
     appears twice at one time: before and after). foot_force[:, k] is the floor's
     force (lambda_x, lambda_z) on spoke k in ring order, zero off the floor.
+    ``sink`` (reference_solver.stream) is handed the samples, events and steps as the
+    walk goes; ``keep_trajectory=False`` keeps no samples (Run.trajectory None), so a
+    run streamed to a sink takes the same memory whatever its duration.
     """
+    opts = options(opts, friction) or Options()
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
-        return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING)
+        return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING,
+                              opts=opts, sink=sink, keep_trajectory=keep_trajectory)
+    check_memory(model, duration, 1.0 / opts.sample_dt if keep_trajectory else None)
     t0 = time.perf_counter()
+    rec = Recorder() if keep_trajectory else None
+    feed = Feed(Tee(rec, sink))
     try:
         sys = build_system(model, p)
         q, qd = default_start(model, p)
+
+        def on_samples(t, q, qd, ff, events, steps, slide):
+            feed.chunk(t, q, qd, ff, *spring_series(sys, q, qd), events=events, steps=steps)
+        # no one to take the samples: the walk takes none (the same steps, sooner)
         r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=float(duration),
-                 opts=opts, record=True)
+                 opts=opts, on_samples=on_samples if feed.sink.sinks else None)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
-        return Run(model, ENGINE, p.as_dict(model), None, [], _numerical(e), 0.0,
+        failure = _numerical(e)
+        feed.finish([], [], failure)
+        return Run(model, ENGINE, p.as_dict(model), None, [], failure, 0.0,
                    time.perf_counter() - t0)
-    s = r.samples
-    ln, f = spring_series(sys, s["q"], s["qd"])
-    traj = Trajectory(model, ENGINE, s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
-                      None, r.events)
+    feed.finish(r.events, r.steps, r.failure)
+    traj = rec.trajectory(model, ENGINE, r.events) if rec is not None else None
     return Run(model, ENGINE, p.as_dict(model), traj, r.steps, r.failure, float(r.t),
                time.perf_counter() - t0)

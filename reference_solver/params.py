@@ -20,6 +20,11 @@ SPRINGLESS_MODELS = ("rw8",)
 #: Parameters of the spring-dampers (and of where they attach).
 SPRING_PARAMS = ("b", "k", "c", "L0")
 
+#: Friction laws of the exact model's feet: no slip (the paper's reading, the default:
+#: a foot down is held until its normal force reaches zero) and Coulomb friction with
+#: the coefficient mu (a foot slides where it would need more; docs/model.md).
+FRICTION_LAWS = ("no_slip", "coulomb")
+
 #: Largest |slope| on which the eight-spoke wheel can stand in double support:
 #: half the 45-degree spoke angle (rad). Steeper slopes cannot hold it still.
 MAX_STANDING_SLOPE = math.pi / 8
@@ -194,6 +199,13 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
 #: `paper_sr` walks and reproduces the paper's specific resistance, docs/vcrw3.md).
 DEFAULT_PRESET = {"vcrw1": "paper", "vcrw2": "paper", "vcrw3": "paper_sr",
                   "rw8": "paper", "tw4": "paper"}
+
+
+def check_friction(friction: str) -> str:
+    if friction not in FRICTION_LAWS:
+        raise ParameterError(f"unknown friction law {friction!r}; known: "
+                             f"{', '.join(FRICTION_LAWS)}")
+    return friction
 
 
 def check_model(model: str) -> str:

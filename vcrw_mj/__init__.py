@@ -13,6 +13,8 @@ Importing the package is cheap: MuJoCo, numba, Dask, matplotlib and Foxglove loa
 only when a call needs them. Rooms: ``engine`` (MuJoCo), ``outputs`` (logs, videos),
 ``studies`` (sweeps, validation, figures, demo), ``cli`` (the ``vcrw`` command).
 """
+import sys
+
 from .version import __version__
 
 #: The public names and the module each comes from, loaded on first use (PEP 562),
@@ -22,10 +24,15 @@ _LAZY = {
     "Params": "reference_solver.params",
     **{name: "reference_solver.records"
        for name in ("Event", "Failure", "GaitResult", "Run", "Step", "Trajectory")},
-    **{name: "vcrw_mj.api" for name in ("drop", "drop_study", "family", "gait", "params",
-                                        "simulate", "sweep", "validate")},
+    **{name: "vcrw_mj.api"
+       for name in ("drop", "drop_study", "family", "gait", "params", "simulate", "sweep",
+                    "validate", "view")},
 }
 __all__ = sorted(_LAZY) + ["__version__"]
+
+if "gymnasium" in sys.modules:    # registers vcrw/VCRW3-v0, importing nothing heavy
+    from .registry import register_gym_envs
+    register_gym_envs()
 
 
 def __getattr__(name: str):

@@ -4,8 +4,9 @@ from __future__ import annotations
 import argparse
 
 from reference_solver.errors import InputError
-from reference_solver.params import DEFAULT_SLOPE_RANGE, FAMILY, MODELS
+from reference_solver.params import DEFAULT_SLOPE_RANGE, FAMILY, FRICTION_LAWS, MODELS
 
+from vcrw_mj.outputs.rates import LOG_RATE_HZ, PLOT_RATE_HZ
 from vcrw_mj.registry import ENGINES
 from vcrw_mj.version import __version__
 
@@ -22,11 +23,22 @@ def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "re
     p.add_argument("model", choices=MODELS, metavar="MODEL", help=", ".join(MODELS))
     p.add_argument("--engine", choices=ENGINES, default=engine_default,
                    help="reference (exact rigid impact) or mujoco (soft contact)")
+    _add_param_args(p)
+
+
+def _add_param_args(p: argparse.ArgumentParser):
     p.add_argument("--slope", type=float, default=None, help="floor angle phi [rad]")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="set a parameter of docs/model.md, or a MuJoCo contact setting "
                         "(repeatable)")
     p.add_argument("--preset", default=None, help="named parameter set (e.g. paper)")
+
+
+def _add_friction_arg(p: argparse.ArgumentParser):
+    p.add_argument("--friction", choices=FRICTION_LAWS, default=None,
+                   help="reference only: the feet's friction law (no_slip: held until "
+                        "they lift, the paper's reading and the default; coulomb: they "
+                        "slide where they would need more than mu)")
 
 
 def _add_liftoff_arg(p: argparse.ArgumentParser):
@@ -45,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gait", help="the steady gait and its descriptors")
     _add_model_args(g)
     _add_liftoff_arg(g)
+    _add_friction_arg(g)
     g.add_argument("--method", choices=("cycle", "simulate"), default=None,
                    help="cycle: Newton on the Poincare map (reference default); "
                         "simulate: 100 s from the default start, mean of 20 steps")
@@ -53,14 +66,21 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="walk from the default start")
     _add_model_args(s)
     _add_liftoff_arg(s)
+    _add_friction_arg(s)
     s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
-    s.add_argument("--log", metavar="FILE.mcap", help="write every sample to MCAP")
-    s.add_argument("--video", metavar="FILE.mp4", help="render a video")
+    s.add_argument("--log", metavar="FILE.mcap",
+                   help="write an MCAP log while the walk runs (docs/logs.md)")
+    s.add_argument("--log-rate", metavar="HZ", default=None,
+                   help="rate of the log's dense samples [Hz], or 'full' for every "
+                        f"sample (default {LOG_RATE_HZ:g}; Foxglove's views keep their "
+                        f"{PLOT_RATE_HZ:g} Hz)")
+    s.add_argument("--video", metavar="FILE.mp4", help="render a video while the walk runs")
     s.add_argument("--json", action="store_true")
 
     sw = sub.add_parser("sweep", help="descriptors against slope for several b",
                         conflict_handler="resolve")
     _add_model_args(sw)
+    _add_friction_arg(sw)
     sw.add_argument("--slope", default=None, metavar="LIST",  # a LIST here, not one PHI
                     help="slopes [rad]: a,b,c or START:STOP:N "
                          f"(default {DEFAULT_SLOPE_RANGE})")
@@ -77,6 +97,24 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="a video from an MCAP log")
     r.add_argument("log", metavar="FILE.mcap")
     r.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
+    r.add_argument("--start", type=float, default=None, metavar="SECONDS",
+                   help="first simulated time to show (default: the log's start)")
+    r.add_argument("--end", type=float, default=None, metavar="SECONDS",
+                   help="last simulated time to show (default: the log's end)")
+
+    v = sub.add_parser("view", help="MuJoCo's interactive viewer on a walker or a log",
+                       description="MuJoCo's viewer at real time: a walker from its "
+                                   "default start (VCRW3 under the paper's controller), or "
+                                   "a log of either engine replayed. Space pauses, "
+                                   "backspace starts over. Needs a display (or Xvfb).")
+    v.add_argument("target", metavar="MODEL|FILE.mcap",
+                   help=f"a model ({', '.join(MODELS)}) or a log to replay")
+    v.add_argument("--engine", choices=("mujoco",), default="mujoco",
+                   help="the viewer runs MuJoCo (to watch the reference, view its log)")
+    _add_param_args(v)
+    v.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                   help="close the viewer after this much simulated (or replayed) time; "
+                        "default: stay open until the window is closed")
 
     f = sub.add_parser("figures", help="the paper's figures from fresh runs")
     f.add_argument("--out", required=True, metavar="DIR")

@@ -8,12 +8,14 @@ q = [x1 z1 th1 ... x4 z4 th4] (+ x5 z5 th5 for VCRW3): renderers set qpos from l
 paper coordinates, so the two are exact inverses.
 
 Joint conventions (models/vcrw1.xml): frame roots are planar (slide x, slide z, hinge
-y); a hinge angle about +y is the paper's clockwise theta. Limbs 3 and 4 are child
-bodies turned by -pi/2, so in VCRW2 their hinge reads theta3 - theta1 + pi/2 (zero in
-the nominal shape). VCRW3's upper-body hinge, at frame 1's centre in an unturned
-child body, reads theta5 - theta1. rw8 is one body on limb 1's root joints (the other
-limbs at their nominal offsets); tw4's four limbs each have their own planar root, so
-its joints are the paper's twelve coordinates as they are.
+y); a hinge angle about +y is the paper's clockwise theta. The frames' bodies stand in
+the nominal shape at qpos0 (centres at height L, limb 2 turned by -pi/4) and their
+joints' refs equal that pose, so the root joints read the paper's x, z and theta
+themselves. Limbs 3 and 4 are child bodies turned by -pi/2, so in VCRW2 their hinge
+reads theta3 - theta1 + pi/2 (zero in the nominal shape). VCRW3's upper-body hinge, at
+frame 1's centre in an unturned child body, reads theta5 - theta1. rw8 is one body on
+limb 1's root joints (the other limbs at their nominal offsets); tw4's four limbs each
+have their own planar root, so its joints are the paper's twelve coordinates as they are.
 """
 from __future__ import annotations
 
@@ -26,7 +28,8 @@ import mujoco
 import numpy as np
 
 from reference_solver.geometry import (NOMINAL_OFFSETS, SPOKES, SPRING_NAMES,
-                                       coordinate_count, spoke_limb, spoke_sign)
+                                       coordinate_count, default_start, spoke_limb,
+                                       spoke_sign)
 from reference_solver.params import ParameterError, Params, check_model
 
 from . import names
@@ -104,6 +107,7 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
     c.apply_options(raw.option)
     raw.option.gravity = [p.g * math.sin(p.slope), 0.0, -p.g * math.cos(p.slope)]
     _masses(model, s, p)
+    _stand(s, model, p)
     for i, body in enumerate(names.LIMB_BODIES):
         s.geom(names.BAR_GEOMS[i]).fromto = [*_local(model, i, -p.L), *_local(model, i, p.L)]
     for k, spoke in enumerate(SPOKES):
@@ -126,6 +130,7 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
     _contact_values(floor, p, c)
     if model == "vcrw3":
         _upper_body(s, p)
+    _start_key(s, model, p)
     return raw
 
 
@@ -152,8 +157,25 @@ def _local(model: str, limb: int, r: float) -> list[float]:
     return [r * math.sin(o), 0.0, -r * math.cos(o)]
 
 
+def _stand(s: _Elements, model: str, p: Params) -> None:
+    """Place the frames so that qpos0 is the nominal shape standing on foot 1A (centres
+    at height L), with joint refs that keep qpos equal to the paper's x, z, theta."""
+    for body, (_, z, _) in zip(names.ROOT_BODIES[model], names.ROOT_JOINTS):
+        s.body(body).pos = [0.0, 0.0, p.L]
+        s.joint(z).ref = p.L
+
+
+def _start_key(s: _Elements, model: str, p: Params) -> None:
+    """Keyframe ``start``: the default start (default_start) for these parameters."""
+    q, qd = default_start(model, p)
+    key = s.key(names.START_KEY)
+    key.qpos = list(qpos_from_paper(model, q))
+    key.qvel = list(qvel_from_paper(model, qd))
+
+
 def _contact_values(geom, p: Params, c: ContactSettings) -> None:
-    """Same values on both sides of the contact, so MuJoCo's mixing rules do not matter."""
+    """Same values on both sides of the contact, so MuJoCo's mixing rules do not matter
+    (and the feet's priority, models/*.xml, makes the feet's the contact's anyway)."""
     geom.friction = [p.mu, 0, 0]
     geom.solref = list(c.solref)
     geom.solimp = list(c.solimp)

@@ -23,8 +23,9 @@ WHEEL_BODY = "wheel"
 #: Planar root joints (slide x, slide z, hinge y) of limbs 1..4: the two frames' roots
 #: are limb 1 and limb 2 (rw8's wheel: limb 1 alone; tw4: all four limbs).
 ROOT_JOINTS = tuple((f"x{i}", f"z{i}", f"th{i}") for i in range(1, 5))
-#: How many of ROOT_JOINTS each model has.
-N_ROOTS = {"vcrw1": 2, "vcrw2": 2, "vcrw3": 2, "rw8": 1, "tw4": 4}
+#: The bodies on ROOT_JOINTS, in that order, of each model (the frames' roots).
+ROOT_BODIES = {"vcrw1": LIMB_BODIES[:2], "vcrw2": LIMB_BODIES[:2], "vcrw3": LIMB_BODIES[:2],
+               "rw8": (WHEEL_BODY,), "tw4": LIMB_BODIES}
 #: VCRW2/VCRW3 hinges of limbs 3 and 4 at their frame centres; VCRW3's upper-body hinge.
 LIMB_HINGES = ("th3", "th4")
 TORSO_HINGE = "th5"
@@ -32,6 +33,8 @@ TORSO_HINGE = "th5"
 HIP_MOTOR = "hip"
 FLOOR = "floor"
 CAMERA = "track"
+#: The keyframe every walker file holds: the default start (docs/model.md).
+START_KEY = "start"
 BAR_GEOMS = tuple(f"bar{i}" for i in range(1, 5))
 TORSO_GEOM = "torso"
 
@@ -107,7 +110,7 @@ class Layout:
         J, S, T, G, B = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SENSOR,
                          mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_GEOM,
                          mujoco.mjtObj.mjOBJ_BODY)
-        joints = [j for r in ROOT_JOINTS[:N_ROOTS[model]] for j in r]
+        joints = [j for r in ROOT_JOINTS[:len(ROOT_BODIES[model])] for j in r]
         if model in ("vcrw2", "vcrw3"):
             joints += list(LIMB_HINGES)
         if model == "vcrw3":
