@@ -5,8 +5,9 @@ machine may be shared) of
 * reference: ``engine.simulate`` over 20 s (trajectory sampled) and ``cycle.find_cycle``;
 * mujoco: ``engine.simulate`` over 20 s at the default contact settings;
 * drop: one drop from 0.3 m in each engine;
-and each model's ratio to VCRW2 measured in the same run. rw8's reference cycle needs
-the unilateral impact; where it cannot be found its time is that of the failed search.
+and each model's ratio to VCRW2 measured in the same run (rw8's cycle has a one-number
+section, tw4's seventeen numbers, VCRW2's nine: the map's Jacobian costs that many
+walks of a step).
 
 Usage: .venv/bin/python benchmarks/bench_family.py [--repeat N]
 """

@@ -1,7 +1,7 @@
 """The limit cycle directly: Poincare map at touchdown, Newton, Floquet multipliers.
 
 Section: the state just after the impact of a touchdown (both feet held, before any
-lift-off is decided). Relabelling by one spoke (docs/model.md "Period-1": new limb 1 = old
+lift-off is decided; rw8: the fore foot alone, see below). Relabelling by one spoke (docs/model.md "Period-1": new limb 1 = old
 2, 2 = 3, 3 = 4, 4 = old 1 with theta - pi) brings every touchdown to the same form,
 rear foot 1A, fore foot 2A; x is shifted so that 1A stands at x = 0, and all angles
 by one multiple of 2 pi so that theta1 lies in (-pi, pi].
@@ -15,7 +15,12 @@ both feet on the floor with zero velocity, G1 = G3, G2 = G4, VCRW1's locks):
   theta4 = theta2 - pi/2);
 * tw4, 17 numbers: z = (theta1, theta2, d, x3, z3, theta3, x4, z4, theta4, theta1',
   theta2', x3', z3', theta3', x4', z4', theta4'): limbs 1 and 2 stand on the held feet,
-  limbs 3 and 4 are free bodies (x relative to foot 1A).
+  limbs 3 and 4 are free bodies (x relative to foot 1A);
+* rw8, 1 number: z = (theta1',). Its unilateral impact releases the rear foot at once
+  (docs/rw8.md: held, the two feet of one rigid body would stop it dead), so its
+  section holds the fore foot 2A alone (SECTION_MODES). Both feet touch the floor there
+  and the wheel is rigid, so its pose is fixed (theta1 = pi/8, d = 2 L sin(pi/8)) and
+  it turns about 2A.
 
 The map P_n takes z through n steps (``hybrid.walk``, the same code as a simulation,
 so flags and failures are the same) and relabels n times. Newton solves
@@ -30,8 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import HELD, MODE_TEXT, System, build_system
-from .geometry import SPOKES, default_start
+from .dynamics import FREE, HELD, MODE_TEXT, System, build_system
+from .geometry import NOMINAL_OFFSETS, SPOKES, default_start
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
 from .records import Failure, Step
@@ -59,7 +64,13 @@ _REDUCED = {
               "theta1'", "theta2'", "theta3'", "theta4'"),
     "tw4": ("theta1", "theta2", "d", "x3", "z3", "theta3", "x4", "z4", "theta4",
             "theta1'", "theta2'", "x3'", "z3'", "theta3'", "x4'", "z4'", "theta4'"),
+    "rw8": ("theta1'",),
 }
+#: The feet's modes (rear, fore) just after the impact on the section: both held,
+#: except rw8's (the rear foot released; module docstring).
+SECTION_MODES = {"rw8": (FREE, HELD)}
+#: rw8's limb 1 on its section: half the angle between neighbouring spokes [rad].
+_RW8_THETA1 = math.pi / 8
 
 
 def reduced_size(model: str) -> int:
@@ -70,9 +81,12 @@ def reduced_names(model: str) -> tuple[str, ...]:
     return _REDUCED[model]
 
 
-def _angles(model, z):
+def _angles(model, p, z):
     """(limb angles, limb rates, d) of the limbs the section determines by rotation about
-    a held foot (all four for VCRW1/2, limbs 1 and 2 for tw4)."""
+    a held foot (all four for VCRW1/2 and rw8, limbs 1 and 2 for tw4)."""
+    if model == "rw8":
+        th = _RW8_THETA1 - np.asarray(NOMINAL_OFFSETS)
+        return th, np.full(4, z[0]), 2 * p.L * math.sin(_RW8_THETA1)
     if model == "vcrw1":
         th = np.array([z[0], z[1], z[0] - math.pi / 2, z[1] - math.pi / 2])
         w = np.array([z[3], z[4], z[3], z[4]])
@@ -82,20 +96,22 @@ def _angles(model, z):
     return np.asarray(z[0:4], float), np.asarray(z[5:9], float), z[4]
 
 
-def foot_separation(model: str, z) -> float:
+def foot_separation(model: str, p: Params, z) -> float:
     """d of a reduced state: x of the fore foot 2A minus x of the rear foot 1A [m]."""
-    return float(_angles(model, z)[2])
+    return float(_angles(model, p, z)[2])
 
 
 def section_state(model: str, p: Params, z) -> tuple[np.ndarray, np.ndarray]:
     """Full post-impact state (q, qd) of reduced state z: foot 1A at x = 0, 2A at d.
 
     Limbs in a frame with a held foot turn about it: frame 1 (limbs 1, 3) about 1A,
-    frame 2 (limbs 2, 4) about 2A; tw4's limbs 3 and 4 are free and given outright."""
-    th, w, d = _angles(model, z)
+    frame 2 (limbs 2, 4) about 2A (rw8's one body about 2A, the foot it holds); tw4's
+    limbs 3 and 4 are free and given outright."""
+    th, w, d = _angles(model, p, z)
     q, qd = np.zeros(12), np.zeros(12)
     L = p.L
-    held = ((0, 0), (1, 1)) if model == "tw4" else ((0, 0), (1, 1), (2, 0), (3, 1))
+    held = {"tw4": ((0, 0), (1, 1)), "rw8": ((0, 1), (1, 1), (2, 1), (3, 1))}.get(
+        model, ((0, 0), (1, 1), (2, 0), (3, 1)))
     for limb, stance in held:
         foot_x = 0.0 if stance == 0 else d
         ts, ws = th[stance], w[stance]
@@ -120,7 +136,8 @@ def relabel(q, qd, times: int = 1):
 
 
 def reduce(model: str, p: Params, q, qd) -> np.ndarray:
-    """Reduced state of a post-impact state standing on 1A (rear) and 2A (fore)."""
+    """Reduced state of a post-impact state standing on 1A (rear) and 2A (fore) (rw8:
+    its feet there, 2A held)."""
     q = np.array(q, float)
     qd = np.asarray(qd, float)
     x1a = q[0] - p.L * math.sin(q[2])
@@ -131,6 +148,8 @@ def reduce(model: str, p: Params, q, qd) -> np.ndarray:
     d = x2a - x1a
     if model == "vcrw1":
         return np.array([th[0], th[1], d, w[0], w[1]])
+    if model == "rw8":
+        return np.array([w[0]])
     if model == "tw4":
         free = [(q[3 * i] - x1a, q[3 * i + 1], th[i]) for i in (2, 3)]
         return np.array([th[0], th[1], d, *free[0], *free[1],
@@ -161,8 +180,9 @@ def walk_from_section(sys: System, p: Params, z, n: int = 1, opts: Options | Non
     ``record``, its samples, the touchdown that ends the last step included)."""
     opts = opts or Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL)
     q, qd = section_state(sys.model, p, z)
-    d = foot_separation(sys.model, z)
-    return walk(sys, p, q, qd, contacts=[(0, 0.0), (1, d)], lead=1,
+    d = foot_separation(sys.model, p, z)
+    held = [(1, d)] if section_modes(sys.model)[0] == FREE else [(0, 0.0), (1, d)]
+    return walk(sys, p, q, qd, contacts=held, lead=1,
                 t_end=(n + 1) * STEP_TIMEOUT, stop_after=n, opts=opts, open_step=True,
                 record=record)
 
@@ -177,20 +197,27 @@ def poincare(sys: System, p: Params, z, n: int = 1, opts: Options | None = None)
         return MapValue(None, r.steps, Failure(
             "flight", td.t, len(r.steps), (), "the step ended by a landing from a flight, "
             "off the Poincare section (no rear foot held)"))
-    if any(m != HELD for m in td.modes):
-        return MapValue(None, r.steps, off_section_slide(td, len(r.steps)))
+    if tuple(td.modes) != section_modes(sys.model):
+        return MapValue(None, r.steps, off_section_slide(td, len(r.steps),
+                                                         section_modes(sys.model)))
     q1, qd1 = relabel(td.q, td.qd, td.rear)
     return MapValue(reduce(sys.model, p, q1, qd1), r.steps, None, r.max_dip)
 
 
-def off_section_slide(td, steps: int) -> Failure:
-    """A touchdown (Coulomb friction) after which a foot slides or has left: the
-    section holds both feet still, so the map has no value there."""
-    which = " and ".join(f"{SPOKES[k]} {MODE_TEXT[m]}" for k, m in zip((td.rear, td.fore),
-                                                                       td.modes) if m != HELD)
+def section_modes(model: str) -> tuple[int, int]:
+    """The (rear, fore) modes of the feet just after the impact on ``model``'s section."""
+    return SECTION_MODES.get(model, (HELD, HELD))
+
+
+def off_section_slide(td, steps: int, expected=(HELD, HELD)) -> Failure:
+    """A touchdown after which the feet are not in the section's modes ``expected`` (a
+    foot slides under Coulomb friction, or has left): the map has no value there."""
+    which = " and ".join(f"{SPOKES[k]} {MODE_TEXT[m]}" for k, m, e in
+                         zip((td.rear, td.fore), td.modes, expected) if m != e)
+    held = " and ".join(f"the {side} foot {MODE_TEXT[e]}"
+                        for side, e in zip(("rear", "fore"), expected))
     return Failure("slip", td.t, steps, (), f"after the touchdown of {SPOKES[td.fore]}, "
-                   f"{which}: off the Poincare section, which holds both feet (use method "
-                   "'simulate')")
+                   f"{which}: off the Poincare section ({held}; use method 'simulate')")
 
 
 def map_jacobian(pmap, z, central: bool, f0=None):

@@ -76,6 +76,51 @@ def test_rw8_lowest_slope_is_where_the_hub_just_passes_over():
     assert 0.05 < phi < 0.055      # Table I: 0.0528 rad (docs/rw8.md)
 
 
+#: The reference against the closed form (issue: 1e-6; measured about 1e-9, the map's
+#: integrator tolerance and the Jacobian's difference quotient).
+REF_TOL = 1e-6
+
+
+@pytest.mark.parametrize("slope", [0.06, 0.1, 0.2])
+def test_rw8_reference_cycle_is_the_closed_form(slope):
+    """The exact engine's limit cycle (its one-number section: theta1' just after the
+    impact, the fore foot held) against docs/rw8.md: T, S, the rates before and after
+    the impact, the Floquet multiplier, the impulse and the energy the impact takes."""
+    from reference_solver.cycle import find_cycle
+    from vcrw_mj.studies.family import impact_numbers
+    p = make_params("rw8", slope=slope)
+    g = fixed_point(p)
+    c = find_cycle("rw8", p)
+    assert c.converged and c.period == 1
+    assert c.z[0] == pytest.approx(g.omega_plus, rel=REF_TOL)
+    st = c.steps[0]
+    assert st.T == pytest.approx(g.step_period, rel=REF_TOL)
+    assert st.S == pytest.approx(g.step_length, rel=REF_TOL)
+    assert st.flags == [] and st.dls_fraction == 0.0      # one foot down at a time
+    assert len(c.multipliers) == 1
+    assert abs(c.multipliers[0]) == pytest.approx(g.floquet, rel=REF_TOL)
+    r = walk_from_section(build_system("rw8", p), p, c.z, 1, record=True)
+    at = np.flatnonzero(r.samples["t"] == r.touchdowns[-1].t)   # before, then after
+    assert r.samples["qd"][at[0]][2] == pytest.approx(g.omega_minus, rel=REF_TOL)
+    assert r.samples["qd"][at[-1]][2] == pytest.approx(g.omega_plus, rel=REF_TOL)
+    hit = impact_numbers("rw8", p, c)
+    assert hit.impulse == pytest.approx(g.impulse, rel=REF_TOL)
+    assert hit.ke_lost_fraction == pytest.approx(g.energy_loss_fraction, rel=REF_TOL)
+
+
+def test_rw8_reference_lowest_slope_is_the_closed_form():
+    """Following the cycle down the slope, the reference loses it where the closed form
+    says, and below that the wheel stops before its hub passes over the foot."""
+    from reference_solver.continuation import follow
+    p = make_params("rw8")
+    phi = min_slope(p)
+    _, edges = follow("rw8", p, "slope", [0.06, 0.05], tol=1e-8)
+    assert len(edges) == 1 and edges[0].kind == "exists_until" and edges[0].side == "above"
+    assert edges[0].value == pytest.approx(phi, abs=REF_TOL)
+    run = ref.simulate("rw8", p.with_values(slope=0.9 * phi), 20.0)
+    assert run.failure is not None and run.failure.reason == "stopped"
+
+
 def test_rw8_has_no_spring_parameters():
     for name in ("k", "c", "b", "L0"):
         with pytest.raises(ParameterError, match="no spring-dampers"):

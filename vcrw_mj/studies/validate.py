@@ -3,7 +3,7 @@
 Both engines walk the same walker with the same parameters; the table lists each
 engine's step period T, step length S and speed V, their relative errors, and
 pass/fail against a stated tolerance: TABLE_I_TOL at Table I (slope 0.1), GRID_TOL on a
-grid of b and slopes. A point where one engine walks and the other does not fails and
+grid of b and slopes, and the model family's rows with their own (family_validate). A point where one engine walks and the other does not fails and
 says so; a point where neither walks passes as agreement and says that too.
 
 The reference finds the limit cycle (method "cycle"); MuJoCo walks WARMUP_S from the
@@ -20,15 +20,7 @@ from reference_solver.records import GaitResult
 from vcrw_mj import engine as mj
 from vcrw_mj.engine.contact import DEFAULT, ContactSettings
 
-MODELS = ("vcrw1", "vcrw2", "rw8", "tw4")
-#: The b x slope grid is VCRW1's and VCRW2's; the model family's walkers have their own
-#: rows (docs/family.md): rw8 on its whole band at 1 % (its gait is a closed form),
-#: tw4 on its band below slope 0.1, where its gait is the nominal one, at 2 % (above
-#: it the fore foot lifts again and the exact no-slip lift-off sinks the released
-#: feet by millimetres).
-GRID_MODELS = ("vcrw1", "vcrw2")
-FAMILY_ROWS = {"rw8": ((0.06, 0.10, 0.14, 0.20), 0.01),
-               "tw4": ((0.03, 0.06, 0.08, 0.10), 0.02)}
+MODELS = ("vcrw1", "vcrw2")
 #: Relative tolerance on T, S and V at Table I, slope 0.1 rad.
 TABLE_I_TOL = 0.01
 #: Relative tolerance on T, S and V on every grid point.
@@ -76,7 +68,7 @@ def points(quick: bool = False) -> list[tuple[str, Params, float]]:
     """(model, params, tolerance) of the validation table."""
     out = []
     bs, slopes = ((0.16, 0.30), (0.10,)) if quick else (GRID_B, GRID_SLOPES)
-    for model in GRID_MODELS:
+    for model in MODELS:
         base = make_params(model).with_values(mu=VALIDATION_MU)
         out.append((model, base.with_values(slope=0.1), TABLE_I_TOL))
         for b in bs:
@@ -85,9 +77,8 @@ def points(quick: bool = False) -> list[tuple[str, Params, float]]:
                     continue
                 out.append((model, base.with_values(b=b, slope=s), GRID_TOL))
     if not quick:
-        for model, (slopes, tol) in FAMILY_ROWS.items():
-            base = make_params(model).with_values(mu=VALIDATION_MU)
-            out += [(model, base.with_values(slope=s), tol) for s in slopes]
+        from . import family_validate       # hook: the model family's rows (rw8, tw4)
+        out += family_validate.points(VALIDATION_MU)
     return out
 
 
@@ -95,10 +86,8 @@ def compare(pts, contact: ContactSettings | None = None, warmup: float = WARMUP_
             nthread: int | None = None) -> list[Row]:
     from reference_solver import engine as ref
     rows = []
-    for model in MODELS:
+    for model in dict.fromkeys(m for m, _, _ in pts):
         mine = [(p, tol) for m, p, tol in pts if m == model]
-        if not mine:
-            continue
         mjr = mj.gait_batch(model, [p for p, _ in mine], nthread=nthread, contact=contact,
                             warmup=warmup)
         for (p, tol), g in zip(mine, mjr):
