@@ -97,3 +97,27 @@ def test_drop_json_and_table(tmp_path):
     rows = list(csv.DictReader(out.open()))
     assert [float(x["height"]) for x in rows] == [0.1, 0.2]
     assert (tmp_path / "drops.png").stat().st_size > 0
+
+
+def test_family_writes_its_tables_and_figures_with_every_model(tmp_path):
+    """``vcrw family``: a row per model and slope, rw8's from the reference's limit
+    cycle at its closed form; the drop table has every model in both engines."""
+    from reference_solver.params import make_params
+    from reference_solver.rimless import fixed_point
+    r = _vcrw("family", "--out", str(tmp_path), "--slope", "0.08,0.1", "--height", "0.1")
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader((tmp_path / "family.csv").open()))
+    assert [(x["model"], float(x["slope"])) for x in rows] == [
+        (m, s) for m in ("rw8", "vcrw1", "vcrw2", "tw4") for s in (0.08, 0.1)]
+    assert all(x["status"] == "walking" for x in rows)
+    for x in rows[:2]:
+        g = fixed_point(make_params("rw8", slope=float(x["slope"])))
+        assert float(x["T"]) == pytest.approx(g.step_period, rel=1e-6)
+        assert float(x["impulse"]) == pytest.approx(g.impulse, rel=1e-6)
+        assert float(x["ke_lost_fraction"]) == pytest.approx(g.energy_loss_fraction, rel=1e-6)
+    drops = list(csv.DictReader((tmp_path / "drop.csv").open()))
+    assert {(x["model"], x["engine"]) for x in drops} == {
+        (m, e) for m in ("rw8", "vcrw1", "vcrw2", "tw4") for e in ("reference", "mujoco")}
+    for name in ("family.png", "family.pdf", "drop.png", "drop.pdf", "family_edges.csv"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert "rw8" in r.stdout

@@ -108,8 +108,6 @@ def plot(results, path_png: str) -> list[str]:
                            f"ratio {c['dampratio']:g} ({c['version']})", fontsize=9)
     axes[0].legend(fontsize=7)
     fig.suptitle("Dropped onto level ground from rest, landing on foot 1A")
-    paths = [path_png, os.path.splitext(path_png)[0] + ".pdf"]
-    for p in paths:
-        fig.savefig(p, dpi=120)
-    plt.close(fig)
-    return paths
+    from .figures import save
+    stem = os.path.splitext(path_png)[0]
+    return save(fig, os.path.dirname(stem) or ".", os.path.basename(stem))

@@ -138,11 +138,9 @@ def plot(rows: list[dict], lows: dict, path_png: str) -> list[str]:
     ax.set_ylabel("least specific resistance sin(phi_min)")
     axes.flat[0].legend()
     fig.suptitle("The model family on a slope (exact model, limit cycles)")
-    paths = [path_png, os.path.splitext(path_png)[0] + ".pdf"]
-    for p in paths:
-        fig.savefig(p, dpi=120)
-    plt.close(fig)
-    return paths
+    from .figures import save
+    stem = os.path.splitext(path_png)[0]
+    return save(fig, os.path.dirname(stem) or ".", os.path.basename(stem))
 
 
 @dataclass
