@@ -1,10 +1,11 @@
 """The limit cycle directly: Poincare map at touchdown, Newton, Floquet multipliers.
 
 Section: the state just after the impact of a touchdown (both feet held, before any
-lift-off is decided; rw8: the fore foot alone, see below). Relabelling by one spoke (docs/model.md "Period-1": new limb 1 = old
-2, 2 = 3, 3 = 4, 4 = old 1 with theta - pi) brings every touchdown to the same form,
-rear foot 1A, fore foot 2A; x is shifted so that 1A stands at x = 0, and all angles
-by one multiple of 2 pi so that theta1 lies in (-pi, pi].
+lift-off is decided; rw8: the fore foot alone, see below). Relabelling by one spoke
+(docs/model.md "Period-1": new limb 1 = old 2, 2 = 3, 3 = 4, 4 = old 1 with theta - pi)
+brings every touchdown to the same form, rear foot 1A, fore foot 2A; x is shifted so
+that 1A stands at x = 0, and all angles by one multiple of 2 pi so that theta1 lies in
+(-pi, pi].
 
 Reduced independent state on the section (the rest follows from the constraints:
 both feet on the floor with zero velocity, G1 = G3, G2 = G4, VCRW1's locks):

@@ -3,8 +3,9 @@
 Both engines walk the same walker with the same parameters; the table lists each
 engine's step period T, step length S and speed V, their relative errors, and
 pass/fail against a stated tolerance: TABLE_I_TOL at Table I (slope 0.1), GRID_TOL on a
-grid of b and slopes, and the model family's rows with their own (family_validate). A point where one engine walks and the other does not fails and
-says so; a point where neither walks passes as agreement and says that too.
+grid of b and slopes, and the model family's rows with their own (family_validate). A
+point where one engine walks and the other does not fails and says so; a point where
+neither walks passes as agreement and says that too.
 
 The reference finds the limit cycle (method "cycle"); MuJoCo walks WARMUP_S from the
 default start and averages the GAIT_STEPS steps after, as the paper did.
