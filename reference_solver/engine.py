@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from .cycle import CYCLE_ATOL, CYCLE_RTOL, Cycle, find_cycle, reduced_names
+from .drop_test import drop  # noqa: F401  (the engine interface: the drop test)
 from .dynamics import build_system, spring_series
 from .geometry import default_start
 from .hybrid import STEP_TIMEOUT, Options, walk

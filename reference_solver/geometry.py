@@ -19,6 +19,9 @@ SPRINGS = tuple((k, (k + 1) % 8) for k in range(8))
 SPRING_NAMES = tuple(f"{SPOKES[i]}-{SPOKES[j]}" for i, j in SPRINGS)
 #: Limbs pinned together at a common centre: frame 1 = limbs 1, 3; frame 2 = 2, 4.
 FRAMES = ((0, 2), (1, 3))
+#: Walkers whose limbs no pin holds together (each limb a free body): a foot out of
+#: turn reaching the floor means their shape has collapsed (failure ``fold``).
+FREE_LIMB_MODELS = ("tw4",)
 #: Nominal angle offsets of the eight-spoke shape, theta_i = theta1 - offset_i.
 NOMINAL_OFFSETS = (0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4)
 
@@ -81,7 +84,8 @@ def upper_body_axis(theta5: np.ndarray | float) -> np.ndarray:
 
 
 def coordinate_count(model: str) -> int:
-    """12 for VCRW1/2, 15 for VCRW3 (upper body x5, z5, theta5 appended)."""
+    """12 for VCRW1/2, rw8 and tw4 (four limbs, whatever holds them together), 15 for
+    VCRW3 (upper body x5, z5, theta5 appended)."""
     return 15 if model == "vcrw3" else 12
 
 
@@ -104,4 +108,17 @@ def default_start(model: str, p: Params) -> tuple[np.ndarray, np.ndarray]:
         # clockwise rotation about the foot at the origin: v = w (r_z, -r_x)
         q[3 * i:3 * i + 3] = (pos[0], pos[1], th)
         qd[3 * i:3 * i + 3] = (w * pos[1], -w * pos[0], w)
+    return q, qd
+
+
+def drop_start(model: str, p: Params, height: float, spin: float = 0.0):
+    """The release state of the drop test: the nominal shape at theta1 = p.theta1 with
+    its lowest foot (1A) ``height`` above the floor, still or spinning rigidly about
+    its centre at ``spin`` [rad/s] (clockwise positive). Returns (q, qd)."""
+    n = coordinate_count(model)
+    q, qd = np.zeros(n), np.zeros(n)
+    centre = np.array([0.0, height + p.L * math.cos(p.theta1)])
+    for i, o in enumerate(NOMINAL_OFFSETS):
+        q[3 * i:3 * i + 3] = (centre[0], centre[1], p.theta1 - o)
+        qd[3 * i + 2] = spin
     return q, qd

@@ -14,6 +14,9 @@ FAILURE_REASONS = {
     "stopped": "the stance limb stopped before the vertical: the wheel came to rest",
     "rolled_back": "the wheel rotated backwards (theta decreasing) before the next step",
     "wrong_tip": "a foot other than the next one in the ring touched the floor",
+    "fold": "the walker's shape collapsed under its weight: with no pin between its "
+            "limbs (tw4), a foot out of turn reached the floor (a third foot down, or a "
+            "sagging limb)",
     "slip": "the friction ratio |F_t/F_n| of a stance foot exceeded mu (no-slip reading; "
             "in MuJoCo, a foot slid farther than the stated distance)",
     "indeterminate_contact": "the rigid contact had no consistent or several consistent "
@@ -198,3 +201,39 @@ class Run:
                 "failure": None if self.failure is None else self.failure.to_json(),
                 "steps": [s.to_json() for s in self.steps],
                 "simulated_time_s": self.duration, "wall_time_s": self.wall_time_s}
+
+
+@dataclass
+class DropResult:
+    """The drop test (``vcrw drop``): a fall from rest onto level ground, both engines.
+
+    The exact engine gives the impact's impulse and energy (the impact is
+    instantaneous: its contact force is unbounded, so ``peak_contact_force`` is None);
+    MuJoCo gives the peak contact force, which depends on its contact stiffness
+    (``contact``), and integrates its impulse over the contact's transient.
+    """
+
+    model: str
+    engine: str
+    params: dict
+    height: float                  # lowest foot above the floor at release [m]
+    spin: float                    # rotation rate at release, clockwise [rad/s]
+    landing_foot: str              # the spoke that landed first
+    t_impact: float                # time of the landing [s]
+    impact_speed: float            # the foot's speed into the floor just before [m/s]
+    impulse: list[float]           # floor's impulse on the walker (x, z) [N s]
+    limb_impulse: list[float]      # |change of momentum| of limbs 1..4 at the impact [N s]
+    kinetic_energy: float          # kinetic energy just before the impact [J]
+    energy_impact: float           # kinetic energy the impact dissipated [J]
+    energy_damped: float           # energy the dampers dissipated after it, in the window [J]
+    peak_spring_force: float       # largest spring tension after the impact [N]
+    spring_force_release: float    # largest spring tension at release (the prestress) [N]
+    max_deformation: float         # largest |change of a spring's length| from release [m]
+    peak_contact_force: float | None   # MuJoCo: largest normal force on a foot [N]
+    contact: dict | None           # MuJoCo: contact settings (its stiffness)
+    window: float                  # time followed after the impact [s]
+    ended: str                     # how the window ended
+    wall_time_s: float = 0.0
+
+    def to_json(self) -> dict:
+        return asdict(self)

@@ -25,7 +25,8 @@ _LAZY = {
     **{name: "reference_solver.records"
        for name in ("Event", "Failure", "GaitResult", "Run", "Step", "Trajectory")},
     **{name: "vcrw_mj.api"
-       for name in ("gait", "params", "simulate", "sweep", "validate", "view")},
+       for name in ("drop", "drop_study", "family", "gait", "params", "simulate", "sweep",
+                    "validate", "view")},
 }
 __all__ = sorted(_LAZY) + ["__version__"]
 

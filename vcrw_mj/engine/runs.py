@@ -58,7 +58,7 @@ def simulate(model: str, p: Params, duration: float,
     wall = time.perf_counter()
     m = vm.build(model, p, c)
     q0, qd0 = default_start(model, p)
-    tracker = Tracker(p, impact_window=impact_window(c))
+    tracker = Tracker(p, impact_window=impact_window(c), model=model)
     rec = Recorder() if keep_trajectory else None
     feed = Feed(Tee(rec, sink)) if rec is not None or sink is not None else None
     covered = 0.0                        # time of the last sample kept [s]
@@ -132,7 +132,8 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     states = [initial_state(model, m, *default_start(model, p))
               for m, p in zip(models, params_list)]
     recorders = [floquet.SectionRecorder(model, p, Tracker(
-        p, keep_events=False, impact_window=impact_window(c))) for p in params_list]
+        p, keep_events=False, impact_window=impact_window(c), model=model))
+        for p in params_list]
 
     def consumer(rec: floquet.SectionRecorder):
         def consume(b: Block) -> bool:
