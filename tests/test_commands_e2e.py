@@ -317,29 +317,35 @@ def validate_quick():
         mp.undo()
 
 
+def _table_rows(text: str) -> list[list[str]]:
+    """The main table's rows, split into cells ("Table I" kept as one cell)."""
+    return [ln.replace("Table I", "Table_I").split() for ln in text.splitlines()
+            if ln.startswith(("vcrw1 ", "vcrw2 ")) and " coulomb " in ln]
+
+
 def test_validate_passes_with_its_rows(validate_quick):
-    from vcrw_mj.studies.validate import VALIDATION_MU
+    from vcrw_mj.studies.validate import MUS
     rc, text = validate_quick
     assert rc == 0, text
-    lines = text.splitlines()
-    rows = [ln for ln in lines if ln.startswith(("vcrw1 ", "vcrw2 "))]
+    rows = _table_rows(text)
     assert len(rows) == 6
-    assert all(ln.rstrip().endswith("pass") for ln in rows), text
-    assert {ln.split()[2] for ln in rows} == {"0.100"}
-    # README: 1 % at Table I (b = 0.25), 2 % elsewhere; docs/vcrw3.md: 3 % for VCRW3
-    assert {(ln.split()[1], ln.split()[-2]) for ln in rows} == {
-        ("0.25", "1%"), ("0.16", "2%"), ("0.30", "2%")}
+    assert all(r[-1] == "pass" for r in rows), text
+    assert {r[3] for r in rows} == {"0.100"}
+    # docs/contact_settings.md: 0.5 % at Table I (b = 0.25), 1 % elsewhere; Coulomb
+    # friction in both engines at the user default mu; docs/vcrw3.md: 3 % for VCRW3
+    assert {(r[1], r[2], r[-2]) for r in rows} == {
+        ("Table_I", "0.25", "0.5%"), ("grid", "0.16", "1.0%"), ("grid", "0.30", "1.0%")}
+    assert {(r[4], r[5]) for r in rows} == {("coulomb", f"{MUS[0]:g}")}
     assert "tolerance 3%" in text
-    assert f"mu = {VALIDATION_MU:g}" in lines[0]
     assert "6/6 rows pass" in text
     assert text.count(": pass") == 2 and "paper_sr (" in text and "paper_sr_d5_half (" in text
-    # the Table I rows: the reference's T is its limit cycle at mu = 10
+    # the Table I rows: the reference's T is its Coulomb limit cycle at mu = 2
     from reference_solver import engine as ref
     for model in ("vcrw1", "vcrw2"):
-        p = make_params(model, mu=VALIDATION_MU)
-        row = next(ln for ln in rows if ln.startswith(model) and ln.split()[1] == f"{p.b:.2f}")
-        assert float(row.split()[3]) == pytest.approx(ref.gait(model, p).step_period,
-                                                      abs=5e-6)
+        p = make_params(model, mu=MUS[0])
+        row = next(r for r in rows if r[0] == model and r[1] == "Table_I")
+        assert float(row[6]) == pytest.approx(
+            ref.gait(model, p, friction="coulomb").step_period, abs=5e-6)
 
 
 def _validate_with(monkeypatch, pts):
@@ -351,17 +357,19 @@ def _validate_with(monkeypatch, pts):
 
 def test_validate_exits_1_and_marks_the_row_when_a_row_fails(monkeypatch):
     """A tolerance no engine pair can meet (1e-6) fails its row: exit 1, FAIL."""
+    from vcrw_mj.studies.validate import Point
     p = make_params("vcrw2", mu=10.0)
-    rc, text = _validate_with(monkeypatch, [("vcrw2", p, 1e-6)])
+    rc, text = _validate_with(monkeypatch, [Point("vcrw2", "Table I", p, 1e-6)])
     assert rc == 1, text
-    (row,) = [ln for ln in text.splitlines() if ln.startswith("vcrw2 ")]
-    assert row.rstrip().endswith("FAIL") and "0/1 rows pass" in text
+    (row,) = _table_rows(text)
+    assert "FAIL:" in row and "0/1 rows pass" in text
 
 
 def test_validate_row_where_neither_walks_passes_and_says_so(monkeypatch):
     """Slope 0.06: neither engine walks (README); the row passes as agreement."""
+    from vcrw_mj.studies.validate import Point
     p = make_params("vcrw1", mu=10.0, slope=0.06, b=0.16)
-    rc, text = _validate_with(monkeypatch, [("vcrw1", p, 0.02)])
+    rc, text = _validate_with(monkeypatch, [Point("vcrw1", "grid", p, 0.02)])
     assert rc == 0, text
     (row,) = [ln for ln in text.splitlines() if ln.startswith("vcrw1 ")]
     assert "pass: no gait in either" in row

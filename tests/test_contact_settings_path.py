@@ -18,7 +18,8 @@ from vcrw_mj.engine.vcrw3 import CONTACT as VCRW3_CONTACT
 from reference_solver.geometry import SPOKES
 
 #: Settings that differ from every default (MuJoCo engine and VCRW3's closed loop).
-CHANGED = {"timestep": 8e-4, "timeconst": 4e-3, "dampratio": 0.8, "foot_radius": 2e-3}
+CHANGED = {"timestep": 8e-4, "timestep_max": 1.6e-3, "timeconst": 4e-3, "dampratio": 0.8,
+           "foot_radius": 2e-3}
 
 
 def test_the_changed_values_are_not_the_defaults():
@@ -72,14 +73,17 @@ def test_simulate_set_reaches_the_model(model, built, capsys):
 
 def test_gait_set_reaches_the_model_and_moves_the_gait(built, capsys):
     """The gait's period shortens with the foot radius (about 0.7 % per mm,
-    docs/contact_settings.md): 2 mm must move T by more than 0.5 %."""
+    docs/contact_settings.md): 2 mm must move T by more than 0.5 %. Every model the
+    gait builds (its walk and its Floquet batch) carries the settings."""
     assert main(["gait", "vcrw2", "--engine", "mujoco", "--json", *_set_args()]) == 0
     changed = json.loads(capsys.readouterr().out)
+    assert built
+    for m in built:
+        _check_model(m)
+    built.clear()
     assert main(["gait", "vcrw2", "--engine", "mujoco", "--json"]) == 0
     default = json.loads(capsys.readouterr().out)
-    assert len(built) == 2
-    _check_model(built[0])
-    assert built[1].opt.timestep == DEFAULT.timestep
+    assert built and all(m.opt.timestep == DEFAULT.timestep for m in built)
     assert any("foot_radius=0.002" in n for n in changed["notes"])
     assert changed["step_period"] < (1 - 5e-3) * default["step_period"]
 
@@ -91,8 +95,13 @@ def test_api_contact_mapping_reaches_the_model(built):
     assert run.contact == {**DEFAULT.as_dict(), **CHANGED,
                            "version": run.contact["version"]}
     assert run.contact["version"].startswith(DEFAULT.version + "+")
-    # samples every timestep of the model that ran
-    np.testing.assert_allclose(np.diff(run.trajectory.t), CHANGED["timestep"], rtol=1e-6)
+    # samples at every step of the model that ran: its finest step and its coarsest
+    # (event-aware stepping), nothing else but the last step, cut to the duration
+    dt = np.diff(run.trajectory.t)[:-1]
+    on_rung = np.isclose(dt, CHANGED["timestep"], rtol=1e-6) | np.isclose(
+        dt, CHANGED["timestep_max"], rtol=1e-6)
+    assert on_rung.all(), np.unique(np.round(dt, 9))
+    assert on_rung.any() and np.isclose(dt, CHANGED["timestep"], rtol=1e-6).any()
 
 
 def test_api_contact_settings_object_reaches_the_model(built):

@@ -98,12 +98,16 @@ def near_table1(draw) -> dict[str, float]:
 
 @st.composite
 def core_table1(draw) -> dict[str, float]:
-    """Within 15 % of Table I inside the walking band, with ample friction."""
+    """Within 15 % of Table I inside the walking band, with ample friction: all 512
+    corners of this box (both walkers, omega0 and slope at their ends, mu = 5) walk
+    stably. Not below slope 0.10: the band's lower edge reaches 0.093 inside the box
+    (a = b = 0.875, c = L0 = 1.125 of Table I); not below mu = 5: no-slip feet near
+    lift-off need a friction ratio up to 3.8 at its corners."""
     d = Params()
     f = lambda: draw(_frac(0.85, 1.15))
     return dict(m=d.m * f(), a=d.a * f(), b=d.b * f(), k=d.k * f(), c=d.c * f(),
-                L0=d.L0 * f(), mu=draw(_frac(2.0, 5.0)), omega0=draw(_frac(1.2, 1.8)),
-                slope=draw(_frac(0.09, 0.14)))
+                L0=d.L0 * f(), mu=draw(_frac(5.0, 10.0)), omega0=draw(_frac(1.2, 1.8)),
+                slope=draw(_frac(0.10, 0.14)))
 
 
 @pytest.fixture(scope="module", autouse=True)
