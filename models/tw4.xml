@@ -18,8 +18,11 @@
 
   <compiler angle="degree" autolimits="true"/>
   <!-- Slope phi = 0.1 rad: gravity (g sin phi, 0, -g cos phi), g = 9.81 m/s^2.
-       Contact and solver settings: the default, vcrw_mj.engine.contact.DEFAULT. -->
-  <option timestep="0.001" gravity="0.979365817305 0 -9.760990861377" cone="elliptic"
+       Contact and solver settings: the default, vcrw_mj.engine.contact.DEFAULT, at its
+       finest step. The engine steps event-aware (0.25 ms at contact events, up to 2 ms
+       between them, docs/contact_settings.md), which a file cannot say: a plain
+       mj_step loop on this file steps uniformly at 0.25 ms. -->
+  <option timestep="0.00025" gravity="0.979365817305 0 -9.760990861377" cone="elliptic"
           integrator="RK4" iterations="100" tolerance="1e-10"/>
 
   <default>
@@ -34,7 +37,7 @@
            makes its friction and solver values the contact's, whatever the floor's. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              priority="1" friction="2 0 0" solref="0.002 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="2 0 0" solref="0.0005 2" solimp="0.9 0.95 0.001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->

@@ -31,6 +31,9 @@ from .rollout import Block, initial_state, run_many
 
 #: ``GaitResult.floquet_method`` of the MuJoCo engine.
 METHOD = "mujoco_return_map_least_squares"
+#: The walkers whose section state section_state can rebuild (rw8's single rigid body
+#: and tw4's free limbs have sections of their own in the exact solver, not here).
+MODELS = ("vcrw1", "vcrw2")
 #: Perturbation of each reduced coordinate: rad, m, rad/s, m/s alike. MuJoCo's own
 #: gait scatters at the section by up to about 6e-4 (the stance foot's soft contact
 #: is never quite at rest), so the perturbation is well above that.

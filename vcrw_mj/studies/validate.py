@@ -10,7 +10,7 @@ the model family's rows (rw8, tw4) with their own tolerances (family_validate).
 The verdict of a row compares the step period T, step length S, speed V and the
 energy each impact takes (relative tolerance TABLE_I_TOL at Table I, GRID_TOL
 elsewhere), and the largest Floquet multiplier (absolute FLOQUET_TOL; MuJoCo's from
-its own return map, vcrw_mj.engine.floquet). T and V are what the springs and dampers
+its own return map, vcrw_mj.engine.floquet, for VCRW1 and VCRW2). T and V are what the springs and dampers
 move most (about 0.53 % per % of k or c), the impact's energy what the masses move
 (0.6 % per % of m); S moves by 0.02 % or less. A point where one engine walks and the
 other does not fails and says so; a point where neither walks passes as agreement
@@ -32,6 +32,7 @@ from reference_solver.records import GaitResult
 
 from vcrw_mj import engine as mj
 from vcrw_mj.engine.contact import DEFAULT, ContactSettings
+from vcrw_mj.engine.floquet import MODELS as FLOQUET_MODELS
 
 MODELS = ("vcrw1", "vcrw2")
 #: Relative tolerance on T, S and V at Table I, slope 0.1 rad.
@@ -141,7 +142,8 @@ class Row:
             if "impact loss" not in e:
                 bad.append("impact loss (not measured)")
             if "Floquet" not in e:
-                bad.append("Floquet (not estimated)")
+                if self.point.model in FLOQUET_MODELS:
+                    bad.append("Floquet (not estimated)")
             elif abs(e["Floquet"]) > FLOQUET_TOL:
                 bad.append("Floquet")
             return not bad, ("pass" if not bad else "FAIL: " + ", ".join(bad))
