@@ -22,6 +22,9 @@ FLOQUET = 0.05          # |Floquet| max (absolute)
 IMPACT_ENERGY = 0.003   # the energy an impact takes, Table I (relative)
 IMPACT_ENERGY_ELSEWHERE = 0.01
 NO_GAIT_SLOPE = 0.06    # neither engine walks there (the walking band's lower edge)
+# The model family's claims, docs/family.md:
+FAMILY_TV = {"rw8": 0.01, "tw4": 0.02}   # T, S and V (relative)
+IMPACT_ENERGY_FAMILY = 0.02               # the energy an impact takes (relative)
 WARMUP_S = 20.0
 
 
@@ -46,10 +49,11 @@ def test_the_whole_table_meets_the_claims(rows):
     """Every row where the exact model walks: MuJoCo walks too and meets every claim;
     at slope 0.06 neither walks; the table has its 92 rows, both friction
     coefficients, and says which law and mu each row used."""
-    assert len(rows) == 2 * 2 * (1 + 19 + 3)
-    assert {r.point.p.mu for r in rows} == {2.0, 10.0}
+    passive = [r for r in rows if r.point.where != "family"]
+    assert len(passive) == 2 * 2 * (1 + 19 + 3)
+    assert {r.point.p.mu for r in passive} == {2.0, 10.0}
     bad = []
-    for r in rows:
+    for r in passive:
         if r.point.p.slope == NO_GAIT_SLOPE:
             assert r.ref.failure is not None and r.mj.failure is not None, r.point
             continue
@@ -59,6 +63,25 @@ def test_the_whole_table_meets_the_claims(rows):
     assert not bad, bad
     table = V.format_table(rows, DEFAULT)
     assert "coulomb" in table and " 10 " in table
+
+
+@pytest.mark.slow
+def test_the_family_rows_meet_their_claims(rows):
+    """rw8 and tw4 (docs/family.md): both engines walk every row, T, S and V within
+    FAMILY_TV of the exact model, the energy an impact takes within IMPACT_ENERGY_FAMILY."""
+    family = [r for r in rows if r.point.where == "family"]
+    assert {r.point.model for r in family} == {"rw8", "tw4"}
+    bad = []
+    for r in family:
+        assert r.ref.failure is None and r.mj.failure is None, (r.point, r.ref.failure,
+                                                                r.mj.failure)
+        e = r.errors()
+        tv = FAMILY_TV[r.point.model]
+        bad += [(r.point.model, r.point.p.slope, k, f"{e[k]:+.4f}") for k in ("T", "S", "V")
+                if abs(e[k]) > tv]
+        if abs(e["impact loss"]) > IMPACT_ENERGY_FAMILY:
+            bad.append((r.point.model, r.point.p.slope, "impact energy", e["impact loss"]))
+    assert not bad, bad
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,9 @@ have rows of their own, on the same table and with the same verdicts:
   reference matches to 1e-9);
 * tw4 on its band below slope 0.1, where its gait is the nominal one, at 2 % (above it
   the fore foot lifts again and the exact no-slip lift-off sinks the released feet by
-  millimetres).
+  millimetres). Not at 0.03: there the exact Coulomb model meets an indeterminate
+  (Painleve) contact mode, so no rigid-contact gait exists to compare with (MuJoCo's
+  soft contact walks on).
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ from reference_solver.params import Params, make_params
 
 #: model -> (slopes [rad], relative tolerance on T, S and V).
 ROWS = {"rw8": ((0.06, 0.10, 0.14, 0.20), 0.01),
-        "tw4": ((0.03, 0.06, 0.08, 0.10), 0.02)}
+        "tw4": ((0.06, 0.08, 0.10), 0.02)}
 
 
 def points(mu: float) -> list[tuple[str, Params, float]]:
