@@ -11,17 +11,30 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Significant digits of each number (viewing only: the log's samples are exact); a
-#: multiple of three (the digits are printed three at a time).
+#: Significant digits of each number (viewing only: the log's samples are exact);
+#: ``numbers`` is written for nine (three groups of three).
 DIGITS = 9
 #: Characters per number: sign, digit, point, DIGITS - 1 digits, e, sign, 3 digits.
 WIDTH = DIGITS + 7
 
 
-#: Powers of ten, and the three characters of every number 0..999.
+#: Powers of ten.
 _POW10 = 10.0 ** np.arange(-200, 201)
-_THREE = np.frombuffer("".join(f"{k:03d}" for k in range(1000)).encode(),
-                       np.uint8).reshape(1000, 3)
+
+
+def _word(text: bytes) -> int:
+    """Four characters as one little-endian 32-bit word."""
+    return int.from_bytes(text.ljust(4, b"\0"), "little")
+
+
+#: A number's WIDTH characters are written as four 32-bit words (few, cheap array
+#: operations): [sign d0 . d1] [d2 d3 d4 d5] [d6 d7 d8 e] [sign x x x], the nine
+#: digits read from three lookups of 0..999 and the exponent from one.
+_LEAD = np.array([_word(b"\0%d.%d" % (k // 100, k // 10 % 10)) for k in range(1000)], "<u4")
+_THIRD = np.array([ord("0") + k % 10 for k in range(1000)], "<u4")
+_SHIFTED = np.array([_word(b"\0%03d" % k) for k in range(1000)], "<u4")   # bytes 1-3
+_THREE = np.array([_word(b"%03de" % k) for k in range(1000)], "<u4")        # with the e
+_NULL = np.frombuffer(b"null".rjust(WIDTH), "<u4")
 
 
 def numbers(values: np.ndarray) -> np.ndarray:
@@ -39,22 +52,15 @@ def numbers(values: np.ndarray) -> np.ndarray:
     over = m >= 10.0 ** DIGITS                # log10 rounded down across a power of ten
     m[over] = np.rint(m[over] / 10)
     e[over] += 1
-    groups = []                               # DIGITS = 9: three groups of three
-    for k in range(DIGITS // 3 - 1, -1, -1):
-        g = np.floor(m / 10.0 ** (3 * k))
-        m -= g * 10.0 ** (3 * k)
-        groups.append(_THREE[g.astype(np.int64)])
-    digits = np.hstack(groups)
-    out = np.empty((len(flat), WIDTH), np.uint8)
-    out[:, 0] = np.where(flat < 0, ord("-"), ord(" "))
-    out[:, 1] = digits[:, 0]
-    out[:, 2] = ord(".")
-    out[:, 3:DIGITS + 2] = digits[:, 1:]
-    out[:, DIGITS + 2] = ord("e")
-    out[:, DIGITS + 3] = np.where(e < 0, ord("-"), ord("+"))
-    out[:, DIGITS + 4:] = _THREE[np.abs(e)]
-    out[~finite] = np.frombuffer(b"null".rjust(WIDTH), np.uint8)
-    return out.reshape(v.shape + (WIDTH,))
+    m = m.astype(np.int64)
+    hi, mid, lo = m // 1_000_000, m // 1000 % 1000, m % 1000
+    words = np.empty((len(flat), 4), "<u4")
+    words[:, 0] = _LEAD[hi] | np.where(flat < 0, ord("-"), ord(" ")).astype("<u4")
+    words[:, 1] = _THIRD[hi] | _SHIFTED[mid]
+    words[:, 2] = _THREE[lo]
+    words[:, 3] = _SHIFTED[np.abs(e)] | np.where(e < 0, ord("-"), ord("+")).astype("<u4")
+    words[~finite] = _NULL
+    return words.view(np.uint8).reshape(v.shape + (WIDTH,))
 
 
 class Template:
