@@ -73,6 +73,15 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
     seed: a converged cycle near the first value (else the first value starts from
     the default start); tol: bisection tolerance in units of ``name``; opts: the
     solver's options (e.g. its friction law; None: the map's defaults)."""
+    _, results, edges = follow_cycles(model, base, name, values, tol, seed, opts)
+    return results, edges
+
+
+def follow_cycles(model: str, base: Params, name: str, values: list[float],
+                  tol: float | None = None, seed: Cycle | None = None,
+                  opts: Options | None = None
+                  ) -> tuple[list[Cycle], list[GaitResult], list[Edge]]:
+    """``follow``, with the Cycle of each value as well (its state on the section)."""
     results: list[GaitResult] = []
     cycles: list[Cycle] = []
     prev = seed
@@ -108,7 +117,7 @@ def follow(model: str, base: Params, name: str, values: list[float], tol: float 
             edges.append(_bisect(model, base, name, good, vg, vbad, step_tol,
                                  lambda c: c.converged and _stable(c), "stability", bad,
                                  opts))
-    return results, edges
+    return cycles, results, edges
 
 
 def _bisect(model, base, name, good: Cycle, vg, vb, tol, ok, kind, bad_c: Cycle,

@@ -35,7 +35,7 @@ import heapq
 
 import numpy as np
 
-from reference_solver.geometry import SPOKES
+from reference_solver.geometry import FREE_LIMB_MODELS, SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step, friction_ratio_min_force
 
@@ -127,8 +127,10 @@ class Tracker:
                  keep_events: bool = True, impact_window: float = 0.0,
                  model: str = "vcrw2"):
         """``model``: which walker (its total mass sets where a foot's friction ratio
-        counts, records.friction_ratio_min_force; VCRW1 and VCRW2 weigh the same);
-        ``impact_window``: the soft impact's length (module docstring)."""
+        counts, records.friction_ratio_min_force; VCRW1 and VCRW2 weigh the same; a foot
+        out of turn is ``fold`` for walkers of free limbs (tw4), as in the reference,
+        reference_solver.hybrid); ``impact_window``: the soft impact's length (module
+        docstring)."""
         self.p = p
         self.impact_window = impact_window
         self.last_rose = -np.inf         # latest time a foot's force rose from zero
@@ -138,6 +140,7 @@ class Tracker:
         self.x_loaded = np.zeros(8)           # tip x at each foot's last loaded sample
         self.fn_tail: tuple | None = None     # the last PEAK_AVERAGE_S of samples
         self.ratio_min_force = friction_ratio_min_force(p, model)
+        self.out_of_turn = "fold" if model in FREE_LIMB_MODELS else "wrong_tip"
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
         self.down[k0] = True
@@ -381,7 +384,8 @@ class Tracker:
                            "in one step")
             return
         which = "the rear foot touched again" if k == self.rear else "out of ring order"
-        self._fail("wrong_tip", t, f"foot {SPOKES[k]} touched the floor ({which}); the "
+        reason = "wrong_tip" if k == self.rear else self.out_of_turn
+        self._fail(reason, t, f"foot {SPOKES[k]} touched the floor ({which}); the "
                    f"next in the ring is {SPOKES[nxt]}")
 
     def _averaged(self, t: np.ndarray, fn: np.ndarray) -> np.ndarray:

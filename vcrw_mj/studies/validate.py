@@ -4,7 +4,8 @@ Both engines walk the same walker with the same parameters under the same fricti
 law: Coulomb friction at the same mu, since MuJoCo's contact is Coulomb (the exact
 model's no-slip reading would hold a foot that MuJoCo lets slide). Each row is one
 point at one mu (MUS: the user default 2 and 10): Table I at slope 0.1, a grid of b
-and slopes, and OFF_GRID points where k, c, a, L0 (and b, slope) differ from Table I.
+and slopes, OFF_GRID points where k, c, a, L0 (and b, slope) differ from Table I, and
+the model family's rows (rw8, tw4) with their own tolerances (family_validate).
 
 The verdict of a row compares the step period T, step length S, speed V and the
 energy each impact takes (relative tolerance TABLE_I_TOL at Table I, GRID_TOL
@@ -90,6 +91,10 @@ def points(quick: bool = False) -> list[Point]:
             if not quick:
                 out += [Point(model, "off-grid", base.with_values(**v), GRID_TOL)
                         for v in OFF_GRID]
+    if not quick:
+        from . import family_validate       # hook: the model family's rows (rw8, tw4)
+        out += [Point(model, "family", p, tol)
+                for model, p, tol in family_validate.points(MUS[0])]
     return out
 
 
@@ -154,10 +159,8 @@ def compare(pts: list[Point], contact: ContactSettings | None = None,
     ``progress(n)`` is called as rows finish."""
     from reference_solver import engine as ref
     rows = []
-    for model in MODELS:
+    for model in dict.fromkeys(pt.model for pt in pts):
         mine = [pt for pt in pts if pt.model == model]
-        if not mine:
-            continue
         mjr = mj.gait_batch(model, [pt.p for pt in mine], nthread=nthread, contact=contact,
                             warmup=warmup, multipliers=True)
         for pt, g in zip(mine, mjr):
@@ -165,6 +168,11 @@ def compare(pts: list[Point], contact: ContactSettings | None = None,
             if progress is not None:
                 progress(1)
     return rows
+
+
+def _b(pt: Point) -> str:
+    """The row's b [m], or '-' for a walker without springs (rw8)."""
+    return f"{pt.p.b:5.2f}" if "b" in pt.p.as_dict(pt.model) else f"{'-':>5}"
 
 
 def _num(x, fmt="{:.5f}"):
@@ -187,7 +195,7 @@ def format_table(rows: list[Row], contact: ContactSettings, friction: str = FRIC
             cells += [f"{_num(getattr(r.ref, a)):>8}", f"{_num(getattr(r.mj, a)):>8}",
                       f"{_num(e.get(k), '{:+.2%}'):>7}"]
         pt = r.point
-        lines.append(f"{pt.model:6} {pt.where:9} {pt.p.b:5.2f} {pt.p.slope:6.3f} "
+        lines.append(f"{pt.model:6} {pt.where:9} {_b(pt)} {pt.p.slope:6.3f} "
                      f"{friction:>8} {pt.p.mu:4g} " + " ".join(cells)
                      + f" {_num(e.get('impact loss'), '{:+.2%}'):>7}"
                      + f" {_num(r.ref.floquet_max, '{:.3f}'):>7}"
@@ -212,7 +220,7 @@ def format_phases(rows: list[Row]) -> str:
             rel = f"({m / x - 1:+.1%})" if x else "(-)"
             cells.append(f"{m * scale:9.4g} / {x * scale:<9.4g}{rel:>7}")
         pt = r.point
-        lines.append(f"{pt.model:6} {pt.where:9} {pt.p.b:5.2f} {pt.p.slope:6.3f} "
+        lines.append(f"{pt.model:6} {pt.where:9} {_b(pt)} {pt.p.slope:6.3f} "
                      f"{pt.p.mu:4g} " + " ".join(cells))
     return "\n".join(lines)
 
