@@ -441,8 +441,9 @@ class Tracker:
 
     def _impact_energy(self, b) -> None:
         """Advance the soft impacts' energy balance over this block (module docstring).
-        Needs the block's state (q, qd, springs); synthetic blocks without it skip."""
-        if not hasattr(b, "qd"):
+        Needs the block's state (q, qd, springs); synthetic blocks without it skip, and
+        so does a tracker with no impact window (it never opens an impact)."""
+        if self.impact_window <= 0 or not hasattr(b, "qd"):
             self.impacts.clear()
             return
         t = b.t

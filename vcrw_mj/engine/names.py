@@ -6,6 +6,7 @@ the spokes and springs of reference_solver.geometry (ring order 1A 2A 3A 4A 1B 2
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import mujoco
@@ -134,6 +135,16 @@ class Layout:
         )
 
     # -- accessors on sensordata (work on one sample (nsens,) or many (..., nsens)) ----
+    # (8, 2) sensordata addresses, so that each accessor is one gather (the event
+    # tracker reads them once per block, and the Gymnasium environment's blocks are short)
+    @cached_property
+    def _force_at(self) -> np.ndarray:
+        return np.column_stack([self.contact + 1, self.contact + 3])
+
+    @cached_property
+    def _tip_at(self) -> np.ndarray:
+        return np.column_stack([self.tip, self.tip + 2])
+
     def foot_forces(self, sensordata: np.ndarray) -> np.ndarray:
         """Floor force on every foot, (..., 8, 2): tangential (along x), normal (z).
 
@@ -141,9 +152,7 @@ class Layout:
         world coordinates with the foot-on-floor sign; the floor's force on the foot is
         its negative. The world frame is the slope frame, so x / z are along / normal.
         """
-        fx = sensordata[..., self.contact + 1]
-        fz = sensordata[..., self.contact + 3]
-        return -np.stack([fx, fz], axis=-1)
+        return -sensordata[..., self._force_at]
 
     def foot_force(self, d: mujoco.MjData, spoke: str) -> np.ndarray:
         """(tangential, normal) floor force on one foot [N]."""
@@ -151,7 +160,7 @@ class Layout:
 
     def tips(self, sensordata: np.ndarray) -> np.ndarray:
         """(..., 8, 2) tip positions (x along, z normal to the slope) in ring order."""
-        return np.stack([sensordata[..., self.tip], sensordata[..., self.tip + 2]], axis=-1)
+        return sensordata[..., self._tip_at]
 
     def in_contact(self, sensordata: np.ndarray) -> np.ndarray:
         """(..., 8) bool: MuJoCo found a contact for each foot."""
