@@ -96,12 +96,17 @@ def impact_window(contact) -> float:
     return IMPACT_TIMECONSTS * contact.effective_timeconst
 
 
+#: The feet's indices, for gathers of one value per foot.
+_FEET = np.arange(8)
+
+
 def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
     """First index at which ``cond`` has held for ``hold`` seconds, and the start time
     of the run still open at the end (None if cond is false there). ``since``: start of
     a run open at the start of this block."""
+    if not cond.any():
+        return None, None
     hit = None
-    start = since
     # run starts: cond true where the previous sample was false
     prev = np.concatenate(([since is not None], cond[:-1]))
     starts = np.flatnonzero(cond & ~prev)
@@ -184,26 +189,26 @@ class Tracker:
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
         # where each foot's tip was at its last loaded sample (slide_distance)
-        loaded_at = np.where(raw, np.arange(len(t))[:, None], -1)
-        last = np.maximum.accumulate(loaded_at, axis=0)
-        self._x_loaded = np.where(last >= 0, tip[np.maximum(last, 0), np.arange(8), 0],
-                                  self.x_loaded)
-        self.x_loaded = self._x_loaded[-1].copy()
+        loaded = raw.any(axis=0)
+        if loaded.any():
+            last = len(t) - 1 - np.argmax(raw[::-1], axis=0)
+            self.x_loaded = np.where(loaded, tip[last, _FEET, 0], self.x_loaded)
+        # contact transitions of every foot
+        was = np.concatenate((self.raw[None], raw[:-1]))
+        on, off = raw & ~was, ~raw & was
         # samples clear of a soft impact: impact_window after any foot's force rose
         # from zero (touchdowns, and the micro-bounces the debounce leaves out), and
         # the normal forces averaged over PEAK_AVERAGE_S (peak_normal_force)
-        was = np.vstack([self.raw[None], raw[:-1]])
-        rose = np.where((raw & ~was).any(axis=1), t, -np.inf)
-        last_rose = np.maximum.accumulate(np.r_[self.last_rose, rose])[1:]
+        rose = np.where(on.any(axis=1), t, -np.inf)
+        last_rose = np.maximum.accumulate(np.concatenate(([self.last_rose], rose)))[1:]
         self._clear = t - last_rose >= self.impact_window + PEAK_AVERAGE_S
         self.last_rose = float(last_rose[-1])
         self._fn_mean = self._averaged(t, fn)
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length,
                               getattr(b, "warnings", ()))
-        # contact transitions of every foot, in time order
-        prev = np.vstack([self.raw[None], raw[:-1]])
-        on_i, on_k = np.nonzero(raw & ~prev)
-        off_i, off_k = np.nonzero(~raw & prev)
+        # the transitions in time order
+        on_i, on_k = np.nonzero(on)
+        off_i, off_k = np.nonzero(off)
         heap: list[tuple[int, int, int, float]] = []   # (index, order, foot, dated time)
         for i, k in zip(on_i, on_k):
             heapq.heappush(heap, (int(i), 1, int(k), float(t[i])))
@@ -314,17 +319,18 @@ class Tracker:
         if b <= a:
             return False
         seg = slice(a, b)
-        for k in np.flatnonzero(self.down):
-            # only while loaded: a released foot moves freely until its lift-off is
-            # confirmed (VCRW3's torque swings it fast within LIFTOFF_HOLD_S)
-            slid = ((np.abs(tip[seg, k, 0] - self.td_x[k]) > SLIP_DISTANCE_M)
-                    & (fn[seg, k] > CONTACT_FORCE_EPS))
-            if slid.any():
-                i = a + int(np.argmax(slid))
-                self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
-                           f"{abs(tip[i, k, 0] - self.td_x[k]) * 1e3:.1f} mm > "
-                           f"{SLIP_DISTANCE_M * 1e3:g} mm")
-                return True
+        down = np.flatnonzero(self.down)
+        # only while loaded: a released foot moves freely until its lift-off is
+        # confirmed (VCRW3's torque swings it fast within LIFTOFF_HOLD_S)
+        slid = ((np.abs(tip[seg, down, 0] - self.td_x[down]) > SLIP_DISTANCE_M)
+                & (fn[seg, down] > CONTACT_FORCE_EPS))
+        if slid.any():                       # the first foot in ring order that slid
+            j = int(np.argmax(slid.any(axis=0)))
+            k, i = int(down[j]), a + int(np.argmax(slid[:, j]))
+            self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
+                       f"{abs(tip[i, k, 0] - self.td_x[k]) * 1e3:.1f} mm > "
+                       f"{SLIP_DISTANCE_M * 1e3:g} mm")
+            return True
         if self.flight_since is not None and t[b - 1] - self.flight_since > FLIGHT_MAX_S:
             self._fail("flight", self.flight_since + FLIGHT_MAX_S,
                        f"no foot down for more than {FLIGHT_MAX_S} s")
@@ -395,16 +401,21 @@ class Tracker:
         follows it); the exact model's does not. The same for blocks of any length."""
         tt, ff = t, fn
         if self.fn_tail is not None:
-            tt, ff = np.r_[self.fn_tail[0], t], np.vstack([self.fn_tail[1], fn])
-        seg = np.vstack([0.5 * (ff[1:] + ff[:-1]) * np.diff(tt)[:, None], np.zeros((1, 8))])
-        idx = np.arange(len(tt) - len(t), len(tt))
-        start = np.searchsorted(tt, tt[idx] - PEAK_AVERAGE_S, side="left")
+            tt = np.concatenate((self.fn_tail[0], t))
+            ff = np.concatenate((self.fn_tail[1], fn))
+        seg = np.empty_like(ff)        # trapezoids of the intervals, a zero row closing
+        np.multiply(0.5 * (ff[1:] + ff[:-1]), (tt[1:] - tt[:-1])[:, None], out=seg[:-1])
+        seg[-1] = 0.0
+        n0 = len(tt) - len(t)
+        idx = np.arange(n0, len(tt))
+        start = np.searchsorted(tt, t - PEAK_AVERAGE_S, side="left")
         empty = start >= idx
-        bounds = np.column_stack([np.where(empty, idx, start), idx]).ravel()
+        bounds = np.empty(2 * len(t), dtype=idx.dtype)
+        bounds[::2], bounds[1::2] = np.where(empty, idx, start), idx
         area = np.add.reduceat(seg, np.minimum(bounds, len(seg) - 1), axis=0)[::2]
-        span = tt[idx] - tt[np.minimum(start, idx)]
-        mean = np.where(empty[:, None], ff[idx], area / np.where(empty, 1.0, span)[:, None])
-        keep = max(int(np.searchsorted(tt, tt[-1] - PEAK_AVERAGE_S)) - 1, 0)
+        span = t - tt[np.minimum(start, idx)]
+        mean = np.where(empty[:, None], ff[n0:], area / np.where(empty, 1.0, span)[:, None])
+        keep = max(int(start[-1]) - 1, 0)      # the window of the last sample, less one
         self.fn_tail = (tt[keep:], ff[keep:])
         return mean
 

@@ -153,6 +153,8 @@ def take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
     """Names of the MuJoCo warnings counted in ``datas`` since the last call (reset)."""
     names = []
     for d in datas:
+        if not d.warning.number.any():      # the usual case, at the cost of one read
+            continue
         for i in range(int(mujoco.mjtWarning.mjNWARNING)):
             if d.warning[i].number:
                 names.append(mujoco.mjtWarning(i).name)

@@ -190,3 +190,33 @@ def advance(ladder: Ladder, layout: Layout, t_stop: float, out: np.ndarray,
                     out_sens)
     d.time = t          # MuJoCo advanced it by the same sums; kept exact here
     return int(n)
+
+
+class Uniform:
+    """Plain ``mj_step`` of one MjData at its model's own timestep through the compiled
+    loop (a ladder of one rung: no event prediction), recorded as ``advance`` records:
+    for loops that hold the controls between calls, such as the Gymnasium
+    environment's frame_skip steps, where a Python loop around mj_step would cost a
+    third as much again as the steps."""
+
+    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, layout: Layout):
+        self.m, self.d = m, d
+        self.addresses = np.array([m._address], np.int64)
+        self.iz, self.ifn = layout.tip + 2, layout.contact + 3
+        # the predictor's memory, which one rung never reads
+        self.hist_t, self.hist_z, self.hist_f = np.zeros(2), np.zeros((2, 8)), np.zeros((2, 8))
+        self.marks = np.zeros(4)
+
+    def record(self, out: np.ndarray, out_sens: np.ndarray) -> None:
+        """``len(out)`` steps: row i of ``out`` holds (t, qpos, qvel) before step i,
+        ``out_sens`` the sensors at that state (what mj_step computes them at)."""
+        d = self.d
+        dts = np.array([self.m.opt.timestep])
+        n = 0
+        while n < len(out):      # the loop stops early after a non-finite qacc: go on
+            k, t = _advance(_mj_step(), self.addresses, dts, d._address, d.qpos, d.qvel,
+                            d.qacc, d.sensordata, self.iz, self.ifn, float(d.time), np.inf,
+                            self.hist_t, self.hist_z, self.hist_f, self.marks, 0.0, 0.0,
+                            out[n:], out_sens[n:])
+            d.time = t           # the same sums as MuJoCo's own
+            n += int(k)

@@ -54,6 +54,8 @@ AVERAGED_STEPS = 20
 RELEASE_HOLD_S = 2e-3
 #: ... or at once when its tip is this far above the floor [m].
 RELEASE_RISE_M = 20e-6
+#: The rows of a Jacobian along the slope and normal to it (x, z).
+_XZ = [0, 2]
 
 
 class Controller:
@@ -76,6 +78,7 @@ class Controller:
         self.site = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, names.foot_site(s))
                      for s in SPOKES]
         self.body = [int(m.site_bodyid[i]) for i in self.site]
+        self._feet = [int(g) for g in layout.foot]
         self.e = _unit_torque(m, self.a)
         self.u = 0.0
         self.held: list[int] = [0]          # the default start stands on 1A
@@ -92,9 +95,9 @@ class Controller:
     def sense(self, d: mujoco.MjData) -> list[int]:
         """Update the phase (the feet held) from the contacts MuJoCo's position stage
         found: the state alone, so any loop that has run that stage can call it."""
-        geoms = set(d.contact.geom1[:d.ncon]) | set(d.contact.geom2[:d.ncon]) if d.ncon else set()
-        touching = [k for k in range(8) if self.layout.foot[k] in geoms]
-        heights = [float(d.site_xpos[i][2]) for i in self.site]
+        geoms = set(d.contact.geom[:d.ncon].ravel().tolist()) if d.ncon else set()
+        touching = [k for k, g in enumerate(self._feet) if g in geoms]
+        heights = d.site_xpos[self.site, 2].tolist()
         held = self.update(float(d.time), touching, heights)
         if self.liftoff == "consistent_release" and len(held) == 2:
             self.held = [k for k in held if not self._lifts(d, [j for j in held if j != k], k)]
@@ -123,11 +126,11 @@ class Controller:
             mujoco.mj_jacSite(self.m, d, self._jac, None, self.site[k])
             mujoco.mj_jacDot(self.m, d, self._jacdot, None, d.site_xpos[self.site[k]],
                              self.body[k])
-            J.append(self._jac[[0, 2]].copy())
-            Jdqd.append(self._jacdot[[0, 2]] @ d.qvel)
+            J.append(self._jac[_XZ])            # a gather: a copy
+            Jdqd.append(self._jacdot[_XZ] @ d.qvel)
         if not J:
             return np.zeros((0, self.m.nv)), np.zeros(0)
-        return np.vstack(J), np.concatenate(Jdqd)
+        return np.concatenate(J), np.concatenate(Jdqd)
 
     def phase_accel(self, d: mujoco.MjData, feet: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """(qacc with u = 0, qacc per unit u) with the feet ``feet`` held rigidly."""

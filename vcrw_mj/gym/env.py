@@ -52,10 +52,6 @@ _ANGLES = (1, 4, 5, 6, 7)
 _ANGLES_AT = list(_ANGLES)
 
 
-#: The state recorded before each MuJoCo step: time, qpos, qvel (rollout.Block's layout).
-_STATE = mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
-
-
 def wrap(angle: np.ndarray) -> np.ndarray:
     """Angles to [-pi, pi)."""
     return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
@@ -150,6 +146,9 @@ class VCRW3Env(gymnasium.Env):
         self._key = self.model.key(START_KEY).id
         self._obs_map, self._obs_offset = observation_map(self.model)
         m = self.model
+        self._joints = np.empty(m.nq + m.nv)      # [qpos; qvel], the observation's input
+        from vcrw_mj.engine.stepper import Uniform     # numba: only once an env is made
+        self._stepper = Uniform(m, self.data, self.layout)
         self._buf_state = np.empty((self.frame_skip, 1 + m.nq + m.nv))
         self._buf_sens = np.empty((self.frame_skip, m.nsensordata))
         self._renderer = None
@@ -177,14 +176,12 @@ class VCRW3Env(gymnasium.Env):
         if self.tracker is None:
             raise RuntimeError("call reset() before step()")
         m, d = self.model, self.data
-        u = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0)) * self.u_max
+        a = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        u = min(max(a, -1.0), 1.0) * self.u_max         # NaN stays NaN, as with np.clip
         x_before = self._com_x()
         d.ctrl[self.layout.motor] = u
         state, sens = self._buf_state, self._buf_sens
-        for k in range(self.frame_skip):
-            mujoco.mj_getState(m, d, state[k], _STATE)
-            mujoco.mj_step(m, d)
-            sens[k] = d.sensordata           # computed at the state before the step
+        self._stepper.record(state, sens)    # each row: the state before a step
         # the motor's work, rectangle rule on the timestep grid as in vcrw3._with_energy
         energy = float(np.abs(u * state[:, 1 + m.nq + self._hinge]).sum()) * m.opt.timestep
         block = Block(MODEL, self.layout, self.params.d5, m.nq, m.nv, state.copy(), sens.copy())
@@ -218,10 +215,11 @@ class VCRW3Env(gymnasium.Env):
         return float(self.data.subtree_com[0][0])
 
     def _observation(self) -> np.ndarray:
-        d = self.data
-        obs = self._obs_map @ np.concatenate([d.qpos, d.qvel]) + self._obs_offset
+        d, x = self.data, self._joints
+        x[:self.model.nq], x[self.model.nq:] = d.qpos, d.qvel
+        obs = self._obs_map @ x + self._obs_offset
         obs[_ANGLES_AT] = wrap(obs[_ANGLES_AT])
-        return np.clip(obs, -_BOUND, _BOUND, out=obs)
+        return np.minimum(np.maximum(obs, -_BOUND, out=obs), _BOUND, out=obs)   # clip
 
     def _info(self, u: float, energy: float) -> dict:
         tr = self.tracker

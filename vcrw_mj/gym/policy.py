@@ -40,4 +40,4 @@ class PaperPolicy:
         mujoco.mj_fwdVelocity(m, d)
         u = self.control.torque(d)
         self._t += self.dt
-        return np.array([np.clip(u / self.u_max, -1.0, 1.0)], dtype=np.float32)
+        return np.array([min(max(u / self.u_max, -1.0), 1.0)], dtype=np.float32)
