@@ -76,3 +76,27 @@ def test_single_support_runs_at_the_coarsest_step(adaptive):
     _, dt, fn = adaptive
     share = dt[np.isclose(dt, DEFAULT.timestep_max)].sum() / dt.sum()
     assert share > 0.8
+
+
+def test_uniform_recording_is_a_python_mj_step_loop_bit_for_bit():
+    """stepper.Uniform (the Gymnasium environment's frame_skip steps): the same rows as
+    mj_getState / mj_step / sensordata in Python, over blocks, the clock included."""
+    from vcrw_mj.engine.stepper import Uniform
+    p = make_params(MODEL)
+    m = vm.build(MODEL, p, CONTACT_V2)
+    s0 = initial_state(MODEL, m, *default_start(MODEL, p))
+    d_ref, d = mujoco.MjData(m), mujoco.MjData(m)
+    for x in (d_ref, d):
+        mujoco.mj_setState(m, x, s0, STATE_SPEC)
+    uni = Uniform(m, d, Layout.of(MODEL, m))
+    for block in (1, 7, 40, 40):
+        out, sens = np.empty((block, 1 + m.nq + m.nv)), np.empty((block, m.nsensordata))
+        uni.record(out, sens)
+        for k in range(block):
+            row = np.empty(1 + m.nq + m.nv)
+            mujoco.mj_getState(m, d_ref, row, STATE_SPEC)
+            mujoco.mj_step(m, d_ref)
+            np.testing.assert_array_equal(out[k], row)
+            np.testing.assert_array_equal(sens[k], d_ref.sensordata)
+        assert d.time == d_ref.time
+        np.testing.assert_array_equal(d.qvel, d_ref.qvel)

@@ -34,6 +34,7 @@ from __future__ import annotations
 import heapq
 
 import numpy as np
+from numba import njit
 
 from reference_solver.geometry import FREE_LIMB_MODELS, SPOKES
 from reference_solver.params import Params
@@ -98,6 +99,73 @@ def impact_window(contact) -> float:
 
 #: The feet's indices, for gathers of one value per foot.
 _FEET = np.arange(8)
+
+
+@njit(cache=True, nogil=True)
+def _block_sum(a, lo, n, k):
+    """_pairwise_sum for n <= 128: eight running sums, combined pairwise."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i, k]
+        return res
+    r0, r1, r2, r3 = a[lo, k], a[lo + 1, k], a[lo + 2, k], a[lo + 3, k]
+    r4, r5, r6, r7 = a[lo + 4, k], a[lo + 5, k], a[lo + 6, k], a[lo + 7, k]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[lo + i, k]
+        r1 += a[lo + i + 1, k]
+        r2 += a[lo + i + 2, k]
+        r3 += a[lo + i + 3, k]
+        r4 += a[lo + i + 4, k]
+        r5 += a[lo + i + 5, k]
+        r6 += a[lo + i + 6, k]
+        r7 += a[lo + i + 7, k]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i, k]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum(a, lo, n, k):
+    """a[lo:lo + n, k].sum() in numpy's own order (pairwise, blocks of 8), so that the
+    compiled sums equal numpy's to the last bit."""
+    if n <= 128:
+        return _block_sum(a, lo, n, k)
+    half = n // 2
+    half -= half % 8
+    return _pairwise_sum(a, lo, half, k) + _pairwise_sum(a, lo + half, n - half, k)
+
+
+@njit(cache=True, nogil=True)
+def _window_means(tt, ff, n0, window):
+    """Rows n0.. of ff (N, nf) averaged over the ``window`` s before each (times tt):
+    the trapezoids of the whole intervals inside it, summed as np.add.reduceat sums
+    them, over their span; the sample itself where no interval fits. Also the first
+    index of the last row's window. Compiled: the Gymnasium environment feeds
+    40-sample blocks, on which the same arithmetic in numpy costs tens of calls."""
+    n, nf = ff.shape
+    seg = np.empty((n, nf))
+    for r in range(n - 1):
+        h = tt[r + 1] - tt[r]
+        for k in range(nf):
+            seg[r, k] = 0.5 * (ff[r + 1, k] + ff[r, k]) * h
+    out = np.empty((n - n0, nf))
+    s = 0
+    for i in range(n0, n):
+        s = np.searchsorted(tt, tt[i] - window)
+        if s >= i:
+            out[i - n0] = ff[i]
+            continue
+        span = tt[i] - tt[s]
+        for k in range(nf):
+            m = i - s - 1
+            total = _block_sum(seg, s + 1, m, k) if m <= 128 else _pairwise_sum(seg, s + 1, m, k)
+            out[i - n0, k] = (seg[s, k] + total) / span
+    return out, s
 
 
 def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
@@ -399,23 +467,13 @@ class Tracker:
         PEAK_AVERAGE_S before each sample: MuJoCo's soft contact force flickers from
         step to step, most where the step size changes (the contact's stiffness
         follows it); the exact model's does not. The same for blocks of any length."""
-        tt, ff = t, fn
-        if self.fn_tail is not None:
+        if self.fn_tail is None:
+            tt, ff = np.ascontiguousarray(t), np.ascontiguousarray(fn)
+        else:
             tt = np.concatenate((self.fn_tail[0], t))
             ff = np.concatenate((self.fn_tail[1], fn))
-        seg = np.empty_like(ff)        # trapezoids of the intervals, a zero row closing
-        np.multiply(0.5 * (ff[1:] + ff[:-1]), (tt[1:] - tt[:-1])[:, None], out=seg[:-1])
-        seg[-1] = 0.0
-        n0 = len(tt) - len(t)
-        idx = np.arange(n0, len(tt))
-        start = np.searchsorted(tt, t - PEAK_AVERAGE_S, side="left")
-        empty = start >= idx
-        bounds = np.empty(2 * len(t), dtype=idx.dtype)
-        bounds[::2], bounds[1::2] = np.where(empty, idx, start), idx
-        area = np.add.reduceat(seg, np.minimum(bounds, len(seg) - 1), axis=0)[::2]
-        span = t - tt[np.minimum(start, idx)]
-        mean = np.where(empty[:, None], ff[n0:], area / np.where(empty, 1.0, span)[:, None])
-        keep = max(int(start[-1]) - 1, 0)      # the window of the last sample, less one
+        mean, start = _window_means(tt, ff, len(tt) - len(t), PEAK_AVERAGE_S)
+        keep = max(int(start) - 1, 0)      # the window of the last sample, less one
         self.fn_tail = (tt[keep:], ff[keep:])
         return mean
 
