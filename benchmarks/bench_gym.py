@@ -5,6 +5,8 @@ stepped by the paper's controller as a policy (observation, PaperPolicy, step wi
 event tracking and reward), against a bare ``mj_step`` loop in C (``nstep``) and in
 Python, with the torque held. Throughput is simulated seconds per wall second; pairs
 are interleaved (the machine is shared) and the ratio is the median over the pairs.
+The same ratio in processor time (time.process_time) is printed too: other users of
+a shared machine disturb it less than the wall clock.
 Target: the environment keeps at least half of the raw C loop's throughput.
 
     python benchmarks/bench_gym.py [--frame-skip N]
@@ -26,33 +28,34 @@ WALK_S = 20.0        # simulated seconds per measurement (one episode)
 REPEATS = 5
 
 
-def _raw(env, python_loop: bool) -> float:
+def _raw(env, python_loop: bool) -> tuple[float, float]:
+    """(simulated s per wall s, per processor s)."""
     m, d = env.model, env.data
     mujoco.mj_resetDataKeyframe(m, d, m.key("start").id)
     nstep = int(round(WALK_S / m.opt.timestep))
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     if python_loop:
         for _ in range(nstep):
             mujoco.mj_step(m, d)
     else:
         mujoco.mj_step(m, d, nstep=nstep)
-    return WALK_S / (time.perf_counter() - t)
+    return WALK_S / (time.perf_counter() - t), WALK_S / (time.process_time() - c)
 
 
-def _env(env, policy) -> tuple[float, dict]:
+def _env(env, policy) -> tuple[float, float, dict]:
     obs, info = env.reset(seed=0)
     policy.reset()
     steps, energy, x0 = 0, 0.0, info["x"]
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         steps += 1
         energy += info["energy"]
         if terminated or truncated:
             break
-    wall = time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
     p = env.params
-    return info["t"] / wall, {"env_steps": steps, "walked_s": info["t"],
+    return info["t"] / wall, info["t"] / cpu, {"env_steps": steps, "walked_s": info["t"],
                               "distance_m": info["x"] - x0, "gait_steps": info["step_count"],
                               "sr": energy / (p.total_mass("vcrw3") * p.g * (info["x"] - x0)),
                               "failure": info["failure"] and info["failure"].reason}
@@ -64,12 +67,15 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     env = vg.VCRW3Env(frame_skip=args.frame_skip, duration=WALK_S)
     policy = vg.PaperPolicy(env)
-    raw_c, raw_py, gym, last = [], [], [], {}
+    raw_c, raw_py, gym, raw_c_cpu, gym_cpu, last = [], [], [], [], [], {}
     for _ in range(REPEATS):
-        raw_c.append(_raw(env, python_loop=False))
-        raw_py.append(_raw(env, python_loop=True))
-        rate, last = _env(env, policy)
+        rate, cpu = _raw(env, python_loop=False)
+        raw_c.append(rate)
+        raw_c_cpu.append(cpu)
+        raw_py.append(_raw(env, python_loop=True)[0])
+        rate, cpu, last = _env(env, policy)
         gym.append(rate)
+        gym_cpu.append(cpu)
     ratios = [g / r for g, r in zip(gym, raw_c)]
     print(json.dumps({
         "benchmark": "gym_vcrw3_paper_policy",
@@ -80,6 +86,8 @@ def main(argv=None) -> int:
         "env_steps_per_s": statistics.median(gym) / env.dt,
         "ratio_env_to_raw_c": statistics.median(ratios),
         "ratio_env_to_raw_python": statistics.median(g / r for g, r in zip(gym, raw_py)),
+        "ratio_env_to_raw_c_processor_time": statistics.median(
+            g / r for g, r in zip(gym_cpu, raw_c_cpu)),
         "target_ratio": 0.5, "last_episode": last}, indent=1))
     env.close()
     return 0
