@@ -77,8 +77,8 @@ class Trajectory:
     """Samples of a run in the paper's coordinates, the same for both engines.
 
     q, qd: (N, nq) with nq = 12 (15 for VCRW3). foot_force: (N, 8, 2), the floor's
-    force on each foot (tangential along x, normal along z), zero when not in
-    contact. spring_length, spring_force: (N, 8) in geometry.SPRINGS order, tension
+    force on each foot (its x and z components in the slope frame: tangential and
+    normal on flat ground), zero when not in contact. spring_length, spring_force: (N, 8) in geometry.SPRINGS order, tension
     positive. u: (N,) VCRW3's torque, else None.
     """
 
@@ -161,10 +161,13 @@ class Run:
     duration: float          # simulated time actually covered [s]
     wall_time_s: float = 0.0
     contact: dict | None = None   # the engine's contact settings (MuJoCo), for logs
+    terrain: object = None        # the ground walked on (reference_solver.terrain.Profile;
+    #                               None: the flat slope)
 
     def to_json(self) -> dict:
         return {"model": self.model, "engine": self.engine, "params": self.params,
                 "contact": self.contact,
+                "terrain": None if self.terrain is None else self.terrain.spec,
                 "status": "failed" if self.failure else "walking",
                 "failure": None if self.failure is None else self.failure.to_json(),
                 "steps": [s.to_json() for s in self.steps],

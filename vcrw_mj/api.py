@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Union
 from reference_solver.errors import InputError
 from reference_solver.params import Params, make_params
 from reference_solver.records import GaitResult, Run
+from reference_solver.terrain import FileSpec, RoughSpec, TerrainSpec, parse_terrain
 
 from .registry import DEFAULT_METHOD, check_engine, engine_module
 
@@ -64,16 +65,34 @@ def _liftoff(model: str, engine: str, liftoff: str | None) -> dict:
     return {"liftoff": liftoff}
 
 
+def terrain_spec(terrain: "str | TerrainSpec | None") -> TerrainSpec | None:
+    """The ground as a spec: text ``rough:sigma=S,corr=C,seed=N`` or
+    ``file:PROFILE.csv`` (docs/robustness.md), a spec, or None for the flat slope."""
+    if terrain is None or isinstance(terrain, (RoughSpec, FileSpec)):
+        return terrain
+    if isinstance(terrain, str):
+        return parse_terrain(terrain)
+    raise InputError(f"terrain must be a spec text or None, got {terrain!r}")
+
+
+def _terrain(terrain) -> dict:
+    """Engine keywords for the ground (none for the flat slope, sigma = 0 included: the
+    engines then take the flat floor's code, bit for bit)."""
+    spec = terrain_spec(terrain)
+    return {} if spec is None or spec.flat else {"terrain": spec}
+
+
 def gait(model: str, engine: str = "reference", method: str | None = None,
          slope: float | None = None, preset: str | None = None, *,
          contact: "ContactSettings | Mapping | None" = None, liftoff: str | None = None,
-         **values: float) -> GaitResult:
+         terrain: "str | TerrainSpec | None" = None, **values: float) -> GaitResult:
     """The steady gait of ``model`` and its descriptors.
 
     ``method``: ``"cycle"`` (reference only, its default: Newton on the Poincare map,
     with Floquet multipliers) or ``"simulate"`` (MuJoCo's default: 100 s from the
     default start, then the mean of 20 steps, as the paper does). ``contact``: MuJoCo's
-    contact settings; ``liftoff``: VCRW3's lift-off reading (reference only).
+    contact settings; ``liftoff``: VCRW3's lift-off reading (reference only);
+    ``terrain``: uneven ground (``simulate`` only; see ``terrain_spec``).
     """
     check_engine(engine)
     p = params(model, preset, slope, **values)
@@ -83,7 +102,11 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     if method == "cycle" and engine != "reference":
         raise InputError("--method cycle needs --engine reference (MuJoCo has no "
                          "Poincare map)")
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff)}
+    ground = _terrain(terrain)
+    if ground and method == "cycle":
+        raise InputError("--terrain needs --method simulate: on uneven ground no two "
+                         "steps are alike, so there is no limit cycle to find")
+    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff), **ground}
     return engine_module(engine).gait(model, p, method, **opts)
 
 
@@ -99,15 +122,17 @@ def check_duration(duration: float) -> None:
 def simulate(model: str, duration: float = 10.0, engine: str = "reference",
              slope: float | None = None, preset: str | None = None, *,
              contact: "ContactSettings | Mapping | None" = None,
-             liftoff: str | None = None, **values: float) -> Run:
+             liftoff: str | None = None, terrain: "str | TerrainSpec | None" = None,
+             **values: float) -> Run:
     """Walk ``duration`` seconds from the default start; ``Run.trajectory`` holds the
     samples, ``Run.steps`` the steps, ``Run.failure`` why it ended early (or None).
-    Write it out with ``vcrw_mj.outputs.mcap_log.write_run`` and
-    ``vcrw_mj.outputs.video.render_run``."""
+    ``terrain``: uneven ground (see ``terrain_spec``). Write it out with
+    ``vcrw_mj.outputs.mcap_log.write_run`` and ``vcrw_mj.outputs.video.render_run``."""
     check_engine(engine)
     check_duration(duration)
     p = params(model, preset, slope, **values)
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff)}
+    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+            **_terrain(terrain)}
     return engine_module(engine).simulate(model, p, float(duration), **opts)
 
 

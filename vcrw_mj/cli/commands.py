@@ -35,8 +35,9 @@ def _model_call(args) -> dict:
         raise InputError(f"contact settings ({names}) apply only to --engine mujoco")
     slope = values.pop("slope", args.slope)
     api.params(args.model, args.preset, slope, **values)   # bad values before any work
+    terrain = api.terrain_spec(args.terrain)                # a bad profile too
     return dict(engine=args.engine, slope=slope, preset=args.preset,
-                contact=contact or None, liftoff=args.liftoff, **values)
+                contact=contact or None, liftoff=args.liftoff, terrain=terrain, **values)
 
 
 def cmd_gait(args) -> int:

@@ -36,6 +36,14 @@ def _add_liftoff_arg(p: argparse.ArgumentParser):
                         "leaving is consistent, docs/vcrw3.md)")
 
 
+def _add_terrain_arg(p: argparse.ArgumentParser):
+    p.add_argument("--terrain", metavar="SPEC", default=None,
+                   help="uneven ground: rough:sigma=S,corr=C,seed=N (Gaussian-correlated "
+                        "heights, S and C in m) or file:PROFILE.csv (columns x,z in the "
+                        "slope frame, m); sigma=0 is the flat slope (gait: with --method "
+                        "simulate)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     top = _Parser(prog="vcrw", description="walk, analyse and compare the "
                                            "viscoelastically-combined rimless wheels")
@@ -45,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gait", help="the steady gait and its descriptors")
     _add_model_args(g)
     _add_liftoff_arg(g)
+    _add_terrain_arg(g)
     g.add_argument("--method", choices=("cycle", "simulate"), default=None,
                    help="cycle: Newton on the Poincare map (reference default); "
                         "simulate: 100 s from the default start, mean of 20 steps")
@@ -53,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="walk from the default start")
     _add_model_args(s)
     _add_liftoff_arg(s)
+    _add_terrain_arg(s)
     s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
     s.add_argument("--log", metavar="FILE.mcap", help="write every sample to MCAP")
     s.add_argument("--video", metavar="FILE.mp4", help="render a video")

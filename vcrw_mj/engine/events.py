@@ -14,6 +14,10 @@ first. The lift-off is dated at the start of that zero run. Shorter gaps are cha
 and are ignored. A touchdown is dated where the tip's height crosses zero, interpolated
 between the last sample above the floor and the first with a contact force (the
 floor sits at z = 0 for the tip whatever the foot radius, vcrw_mj.engine.model).
+
+On uneven ground (``floor``, a reference_solver.terrain.Profile) heights are taken above
+the profile under each tip, and the floor's force on a foot is split along the local
+surface (tangential, normal), as in the exact solver.
 """
 from __future__ import annotations
 
@@ -24,6 +28,7 @@ import numpy as np
 from reference_solver.geometry import SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step
+from reference_solver.terrain import FLAT, Profile
 
 #: A foot touches the floor while its normal force exceeds this [N].
 CONTACT_FORCE_EPS = 1e-6
@@ -87,8 +92,9 @@ class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
     def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
-                 keep_events: bool = True):
+                 keep_events: bool = True, floor: Profile = FLAT):
         self.p = p
+        self.floor = floor
         self.weight = 4 * p.m * p.g
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
@@ -115,6 +121,7 @@ class Tracker:
         self.t_end = t0
         self.prev_t = t0
         self.prev_z: np.ndarray | None = None   # tip heights at the last sample seen
+        self.off_profile: tuple[float, float] | None = None   # (t, x) a tip left the ground
 
     # -- public -----------------------------------------------------------------------
     def feed(self, b) -> bool:
@@ -123,10 +130,19 @@ class Tracker:
         if self.failure is not None or len(b.t) == 0:
             return self.failure is not None
         t, tip, force = b.t, b.tips, b.force
+        z = tip[..., 1]
+        if not self.floor.flat:    # heights above the ground, forces in its local frame
+            if self._left_profile(t, tip):
+                return True
+            h, s = self.floor.evaluate(tip[..., 0])
+            z = z - h
+            c = 1.0 / np.sqrt(1.0 + s * s)
+            force = np.stack([(force[..., 0] + s * force[..., 1]) * c,
+                              (force[..., 1] - s * force[..., 0]) * c], axis=-1)
         if self.prev_z is None:
             self.td_x[:] = tip[0, :, 0]
-            self.prev_z, self.prev_t = tip[0, :, 1], float(t[0])
-        self._t, self._z = t, tip[..., 1]
+            self.prev_z, self.prev_t = z[0], float(t[0])
+        self._t, self._z = t, z
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length,
@@ -180,7 +196,7 @@ class Tracker:
             return True
         self.raw = raw[-1].copy()
         self.t_end = float(t[-1])
-        self.prev_z, self.prev_t = tip[-1, :, 1].copy(), float(t[-1])
+        self.prev_z, self.prev_t = z[-1].copy(), float(t[-1])
         return False
 
     def _touch_time(self, i: int, k: int) -> float:
@@ -197,6 +213,18 @@ class Tracker:
         self.t_end = t
 
     # -- internals --------------------------------------------------------------------
+    def _left_profile(self, t, tip) -> bool:
+        """Whether a tip has gone past the ends of the profile (the walk cannot go on:
+        the caller reports a profile too short for it, not a failure of the walker)."""
+        lo, hi = self.floor.extent
+        x = tip[..., 0]
+        out = (x < lo) | (x > hi)
+        if not out.any():
+            return False
+        i, k = np.argwhere(out)[0]
+        self.off_profile = (float(t[i]), float(x[i, k]))
+        return True
+
     def _schedule_liftoff(self, heap, k, since, i0, t, raw, tip) -> None:
         """Push the confirmation of foot k's zero run (started at time ``since``) at the
         first index >= i0 where it has lasted LIFTOFF_HOLD_S or the tip has risen
@@ -204,7 +232,7 @@ class Tracker:
         back = np.flatnonzero(raw[i0 + 1:, k])
         stop = len(t) if len(back) == 0 else i0 + 1 + int(back[0])
         seg = slice(i0, stop)
-        ok = (t[seg] - since >= LIFTOFF_HOLD_S) | (tip[seg, k, 1] > LIFTOFF_RISE_M)
+        ok = (t[seg] - since >= LIFTOFF_HOLD_S) | (self._z[seg, k] > LIFTOFF_RISE_M)
         if ok.any():
             heapq.heappush(heap, (i0 + int(np.argmax(ok)), 2, k, since))
 

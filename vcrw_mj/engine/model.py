@@ -23,11 +23,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from reference_solver.errors import InputError
 from reference_solver.geometry import SPOKES, SPRING_NAMES, coordinate_count, spoke_sign
 from reference_solver.params import ParameterError, Params, check_model
+from reference_solver.terrain import FLAT, Profile
 
-from . import names
-from reference_solver.errors import InputError
+from . import heightfield, names
 from .contact import DEFAULT, ContactSettings
 
 #: MuJoCo's warning texts go to this logger (level INFO, silent unless configured)
@@ -88,8 +89,10 @@ def load_spec(model: str) -> tuple[mujoco.MjSpec, Path]:
                              f"{' '.join(str(e).split())}") from None
 
 
-def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoco.MjSpec:
-    """The model's MjSpec with every parameter written in, not yet compiled."""
+def spec(model: str, p: Params, contact: ContactSettings | None = None,
+         terrain: Profile = FLAT) -> mujoco.MjSpec:
+    """The model's MjSpec with every parameter written in, not yet compiled; on uneven
+    ground (``terrain``) the floor is its height field (vcrw_mj.engine.heightfield)."""
     c = DEFAULT if contact is None else contact
     raw, path = load_spec(model)
     s = _Elements(raw, path)
@@ -119,6 +122,7 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None) -> mujoc
     floor = s.geom(names.FLOOR)
     floor.pos = [0, 0, -c.foot_radius]   # a tip touches when it reaches z = 0
     _contact_values(floor, p, c)
+    heightfield.apply(raw, terrain, c.foot_radius)
     if model == "vcrw3":
         _upper_body(s, p)
     return raw
@@ -139,10 +143,12 @@ def _upper_body(s: _Elements, p: Params) -> None:
     s.geom(names.TORSO_GEOM).fromto = [0, 0, 0, 0, 0, p.L5]
 
 
-def build(model: str, p: Params, contact: ContactSettings | None = None) -> mujoco.MjModel:
-    """The compiled model of ``model`` with parameters ``p`` and contact settings.
-    Values MuJoCo refuses (e.g. an inertia m a^2 below its mjMINVAL) are bad input."""
-    s = spec(model, p, contact)
+def build(model: str, p: Params, contact: ContactSettings | None = None,
+          terrain: Profile = FLAT) -> mujoco.MjModel:
+    """The compiled model of ``model`` with parameters ``p``, contact settings and
+    ground. Values MuJoCo refuses (e.g. an inertia m a^2 below its mjMINVAL) are bad
+    input."""
+    s = spec(model, p, contact, terrain)
     try:
         return s.compile()
     except ValueError as e:

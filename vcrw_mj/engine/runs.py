@@ -12,13 +12,15 @@ import time
 
 import numpy as np
 
-from reference_solver.geometry import coordinate_count, default_start
+from reference_solver.errors import InputError
+from reference_solver.geometry import coordinate_count, default_start, feet
 from reference_solver.params import Params, ParameterError, check_model
 from reference_solver.records import GaitResult, Run, Trajectory
+from reference_solver.terrain import FLAT, Profile, TerrainSpec, ground, lift_onto
 
 from . import model as vm
 from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings
-from .events import Tracker
+from .events import STEP_TIMEOUT_S, Tracker
 from .rollout import Block, initial_state, run_many
 
 ENGINE = "mujoco"
@@ -49,9 +51,28 @@ def _check_memory(model: str, duration: float, timestep: float) -> None:
             f"{have / 2**30:.3g} GiB; ask for a shorter run")
 
 
+def start_on(model: str, p: Params, terrain: Profile):
+    """The default start (q, qd), standing on ``terrain``."""
+    q, qd = default_start(model, p)
+    return lift_onto(terrain, q, feet(q, p)), qd
+
+
+def check_on_profile(tracker: Tracker, terrain: Profile) -> None:
+    """A walk that ran off the end of its terrain profile is bad input (the profile is
+    too short for it), reported before anything is written."""
+    if tracker.off_profile is not None:
+        t, x = tracker.off_profile
+        lo, hi = terrain.extent
+        raise InputError(f"the terrain {terrain.spec} covers x in [{lo:g}, {hi:g}] m; the "
+                         f"walk reached x = {x:.4g} m at t = {t:.4g} s: the profile is too "
+                         "short for this walk")
+
+
 def simulate(model: str, p: Params, duration: float,
-             contact: ContactSettings | None = None) -> Run:
-    """Walk from the default start for ``duration`` s; every sample is recorded."""
+             contact: ContactSettings | None = None,
+             terrain: TerrainSpec | None = None) -> Run:
+    """Walk from the default start for ``duration`` s; every sample is recorded.
+    ``terrain``: the ground's spec (reference_solver.terrain; None: flat)."""
     _check(model)
     if not duration > 0:
         raise ParameterError(f"duration must be positive, got {duration!r}")
@@ -59,11 +80,13 @@ def simulate(model: str, p: Params, duration: float,
     _check_memory(model, duration, c.timestep)
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.simulate(p, duration, c)
     wall = time.perf_counter()
-    m = vm.build(model, p, c)
-    q0, qd0 = default_start(model, p)
-    tracker = Tracker(p)
+    floor = ground(terrain, p.L, duration=duration)
+    m = vm.build(model, p, c, floor)
+    q0, qd0 = start_on(model, p, floor)
+    tracker = Tracker(p, floor=floor)
     blocks: list[Block] = []
 
     def consume(b: Block) -> bool:
@@ -75,6 +98,7 @@ def simulate(model: str, p: Params, duration: float,
 
     run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
              t_max=duration + m.opt.timestep, nthread=1)
+    check_on_profile(tracker, floor)
     cat = lambda name: np.concatenate([getattr(b, name) for b in blocks])  # noqa: E731
     t_all = cat("t")
     if tracker.failure is not None:      # samples end at the failure
@@ -89,29 +113,41 @@ def simulate(model: str, p: Params, duration: float,
     covered = float(traj.t[-1]) if len(traj.t) else 0.0
     return Run(model=model, engine=ENGINE, params=p.as_dict(model), trajectory=traj,
                steps=tracker.steps, failure=tracker.failure, duration=covered,
-               wall_time_s=time.perf_counter() - wall, contact=c.as_dict())
+               wall_time_s=time.perf_counter() - wall, contact=c.as_dict(),
+               terrain=None if floor.flat else floor)
+
+
+def _flat_only(model: str, terrain: TerrainSpec | None) -> None:
+    if terrain is not None and not terrain.flat:
+        raise InputError(f"uneven ground is not modelled for {model} in the MuJoCo engine "
+                         "(its controller's stepping loop keeps the flat floor)")
 
 
 def gait(model: str, p: Params, method: str = "simulate",
-         contact: ContactSettings | None = None) -> GaitResult:
+         contact: ContactSettings | None = None,
+         terrain: TerrainSpec | None = None) -> GaitResult:
     """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking."""
     if method != "simulate":
         raise ParameterError(f"method {method!r} is not supported by the MuJoCo engine "
                              "(it has no Poincare map); use 'simulate'")
     if check_model(model) == "vcrw3":
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact)
-    return gait_batch(model, [p], nthread=1, contact=contact)[0]
+    return gait_batch(model, [p], nthread=1, contact=contact, terrain=terrain)[0]
 
 
 def gait_batch(model: str, params_list: list[Params], nthread: int | None = None,
                contact: ContactSettings | None = None,
-               warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS) -> list[GaitResult]:
+               warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS,
+               terrain: TerrainSpec | None = None) -> list[GaitResult]:
     """``gait`` for many parameter sets (initial states follow each set's omega0,
-    theta1), on ``nthread`` threads (default: all cores) through mujoco.rollout.
-    VCRW3's controller needs the state at every step, so its runs go one by one."""
+    theta1), on ``nthread`` threads (default: all cores) through mujoco.rollout, all on
+    the ground ``terrain``. VCRW3's controller needs the state at every step, so its
+    runs go one by one."""
     _check(model)
     if model == "vcrw3":
+        _flat_only(model, terrain)
         from . import vcrw3
         c = CLOSED_LOOP_DEFAULT if contact is None else contact
         return [vcrw3.gait(p, "simulate", c, settle=warmup, n_steps=nsteps)
@@ -120,10 +156,12 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
         return []
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
-    models = [vm.build(model, p, c) for p in params_list]
-    states = [initial_state(model, m, *default_start(model, p))
-              for m, p in zip(models, params_list)]
-    trackers = [Tracker(p, keep_events=False) for p in params_list]
+    t_max = warmup + (nsteps + 1) * STEP_TIMEOUT_S
+    grounds = [ground(terrain, p.L, duration=t_max) for p in params_list]
+    models = [vm.build(model, p, c, g) for p, g in zip(params_list, grounds)]
+    states = [initial_state(model, m, *start_on(model, p, g))
+              for m, p, g in zip(models, params_list, grounds)]
+    trackers = [Tracker(p, keep_events=False, floor=g) for p, g in zip(params_list, grounds)]
 
     def consumer(tr: Tracker):
         def consume(b: Block) -> bool:
@@ -132,9 +170,10 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
             return sum(s.t0 >= warmup for s in tr.steps) >= nsteps
         return consume
 
-    t_max = warmup + (nsteps + 1) * 5.0
     run_many(model, models, params_list, states, [consumer(tr) for tr in trackers],
              t_max=t_max, nthread=nthread)
+    for tr, g in zip(trackers, grounds):
+        check_on_profile(tr, g)
     wall = (time.perf_counter() - wall) / max(1, len(params_list))
     return [_result(model, p, tr, c, warmup, nsteps, wall)
             for p, tr in zip(params_list, trackers)]
