@@ -29,6 +29,7 @@ from .registry import DEFAULT_METHOD, check_engine, engine_module
 
 if TYPE_CHECKING:   # heavy modules, imported only when a call needs them
     from .engine.contact import ContactSettings
+    from .studies.mfpt import MfptResult
     from .studies.sweep import SweepResult
     from .studies.validate import Report
 
@@ -151,10 +152,38 @@ def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | Non
     local cluster)."""
     from .studies import sweep as study
     check_engine(engine)
+    _study_executor(executor)
+    plan = study.build_plan(model, engine, preset=preset, fixed={**(fixed or {}), **values},
+                            b=b, slope=slope, grid=grid, jobs=jobs)
+    return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
+
+
+def _study_executor(executor: str) -> None:
     if executor not in ("local", "dask"):
         raise InputError(f"unknown executor {executor!r}; known: local, dask")
-    plan = study.build_plan(model, engine, preset=preset, fixed={**(fixed or {}), **values},
-                            b=b, slope=slope, grid=grid)
+
+
+def mfpt(model: str, out: str, engine: str = "reference", *, sigma: ValueList,
+         corr: float | None = None, trials: int | None = None,
+         max_steps: int | None = None, method: str = "monte_carlo", seed: int = 0,
+         preset: str | None = None, slope: float | None = None, jobs: int | None = None,
+         executor: str = "local", scheduler: str | None = None,
+         **values: float) -> "MfptResult":
+    """Mean first-passage time on rough ground (docs/robustness.md): at each ``sigma``
+    [m] (a LIST), ``trials`` walks from the default start on rough ground of
+    correlation length ``corr`` [m], each until it fails or completes ``max_steps``
+    steps (``method`` "monte_carlo"), and/or the Markov chain of the exact step-to-step
+    return map ("markov", reference only; "both"). Writes ``out`` (one row per sigma
+    and method), the trials beside it as they finish, and a plot; a second call with
+    the same arguments resumes."""
+    from .studies import mfpt as study
+    check_engine(engine)
+    _study_executor(executor)
+    p = params(model, preset, slope, **values)
+    plan = study.build_plan(model, engine, p, sigma, corr,
+                            study.DEFAULT_TRIALS if trials is None else trials,
+                            study.DEFAULT_MAX_STEPS if max_steps is None else max_steps,
+                            method, seed, jobs)
     return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
 
 

@@ -89,14 +89,7 @@ def _grid_pairs(texts: list[str]) -> list[tuple[str, str]]:
 
 
 def cmd_sweep(args) -> int:
-    values, contact = split_set(args)
-    if contact:
-        from vcrw_mj.engine.contact import DEFAULT
-        name = next(iter(contact))
-        raise InputError(
-            f"--set {name}={contact[name]}: vcrw sweep runs MuJoCo with its default "
-            f"contact settings ({DEFAULT.version}); contact settings are for vcrw gait "
-            "and simulate")
+    values = _study_values(args, "sweep")
     res = api.sweep(args.model, args.out, args.engine, b=args.b, slope=args.slope,
                     grid=_grid_pairs(args.grid or []), preset=args.preset, jobs=args.jobs,
                     executor=args.executor, scheduler=args.scheduler, fixed=values)
@@ -109,6 +102,39 @@ def cmd_sweep(args) -> int:
           f"{res.tasks} tasks in {res.wall_s:.1f} s using {res.cpu_s:.1f} CPU-s -> "
           f"{paths.csv}, {paths.parquet}, {paths.edges}, {paths.png}, {paths.pdf}")
     return EXIT_OK if res.walking else EXIT_NO_GAIT
+
+
+def _study_values(args, command: str) -> dict:
+    """--set values of a study (no contact settings: studies run MuJoCo at its
+    default)."""
+    values, contact = split_set(args)
+    if contact:
+        from vcrw_mj.engine.contact import DEFAULT
+        name = next(iter(contact))
+        raise InputError(
+            f"--set {name}={contact[name]}: vcrw {command} runs MuJoCo with its default "
+            f"contact settings ({DEFAULT.version}); contact settings are for vcrw gait "
+            "and simulate")
+    return values
+
+
+def cmd_mfpt(args) -> int:
+    values = _study_values(args, "mfpt")
+    slope = values.pop("slope", args.slope)
+    res = api.mfpt(args.model, args.out, args.engine, sigma=args.sigma, corr=args.corr,
+                   trials=args.trials, max_steps=args.max_steps, method=args.method,
+                   seed=args.seed, preset=args.preset, slope=slope, jobs=args.jobs,
+                   executor=args.executor, scheduler=args.scheduler, **values)
+    paths = res.paths
+    for r in res.rows:
+        hi = "inf" if r["ci_high"] == float("inf") else f"{r['ci_high']:.4g}"
+        print(f"sigma {r['sigma']:g} m, {r['method']}: MFPT {r['mfpt_steps']:.4g} steps "
+              f"[{r['ci_low']:.4g}, {hi}] ({r['trials']:g} trials, {r['failures']:g} "
+              "failed)")
+    print(f"vcrw mfpt: {len(res.rows)} rows, {res.trials_run} trials run now in "
+          f"{res.wall_s:.1f} s using {res.cpu_s:.1f} CPU-s -> {paths.summary}, "
+          f"{paths.trials}, {paths.png}, {paths.pdf}")
+    return EXIT_OK
 
 
 def cmd_render(args) -> int:
@@ -159,5 +185,6 @@ def cmd_demo(args) -> int:
 
 
 COMMANDS = {"gait": cmd_gait, "simulate": cmd_simulate, "sweep": cmd_sweep,
+            "mfpt": cmd_mfpt,
             "render": cmd_render, "figures": cmd_figures, "validate": cmd_validate,
             "demo": cmd_demo}

@@ -36,6 +36,14 @@ def _add_liftoff_arg(p: argparse.ArgumentParser):
                         "leaving is consistent, docs/vcrw3.md)")
 
 
+def _add_study_args(p: argparse.ArgumentParser):
+    p.add_argument("--jobs", type=int, default=None, help="worker processes/threads")
+    p.add_argument("--executor", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler address (default: $VCRW_DASK_SCHEDULER, else "
+                        "a LocalCluster on this machine)")
+
+
 def _add_terrain_arg(p: argparse.ArgumentParser):
     p.add_argument("--terrain", metavar="SPEC", default=None,
                    help="uneven ground: rough:sigma=S,corr=C,seed=N (Gaussian-correlated "
@@ -77,12 +85,29 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--b", default=None, metavar="LIST", help="b values: a,b,c or START:STOP:N")
     sw.add_argument("--grid", action="append", metavar="NAME=LIST",
                     help="sweep any parameter (repeatable)")
-    sw.add_argument("--jobs", type=int, default=None, help="worker processes/threads")
-    sw.add_argument("--executor", choices=("local", "dask"), default="local")
-    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                    help="Dask scheduler address (default: $VCRW_DASK_SCHEDULER, else "
-                         "a LocalCluster on this machine)")
+    _add_study_args(sw)
     sw.add_argument("--out", required=True, metavar="FILE", help="CSV output (Parquet beside)")
+
+    mf = sub.add_parser("mfpt", help="mean first-passage time (steps before a failure) "
+                                     "on rough ground, against sigma")
+    _add_model_args(mf)
+    mf.add_argument("--sigma", required=True, metavar="LIST",
+                    help="terrain height std [m]: a,b,c or START:STOP:N")
+    mf.add_argument("--corr", type=float, default=None, metavar="C",
+                    help="terrain correlation length [m] (default 0.1)")
+    mf.add_argument("--trials", type=int, default=None,
+                    help="Monte Carlo walks per sigma (default 200)")
+    mf.add_argument("--max-steps", type=int, default=None, dest="max_steps",
+                    help="a walk still going after this many steps is censored "
+                         "(default 200)")
+    mf.add_argument("--method", choices=("monte_carlo", "markov", "both"),
+                    default="monte_carlo",
+                    help="Monte Carlo (both engines), the Markov chain of the exact "
+                         "return map (reference), or both")
+    mf.add_argument("--seed", type=int, default=0, help="seed of the first trial's ground")
+    _add_study_args(mf)
+    mf.add_argument("--out", required=True, metavar="FILE.csv",
+                    help="one row per sigma and method (trials beside it)")
 
     r = sub.add_parser("render", help="a video from an MCAP log")
     r.add_argument("log", metavar="FILE.mcap")

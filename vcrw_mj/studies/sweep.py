@@ -19,8 +19,8 @@ the three-panel plot (FILE.png, FILE.pdf) at the end.
 from __future__ import annotations
 
 import itertools
+import math
 import os
-import signal
 import time
 from dataclasses import dataclass
 
@@ -29,8 +29,8 @@ from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, SPECS,
                                      ParameterError, Params, make_params, parse_list,
                                      parse_number)
 
+from . import runner
 from . import sweep_store as store
-from .executors import ExecutorError, available_cores, make_executor
 
 #: The method each engine's sweep uses (docs/cli.md ``--method``).
 METHODS = {"reference": "cycle", "mujoco": "simulate"}
@@ -41,6 +41,11 @@ PASSIVE_MODELS = ("vcrw1", "vcrw2")
 #: one process whose gait_batch runs 2 MuJoCo threads (its event tracking is Python,
 #: serial between rollout chunks). Small batches stream rows often.
 MUJOCO_BATCH = 2
+#: CPU seconds a point costs, for refusing a sweep too large before any work: the
+#: reference's continuation and MuJoCo's 100-s gait, as benchmarks/bench_sweep.py
+#: measured them on the 2-core development machine (17.6 s and 231.5 s on 2 cores for
+#: 256 points).
+SECONDS_PER_POINT = {"reference": 0.14, "mujoco": 1.8}
 
 
 # -- the grid ------------------------------------------------------------------------
@@ -80,6 +85,21 @@ class Plan:
         return store.point_key(self.model, self.engine, p.as_dict(self.model))
 
 
+def _count(spec) -> int:
+    """How many values a LIST holds, without building it (``START:STOP:N`` with a huge
+    N is refused by its size, not built); malformed text counts 1 and is refused when
+    it is parsed."""
+    if not isinstance(spec, str):
+        return len(spec)
+    parts = spec.strip().split(":")
+    if len(parts) == 3:
+        try:
+            return max(1, int(parts[2]))
+        except ValueError:
+            return 1
+    return spec.count(",") + 1
+
+
 def _values(spec, what: str) -> list[float]:
     """A LIST given as text (``a,b,c`` or ``START:STOP:N``) or as numbers."""
     if isinstance(spec, str):
@@ -91,13 +111,24 @@ def _values(spec, what: str) -> list[float]:
 
 
 def build_plan(model: str, engine: str = "reference", *, preset: str | None = None,
-               fixed: dict | None = None, b=None, slope=None, grid=()) -> Plan:
-    """The grid; every point is validated before any work.
+               fixed: dict | None = None, b=None, slope=None, grid=(),
+               jobs: int | None = None) -> Plan:
+    """The grid; every point is validated before any work, and a grid too large for
+    the ``jobs`` cores (runner.check_size) is refused before it is built.
 
     ``fixed``: values held at every point; ``b``, ``slope``: a LIST (text or numbers);
     ``grid``: (name, LIST) pairs for any other swept parameter, in order.
     """
     fixed = dict(fixed or {})
+    pairs = list(grid.items() if isinstance(grid, dict) else grid)
+    sizes = [_count(v) for _, v in pairs]
+    sizes.append(_count(b) if b is not None else 1 if "b" in fixed else len(DEFAULT_B_GRID))
+    if slope is not None:
+        sizes.append(_count(slope))
+    elif "slope" not in fixed and model in PASSIVE_MODELS:
+        sizes.append(_count(DEFAULT_SLOPE_RANGE))
+    runner.check_size(f"vcrw sweep {model} ({engine})", math.prod(sizes),
+                      SECONDS_PER_POINT.get(engine, 1.0), runner.cores_for("local", jobs))
     axes: dict[str, list[float]] = {}
 
     def add(name: str, spec, what: str) -> None:
@@ -114,7 +145,7 @@ def build_plan(model: str, engine: str = "reference", *, preset: str | None = No
 
     if b is not None:
         add("b", b, "--b")
-    for name, spec in (grid.items() if isinstance(grid, dict) else grid):
+    for name, spec in pairs:
         add(name, spec, f"--grid {name}")
     if slope is not None:
         add("slope", slope, "--slope")
@@ -272,10 +303,6 @@ def outputs(out: str) -> Outputs:
                    stem + ".png", stem + ".pdf")
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 @dataclass(frozen=True)
 class SweepResult:
     """What a finished sweep did and where it wrote it."""
@@ -297,10 +324,8 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
     """Run the sweep ``plan`` into ``out`` (CSV; Parquet, edges and plot beside it),
     resuming what an earlier run of the same sweep left there."""
     from vcrw_mj.outputs.paths import check_writable
-    from vcrw_mj.outputs.progress import progress
 
-    jobs = available_cores() if jobs is None else jobs
-    if jobs < 1:
+    if jobs is not None and jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {jobs}")
     paths = outputs(out)
     for path in (paths.csv, paths.parquet, paths.edges, paths.png, paths.pdf):
@@ -322,10 +347,7 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
     done = set(status)
     failed = sum(1 for k, s in status.items() if k in planned and s != "walking")
     tasks = make_tasks(plan, done)
-    try:   # before any file is touched: an unreachable scheduler writes nothing
-        pool = make_executor(executor, jobs, address=scheduler)
-    except ExecutorError as e:
-        raise InputError(str(e)) from None
+    pool = runner.start(executor, jobs, scheduler)   # before any file is touched
     try:
         if existing:
             store.write_parquet(rows_t, paths.parquet)
@@ -336,42 +358,35 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
         raise
 
     before = len(planned & done)
-    bar = progress(total=len(points) - before, unit="pt",
-                   desc=f"{plan.model} {plan.engine}" + (f" ({before} done before)"
-                                                          if before else ""))
-    bar.set_postfix(failed=failed)
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
-    t0, cpu = time.perf_counter(), 0.0
+    counts = {"failed": failed}
+
+    def write(res) -> int:
+        for e in res["edges"]:
+            edges_t.append(e)
+        n = 0
+        for row in res["rows"]:
+            key = store.point_key(plan.model, plan.engine, row)
+            if key in done:
+                continue
+            rows_t.append(row)
+            done.add(key)
+            counts["failed"] += row["status"] != "walking"
+            n += 1
+        return n
+
     try:
-        for res in pool.map_unordered(execute, tasks):
-            cpu += res["cpu_s"]
-            for e in res["edges"]:
-                edges_t.append(e)
-            for row in res["rows"]:
-                key = store.point_key(plan.model, plan.engine, row)
-                if key in done:
-                    continue
-                rows_t.append(row)
-                done.add(key)
-                failed += row["status"] != "walking"
-                bar.update(1)
-            bar.set_postfix(failed=failed)
-        pool.close()
+        driven = runner.drive(pool, tasks, execute, write, total=len(points) - before,
+                              unit="pt", desc=f"{plan.model} {plan.engine}" + (
+                                  f" ({before} done before)" if before else ""),
+                              postfix=lambda: dict(counts))
     except ModuleNotFoundError as e:
-        pool.close(cancel=True)
         raise InputError(f"engine {plan.engine!r} is not available in this version "
                          f"(no module {e.name})") from None
-    except BaseException:
-        pool.close(cancel=True)
-        raise
     finally:
-        signal.signal(signal.SIGTERM, old_term)
-        bar.close()
         rows_t.close()
         edges_t.close()
         store.write_parquet(rows_t, paths.parquet)
         store.write_parquet(edges_t, paths.edges_parquet)
-    wall = time.perf_counter() - t0
 
     from .sweep_plot import plot_sweep
     rows = rows_t.read()
@@ -386,5 +401,5 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
     walking = sum(1 for r in rows if r["status"] == "walking"
                   and store.point_key(plan.model, plan.engine, r) in planned)
     broken = sum(1 for e in edges if e["kind"] == CONTINUATION_ERROR)
-    return SweepResult(plan, paths, rows, edges, len(points), walking, len(tasks), wall,
-                       cpu, broken)
+    return SweepResult(plan, paths, rows, edges, len(points), walking, driven.tasks,
+                       driven.wall_s, driven.cpu_s, broken)

@@ -1,0 +1,91 @@
+"""MFPT against sigma: one curve per (model, engine, method), with its intervals.
+
+Reads summary tables of ``vcrw mfpt`` (one or several, e.g. one per model). The MFPT
+axis is logarithmic (robustness spans decades); an interval whose upper end is
+infinite (no failure in the trials) is drawn as an upward arrow from its lower bound.
+Monte Carlo is drawn with circles, the Markov chain with squares.
+
+``python -m vcrw_mj.studies.mfpt_plot OUT.png TABLE.csv [TABLE.csv ...]`` draws the
+tables of several studies together.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+MARKERS = {"monte_carlo": "o", "markov": "s"}
+LINES = {"monte_carlo": "-", "markov": "--"}
+
+
+def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> list[str]:
+    """Write the plot of the summary rows of ``tables`` to each of ``paths``."""
+    from .sweep_plot import _plt
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    curves: dict[tuple, list[dict]] = {}
+    for rows in tables:
+        for r in rows:
+            curves.setdefault((r["model"], r["engine"], r["method"]), []).append(r)
+    colours = {}
+    for (model, engine, method), rows in sorted(curves.items()):
+        rows.sort(key=lambda r: r["sigma"])
+        colour = colours.setdefault((model, engine), f"C{len(colours) % 10}")
+        x = [1e3 * r["sigma"] for r in rows]
+        y = [r["mfpt_steps"] for r in rows]
+        finite = [(xi, yi) for xi, yi in zip(x, y) if math.isfinite(yi)]
+        label = f"{model} {engine} ({method.replace('_', ' ')})"
+        if finite:
+            ax.plot(*zip(*finite), LINES.get(method, "-"), marker=MARKERS.get(method, "o"),
+                    color=colour, label=label, ms=5)
+        for xi, r in zip(x, rows):
+            lo, hi = r["ci_low"], r["ci_high"]
+            if math.isfinite(hi):
+                ax.plot([xi, xi], [max(lo, 1e-1), hi], color=colour, lw=1, alpha=0.7)
+            else:   # no failure: a lower bound
+                ax.annotate("", xy=(xi, 3 * max(lo, 1e-1)), xytext=(xi, max(lo, 1e-1)),
+                            arrowprops=dict(arrowstyle="->", color=colour))
+                if not finite:
+                    ax.plot([xi], [max(lo, 1e-1)], marker="^", color=colour, ls="none",
+                            label=label if xi == x[0] else None)
+    ax.set_yscale("log")
+    ax.set_xlabel("terrain height std sigma [mm]")
+    ax.set_ylabel("MFPT [steps]")
+    corr = sorted({r["corr"] for rows in tables for r in rows})
+    ax.set_title(title or "mean first-passage time on rough ground"
+                 + (f" (corr = {', '.join(f'{c:g}' for c in corr)} m)" if corr else ""))
+    ax.grid(True, which="both", alpha=0.3)
+    if curves:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    for path in paths:
+        fig.savefig(path)
+    plt.close(fig)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    from reference_solver.errors import InputError
+
+    from . import sweep_store as store
+    from .mfpt import TEXT, summary_columns
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) < 2:
+        print("usage: python -m vcrw_mj.studies.mfpt_plot OUT.png TABLE.csv [...]",
+              file=sys.stderr)
+        return 2
+    tables = []
+    try:
+        for path in args[1:]:
+            with open(path) as f:
+                model = f.readline() and f.readline().split(",")[0]
+            tables.append(store.Table(path, summary_columns(model), text_cols=TEXT).read())
+    except (OSError, store.StoreError, InputError) as e:
+        print(f"mfpt_plot: error: {e}", file=sys.stderr)
+        return 2
+    plot_mfpt(tables, [args[0]])
+    print(f"wrote {args[0]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
