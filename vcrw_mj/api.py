@@ -29,6 +29,7 @@ from .registry import DEFAULT_METHOD, check_engine, engine_module
 
 if TYPE_CHECKING:   # heavy modules, imported only when a call needs them
     from .engine.contact import ContactSettings
+    from .studies.basin import BasinResult
     from .studies.mfpt import MfptResult
     from .studies.sweep import SweepResult
     from .studies.validate import Report
@@ -184,6 +185,24 @@ def mfpt(model: str, out: str, engine: str = "reference", *, sigma: ValueList,
                             study.DEFAULT_TRIALS if trials is None else trials,
                             study.DEFAULT_MAX_STEPS if max_steps is None else max_steps,
                             method, seed, jobs)
+    return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
+
+
+def basin(model: str, out: str, engine: str = "reference", *, plane: str = "start",
+          x: ValueList | None = None, y: ValueList | None = None,
+          steps: int | None = None, preset: str | None = None, slope: float | None = None,
+          jobs: int | None = None, executor: str = "local", scheduler: str | None = None,
+          **values: float) -> "BasinResult":
+    """Basins of attraction (docs/robustness.md): a grid of starts in ``plane``
+    ("start": theta1 x omega0; "springs": frame 2 turned by dtheta x spinning domega
+    faster), each walked ``steps`` steps on flat ground and classified against the
+    engine's own gait. Writes ``out`` (one row per start, resumable) and a map."""
+    from .studies import basin as study
+    check_engine(engine)
+    _study_executor(executor)
+    p = params(model, preset, slope, **values)
+    plan = study.build_plan(model, engine, p, plane, x, y,
+                            study.DEFAULT_STEPS if steps is None else steps, jobs)
     return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
 
 

@@ -137,6 +137,21 @@ def cmd_mfpt(args) -> int:
     return EXIT_OK
 
 
+def cmd_basin(args) -> int:
+    values = _study_values(args, "basin")
+    slope = values.pop("slope", args.slope)
+    res = api.basin(args.model, args.out, args.engine, plane=args.plane, x=args.x,
+                    y=args.y, steps=args.steps, preset=args.preset, slope=slope,
+                    jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
+                    **values)
+    n = len(res.rows)
+    shares = ", ".join(f"{k} {v}" for k, v in res.counts.items())
+    print(f"vcrw basin: {n} starts ({shares}), {res.run_now} walked now in "
+          f"{res.wall_s:.1f} s using {res.cpu_s:.1f} CPU-s -> {res.paths.csv}, "
+          f"{res.paths.png}, {res.paths.pdf}")
+    return EXIT_OK
+
+
 def cmd_render(args) -> int:
     import warnings
 
@@ -185,6 +200,6 @@ def cmd_demo(args) -> int:
 
 
 COMMANDS = {"gait": cmd_gait, "simulate": cmd_simulate, "sweep": cmd_sweep,
-            "mfpt": cmd_mfpt,
+            "mfpt": cmd_mfpt, "basin": cmd_basin,
             "render": cmd_render, "figures": cmd_figures, "validate": cmd_validate,
             "demo": cmd_demo}

@@ -109,6 +109,23 @@ def build_parser() -> argparse.ArgumentParser:
     mf.add_argument("--out", required=True, metavar="FILE.csv",
                     help="one row per sigma and method (trials beside it)")
 
+    bs = sub.add_parser("basin", help="basins of attraction: which starts converge to "
+                                      "the gait")
+    _add_model_args(bs)
+    bs.add_argument("--plane", choices=("start", "springs"), default="start",
+                    help="start: theta1 [rad] x omega0 [rad/s] of the default start; "
+                         "springs: frame 2 turned by dtheta [rad] x spinning domega "
+                         "[rad/s] faster")
+    bs.add_argument("--x", default=None, metavar="LIST",
+                    help="first axis (theta1 or dtheta): a,b,c or START:STOP:N")
+    bs.add_argument("--y", default=None, metavar="LIST",
+                    help="second axis (omega0 or domega): a,b,c or START:STOP:N")
+    bs.add_argument("--steps", type=int, default=None,
+                    help="steps walked from each start (default 30)")
+    _add_study_args(bs)
+    bs.add_argument("--out", required=True, metavar="FILE.csv",
+                    help="one row per start (a map beside it)")
+
     r = sub.add_parser("render", help="a video from an MCAP log")
     r.add_argument("log", metavar="FILE.mcap")
     r.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
