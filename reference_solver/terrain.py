@@ -145,6 +145,28 @@ class Profile:
         _heights(self.x, self.z, self.dz, flat, h, s)
         return h.reshape(xs.shape), s.reshape(xs.shape)
 
+    def crop(self, lo: float, hi: float) -> "Profile":
+        """The part of the profile over [lo, hi] (with the knots just outside)."""
+        if self.flat:
+            return self
+        i0 = max(0, int(np.searchsorted(self.x, lo, side="right")) - 1)
+        i1 = min(len(self.x), int(np.searchsorted(self.x, hi, side="left")) + 1)
+        if i1 - i0 < 2:
+            i0, i1 = max(0, min(i0, len(self.x) - 2)), max(2, min(i1, len(self.x)))
+        sl = slice(i0, i1)
+        return Profile(self.x[sl], self.z[sl], self.dz[sl], self.spec)
+
+    def describe(self) -> dict[str, str]:
+        """The profile as text, enough to build it again (``from_description``): a
+        rough profile by its spec and extent, any other by its points."""
+        if self.flat:
+            return {"spec": "flat"}
+        d = {"spec": self.spec, "lo": repr(float(self.x[0])), "hi": repr(float(self.x[-1]))}
+        if not self.spec.startswith("rough:"):
+            d["x"] = " ".join(repr(float(v)) for v in self.x)
+            d["z"] = " ".join(repr(float(v)) for v in self.z)
+        return d
+
     def steepest(self) -> tuple[float, float]:
         """(largest |h'| at the knots, where)."""
         if self.flat:
@@ -374,6 +396,23 @@ def parse_terrain(text: str) -> TerrainSpec:
     except ValueError:
         raise InputError(f"--terrain seed: {seed_text!r} is not an integer") from None
     return RoughSpec(number("sigma", 0.0), number("corr", DEFAULT_CORR), seed)
+
+
+def from_description(d: dict[str, str]) -> Profile:
+    """The profile that ``Profile.describe`` wrote (InputError if it cannot be read)."""
+    try:
+        if d.get("spec", "flat") == "flat":
+            return FLAT
+        if "x" in d:
+            x = np.array([float(v) for v in d["x"].split()])
+            z = np.array([float(v) for v in d["z"].split()])
+            return Profile(x, z, _slopes(x, z), d["spec"])
+        spec = parse_terrain(d["spec"])
+        return spec.profile(float(d["lo"]), float(d["hi"])).crop(float(d["lo"]),
+                                                                  float(d["hi"]))
+    except (KeyError, ValueError, IndexError) as e:
+        raise InputError(f"terrain description {d.get('spec')!r} cannot be read: {e}") \
+            from None
 
 
 def ground(spec: "TerrainSpec | None", L: float, duration: float | None = None,

@@ -7,6 +7,8 @@ walker, follow ``limb1`` by position) and, for VCRW3, ``upper_body`` (origin at 
 hinge, +z along the link). The slope frame is constant: it is sent once a second,
 with the limbs, feet and floor, which are fixed to their frames. The springs change
 shape every sample, so they are a closed line in the slope frame of their own.
+On uneven ground the floor is the profile: a band of triangles in the slope frame,
+FLOOR_WIDTH across, sampled every TERRAIN_DRAW_DX along the stretch walked.
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                FrameTransform, FrameTransforms, LinePrimitive,
                                LinePrimitiveLineType, Point3, Pose, Quaternion,
                                SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
-                               Vector3)
+                               TriangleListPrimitive, Vector3)
 
 from reference_solver.params import Params
 
@@ -27,6 +29,9 @@ FOOT_DIAMETER = 0.035
 SPRING_WIDTH = 0.006
 FLOOR_THICKNESS = 0.01
 FLOOR_WIDTH = 0.6
+#: Spacing of the drawn profile of uneven ground [m] (the ground itself is smooth on the
+#: scale of its correlation length, 0.1 m by default).
+TERRAIN_DRAW_DX = 0.01
 
 #: Colours (r, g, b, a): cross frame 1, cross frame 2, upper body, springs, feet, floor.
 FRAME_COLOURS = ((0.20, 0.45, 0.85, 1.0), (0.90, 0.50, 0.15, 1.0))
@@ -60,9 +65,10 @@ def _pose(x: float = 0.0, z: float = 0.0) -> Pose:
 class WalkerScene:
     """Builds the scene messages of one walker; ``q`` is the paper's coordinate vector."""
 
-    def __init__(self, model: str, p: Params, floor_x: tuple[float, float]):
+    def __init__(self, model: str, p: Params, floor_x: tuple[float, float], terrain=None):
         self.model, self.p = model, p
         self.floor_x = floor_x
+        self._floor = self._floor_entity_args(terrain)
         self._origin = _pose()
         self._spring_colour = _colour(SPRING_COLOUR)
 
@@ -108,13 +114,33 @@ class WalkerScene:
                                                 z=2 * FOOT_DIAMETER))
             entities.append(SceneEntity(timestamp=ts, frame_id="upper_body", id="upper_body",
                                         frame_locked=True, cylinders=[link], spheres=[mass]))
-        x0, x1 = self.floor_x
-        floor = CubePrimitive(pose=_pose(x=(x0 + x1) / 2, z=-FLOOR_THICKNESS / 2),
-                              color=_colour(FLOOR_COLOUR),
-                              size=Vector3(x=x1 - x0, y=FLOOR_WIDTH, z=FLOOR_THICKNESS))
         entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
-                                    frame_locked=True, cubes=[floor]))
+                                    frame_locked=True, **self._floor))
         return SceneUpdate(entities=entities)
+
+    def _floor_entity_args(self, terrain) -> dict:
+        """The floor's primitives: a slab for the flat slope, the profile's band for
+        uneven ground (two triangles per TERRAIN_DRAW_DX, built once)."""
+        x0, x1 = self.floor_x
+        if terrain is None or terrain.flat:
+            return {"cubes": [CubePrimitive(
+                pose=_pose(x=(x0 + x1) / 2, z=-FLOOR_THICKNESS / 2),
+                color=_colour(FLOOR_COLOUR),
+                size=Vector3(x=x1 - x0, y=FLOOR_WIDTH, z=FLOOR_THICKNESS))]}
+        lo, hi = terrain.extent
+        x0, x1 = max(x0, lo), min(x1, hi)
+        n = max(2, int(math.ceil((x1 - x0) / TERRAIN_DRAW_DX)) + 1)
+        xs = [x0 + (x1 - x0) * i / (n - 1) for i in range(n)]
+        zs = terrain.height(xs).tolist()
+        w = FLOOR_WIDTH / 2
+        pts = []
+        for i in range(n - 1):
+            a, b = (xs[i], zs[i]), (xs[i + 1], zs[i + 1])
+            corners = [Point3(x=a[0], y=-w, z=a[1]), Point3(x=b[0], y=-w, z=b[1]),
+                       Point3(x=b[0], y=w, z=b[1]), Point3(x=a[0], y=w, z=a[1])]
+            pts += [corners[0], corners[1], corners[2], corners[0], corners[2], corners[3]]
+        return {"triangles": [TriangleListPrimitive(pose=_pose(), points=pts,
+                                                    color=_colour(FLOOR_COLOUR))]}
 
     def springs(self, t: float, s) -> SceneUpdate:
         """The eight elements: they join neighbours in the ring (geometry.SPRINGS), so

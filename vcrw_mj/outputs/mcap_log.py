@@ -32,7 +32,8 @@ at a fixed rate per simulated second (benchmarks/bench_logging.py measures it).
 
 Metadata records: vcrw.run (model, engine, package version, log format, spoke and
 spring names), vcrw.params (every parameter, repr of the float), vcrw.contact (the
-engine's contact settings, when given), and vcrw.end (duration, wall time, samples,
+engine's contact settings, when given), vcrw.terrain (on uneven ground: the profile,
+reference_solver.terrain.Profile.describe), and vcrw.end (duration, wall time, samples,
 status), written on close: a log without vcrw.end was cut short.
 
 Samples go to disk as they come, in chunks of about CHUNK_SIZE bytes, so a writer
@@ -236,7 +237,7 @@ class LogWriter:
                  metadata: dict[str, dict] | None = None,
                  floor_x: tuple[float, float] = DEFAULT_FLOOR_X,
                  plot_rate: float | None = PLOT_RATE_HZ, scene_rate: float = SCENE_RATE_HZ,
-                 chunk_size: int = CHUNK_SIZE):
+                 chunk_size: int = CHUNK_SIZE, terrain=None):
         import foxglove
         from foxglove.channels import (FrameTransformsChannel, LogChannel,
                                        SceneUpdateChannel)
@@ -249,7 +250,7 @@ class LogWriter:
         self.with_u = (model == "vcrw3") if with_u is None else with_u
         self.layout = sample_layout(model, self.with_u)
         self._p = Params().with_values(**params)
-        self._scene = WalkerScene(model, self._p, floor_x)
+        self._scene = WalkerScene(model, self._p, floor_x, terrain)
         self._plot_rate, self._scene_rate = plot_rate, scene_rate
         self._ctx = foxglove.Context()
         self._mcap = foxglove.open_mcap(
@@ -264,6 +265,8 @@ class LogWriter:
                                   {k: repr(float(v)) for k, v in self._p.as_dict(model).items()})
         if contact is not None:
             self._mcap.write_metadata("vcrw.contact", _strings(_settings(contact)))
+        if terrain is not None and not terrain.flat:
+            self._mcap.write_metadata("vcrw.terrain", terrain.describe())
         for name, record in (metadata or {}).items():
             self._mcap.write_metadata(name, _strings(record))
 
@@ -451,7 +454,8 @@ def write_run(run: Run, path: str | Path, *, contact=None,
         key=lambda item: (item[0], item[1]))
     with LogWriter(path, run.model, run.engine, run.params, with_u=tr.u is not None,
                    contact=contact, metadata=metadata, floor_x=floor_x,
-                   plot_rate=plot_rate, scene_rate=scene_rate) as w:
+                   plot_rate=plot_rate, scene_rate=scene_rate,
+                   terrain=run.terrain) as w:
         k, n = 0, len(tr.t)
         with progress(total=n, desc="writing log", unit="sample") as bar:
             for i0 in range(0, n, WRITE_BLOCK):
@@ -632,6 +636,14 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
         duration = float(end["duration"]) if "duration" in end else \
             (float(traj.t[-1]) if n else 0.0)
         wall = float(end.get("wall_time_s", 0.0))
+        terrain = None
+        if "vcrw.terrain" in meta:
+            from reference_solver.errors import InputError
+            from reference_solver.terrain import from_description
+            try:
+                terrain = from_description(meta["vcrw.terrain"])
+            except InputError as e:
+                raise LogError(str(e)) from None
         if "samples" in end and int(end["samples"]) != n:
             raise LogError(f"inconsistent: vcrw.end counts {end['samples']} samples, "
                            f"the blocks hold {n}")
@@ -649,7 +661,7 @@ def read_log(path: str | Path, *, allow_partial: bool = True) -> Run:
             f"{path} ends early (its writer was interrupted): read {n} samples up to "
             f"t = {traj.t[-1]:.4g} s"), stacklevel=2)
     return Run(model=model, engine=engine, params=params, trajectory=traj, steps=step_list,
-               failure=failure, duration=duration, wall_time_s=wall)
+               failure=failure, duration=duration, wall_time_s=wall, terrain=terrain)
 
 
 def _step(d: dict) -> Step:

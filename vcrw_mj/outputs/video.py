@@ -93,26 +93,33 @@ def _follow(x: np.ndarray, fps: float, lag: float) -> np.ndarray:
 
 
 class Renderer:
-    """Draws poses of one walker into RGB frames (bottom row first, as OpenGL reads)."""
+    """Draws poses of one walker into RGB frames (bottom row first, as OpenGL reads).
+    On uneven ground (``terrain``, a reference_solver.terrain.Profile) the floor is the
+    height field of the MuJoCo engine over the stretch walked."""
 
     def __init__(self, model: str, p: Params, width: int = WIDTH, height: int = HEIGHT,
-                 floor_x: tuple[float, float] = (-FLOOR_MARGIN, FLOOR_MARGIN)):
+                 floor_x: tuple[float, float] = (-FLOOR_MARGIN, FLOOR_MARGIN),
+                 terrain=None):
         import mujoco
 
         from vcrw_mj.engine import model as vm
         from vcrw_mj.engine import names
         self.model, self.p = model, p
         self.width, self.height = width, height
-        m = vm.build(model, p)     # a copy for drawing only: its floor may change size
+        x0, x1 = floor_x[0] - FLOOR_MARGIN, floor_x[1] + FLOOR_MARGIN
+        if terrain is not None and not terrain.flat:   # the field over the stretch walked
+            m = vm.build(model, p, terrain=terrain.crop(x0, x1))
+            m.hfield_size[0][1] = FLOOR_HALF_WIDTH      # as wide as the flat floor
+        else:   # a copy for drawing only: its floor may change size
+            m = vm.build(model, p)
+            floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR)
+            m.geom_pos[floor][0] = 0.5 * (x0 + x1)
+            m.geom_size[floor][:2] = (0.5 * (x1 - x0), FLOOR_HALF_WIDTH)
         m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
         m.vis.global_.offheight = max(m.vis.global_.offheight, height)
         m.vis.quality.offsamples = 0
         m.vis.quality.shadowsize = 0
         m.vis.quality.numslices, m.vis.quality.numstacks = MESH_SLICES, MESH_STACKS
-        floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR)
-        x0, x1 = floor_x[0] - FLOOR_MARGIN, floor_x[1] + FLOOR_MARGIN
-        m.geom_pos[floor][0] = 0.5 * (x0 + x1)
-        m.geom_size[floor][:2] = (0.5 * (x1 - x0), FLOOR_HALF_WIDTH)
         self.m, self.d = m, mujoco.MjData(m)
         self._gl = _gl_context(width, height)
         self._gl.make_current()
@@ -187,10 +194,15 @@ def render_run(run: Run, path: str | Path, *, fps: float = FPS, width: int = WID
     q = q[last_ok]
     qpos = vm.qpos_from_paper(run.model, q)
     centre_x = _follow(0.5 * (q[:, 0] + q[:, 3]), fps, CAMERA_LAG_S)
+    ground_z = np.zeros(len(q)) if run.terrain is None else \
+        _follow(run.terrain.height(centre_x), fps, CAMERA_LAG_S)
     label = f"{run.model}  {run.engine}  slope {p.slope:g} rad"
+    if run.terrain is not None:
+        label += f"  {run.terrain.spec}"
 
     xs = q[:, 0:12:3]
-    r = Renderer(run.model, p, width, height, floor_x=(float(xs.min()), float(xs.max())))
+    r = Renderer(run.model, p, width, height, floor_x=(float(xs.min()), float(xs.max())),
+                 terrain=run.terrain)
     writer = imageio_ffmpeg.write_frames(
         str(path), (width, height), fps=fps, codec="libx264", pix_fmt_in="rgb24",
         pix_fmt_out="yuv420p", quality=None, macro_block_size=1, ffmpeg_log_level="error",
@@ -202,7 +214,7 @@ def render_run(run: Run, path: str | Path, *, fps: float = FPS, width: int = WID
         for i in progress(range(len(times)), desc="rendering", unit="frame"):
             t0 = time.perf_counter()
             text = f"t = {times[i]:6.2f} s\n{label}" if overlay else ""
-            rgb = r.frame(qpos[i], (centre_x[i], p.L), text)
+            rgb = r.frame(qpos[i], (centre_x[i], ground_z[i] + p.L), text)
             render_s += time.perf_counter() - t0
             writer.send(rgb)
         writer.close()
