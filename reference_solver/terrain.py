@@ -306,22 +306,23 @@ def read_profile(path: str) -> Profile:
             text = f.read()
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(f"{where} cannot be read: {e}") from None
-    rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
-    if rows and [c.strip().lower() for c in rows[0]] == ["x", "z"]:
-        rows = rows[1:]
-        first_line = 2
-    else:
-        first_line = 1
+    reader = csv.reader(io.StringIO(text))
     xs, zs = [], []
-    for n, r in enumerate(rows, start=first_line):
+    for r in reader:
+        n = reader.line_num
+        if not r or not any(c.strip() for c in r):
+            continue                                   # blank lines
+        if not xs and [c.strip().lower() for c in r] == ["x", "z"]:
+            continue                                   # the header
         if len(r) != 2:
-            raise InputError(f"{where}, row {n}: expected two columns x,z, got {len(r)}")
+            raise InputError(f"{where}, line {n}: expected two columns x,z, got {len(r)}")
         try:
             x, z = float(r[0]), float(r[1])
         except ValueError:
-            raise InputError(f"{where}, row {n}: {','.join(r)!r} is not two numbers") from None
+            raise InputError(f"{where}, line {n}: {','.join(r)!r} is not two numbers") \
+                from None
         if not (math.isfinite(x) and math.isfinite(z)):
-            raise InputError(f"{where}, row {n}: {','.join(r)!r} is not finite")
+            raise InputError(f"{where}, line {n}: {','.join(r)!r} is not finite")
         xs.append(x)
         zs.append(z)
     if len(xs) < MIN_FILE_POINTS:
