@@ -15,6 +15,7 @@ from reference_solver.params import make_params
 from reference_solver.terrain import parse_terrain
 from vcrw_mj import api, cli
 from vcrw_mj.engine import heightfield, names
+from vcrw_mj.engine.contact import DEFAULT
 from vcrw_mj.engine import model as vm
 
 ROUGH = "rough:sigma=0.003,corr=0.1,seed=5"
@@ -43,7 +44,7 @@ def test_height_field_samples_the_profile():
     p = make_params("vcrw2")
     prof = parse_terrain(ROUGH).profile(-1.0, 5.0)
     m = vm.build("vcrw2", p, terrain=prof)
-    x, z = heightfield.grid(prof)
+    x, z = heightfield.grid(prof, DEFAULT.hfield_dx)
     size = m.hfield_size[0]
     data = m.hfield_data.reshape(2, -1)
     assert np.array_equal(data[0], data[1])

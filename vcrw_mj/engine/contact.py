@@ -29,7 +29,9 @@ class ContactSettings:
     foot_radius is the colliding sphere at each tip: the exact model has point feet, and
     each millimetre of radius shortens T by about 0.7 %. The floor is lowered by the
     radius so that a tip touches at z = 0. The friction coefficient is Params.mu, not a
-    contact setting. The field defaults are version mj-contact-2 (DEFAULT below).
+    contact setting. hfield_dx is the sample spacing of the height field that stands
+    for uneven ground (vcrw_mj.engine.heightfield; it does nothing on the flat slope).
+    The field defaults are version mj-contact-2 (DEFAULT below).
     """
 
     version: str = "mj-contact-2"
@@ -44,6 +46,7 @@ class ContactSettings:
     noslip_iterations: int = 0
     iterations: int = 100                # solver iterations per step
     tolerance: float = 1e-10             # solver tolerance
+    hfield_dx: float = 2e-3              # uneven ground: height-field spacing [m]
 
     def __post_init__(self) -> None:
         if self.cone not in _CONES:
@@ -51,7 +54,8 @@ class ContactSettings:
         if self.integrator not in _INTEGRATORS:
             raise ParameterError(
                 f"integrator must be one of {', '.join(_INTEGRATORS)}, got {self.integrator!r}")
-        for name in ("timestep", "timeconst", "dampratio", "foot_radius", "impratio", "tolerance"):
+        for name in ("timestep", "timeconst", "dampratio", "foot_radius", "impratio",
+                     "tolerance", "hfield_dx"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"contact setting {name} must be positive, got {getattr(self, name)!r}")
         if len(self.solimp) != 5:

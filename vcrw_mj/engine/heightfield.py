@@ -1,8 +1,9 @@
 """Uneven ground in MuJoCo: the terrain profile as the floor's height field.
 
 The floor geom of a walker (names.FLOOR) becomes a height field sampled from the
-``reference_solver.terrain.Profile`` that the exact solver reads, every ``HFIELD_DX``
-along x over the profile's extent, with two identical rows across (the walker is
+``reference_solver.terrain.Profile`` that the exact solver reads, every ``hfield_dx``
+(a contact setting, vcrw_mj.engine.contact: 2 mm by default) along x over the
+profile's extent, with two identical rows across (the walker is
 planar). MuJoCo draws straight lines between the samples: a piecewise-linear floor,
 within dx^2 / 8 max|h''| of the smooth profile (0.5 um for sigma = 5 mm, corr = 0.1 m
 at the default 2 mm) and with slopes within dx / 2 max|h''|. The field is lowered by
@@ -35,8 +36,6 @@ from reference_solver.terrain import Profile
 
 from . import names
 
-#: Spacing of the height field's samples along x [m].
-HFIELD_DX = 2e-3
 #: Half width of the field across the walker (y) [m]; the walker is planar.
 HFIELD_HALF_WIDTH = 0.05
 #: Depth of the field's prisms below its lowest point [m]. Deep prisms keep MPR's
@@ -50,7 +49,7 @@ USE_LIBCCD = True
 MAX_SAMPLES = 5_000_000
 
 
-def grid(profile: Profile, dx: float = HFIELD_DX) -> tuple[np.ndarray, np.ndarray]:
+def grid(profile: Profile, dx: float) -> tuple[np.ndarray, np.ndarray]:
     """Sample positions and heights of the field: every dx at odd multiples of dx / 2
     inside the profile's extent [m]. The default start's foot (x = 0) is then mid-cell,
     away from the prisms' sides."""
@@ -68,12 +67,12 @@ def grid(profile: Profile, dx: float = HFIELD_DX) -> tuple[np.ndarray, np.ndarra
     return x, profile.height(x)
 
 
-def apply(spec: mujoco.MjSpec, profile: Profile, foot_radius: float,
-          dx: float = HFIELD_DX) -> None:
-    """Make the spec's floor a height field of ``profile`` (nothing for flat ground)."""
+def apply(spec: mujoco.MjSpec, profile: Profile, contact) -> None:
+    """Make the spec's floor a height field of ``profile`` (nothing for flat ground),
+    with the foot radius and spacing of the ``contact`` settings."""
     if profile.flat:
         return
-    x, z = grid(profile, dx)
+    x, z = grid(profile, contact.hfield_dx)
     z0, z1 = float(z.min()), float(z.max())
     span = z1 - z0
     if span > 0:
@@ -86,13 +85,8 @@ def apply(spec: mujoco.MjSpec, profile: Profile, foot_radius: float,
     floor = spec.geom(names.FLOOR)
     floor.type = mujoco.mjtGeom.mjGEOM_HFIELD
     floor.hfieldname = HFIELD_NAME
-    floor.pos = [0.5 * (x[0] + x[-1]), 0.0, z0 - foot_radius]
+    floor.pos = [0.5 * (x[0] + x[-1]), 0.0, z0 - contact.foot_radius]
     if USE_LIBCCD:
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_NATIVECCD
 
 
-def describe(profile: Profile, dx: float = HFIELD_DX) -> dict:
-    """What a log or a table should say about the field (nothing for flat ground)."""
-    if profile.flat:
-        return {}
-    return {"hfield_dx": dx, "hfield_ccd": "libccd_mpr" if USE_LIBCCD else "nativeccd"}

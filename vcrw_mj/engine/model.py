@@ -122,7 +122,7 @@ def spec(model: str, p: Params, contact: ContactSettings | None = None,
     floor = s.geom(names.FLOOR)
     floor.pos = [0, 0, -c.foot_radius]   # a tip touches when it reaches z = 0
     _contact_values(floor, p, c)
-    heightfield.apply(raw, terrain, c.foot_radius)
+    heightfield.apply(raw, terrain, c)
     if model == "vcrw3":
         _upper_body(s, p)
     return raw

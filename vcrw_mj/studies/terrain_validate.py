@@ -1,0 +1,151 @@
+"""Cross-validation on rough ground: both engines walk the same seeded profiles.
+
+    python -m vcrw_mj.studies.terrain_validate        # the rows of vcrw validate
+    python -m vcrw_mj.studies.terrain_validate --dx    # the height field's resolution
+
+Each row is one walker on one profile (``rough:sigma=SIGMA,corr=CORR,seed=N`` for
+``SEEDS``), walked ``DURATION_S`` from the default start in both engines. It passes when
+the outcome is the same (both still walking at the end, or the same failure reason at
+the same step) and the first ``COMPARED_STEPS`` step periods (fewer if the walk ends
+sooner) agree within ``PERIOD_TOL``.
+
+``--dx`` measures what the height field's resolution does: MuJoCo on the same
+profiles with the field sampled every 1, 2 (the default) and 4 mm, against 1 mm.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from reference_solver.params import Params, make_params
+from reference_solver.records import Run
+from reference_solver.terrain import RoughSpec
+
+MODELS = ("vcrw1", "vcrw2")
+#: The profiles: ten seeds at a sigma where most walks last and some end early.
+SEEDS = tuple(range(10))
+SIGMA, CORR = 0.004, 0.1
+#: Walk length [s], steps compared and the tolerance on each step's period.
+DURATION_S = 20.0
+COMPARED_STEPS = 10
+PERIOD_TOL = 0.02
+#: Height-field spacings compared by --dx [m] (the first is the finest, the reference).
+DX_LEVELS = (1e-3, 2e-3, 4e-3)
+
+
+def outcome(run: Run) -> str:
+    """``walking`` or ``REASON at step N``."""
+    if run.failure is None:
+        return "walking"
+    return f"{run.failure.reason} at step {run.failure.step}"
+
+
+def period_error(a: Run, b: Run, n: int = COMPARED_STEPS) -> float | None:
+    """Largest relative difference of b's step periods from a's over the first n
+    steps both have (None: no step in common)."""
+    k = min(n, len(a.steps), len(b.steps))
+    if k == 0:
+        return None
+    Ta = np.array([s.T for s in a.steps[:k]])
+    Tb = np.array([s.T for s in b.steps[:k]])
+    return float(np.max(np.abs(Tb / Ta - 1)))
+
+
+@dataclass
+class Row:
+    model: str
+    p: Params
+    spec: RoughSpec
+    ref: Run
+    mj: Run
+
+    @property
+    def error(self) -> float | None:
+        return period_error(self.ref, self.mj)
+
+    @property
+    def passed(self) -> bool:
+        e = self.error
+        return outcome(self.ref) == outcome(self.mj) and (e is None or e <= PERIOD_TOL)
+
+
+def rows(models=MODELS, seeds=SEEDS, sigma: float = SIGMA, corr: float = CORR,
+         duration: float = DURATION_S) -> list[Row]:
+    from reference_solver import engine as ref
+    from vcrw_mj import engine as mj
+    out = []
+    for model in models:
+        p = make_params(model)
+        for seed in seeds:
+            spec = RoughSpec(sigma, corr, seed)
+            out.append(Row(model, p, spec, ref.simulate(model, p, duration, terrain=spec),
+                           mj.simulate(model, p, duration, terrain=spec)))
+    return out
+
+
+def format_rows(rs: list[Row]) -> str:
+    lines = [f"On rough ground (sigma = {SIGMA * 1e3:g} mm, corr = {CORR:g} m, "
+             f"{DURATION_S:g} s): same outcome, and step periods within "
+             f"{PERIOD_TOL:.0%} over the first {COMPARED_STEPS} steps",
+             f"{'model':6} {'seed':>4} {'reference':>24} {'mujoco':>24} {'T err':>7}  "
+             "verdict"]
+    for r in rs:
+        e = r.error
+        lines.append(f"{r.model:6} {r.spec.seed:4d} {outcome(r.ref):>24} "
+                     f"{outcome(r.mj):>24} {'-' if e is None else f'{e:.2%}':>7}  "
+                     f"{'pass' if r.passed else 'FAIL'}")
+    lines.append(f"{sum(r.passed for r in rs)}/{len(rs)} rough-ground rows pass")
+    return "\n".join(lines)
+
+
+def resolution(models=MODELS, seeds=SEEDS, sigma: float = SIGMA, corr: float = CORR,
+               duration: float = DURATION_S, levels=DX_LEVELS) -> list[dict]:
+    """MuJoCo on the same profiles at each height-field spacing: the outcome and the
+    period error against the finest field."""
+    from vcrw_mj.engine import runs as mj
+    from vcrw_mj.engine.contact import DEFAULT
+    out = []
+    for model in models:
+        p = make_params(model)
+        for seed in seeds:
+            spec = RoughSpec(sigma, corr, seed)
+            walks = {dx: mj.simulate(model, p, duration, DEFAULT.with_values(hfield_dx=dx),
+                                     terrain=spec) for dx in levels}
+            finest = walks[levels[0]]
+            for dx in levels:
+                out.append({"model": model, "seed": seed, "dx": dx,
+                            "outcome": outcome(walks[dx]),
+                            "same_outcome": outcome(walks[dx]) == outcome(finest),
+                            "period_error": period_error(finest, walks[dx])})
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    t0 = time.perf_counter()
+    if "--dx" in args:
+        res = resolution()
+        print(f"{'model':6} {'seed':>4} {'dx [mm]':>7} {'outcome':>24} {'T err vs 1 mm':>14}")
+        for r in res:
+            e = r["period_error"]
+            print(f"{r['model']:6} {r['seed']:4d} {r['dx'] * 1e3:7g} {r['outcome']:>24} "
+                  f"{'-' if e is None else f'{e:.3%}':>14}")
+        for dx in DX_LEVELS[1:]:
+            mine = [r for r in res if r["dx"] == dx]
+            errs = [r["period_error"] for r in mine if r["period_error"] is not None]
+            print(f"dx = {dx * 1e3:g} mm: same outcome as 1 mm in "
+                  f"{sum(r['same_outcome'] for r in mine)}/{len(mine)} walks, largest "
+                  f"period difference {max(errs):.3%}" if errs else "")
+        print(f"({time.perf_counter() - t0:.0f} s)")
+        return 0
+    rs = rows()
+    print(format_rows(rs))
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    return 0 if all(r.passed for r in rs) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
