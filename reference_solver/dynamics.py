@@ -8,7 +8,8 @@ one routine gives positions, Jacobians and the velocity-product term Jdot qdot o
 of them. Constraints come in two generic kinds:
 
 * point constraints: a point of body a held on a point of body b (a pin), or on a
-  fixed floor point (x, 0) when b = -1 (a foot in contact);
+  fixed floor point (x, z) when b = -1 (a foot in contact; z = 0 on the flat slope,
+  the ground's height on uneven ground);
 * angle locks: theta_a - theta_b = offset (VCRW1's rigid Greek crosses).
 
 Forces: h = dP_g/dq + dP_e/dq + dR/dqdot - tau, with gravity g (sin phi, -cos phi)
@@ -60,17 +61,21 @@ class System:
     def minv(self) -> np.ndarray:
         return self.sysa[0]
 
-    def constraints(self, contacts) -> tuple:
-        """``con`` for a phase: ``contacts`` is a sequence of (spoke, floor x)."""
+    def constraints(self, contacts, heights=None) -> tuple:
+        """``con`` for a phase: ``contacts`` is a sequence of (spoke, floor x);
+        ``heights``: the floor point's z of each contact (uneven ground), held after
+        the x values in the same array (the flat slope has none: z = 0)."""
         nc = len(contacts)
         npt = nc + len(self.pin_body)
         cb = np.empty((npt, 2), np.int64)
         cr = np.zeros((npt, 2))
-        cx = np.zeros(npt)
+        cx = np.zeros(npt if heights is None else 2 * npt)
         for i, (k, x) in enumerate(contacts):
             cb[i] = (self.foot_body[k], GROUND)
             cr[i, 0] = self.foot_r[k]
             cx[i] = x
+            if heights is not None:
+                cx[npt + i] = heights[i]
         cb[nc:] = self.pin_body
         cr[nc:] = self.pin_r
         return (cb, cr, cx, self.lock_body, self.lock_off)
@@ -203,8 +208,10 @@ def _rows(q, qd, sn, cs, con, J, jdqd, phi):
         for side in range(2):
             b = cb[i, side]
             sg = 1.0 if side == 0 else -1.0
-            if b < 0:          # a floor point (cx, 0)
+            if b < 0:          # a floor point (cx[i], 0), or (cx[i], cx[npt + i])
                 px -= cx[i]
+                if cx.shape[0] > npt:
+                    pz -= cx[npt + i]
                 continue
             r = cr[i, side]
             w = qd[3 * b + 2]

@@ -18,10 +18,12 @@ import numpy as np
 
 from .cycle import Cycle, find_cycle, reduced_names
 from .dynamics import build_system, spring_series
-from .geometry import default_start
-from .hybrid import STEP_TIMEOUT, Options, walk
+from .errors import InputError
+from .geometry import default_start, feet
+from .hybrid import STEP_TIMEOUT, Options, WalkResult, walk
 from .params import Params
 from .records import Failure, GaitResult, Run, Trajectory
+from .terrain import FLAT, Profile, TerrainSpec, ground, lift_onto
 
 ENGINE = "reference"
 #: The paper's averaging: 20 steps after 100 s of walking (Section III-B).
@@ -65,14 +67,41 @@ def _dip_note(dip: float) -> str:
             "lift-off (exact no-slip reading; see reference_solver.hybrid)")
 
 
+def check_on_profile(r: WalkResult, floor: Profile) -> None:
+    """A walk that landed beyond its terrain profile is bad input (the profile is too
+    short for it), reported before anything is written."""
+    if r.off_profile is not None:
+        t, x = r.off_profile
+        lo, hi = floor.extent
+        raise InputError(f"the terrain {floor.spec} covers x in [{lo:g}, {hi:g}] m; the "
+                         f"walk reached x = {x:.4g} m at t = {t:.4g} s: the profile is too "
+                         "short for this walk")
+
+
+def _flat_only(model: str, terrain: TerrainSpec | None) -> None:
+    if terrain is not None and not terrain.flat:
+        raise InputError(f"uneven ground is not modelled for {model} in the reference "
+                         "engine (its controller's phases assume the flat floor)")
+
+
+def start_on(model: str, p: Params, floor: Profile):
+    """The default start (q, qd) standing on ``floor``."""
+    q, qd = default_start(model, p)
+    return lift_onto(floor, q, feet(q, p)), qd
+
+
 def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None,
-         liftoff: str | None = None) -> GaitResult:
+         liftoff: str | None = None, terrain: TerrainSpec | None = None) -> GaitResult:
     """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate").
-    ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default)."""
+    ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default);
+    ``terrain``: uneven ground (reference_solver.terrain; "simulate" only)."""
     if method not in ("cycle", "simulate"):
         raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
+    if terrain is not None and not terrain.flat and method == "cycle":
+        raise InputError("uneven ground needs method 'simulate' (no limit cycle there)")
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.gait(p, method, opts, reading=liftoff or vcrw3.DEFAULT_READING)
     t0 = time.perf_counter()
     res = GaitResult(model, ENGINE, method, p.as_dict(model), [])
@@ -81,11 +110,15 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
             res = gait_from_cycle(model, p, find_cycle(model, p, opts=opts), 0.0)
         else:
             sys = build_system(model, p)
-            q, qd = default_start(model, p)
-            r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,
-                     t_end=PAPER_SETTLE_TIME + (PAPER_MEAN_STEPS + 2) * STEP_TIMEOUT,
+            t_end = PAPER_SETTLE_TIME + (PAPER_MEAN_STEPS + 2) * STEP_TIMEOUT
+            floor = ground(terrain, p.L, duration=t_end)
+            q, qd = start_on(model, p, floor)
+            r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=t_end,
                      stop_after=PAPER_MEAN_STEPS + 1, count_from=PAPER_SETTLE_TIME,
-                     opts=opts)
+                     opts=opts, terrain=floor)
+            check_on_profile(r, floor)
+            if not floor.flat:
+                res.notes.append(f"on the terrain {floor.spec}")
             res.steps = [s for s in r.steps if s.t0 >= PAPER_SETTLE_TIME][:PAPER_MEAN_STEPS]
             res.failure = r.failure
             if r.failure is None:
@@ -100,8 +133,9 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
 
 
 def simulate(model: str, p: Params, duration: float, opts: Options | None = None,
-             liftoff: str | None = None) -> Run:
-    """Walk ``duration`` seconds from the default start, sampling the trajectory.
+             liftoff: str | None = None, terrain: TerrainSpec | None = None) -> Run:
+    """Walk ``duration`` seconds from the default start, sampling the trajectory;
+    ``terrain``: uneven ground (reference_solver.terrain; None: the flat slope).
 
     Samples every ``Options.sample_dt`` (2 ms) plus the event instants (an impact
     appears twice at one time: before and after). foot_force[:, k] is the floor's
@@ -109,19 +143,22 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
     """
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING)
     t0 = time.perf_counter()
+    floor = ground(terrain, p.L, duration=float(duration))
+    q, qd = start_on(model, p, floor)
     try:
         sys = build_system(model, p)
-        q, qd = default_start(model, p)
         r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=float(duration),
-                 opts=opts, record=True)
+                 opts=opts, record=True, terrain=floor)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         return Run(model, ENGINE, p.as_dict(model), None, [], _numerical(e), 0.0,
                    time.perf_counter() - t0)
+    check_on_profile(r, floor)
     s = r.samples
     ln, f = spring_series(sys, s["q"], s["qd"])
     traj = Trajectory(model, ENGINE, s["t"], s["q"], s["qd"], s["foot_force"], ln, f,
                       None, r.events)
     return Run(model, ENGINE, p.as_dict(model), traj, r.steps, r.failure, float(r.t),
-               time.perf_counter() - t0)
+               time.perf_counter() - t0, terrain=None if floor.flat else floor)

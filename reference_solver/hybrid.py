@@ -45,6 +45,13 @@ walk as ``slip``.
 Steps run from one touchdown that advances the ring to the next; a re-landing of
 the same foot (after ``fore_lift``, ``fore_bounce`` or a flight) stays within the
 step and moves its stance point.
+
+Uneven ground (``walk(..., terrain=Profile)``, docs/model.md): a touchdown is a tip
+reaching the profile h at its x; the foot is then pinned where it landed, (x, h(x));
+its normal and tangential forces, and so lift-off and the slip check, are taken along
+the surface there (integrator.contact_force). A landing beyond the profile's ends
+stops the walk with ``WalkResult.off_profile`` set: the profile was too short for
+it, which is not a failure of the walker.
 """
 from __future__ import annotations
 
@@ -59,6 +66,7 @@ from .dynamics import System, apply_impact, solve_accel
 from .geometry import SPOKES
 from .params import Params
 from .records import Event, Failure, Step
+from .terrain import FLAT, Profile
 
 #: Slip is checked (and the friction ratio reported) only while a foot's normal force
 #: exceeds this fraction of the walker's weight: see the module docstring.
@@ -133,6 +141,7 @@ class WalkResult:
     max_dip: float = 0.0              # deepest a released foot went below the floor [m]
     n_steps_integrator: int = 0
     n_rhs: int = 0
+    off_profile: tuple | None = None  # (t, x): a landing beyond the terrain profile
 
 
 class _OpenStep:
@@ -163,7 +172,7 @@ def _shift(q, dx):
 
 def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
          stop_after=None, count_from=-math.inf, opts: Options | None = None,
-         record=False, open_step=False) -> WalkResult:
+         record=False, open_step=False, terrain: Profile = FLAT) -> WalkResult:
     """Follow the hybrid dynamics from (t0, q, qd).
 
     contacts: list of (spoke, floor x) held at the start, rear first; lead: the spoke
@@ -172,20 +181,26 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
     the contact set is resolved first, as after an impact). ``stop_after``: return
     just after that many ring-advancing touchdowns (post-impact, unresolved).
     ``record``: sample the trajectory every opts.sample_dt plus the event instants.
+    ``terrain``: the ground (see the module docstring); the feet of ``contacts`` stand
+    on it.
     """
     opts = opts or Options()
-    w = _Walker(sys, p, opts, record, t_end)
+    w = _Walker(sys, p, opts, record, t_end, terrain)
     return w.run(t0, np.array(q, float), np.array(qd, float), contacts, lead,
                  stop_after, open_step, count_from)
 
 
 class _Walker:
-    def __init__(self, sys, p, opts, record, t_end):
+    def __init__(self, sys, p, opts, record, t_end, terrain=FLAT):
         self.sys, self.p, self.opts, self.record, self.t_end = sys, p, opts, record, t_end
         weight = p.total_mass(sys.model) * p.g
+        # (see integrator._guards) the last three are set for each phase
         self.gpar = np.array([p.mu, opts.slip_min_normal_fraction * weight,
                               opts.spring_min_length, opts.release_dip_max,
-                              opts.arm_height])
+                              opts.arm_height, 0.0, 0.0, 0.0])
+        self.terrain = terrain
+        self.terr = terrain.arrays()
+        self.off_profile = None
         self.nq = sys.nq
         self.events: list[Event] = []
         self.steps: list[Step] = []
@@ -222,12 +237,31 @@ class _Walker:
     def local_contacts(self, x_ref):
         return [(k, x - x_ref) for k, x in self.contacts]
 
+    def phase_constraints(self, x_ref):
+        """``con`` of the current contacts (their floor points on the ground), and the
+        phase's entries of gpar: its x shift, the surface slopes at the contacts."""
+        local = self.local_contacts(x_ref)
+        if self.terrain.flat:
+            return self.sys.constraints(local)
+        h, s = self.terrain.evaluate([x for _, x in self.contacts])
+        self.gpar[5] = x_ref
+        self.gpar[6:6 + len(s)] = s
+        return self.sys.constraints(local, heights=h)
+
     def forces_now(self):
         """(lambda, x_ref) in the current contact set at the current state."""
         x_ref = self.contacts[0][1] if self.contacts else 0.0
         _, lam = solve_accel(self.sys, _shift(self.q, -x_ref), self.qd,
                              self.local_contacts(x_ref))
         return lam
+
+    def normal_forces(self, lam):
+        """The floor's normal force on each contact (along the surface's normal)."""
+        if self.terrain.flat:
+            return [lam[2 * i + 1] for i in range(len(self.contacts))]
+        self.phase_constraints(self.contacts[0][1])
+        return [ig.contact_force(lam, i, self.gpar, self.terr)[1]
+                for i in range(len(self.contacts))]
 
     def add_event_sample(self):
         if not self.record:
@@ -249,7 +283,7 @@ class _Walker:
     def resolve(self):
         while self.contacts:
             lam = self.forces_now()
-            lz = [lam[2 * i + 1] for i in range(len(self.contacts))]
+            lz = self.normal_forces(lam)
             if self.open is not None:
                 self.open.peak_n = max(self.open.peak_n, max(lz))
             if min(lz) >= 0.0:
@@ -290,7 +324,9 @@ class _Walker:
         while True:
             nc = len(self.contacts)
             x_ref = self.contacts[0][1] if nc else self.last_x
-            con = sys.constraints(self.local_contacts(x_ref))
+            if not nc:
+                self.gpar[5] = x_ref
+            con = self.phase_constraints(x_ref)
             cspk = np.array([k for k, _ in self.contacts] + [-1] * (2 - nc), np.int64)
             lead_body = sys.foot_body[self.contacts[-1][0]] if nc else -1
             t_stop = min(self.t_end, self.last_td + opts.step_timeout)
@@ -302,7 +338,7 @@ class _Walker:
              n_fev, drift, dip) = ig.run_phase(
                 float(self.t), y, float(t_stop), h, opts.rtol, opts.atol,
                 MAX_STEPS_PER_PHASE, sys.sysa, con, nc, cspk, sys.foot_body, sys.foot_r,
-                lead_body, self.gpar, opts.sample_dt if self.record else 0.0,
+                lead_body, self.gpar, self.terr, opts.sample_dt if self.record else 0.0,
                 self.k_sample, self.s_t, self.s_y, self.s_lam, self.s_idx)
             self.n_int += n_acc
             self.n_rhs += n_fev
@@ -334,7 +370,8 @@ class _Walker:
             if status == ig.ST_PENETRATION:
                 k = gi - ig.G_FOOT
                 depth = -(self.q[3 * sys.foot_body[k] + 1]
-                          - sys.foot_r[k] * math.cos(self.q[3 * sys.foot_body[k] + 2]))
+                          - sys.foot_r[k] * math.cos(self.q[3 * sys.foot_body[k] + 2])
+                          - float(self.terrain.height(_foot_x(sys, self.q, k))))
                 self.fail("slip", f"released foot {SPOKES[k]} sank {depth * 1e3:.3g} mm below "
                                   f"the floor (limit {opts.release_dip_max * 1e3:g} mm): its "
                                   "tangential force did not vanish with the normal force, so "
@@ -358,7 +395,7 @@ class _Walker:
         self.close_samples()
         return WalkResult(self.steps, self.failure, self.events, self.touchdowns, self.t,
                           self.q, self.qd, self.samples, self.drift, self.dip, self.n_int,
-                          self.n_rhs)
+                          self.n_rhs, self.off_profile)
 
     def event(self, gi, x_ref) -> bool:
         """Apply the event of guard gi at the current state; True when the walk ends."""
@@ -381,13 +418,17 @@ class _Walker:
             i = gi - ig.G_SLIP
             k = self.contacts[i][0]
             lam = self.forces_now()
-            lx, lz = lam[2 * i], lam[2 * i + 1]
+            self.phase_constraints(self.contacts[0][1])
+            lx, lz = ig.contact_force(lam, i, self.gpar, self.terr)
+            along = "" if self.terrain.flat else " (along the ground's surface)"
             return self.fail("slip", f"foot {SPOKES[k]} needs |lambda_x/lambda_z| = "
-                                     f"|{lx:.4g}/{lz:.4g}| = {abs(lx) / lz:.4g} > mu = {p.mu:g}")
+                                     f"|{lx:.4g}/{lz:.4g}| = {abs(lx) / lz:.4g} > mu = "
+                                     f"{p.mu:g}{along}")
         if gi == ig.G_SPIN:
             k = self.contacts[-1][0]
             b = sys.foot_body[k]
-            foot = np.array([_foot_x(sys, self.q, k), 0.0])
+            x = _foot_x(sys, self.q, k)
+            foot = np.array([x, float(self.terrain.height(x))])
             centre = self.q[3 * b:3 * b + 2]
             ahead = float(np.dot(centre - foot, [math.cos(p.slope), math.sin(p.slope)]))
             lean = math.degrees(math.atan2(ahead, float(np.dot(
@@ -405,6 +446,10 @@ class _Walker:
 
     def touchdown(self, k) -> bool:
         sys = self.sys
+        x = _foot_x(sys, self.q, k)
+        if not self.terrain.covers(x, x):     # the profile ends before this landing
+            self.off_profile = (float(self.t), x)
+            return True
         front = self.contacts[-1][0] if self.contacts else None
         advance = False
         if front is not None:

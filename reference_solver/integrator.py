@@ -11,6 +11,13 @@ A foot's touchdown guard is armed only once the foot is higher than an arming he
 (gpar[4]), so a foot released at the floor is not taken for a landing while it is
 still there.
 
+Uneven ground (``terr``: the knots of a reference_solver.terrain.Profile; none for the
+flat slope): a foot's height is taken above the profile at its x (the phase's state
+is shifted by gpar[5] along x), and a held foot's force is split along the surface at
+the point it holds (slope gpar[6 + i] for contact i): normal and tangential
+components for lift-off, the slip check and the reported peaks. On the flat slope
+these are the floor force's z and x components, computed as before.
+
 Events are zero crossings, from positive to <= 0, of guard functions (``G_*``
 below) between two accepted steps, located on the dense output by the Illinois
 variant of regula falsi, with the guard evaluated at the interpolated state (the
@@ -28,6 +35,7 @@ from numba import njit
 
 from .dynamics import accel_ws, project, workspace
 from .release import released_lift, wants_release
+from .terrain import height_slope
 
 
 
@@ -95,10 +103,25 @@ def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws):
 
 
 @njit(cache=True)
-def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g):
+def contact_force(lam, i, gpar, terr):
+    """(tangential, normal) force of the floor on contact i: lambda's x and z on the
+    flat slope, its components along the surface it stands on otherwise."""
+    lx, lz = lam[2 * i], lam[2 * i + 1]
+    if terr[0].shape[0] == 0:
+        return lx, lz
+    s = gpar[6 + i]
+    c = 1.0 / math.sqrt(1.0 + s * s)
+    return (lx + s * lz) * c, (lz - s * lx) * c
+
+
+@njit(cache=True)
+def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, terr, g):
     """Fill g (see G_*). gpar = (mu, slip check min normal force [N], spring min
-    length [m], released-foot dip limit [m], arming height [m])."""
+    length [m], released-foot dip limit [m], arming height [m], the phase's x shift
+    [m], surface slopes at contacts 0 and 1); terr: the profile's knots (see the
+    module docstring)."""
     mu, fmin, lmin = gpar[0], gpar[1], gpar[2]
+    rough = terr[0].shape[0] > 0
     for k in range(8):
         g[G_FOOT + k] = 1.0
     for k in range(8):
@@ -109,12 +132,15 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
         if not inc:
             b = foot_body[k]
             g[G_FOOT + k] = y[3 * b + 1] - foot_r[k] * math.cos(y[3 * b + 2])
+            if rough:   # height above the ground under the foot
+                xf = y[3 * b] - foot_r[k] * math.sin(y[3 * b + 2]) + gpar[5]
+                g[G_FOOT + k] -= height_slope(terr[0], terr[1], terr[2], xf)[0]
     for i in range(2):
         g[G_NORMAL + i] = 1.0
         g[G_SLIP + i] = 1.0
         g[G_CHECK + i] = 1.0
     for i in range(nc):
-        lx, lz = lam[2 * i], lam[2 * i + 1]
+        lx, lz = contact_force(lam, i, gpar, terr)
         g[G_NORMAL + i] = lz
         g[G_CHECK + i] = lz - fmin
         # <= 0 exactly when the ratio exceeds mu while lz is at least the threshold
@@ -135,7 +161,7 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
 
 @njit(cache=True)
 def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, foot_r,
-            lead_body, gpar, ytmp, fscr, lam_tmp, g_tmp, ws):
+            lead_body, gpar, terr, ytmp, fscr, lam_tmp, g_tmp, ws):
     """Bracket the zero of guard gi in [a, b] (ga > 0 >= gb) on the dense output of the
     step from (t, y) (Illinois regula falsi); returns (a, b, rhs calls), b on the <= 0
     side."""
@@ -152,7 +178,7 @@ def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, fo
             _rhs(ytmp, nq, sysa, con, fscr, lam_tmp, ws)
             nf += 1
         _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, g_tmp)
+                gpar, terr, g_tmp)
         fc = g_tmp[gi]
         if fc > 0.0:
             if side == -1:
@@ -200,7 +226,7 @@ def _dense(F, y_old, t_old, h, t, out):
 
 @njit(cache=True)
 def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
-              foot_body, foot_r, lead_body, gpar, sample_dt, k_sample,
+              foot_body, foot_r, lead_body, gpar, terr, sample_dt, k_sample,
               s_t, s_y, s_lam, s_idx):
     """Integrate one phase from (t0, y0) until t_stop or the first event.
 
@@ -249,12 +275,13 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     if not ok:
         return (ST_NONFINITE, -1, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
                 n_acc, n_rej, n_fev, drift, dip)
-    _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, g_old)
+    _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, terr,
+            g_old)
     for i in range(nc):
-        lz = lam[2 * i + 1]
+        lx, lz = contact_force(lam, i, gpar, terr)
         peak_n = max(peak_n, lz)
         if lz > fmin:
-            peak_r = max(peak_r, abs(lam[2 * i]) / lz)
+            peak_r = max(peak_r, abs(lx) / lz)
     for gi in range(ng):
         if g_old[gi] > (gpar[4] if gi < G_NORMAL else 0.0):
             armed[gi] = True
@@ -266,8 +293,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     hist_t = np.array([t0, t0])
     hist_n = np.zeros((2, 2))
     for i in range(nc):
-        hist_n[i, 0] = lam[2 * i + 1]
-        hist_n[i, 1] = lam[2 * i + 1]
+        hist_n[i, 0] = hist_n[i, 1] = contact_force(lam, i, gpar, terr)[1]
     t = t0
     h_abs = h0
     while True:
@@ -342,7 +368,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         n_acc += 1
 
         _guards(y_new, nq, lam_new, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, g_new)
+                gpar, terr, g_new)
         fired = False
         for gi in range(ng):
             if armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0:
@@ -371,7 +397,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     continue
                 a, b, nf = _locate(gi, t, t, t_new, g_old[gi], g_new[gi], F, y, h, nq, sysa,
                                    con, nc, cspk, foot_body, foot_r, lead_body, gpar,
-                                   ytmp, y_ev, lam_tmp, g_tmp, ws)
+                                   terr, ytmp, y_ev, lam_tmp, g_tmp, ws)
                 n_fev += nf
                 if gi != G_CHECK and gi != G_CHECK + 1:
                     if b < t_ev:
@@ -384,11 +410,12 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 _dense(F, y, t, h, a, ytmp)
                 _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp, ws)
                 _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
-                        lead_body, gpar, g_tmp)
+                        lead_body, gpar, terr, g_tmp)
                 n_fev += 1
-                if a >= t_ev or lam_tmp[2 * i + 1] <= 0.0:
+                lt, ln = contact_force(lam_tmp, i, gpar, terr)
+                if a >= t_ev or ln <= 0.0:
                     continue
-                ratio = abs(lam_tmp[2 * i]) / lam_tmp[2 * i + 1]
+                ratio = abs(lt) / ln
                 gs = G_SLIP + i
                 if ratio <= gpar[0]:
                     pend_r = max(pend_r, ratio)
@@ -397,7 +424,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     # the slip margin crossed zero inside this step: locate it
                     a2, b2, nf = _locate(gs, t, t, a, g_old[gs], g_tmp[gs], F, y, h, nq, sysa,
                                          con, nc, cspk, foot_body, foot_r, lead_body,
-                                         gpar, ytmp, y_ev, lam_tmp, g_tmp, ws)
+                                         gpar, terr, ytmp, y_ev, lam_tmp, g_tmp, ws)
                     n_fev += nf
                     if b2 < t_ev:
                         t_ev = b2
@@ -431,10 +458,10 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
             return (ST_EVENT, g_ev, t_ev, y_ev, h_next, k_sample, s_idx, peak_n, peak_r,
                     n_acc, n_rej, n_fev, drift, dip)
         for i in range(nc):
-            lz = lam_new[2 * i + 1]
+            lx, lz = contact_force(lam_new, i, gpar, terr)
             peak_n = max(peak_n, lz)
             if lz > fmin:
-                peak_r = max(peak_r, abs(lam_new[2 * i]) / lz)
+                peak_r = max(peak_r, abs(lx) / lz)
             # a local maximum of lambda_z between steps: the vertex of the parabola
             # through the last three step values
             if n_acc >= 2 and hist_n[i, 1] >= hist_n[i, 0] and hist_n[i, 1] >= lz:
