@@ -88,6 +88,14 @@ def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float
     return hit, start
 
 
+def _past_vertical(tip: np.ndarray, stance: int, slope: float) -> bool:
+    """Whether the centre of the stance foot's limb (the midpoint of its two tips) is
+    ahead of the foot along the level (downhill), at one sample of tips (8, 2)."""
+    foot = tip[stance]
+    d = 0.5 * (foot + tip[(stance + 4) % 8]) - foot
+    return d[0] * np.cos(slope) + d[1] * np.sin(slope) > 0
+
+
 class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
@@ -145,7 +153,7 @@ class Tracker:
         self._t, self._z = t, z
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
-        bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length,
+        bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length, tip, fn,
                               getattr(b, "warnings", ()))
         # contact transitions of every foot, in time order
         prev = np.vstack([self.raw[None], raw[:-1]])
@@ -236,9 +244,12 @@ class Tracker:
         if ok.any():
             heapq.heappush(heap, (i0 + int(np.argmax(ok)), 2, k, since))
 
-    def _first_bad(self, t, finite, limb_rates, spring_length, warnings=()):
+    def _first_bad(self, t, finite, limb_rates, spring_length, tip, fn, warnings=()):
         """Earliest sample of numerical trouble, rolling back or a collapsed spring.
-        A MuJoCo warning is dated at the end of its block (MuJoCo does not say when)."""
+        A MuJoCo warning is dated at the end of its block (MuJoCo does not say when).
+        A wheel that turns back is ``stopped`` if its stance limb had not passed the
+        vertical over its foot when it turned, else ``rolled_back`` (as the exact
+        solver names them)."""
         found = []
         if warnings:
             found.append((len(t) - 1, "numerical", f"MuJoCo warning {', '.join(warnings)}"))
@@ -252,8 +263,15 @@ class Tracker:
         back = rate < -ROLLBACK_RATE
         if back.any():
             i = int(np.argmax(back))
-            found.append((i, "rolled_back", f"mean limb rate {rate[i]:.3f} rad/s < "
-                          f"-{ROLLBACK_RATE} rad/s"))
+            turned = np.flatnonzero(rate[:i] >= 0)
+            j = int(turned[-1]) if len(turned) else 0     # the sample it turned back at
+            if _past_vertical(tip[j], int(np.argmax(fn[j])), self.p.slope):
+                found.append((i, "rolled_back", f"mean limb rate {rate[i]:.3f} rad/s < "
+                              f"-{ROLLBACK_RATE} rad/s"))
+            else:
+                found.append((i, "stopped", f"the stance limb turned back before the "
+                              f"vertical over its foot (mean limb rate {rate[i]:.3f} "
+                              f"rad/s)"))
         hit, self.stop_since = _held_from(t, np.abs(rate) < STOP_RATE, self.stop_since,
                                           STOP_HOLD_S)
         if hit is not None:

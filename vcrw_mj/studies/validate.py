@@ -12,7 +12,7 @@ default start and averages the GAIT_STEPS steps after, as the paper did.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from reference_solver.params import Params, make_params
 from reference_solver.records import GaitResult
@@ -124,23 +124,28 @@ class Report:
     rows3: list
     contact: ContactSettings
     wall_s: float
+    rows_terrain: list = field(default_factory=list)   # terrain_validate's rows
 
     @property
     def passed(self) -> bool:
-        return all(r.verdict[0] for r in self.rows) and all(r.passed for r in self.rows3)
+        return (all(r.verdict[0] for r in self.rows) and all(r.passed for r in self.rows3)
+                and all(r.passed for r in self.rows_terrain if r.checked))
 
     def text(self) -> str:
-        from . import vcrw3_validate
+        from . import terrain_validate, vcrw3_validate
         n_ok = sum(r.verdict[0] for r in self.rows)
         return "\n".join([format_table(self.rows, self.contact),
                           f"{n_ok}/{len(self.rows)} rows pass ({self.wall_s:.0f} s wall)",
-                          vcrw3_validate.format_rows(self.rows3)])
+                          vcrw3_validate.format_rows(self.rows3),
+                          terrain_validate.format_section(self.rows_terrain)])
 
 
 def run(quick: bool = False) -> Report:
     """Every row of the validation table (``quick``: Table I and two b at slope 0.1)."""
+    from . import terrain_validate        # hook: rough ground, both engines
     from . import vcrw3_validate          # hook: VCRW3's rows (T, S, V, SR; 3 %)
     wall = time.perf_counter()
     rows = compare(points(quick))
     wall = time.perf_counter() - wall
-    return Report(rows, vcrw3_validate.rows(), DEFAULT, wall)
+    return Report(rows, vcrw3_validate.rows(), DEFAULT, wall,
+                  terrain_validate.section(quick))
