@@ -241,15 +241,31 @@ def _rows(q, qd, sn, cs, con, J, jdqd, phi):
 
 @njit(cache=True)
 def _gram(J, minv, A):
+    """A = J M^-1 J^T, body by body: a body's three columns meet only the rows of the
+    constraints on it (two to five of them), so each body adds a small outer product
+    instead of every pair of rows scanning every column."""
     n, nq = J.shape
     for i in range(n):
         for j in range(i + 1):
-            s = 0.0
-            for k in range(nq):
-                if J[i, k] != 0.0 and J[j, k] != 0.0:
-                    s += J[i, k] * minv[k] * J[j, k]
-            A[i, j] = s
-            A[j, i] = s
+            A[i, j] = 0.0
+    rows = np.empty(n, np.int64)
+    for b in range(nq // 3):
+        c = 3 * b
+        m = 0
+        for i in range(n):
+            if J[i, c] != 0.0 or J[i, c + 1] != 0.0 or J[i, c + 2] != 0.0:
+                rows[m] = i
+                m += 1
+        w0, w1, w2 = minv[c], minv[c + 1], minv[c + 2]
+        for a in range(m):
+            i = rows[a]
+            ji0, ji1, ji2 = J[i, c] * w0, J[i, c + 1] * w1, J[i, c + 2] * w2
+            for k in range(a + 1):
+                j = rows[k]
+                A[i, j] += ji0 * J[j, c] + ji1 * J[j, c + 1] + ji2 * J[j, c + 2]
+    for i in range(n):
+        for j in range(i):
+            A[j, i] = A[i, j]
 
 
 @njit(cache=True)

@@ -228,6 +228,31 @@ class RoughSpec:
         z, dz = _rough_values(self.sigma, self.corr, self.seed, x)
         return Profile(x, z, dz, self.text())
 
+    def conditioned(self, lo: float, hi: float, points) -> Profile:
+        """A draw of the process on [lo, hi] that passes through ``points``, each
+        (x, height, slope): this seed's profile corrected by the Gaussian process's
+        conditional mean (Matheron's rule), an exact sample of the ground given its
+        heights and slopes there (the Markov chain's ground ahead of a state)."""
+        base = self.profile(lo, hi)
+        xs = np.array([pt[0] for pt in points], float)
+        want = np.concatenate([[pt[1] for pt in points], [pt[2] for pt in points]])
+        h0, s0 = base.evaluate(xs)
+        gap = want - np.concatenate([h0, s0])
+        n = len(xs)
+        # covariances of (h(x_i), h'(x_i)) among themselves, and of h(x), h'(x) with them
+        ell2 = self.corr ** 2
+        d = xs[:, None] - xs[None, :]
+        k = np.exp(-0.5 * d * d / ell2)
+        cov = np.block([[k, k * d / ell2], [-k * d / ell2, k * (1 / ell2 - d * d / ell2 ** 2)]])
+        w = np.linalg.solve(cov * self.sigma ** 2, gap)
+        dx = base.x[:, None] - xs[None, :]
+        kx = np.exp(-0.5 * dx * dx / ell2) * self.sigma ** 2
+        # h(x) with h(x_i): kx; h(x) with h'(x_i): kx dx / ell2; and their x-derivatives
+        z = base.z + kx @ w[:n] + (kx * dx / ell2) @ w[n:]
+        dz = (base.dz + (-kx * dx / ell2) @ w[:n]
+              + (kx * (1 / ell2 - dx * dx / ell2 ** 2)) @ w[n:])
+        return Profile(base.x, z, dz, self.text() + " (conditioned)")
+
 
 def _weights(seed: int, j0: int, j1: int) -> np.ndarray:
     """Standard normal weights of bumps j0..j1 (inclusive), block by block."""

@@ -1,34 +1,109 @@
 """Many short walks of the exact solver: MFPT trials on their grounds, basin points
-from their starts (the same call as vcrw_mj.engine.trials).
+from their starts (the same call as vcrw_mj.engine.trials), and the step-to-step return
+map on random ground that the Markov chain of vcrw_mj.studies.markov is built from.
 
 A trial walks from a start (the default start unless given) on its own ground until it
 fails or completes ``max_steps`` steps, and returns a records.Run with its steps and
 failure only (None: still walking after ``max_steps`` steps, a censored trial): no
 samples and no profile, so that thousands of them stay small. The trials of one call
 run one after another in this process; studies spread calls over processes.
+
+Section states (``SectionState``): the walker just after a landing that advanced the
+ring, both feet held, relabelled so that the rear foot is 1A and the landed one 2A
+(cycle.relabel) and moved along x so that the rear foot is at x = 0, with the ground's
+height (above the mean slope: the rough ground is stationary about it) and slope
+under both feet. ``step_from`` walks one step from such a state on a ground that
+passes through its feet (terrain.RoughSpec.conditioned).
 """
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from .cycle import reduce, relabel
 from .dynamics import build_system
 from .engine import ENGINE, check_on_profile
 from .geometry import default_start, feet
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
-from .records import Run
-from .terrain import TerrainSpec, ground, lift_onto
+from .records import Failure, Run
+from .terrain import Profile, TerrainSpec, ground, lift_onto
+
+
+@dataclass
+class SectionState:
+    """A walker just after a ring-advancing landing (see the module docstring)."""
+
+    q: np.ndarray            # paper coordinates, rear foot 1A at x = 0, fore foot 2A
+    qd: np.ndarray
+    heights: tuple           # the ground's height under the rear and the fore foot [m]
+    fore_x: float            # x of the fore foot [m]
+    slopes: tuple            # the ground's slope under the rear and the fore foot
+
+    def features(self, model: str, p: Params) -> np.ndarray:
+        """The numbers a chain bins on: cycle.reduce's state, the feet's height
+        difference and the fore foot's height above the mean slope (where the ground
+        ahead tends to return to)."""
+        return np.append(reduce(model, p, self.q, self.qd),
+                         [self.heights[1] - self.heights[0], self.heights[1]])
+
+    def feet(self) -> list[tuple]:
+        """(x, height, slope) of the ground under the rear and the fore foot."""
+        return [(0.0, self.heights[0], self.slopes[0]),
+                (self.fore_x, self.heights[1], self.slopes[1])]
+
+    def to_list(self) -> list:
+        return [*self.q.tolist(), *self.qd.tolist(), *self.heights, self.fore_x,
+                *self.slopes]
+
+    @classmethod
+    def from_list(cls, v) -> "SectionState":
+        v = np.asarray(v, float)
+        n = (len(v) - 5) // 2
+        return cls(v[:n], v[n:2 * n], (float(v[2 * n]), float(v[2 * n + 1])),
+                   float(v[2 * n + 2]), (float(v[2 * n + 3]), float(v[2 * n + 4])))
+
+
+def section_state(td, floor: Profile) -> SectionState | None:
+    """The SectionState of a hybrid.Touchdown on ``floor`` (None for a landing from
+    a flight: no rear foot held, off the section)."""
+    if td.rear < 0:
+        return None
+    q, qd = relabel(td.q, td.qd, td.rear)
+    h, s = floor.evaluate([td.x_rear, td.x_fore])
+    q[0::3] -= td.x_rear
+    return SectionState(q, qd, (float(h[0]), float(h[1])), td.x_fore - td.x_rear,
+                        (float(s[0]), float(s[1])))
+
+
+def step_from(model: str, p: Params, state: SectionState, floor: Profile,
+              opts: Options | None = None):
+    """One step from ``state`` on ``floor`` (which must pass through its feet): the
+    next SectionState, or None with the failure (a records.Failure; a landing from a
+    flight, off the section, is reported as reason "flight")."""
+    r = walk(build_system(model, p), p, state.q, state.qd,
+             contacts=[(0, 0.0), (1, state.fore_x)], lead=1, t_end=2 * STEP_TIMEOUT,
+             stop_after=1, open_step=True, opts=opts, terrain=floor)
+    check_on_profile(r, floor)
+    if r.failure is not None:
+        return None, r.failure
+    nxt = section_state(r.touchdowns[-1], floor)
+    if nxt is None:
+        return None, Failure("flight", float(r.t), 0, (), "the step ended by a landing "
+                             "from a flight, off the section")
+    return nxt, None
 
 
 def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
            max_steps: int, starts: list | None = None,
-           opts: Options | None = None) -> list[Run]:
+           opts: Options | None = None, sections: list | None = None) -> list[Run]:
     """One walk per (params, terrain[, start]) until failure or ``max_steps`` steps.
     ``starts``: (q, qd) per trial in the paper's coordinates on flat ground, standing
     on foot 1A (None: the default start of each trial's params); each is lifted onto
-    its ground."""
+    its ground. ``sections``: a list that receives, per trial, the SectionStates of
+    its landings (None where one came from a flight)."""
     out = []
     for i, (p, spec) in enumerate(zip(params, terrains)):
         wall = time.perf_counter()
@@ -41,6 +116,8 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
                  t_end=(max_steps + 2) * STEP_TIMEOUT, stop_after=max_steps + 1,
                  opts=opts, terrain=floor)
         check_on_profile(r, floor)
+        if sections is not None:
+            sections.append([section_state(td, floor) for td in r.touchdowns])
         steps = r.steps[:max_steps]
         failure = r.failure if len(r.steps) < max_steps else None
         out.append(Run(model, ENGINE, p.as_dict(model), None, steps, failure, float(r.t),

@@ -128,8 +128,9 @@ def cmd_mfpt(args) -> int:
     paths = res.paths
     for r in res.rows:
         hi = "inf" if r["ci_high"] == float("inf") else f"{r['ci_high']:.4g}"
+        what = "transitions" if r["method"] == "markov" else "trials"
         print(f"sigma {r['sigma']:g} m, {r['method']}: MFPT {r['mfpt_steps']:.4g} steps "
-              f"[{r['ci_low']:.4g}, {hi}] ({r['trials']:g} trials, {r['failures']:g} "
+              f"[{r['ci_low']:.4g}, {hi}] ({r['trials']:g} {what}, {r['failures']:g} "
               "failed)")
     print(f"vcrw mfpt: {len(res.rows)} rows, {res.trials_run} trials run now in "
           f"{res.wall_s:.1f} s using {res.cpu_s:.1f} CPU-s -> {paths.summary}, "

@@ -1,0 +1,400 @@
+"""The MFPT from the step-to-step return map on random ground, as a Markov chain.
+
+Byl and Tedrake's construction, on the exact solver. The state of the walker just
+after a landing (reference_solver.trials.SectionState: both feet held, seen from the
+rear foot, with the ground's height and slope under both feet) goes, through one step
+on new random ground, to the next such state or to a failure. On rough ground whose
+correlation length is short against a step (0.1 m against 0.23 m by default), the
+ground ahead depends on the past only through the heights and slopes under the feet
+(the heights above the mean slope: where the foot stands high, the ground ahead is
+likely lower), so a step's outcome depends on the state alone and the states form a
+Markov chain with one absorbing state, failure.
+
+The chain is made finite in three parts, each its own tasks:
+
+1. pilot: ``PILOT_TRIALS`` Monte Carlo walks from the default start (seeds
+   ``PILOT_SEED`` + i, apart from the Monte Carlo trials') give the states the walker
+   visits, the share of walks that fail before their first landing, and the states
+   of their first landing;
+2. the states are standardised and projected on their first ``COMPONENTS``
+   principal directions, and cut into ``BINS`` bins of equal pilot counts;
+3. transitions: from ``SAMPLES_PER_BIN`` pilot states of each bin (drawn with a seeded
+   generator), one step each on new ground (the same sigma and corr, conditioned to
+   pass through the state's feet, terrain.RoughSpec.conditioned), to a bin or to
+   failure: the counts give the transition matrix Q among bins and the failure
+   probability of each bin.
+
+Then, with N the steps completed before failure: E[N | bin] = ((I - Q)^-1 1) - 1, and
+from the default start MFPT = (1 - f0) pi1 . E[N | bin], f0 the pilot's share of walks
+failing before their first landing and pi1 the bins of their first landings. The
+eigenvalue method gives the metastable rate: with lambda the largest eigenvalue of Q,
+a walker that has forgotten its start fails with probability 1 - lambda per step and
+completes lambda / (1 - lambda) steps on average. The interval comes from
+``BOOTSTRAP`` resamplings of each bin's transitions and of the pilot's start (its first
+landings and early failures); it leaves out the pilot's own sampling of the states,
+so it is narrower than the truth. Rows go to FILE.markov.csv as
+tasks finish (resumable), the estimate to the summary with method "markov".
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from reference_solver.errors import InputError
+from reference_solver.params import Params
+from reference_solver.terrain import RoughSpec
+
+from . import runner
+from . import sweep_store as store
+
+#: Pilot walks per sigma, and their seeds' offset (apart from the Monte Carlo trials).
+PILOT_TRIALS = 400
+PILOT_SEED = 1_000_000
+#: Principal directions binned, bins (a grid of BINS ** (1 / COMPONENTS) quantiles a
+#: direction), transitions sampled per bin. Measured at sigma = 6 mm (VCRW2, 400
+#: pilot walks, 6000 transitions, 1000 Monte Carlo trials at MFPT 16.2 steps): one
+#: direction (it holds 76 % of the states' variance) gives 15.0-15.2 steps whatever the
+#: number of bins, two (98 %) give 16.0-16.2 from 5 x 5 to 12 x 12 bins.
+COMPONENTS = 2
+BINS = 64
+SAMPLES_PER_BIN = 100
+#: Seeds of the transitions' grounds start here.
+STEP_SEED = 2_000_000
+#: Bootstrap resamplings for the interval.
+BOOTSTRAP = 400
+#: Pilot walks and transitions per task.
+PILOT_BATCH, STEP_BATCH = 16, 50
+#: Ground around a transition's feet [m]: behind the rear foot, ahead of the fore foot.
+BEHIND, AHEAD = 1.0, 2.0
+
+COLUMNS = ("model", "engine", "sigma", "corr", "kind", "seed", "bin", "sample", "source",
+           "steps", "status", "failure_reason", "states")
+TEXT = ("model", "engine", "kind", "status", "failure_reason", "states")
+
+
+def _columns(model: str) -> list[str]:
+    return [*COLUMNS, *store.param_names(model)]
+
+
+# -- the work ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PilotTask:
+    model: str
+    p: Params
+    sigma: float
+    corr: float
+    seeds: tuple
+    max_steps: int
+
+
+@dataclass(frozen=True)
+class StepTask:
+    model: str
+    p: Params
+    sigma: float
+    corr: float
+    items: tuple        # (bin, sample, source, seed, state as a list); source: the
+    #                     state's index among the pilot's states of its sigma
+
+
+def _row(task, **values) -> dict:
+    return {"model": task.model, "engine": "reference", "sigma": task.sigma,
+            "corr": task.corr, **{c: None for c in COLUMNS[4:]}, **values,
+            **task.p.as_dict(task.model)}
+
+
+def execute(task) -> dict:
+    from reference_solver.trials import step_from, trials
+    cpu0 = time.process_time()
+    rows = []
+    if isinstance(task, PilotTask):
+        sections: list = []
+        specs = [RoughSpec(task.sigma, task.corr, s) for s in task.seeds]
+        runs = trials(task.model, [task.p] * len(specs), specs, task.max_steps,
+                      sections=sections)
+        for seed, run, states in zip(task.seeds, runs, sections):
+            states = states[:task.max_steps + 1]
+            rows.append(_row(task, kind="pilot", seed=seed, steps=len(run.steps),
+                             status="failed" if run.failure else "censored",
+                             failure_reason=run.failure.reason if run.failure else None,
+                             states=json.dumps([None if s is None else s.to_list()
+                                                for s in states])))
+    else:
+        from reference_solver.trials import SectionState
+        for b, sample, source, seed, vec in task.items:
+            state = SectionState.from_list(vec)
+            floor = RoughSpec(task.sigma, task.corr, seed).conditioned(
+                -BEHIND, state.fore_x + AHEAD, state.feet())
+            nxt, failure = step_from(task.model, task.p, state, floor)
+            rows.append(_row(task, kind="step", seed=seed, bin=b, sample=sample,
+                             source=source,
+                             status="failed" if failure else "next",
+                             failure_reason=failure.reason if failure else None,
+                             states=None if nxt is None else json.dumps(nxt.to_list())))
+    return {"rows": rows, "cpu_s": time.process_time() - cpu0}
+
+
+# -- the chain ------------------------------------------------------------------------
+@dataclass
+class Bins:
+    """The projection of states on their principal directions and the bin edges (a
+    grid of quantiles of each direction); a cell of the grid that no pilot state falls
+    in is merged with its nearest occupied neighbour."""
+
+    mean: np.ndarray
+    scale: np.ndarray
+    axes: np.ndarray       # (COMPONENTS, n features)
+    edges: list            # per component: inner edges
+    remap: np.ndarray      # grid cell -> bin (an occupied cell)
+
+    @classmethod
+    def from_features(cls, F: np.ndarray, bins: int, components: int) -> "Bins":
+        mean = F.mean(axis=0)
+        scale = F.std(axis=0)
+        scale[scale == 0] = 1.0
+        Z = (F - mean) / scale
+        _, _, vt = np.linalg.svd(Z, full_matrices=False)
+        axes = vt[:components]
+        P = Z @ axes.T
+        per = max(1, round(bins ** (1 / components)))
+        edges = [np.quantile(P[:, c], np.linspace(0, 1, per + 1)[1:-1])
+                 for c in range(components)]
+        grid = cls(mean, scale, axes, edges, np.arange(per ** components))
+        occupied = np.flatnonzero(np.bincount(grid.of(F), minlength=per ** components))
+        cells = np.array(np.unravel_index(np.arange(per ** components),
+                                          (per,) * components)).T
+        near = np.abs(cells[:, None, :] - cells[occupied][None, :, :]).sum(axis=2)
+        grid.remap = occupied[np.argmin(near, axis=1)]
+        return grid
+
+    @property
+    def count(self) -> int:
+        return int(np.prod([len(e) + 1 for e in self.edges]))
+
+    def of(self, F: np.ndarray) -> np.ndarray:
+        """Bin index of each row of features F (states beyond the pilot's range go to
+        the end bins)."""
+        P = ((np.atleast_2d(F) - self.mean) / self.scale) @ self.axes.T
+        idx = np.zeros(len(P), np.int64)
+        for c, e in enumerate(self.edges):
+            idx = idx * (len(e) + 1) + np.searchsorted(e, P[:, c])
+        return self.remap[idx]
+
+
+@dataclass
+class ChainEstimate:
+    mfpt: float            # from the default start [steps]
+    low: float
+    high: float
+    metastable: float      # lambda / (1 - lambda) [steps]
+    eigenvalue: float
+    bins: int
+    transitions: int
+    failed: int            # transitions that ended in a failure
+
+
+def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
+    """(MFPT from the start, largest eigenvalue of Q) of a chain (see the docstring)."""
+    n = len(Q)
+    m = np.linalg.solve(np.eye(n) - Q, np.ones(n)) - 1.0
+    lam = float(np.max(np.abs(np.linalg.eigvals(Q)))) if n else 0.0
+    return float((1 - f0) * pi1 @ m), lam
+
+
+def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Params,
+             confidence: float, seed: int = 0) -> ChainEstimate:
+    """The chain's MFPT from complete pilot and transition rows of one sigma."""
+    from reference_solver.trials import SectionState
+    bins, firsts, f0 = pilot_bins(pilot_rows, model, p)
+    K = bins.count
+    counts = np.zeros((K, K + 1))          # last column: failure
+    outcomes: list[list[int]] = [[] for _ in range(K)]
+    nxt = [r for r in step_rows if r["status"] == "next"]
+    feats = np.array([SectionState.from_list(json.loads(r["states"])).features(model, p)
+                      for r in nxt]) if nxt else np.zeros((0, 1))
+    to = bins.of(feats) if nxt else np.zeros(0, np.int64)
+    j = 0
+    for r in step_rows:
+        b = int(r["bin"])
+        if r["status"] == "next":
+            outcomes[b].append(int(to[j]))
+            j += 1
+        else:
+            outcomes[b].append(K)
+    for b, out in enumerate(outcomes):
+        for o in out:
+            counts[b, o] += 1
+
+    def chain(c):
+        tot = c.sum(axis=1, keepdims=True)
+        tot[tot == 0] = 1
+        return c[:, :K] / tot
+
+    pi1 = np.bincount(firsts, minlength=K) / max(1, len(firsts))
+    mfpt, lam = solve(chain(counts), f0, pi1)
+    rng = np.random.default_rng(seed)
+    boots = []
+    n_pilot = len(firsts) + round(f0 * len(firsts) / max(1e-12, 1 - f0))
+    for _ in range(BOOTSTRAP):
+        c = np.zeros_like(counts)
+        for b, out in enumerate(outcomes):
+            if out:
+                pick = rng.integers(0, len(out), len(out))
+                np.add.at(c[b], np.asarray(out)[pick], 1)
+        # the start too: the pilot's first landings and its early failures
+        f0_b = rng.binomial(n_pilot, f0) / max(1, n_pilot)
+        pi1_b = np.bincount(firsts[rng.integers(0, len(firsts), len(firsts))],
+                            minlength=K) / max(1, len(firsts))
+        boots.append(solve(chain(c), f0_b, pi1_b)[0])
+    a = (1 - confidence) / 2
+    lo, hi = (float(v) for v in np.quantile(boots, [a, 1 - a]))
+    return ChainEstimate(mfpt, lo, hi, lam / (1 - lam) if lam < 1 else math.inf, lam, K,
+                         len(step_rows), int(counts[:, K].sum()))
+
+
+def pilot_bins(pilot_rows: list[dict], model: str, p: Params):
+    """(Bins, bins of the first landings, share failing before a first landing)."""
+    from reference_solver.trials import SectionState
+    feats, firsts_f, early = [], [], 0
+    for r in sorted(pilot_rows, key=lambda r: r["seed"]):
+        states = json.loads(r["states"])
+        if not states:
+            early += 1
+            continue
+        fs = [SectionState.from_list(s).features(model, p) for s in states if s is not None]
+        feats += fs
+        if states[0] is not None:
+            firsts_f.append(fs[0])
+    F = np.array(feats)
+    bins = Bins.from_features(F, BINS, COMPONENTS)
+    firsts = bins.of(np.array(firsts_f)) if firsts_f else np.zeros(0, np.int64)
+    return bins, firsts, early / max(1, len(pilot_rows))
+
+
+# -- as part of vcrw mfpt --------------------------------------------------------------
+def check_size(plan, cores: int) -> None:
+    from .mfpt import SECONDS_PER_STEP
+    steps = len(plan.sigmas) * (PILOT_TRIALS * plan.max_steps + BINS * SAMPLES_PER_BIN)
+    runner.check_size(f"vcrw mfpt {plan.model} (markov)", steps,
+                      SECONDS_PER_STEP["reference"], cores, unit="steps at most",
+                      planned=False)
+
+
+@dataclass
+class Chain:
+    """The Markov chain part of an mfpt study: its table, tasks and summary rows."""
+
+    plan: object
+    path: str
+    estimates: dict = field(default_factory=dict)    # sigma -> ChainEstimate
+
+    def table(self):
+        return store.Table(self.path, _columns(self.plan.model), text_cols=TEXT)
+
+    def check_file(self) -> None:
+        try:
+            rows = self.table().read()
+            store.check_compatible(rows, self.path, self.plan.model, "reference",
+                                   {**self.plan.p.as_dict(self.plan.model),
+                                    "corr": self.plan.corr})
+        except store.StoreError as e:
+            raise InputError(str(e)) from None
+
+    def _pilot_tasks(self, rows) -> list:
+        plan = self.plan
+        done = {(r["sigma"], r["seed"]) for r in rows if r["kind"] == "pilot"}
+        tasks = []
+        for sigma in plan.sigmas:
+            todo = [PILOT_SEED + i for i in range(PILOT_TRIALS)
+                    if (sigma, PILOT_SEED + i) not in done]
+            tasks += [PilotTask(plan.model, plan.p, sigma, plan.corr,
+                                tuple(todo[i:i + PILOT_BATCH]), plan.max_steps)
+                      for i in range(0, len(todo), PILOT_BATCH)]
+        return tasks
+
+    def _step_tasks(self, rows) -> list:
+        """Transitions not yet in ``rows``, for each sigma whose pilot is complete."""
+        from reference_solver.trials import SectionState
+        plan = self.plan
+        tasks = []
+        for sigma in plan.sigmas:
+            pilot = [r for r in rows if r["kind"] == "pilot" and r["sigma"] == sigma]
+            if len(pilot) < PILOT_TRIALS:
+                continue
+            bins, _, _ = pilot_bins(pilot, plan.model, plan.p)
+            states = [s for r in sorted(pilot, key=lambda r: r["seed"])
+                      for s in json.loads(r["states"]) if s is not None]
+            which = bins.of(np.array([SectionState.from_list(s).features(plan.model, plan.p)
+                                      for s in states]))
+            done = {(r["bin"], r["sample"]) for r in rows
+                    if r["kind"] == "step" and r["sigma"] == sigma}
+            rng = np.random.default_rng((PILOT_SEED, int(round(sigma * 1e9))))
+            items = []
+            for b in range(bins.count):
+                members = np.flatnonzero(which == b)
+                picks = rng.choice(members, SAMPLES_PER_BIN) if len(members) else []
+                for k, m in enumerate(picks):
+                    if (b, k) not in done:
+                        seed = STEP_SEED + b * SAMPLES_PER_BIN + k
+                        items.append((b, k, int(m), seed, states[int(m)]))
+            tasks += [StepTask(plan.model, plan.p, sigma, plan.corr,
+                               tuple(items[i:i + STEP_BATCH]))
+                      for i in range(0, len(items), STEP_BATCH)]
+        return tasks
+
+    def run(self, executor: str, jobs, scheduler) -> tuple[float, float]:
+        """Pilot, then transitions (resuming what the table holds); returns wall and
+        CPU seconds."""
+        table = self.table()
+        rows = table.read()
+        wall = cpu = 0.0
+        for stage, make in (("pilot", self._pilot_tasks), ("steps", self._step_tasks)):
+            tasks = make(rows)
+            if not tasks:
+                continue
+            pool = runner.start(executor, jobs, scheduler)
+            table.open()
+
+            def write(res) -> int:
+                for row in res["rows"]:
+                    table.append(row)
+                    rows.append(row)
+                return len(res["rows"])
+
+            try:
+                total = sum(len(t.seeds) if isinstance(t, PilotTask) else len(t.items)
+                            for t in tasks)
+                d = runner.drive(pool, tasks, execute, write, total=total,
+                                 unit="trial" if stage == "pilot" else "step",
+                                 desc=f"markov {stage} {self.plan.model}")
+            finally:
+                table.close()
+            wall, cpu = wall + d.wall_s, cpu + d.cpu_s
+            rows = table.read()
+        self._estimate(rows)
+        return wall, cpu
+
+    def _estimate(self, rows) -> None:
+        from .mfpt import CONFIDENCE
+        for sigma in self.plan.sigmas:
+            pilot = [r for r in rows if r["kind"] == "pilot" and r["sigma"] == sigma]
+            steps = [r for r in rows if r["kind"] == "step" and r["sigma"] == sigma]
+            if len(pilot) >= PILOT_TRIALS and len(steps) >= BINS * SAMPLES_PER_BIN:
+                self.estimates[sigma] = estimate(pilot, steps, self.plan.model,
+                                                 self.plan.p, CONFIDENCE)
+
+    def summary_rows(self) -> list[dict]:
+        from .mfpt import Estimate, summary_row
+        out = []
+        for sigma, e in sorted(self.estimates.items()):
+            est = Estimate(e.mfpt, e.low, e.high, e.transitions, e.failed,
+                           e.transitions - e.failed)
+            out.append(summary_row(
+                self.plan, sigma, "markov", est,
+                f"{e.bins} bins, {e.transitions} transitions; largest eigenvalue "
+                f"{e.eigenvalue:.6g}, metastable MFPT {e.metastable:.4g} steps"))
+        return out
