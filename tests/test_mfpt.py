@@ -1,0 +1,201 @@
+"""vcrw mfpt: the censored estimator and its interval, the study's tables (streamed,
+resumable, SIGKILL included), its refusals, and the Markov chain against Monte Carlo."""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from reference_solver.records import Failure, Run, Step
+from vcrw_mj import cli
+from vcrw_mj.studies import mfpt
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+# -- the estimator ---------------------------------------------------------------------
+def test_without_censoring_the_estimate_is_the_mean():
+    steps = [0, 3, 7, 12, 40, 5]
+    est = mfpt.censored_mfpt(steps, [True] * len(steps))
+    assert est.mfpt == pytest.approx(np.mean(steps), rel=1e-15)
+    assert est.low < est.mfpt < est.high
+
+
+def test_interval_covers_the_true_mfpt_at_its_level():
+    # geometric failures (per-step probability p), censored at 30 steps: the 95 %
+    # interval must cover (1 - p) / p in at least 95 % of 600 repetitions, less the
+    # binomial scatter of that count (3 sd: 2.7 %)
+    rng = np.random.default_rng(7)
+    p, n, cap = 0.05, 150, 30
+    truth = (1 - p) / p
+    covered = 0
+    reps = 600
+    for _ in range(reps):
+        k = rng.geometric(p, n) - 1          # steps completed before the failure
+        failed = k < cap
+        est = mfpt.censored_mfpt(np.minimum(k, cap).tolist(), failed.tolist())
+        covered += est.low <= truth <= est.high
+    assert covered / reps >= 0.95 - 3 * math.sqrt(0.95 * 0.05 / reps)
+
+
+def test_no_failure_gives_a_lower_bound_only():
+    est = mfpt.censored_mfpt([100] * 20, [False] * 20)
+    assert est.mfpt == math.inf and est.high == math.inf
+    # 2000 steps without a failure: the per-step failure probability is below
+    # 1 - 0.025^(1/2000) at 97.5 %, so the MFPT is above about 540 steps
+    assert est.low == pytest.approx((1 - (1 - 0.025 ** (1 / 2000))) / (1 - 0.025 ** (1 / 2000)),
+                                    rel=1e-6)
+
+
+# -- the study's machinery on a stand-in engine ----------------------------------------
+def fake_trials(model, params, terrains, max_steps, nthread):
+    """Geometric walks: the seed fixes the failure step (per-step probability sigma x
+    10 / m), so results are known and independent of where a task runs."""
+    out = []
+    for p, spec in zip(params, terrains):
+        rng = np.random.default_rng(spec.seed)
+        k = int(rng.geometric(min(1.0, spec.sigma * 10)) - 1)
+        steps = [Step(0.0, 0.5, 0.23, 0.1, 40.0, 0.5)] * min(k, max_steps)
+        fail = Failure("stopped", 1.0, k) if k < max_steps else None
+        out.append(Run(model, "reference", p.as_dict(model), None, steps, fail, 1.0, 0.0))
+    if os.environ.get("FAKE_MFPT_SLOW"):
+        time.sleep(float(os.environ["FAKE_MFPT_SLOW"]))
+    return out
+
+
+@pytest.fixture
+def fake_engine(monkeypatch):
+    monkeypatch.setitem(mfpt.ENGINE_CALLS, "reference", fake_trials)
+    monkeypatch.setenv("VCRW_PROGRESS", "0")
+
+
+def _rows(path, drop=("wall_time_s",)):
+    with open(path, newline="") as f:
+        return sorted(({k: v for k, v in r.items() if k not in drop}
+                       for r in csv.DictReader(f)), key=lambda r: tuple(r.values()))
+
+
+ARGS = ["mfpt", "vcrw2", "--sigma", "0.004,0.008", "--trials", "40", "--max-steps", "25"]
+
+
+def test_tables_and_plot(fake_engine, tmp_path):
+    out = tmp_path / "m.csv"
+    assert cli.main([*ARGS, "--jobs", "1", "--out", str(out)]) == 0
+    trials = _rows(tmp_path / "m.trials.csv")
+    assert len(trials) == 80
+    summary = _rows(out)
+    assert [(r["sigma"], r["method"]) for r in summary] == [("0.004", "monte_carlo"),
+                                                            ("0.008", "monte_carlo")]
+    for r in summary:
+        mine = [t for t in trials if t["sigma"] == r["sigma"]]
+        steps = [int(t["steps"]) for t in mine]
+        failed = [t["status"] == "failed" for t in mine]
+        est = mfpt.censored_mfpt(steps, failed)
+        assert float(r["mfpt_steps"]) == est.mfpt
+        assert int(float(r["trials"])) == 40 and int(float(r["failures"])) == sum(failed)
+        assert float(r["ci_low"]) <= float(r["mfpt_steps"]) <= float(r["ci_high"])
+    assert (tmp_path / "m.png").stat().st_size > 0 and (tmp_path / "m.pdf").exists()
+
+
+def test_resume_repairs_a_torn_line_and_runs_only_what_is_missing(fake_engine, tmp_path):
+    out = tmp_path / "m.csv"
+    assert cli.main([*ARGS, "--jobs", "1", "--out", str(out)]) == 0
+    whole = _rows(tmp_path / "m.trials.csv")
+    lines = (tmp_path / "m.trials.csv").read_text().splitlines(keepends=True)
+    (tmp_path / "m.trials.csv").write_text("".join(lines[:31]) + lines[31][:17])  # torn
+    assert cli.main([*ARGS, "--jobs", "1", "--out", str(out)]) == 0
+    assert _rows(tmp_path / "m.trials.csv") == whole
+
+
+def test_refuses_a_file_of_another_study(fake_engine, tmp_path, capsys):
+    out = tmp_path / "m.csv"
+    assert cli.main([*ARGS, "--jobs", "1", "--out", str(out)]) == 0
+    assert cli.main([*ARGS, "--corr", "0.2", "--jobs", "1", "--out", str(out)]) == 2
+    assert "corr" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--sigma", "-0.01"], "must not be negative"),
+    (["--sigma", "0.01", "--corr", "-1"], "must be positive"),
+    (["--sigma", "0.01", "--trials", "0"], "positive integer"),
+    (["--sigma", "0.01", "--max-steps", "-5"], "positive integer"),
+    (["--sigma", "0.01,0.01"], "repeats"),
+    (["--sigma", "0.01", "--engine", "mujoco", "--method", "markov"], "--engine reference"),
+    (["--sigma", "0.01", "--trials", "100000000"], "would take about"),
+    (["--sigma", "0.01", "--set", "timestep=1e-4"], "contact settings"),
+])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, argv, words):
+    out = tmp_path / "m.csv"
+    assert cli.main(["mfpt", "vcrw2", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_too_large_studies_are_refused_at_once(tmp_path):
+    t0 = time.perf_counter()
+    for argv in (["sweep", "vcrw2", "--slope", "0.1:0.2:100000000"],
+                 ["basin", "vcrw2", "--x=-0.3:0.3:100000", "--y", "0.5:3:100000"],
+                 ["mfpt", "vcrw2", "--sigma", "0.001:0.01:1000", "--trials", "100000"]):
+        r = subprocess.run([sys.executable, "-m", "vcrw_mj", *argv, "--out",
+                            str(tmp_path / "x.csv")], capture_output=True, text=True,
+                           cwd=tmp_path)
+        assert r.returncode == 2, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+        assert "would take about" in r.stderr or "more than the" in r.stderr
+    assert time.perf_counter() - t0 < 60          # refused before any work
+    assert sorted(os.listdir(tmp_path)) == []
+
+
+# -- real engines ----------------------------------------------------------------------
+REAL = ["mfpt", "vcrw2", "--sigma", "0.008,0.01", "--trials", "30", "--max-steps", "40",
+        "--jobs", "1"]
+
+
+def test_sigkill_then_resume_gives_the_uninterrupted_table(tmp_path):
+    env = {**os.environ, "VCRW_PROGRESS": "0", "PYTHONPATH": ROOT}
+    whole = tmp_path / "whole.csv"
+    assert cli.main([*REAL, "--out", str(whole)]) == 0
+    cut = tmp_path / "cut.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "vcrw_mj", *REAL, "--out", str(cut)],
+                            env=env, cwd=tmp_path, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    trials_file = tmp_path / "cut.trials.csv"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if trials_file.exists() and len(trials_file.read_text().splitlines()) > 20:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the study finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = len(trials_file.read_text().splitlines()) - 1
+    assert 0 < done < 60
+    assert cli.main([*REAL, "--out", str(cut)]) == 0
+    assert _rows(tmp_path / "cut.trials.csv") == _rows(tmp_path / "whole.trials.csv")
+    assert _rows(cut) == _rows(whole)
+
+
+def test_markov_chain_agrees_with_monte_carlo(tmp_path, monkeypatch):
+    """At sigma = 9 mm (MFPT of a few steps): each estimate lies in the other's
+    interval. Reduced sizes (the defaults are measured in docs/robustness.md)."""
+    from vcrw_mj.studies import markov
+    monkeypatch.setenv("VCRW_PROGRESS", "0")
+    monkeypatch.setattr(markov, "PILOT_TRIALS", 150)
+    monkeypatch.setattr(markov, "BINS", 36)
+    monkeypatch.setattr(markov, "SAMPLES_PER_BIN", 40)
+    out = tmp_path / "k.csv"
+    assert cli.main(["mfpt", "vcrw2", "--sigma", "0.009", "--trials", "300", "--max-steps",
+                     "100", "--method", "both", "--jobs", "2", "--out", str(out)]) == 0
+    rows = {r["method"]: r for r in _rows(out)}
+    mc, mk = rows["monte_carlo"], rows["markov"]
+    assert float(mc["ci_low"]) <= float(mk["mfpt_steps"]) <= float(mc["ci_high"])
+    assert float(mk["ci_low"]) <= float(mc["mfpt_steps"]) <= float(mk["ci_high"])
+    assert "eigenvalue" in mk["detail"]
