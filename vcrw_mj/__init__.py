@@ -7,11 +7,13 @@ The Python API (docs/python.md)::
     m = vcrw_mj.gait("vcrw2", engine="mujoco")           # MuJoCo, paper's 100 s method
     run = vcrw_mj.simulate("vcrw1", 20.0, engine="mujoco", k=300)
     vcrw_mj.sweep("vcrw2", "sweep.csv", b=[0.2, 0.25], slope="0.08:0.16:5")
+    vcrw_mj.mfpt("vcrw2", "mfpt.csv", sigma="0.004:0.008:3")   # rough ground
     vcrw_mj.validate().passed
 
 Importing the package is cheap: MuJoCo, numba, Dask, matplotlib and Foxglove load
 only when a call needs them. Rooms: ``engine`` (MuJoCo), ``outputs`` (logs, videos),
-``studies`` (sweeps, validation, figures, demo), ``cli`` (the ``vcrw`` command).
+``studies`` (sweeps, MFPT and basins, validation, figures, demo), ``cli`` (the ``vcrw``
+command).
 """
 import sys
 
@@ -25,7 +27,8 @@ _LAZY = {
     **{name: "reference_solver.records"
        for name in ("Event", "Failure", "GaitResult", "Run", "Step", "Trajectory")},
     **{name: "vcrw_mj.api"
-       for name in ("gait", "params", "simulate", "sweep", "validate", "view")},
+       for name in ("basin", "gait", "mfpt", "params", "simulate", "sweep", "terrain_spec",
+                    "validate", "view")},
 }
 __all__ = sorted(_LAZY) + ["__version__"]
 

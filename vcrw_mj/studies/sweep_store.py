@@ -30,7 +30,7 @@ STATUS_ERROR = "error"
 
 
 class StoreError(Exception):
-    """The output file cannot be used for this sweep (other model, engine, params)."""
+    """The output file cannot be used for this study (other model, engine, params)."""
 
 
 def param_names(model: str) -> list[str]:
@@ -160,7 +160,7 @@ class Table:
         header = next(reader)
         if header != self.columns:
             raise StoreError(
-                f"{self.path} has other columns than this sweep writes (another model, "
+                f"{self.path} has other columns than this study writes (another model, "
                 "or another version of vcrw): use another --out")
         rows = []
         for rec in reader:
@@ -218,12 +218,12 @@ def check_compatible(rows: list[dict], path: str, model: str, engine: str,
     for row in rows:
         if (row["model"], row["engine"]) != (model, engine):
             raise StoreError(
-                f"{path} holds a sweep of {row['model']} with engine {row['engine']}, "
+                f"{path} holds a study of {row['model']} with engine {row['engine']}, "
                 f"not {model} with {engine}: use another --out")
         for name, value in fixed.items():
             if row[name] != float(value):
                 raise StoreError(
-                    f"{path} was made with {name}={row[name]:g}, this sweep fixes "
+                    f"{path} was made with {name}={row[name]:g}, this study fixes "
                     f"{name}={value:g}: use another --out or the same parameters")
 
 

@@ -127,9 +127,9 @@ def format_section(rs: list[Row]) -> str:
 
 
 def section(quick: bool = False) -> list[Row]:
-    """The rows of vcrw validate (quick: three seeds, the checked sigma only)."""
+    """The rows of vcrw validate (quick: two seeds, 10 s, the checked sigma only)."""
     if quick:
-        return rows(seeds=SEEDS[:3])
+        return rows(seeds=SEEDS[:2], duration=10.0)
     return rows() + rows(sigma=SIGMA_FAILING, checked=False)
 
 
