@@ -283,15 +283,25 @@ def _rough_values(sigma: float, corr: float, seed: int, x: np.ndarray):
 @njit(cache=True)
 def _bump_sum(x, w, j0, dw, s, reach):
     """Sum of the bumps w_j exp(-(x - j dw)^2 / (2 s^2)) within ``reach`` bumps of each
-    point, and its derivative."""
+    point, and its derivative. Along a point's bumps the exponentials follow
+    exp(-(d0 - m dw)^2 / 2s^2) = exp(-d0^2 / 2s^2) B^m C_m with B = exp(d0 dw / s^2) and
+    C_m = exp(-(m dw)^2 / 2s^2): two exponentials a point instead of one a bump."""
     z, dz = np.zeros_like(x), np.zeros_like(x)
+    c = np.exp(-0.5 * (np.arange(2 * reach + 2) * dw / s) ** 2)
+    inv_s2 = 1.0 / (s * s)
+    last = j0 + w.shape[0] - 1
     for i in range(x.shape[0]):
         near = int(math.floor(x[i] / dw))
-        for j in range(max(near - reach, j0), min(near + reach + 1, j0 + w.shape[0] - 1) + 1):
-            d = x[i] - j * dw
-            g = w[j - j0] * math.exp(-0.5 * (d / s) ** 2)
+        lo, hi = max(near - reach, j0), min(near + reach + 1, last)
+        d0 = x[i] - lo * dw
+        a = math.exp(-0.5 * d0 * d0 * inv_s2)
+        b = math.exp(d0 * dw * inv_s2)
+        bm = 1.0
+        for m in range(hi - lo + 1):
+            g = w[lo + m - j0] * a * bm * c[m]
             z[i] += g
-            dz[i] -= g * d / (s * s)
+            dz[i] -= g * (d0 - m * dw) * inv_s2
+            bm *= b
     return z, dz
 
 

@@ -7,7 +7,8 @@ Monte Carlo is drawn with circles, the Markov chain with squares.
 
 ``python -m vcrw_mj.studies.mfpt_plot OUT.png TABLE.csv [TABLE.csv ...]`` draws the
 tables of several studies together; with ``--against NAME`` (a parameter, e.g. k) it
-draws MFPT against that parameter instead, one curve per (model, method, sigma).
+draws MFPT against that parameter instead, one curve per (model, method, sigma);
+``plot_against`` draws several such panels side by side.
 """
 from __future__ import annotations
 
@@ -64,33 +65,38 @@ def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> li
     return paths
 
 
-def plot_against(tables: list[list[dict]], name: str, paths: list[str],
+def plot_against(groups: dict[str, list[list[dict]]], paths: list[str],
                  title: str = "") -> list[str]:
-    """MFPT against the parameter ``name`` over the rows of several studies."""
+    """MFPT against parameters: one panel per name of ``groups`` (name -> the summary
+    tables of the studies that vary it), one curve per (model, method, sigma)."""
     from .sweep_plot import _plt
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(5.2, 4.0))
-    curves: dict[tuple, list[dict]] = {}
-    for rows in tables:
-        for r in rows:
-            curves.setdefault((r["model"], r["method"], r["sigma"]), []).append(r)
-    for i, ((model, method, sigma), rows) in enumerate(sorted(curves.items())):
-        rows.sort(key=lambda r: r[name])
-        x = [r[name] for r in rows]
-        y = [r["mfpt_steps"] for r in rows]
-        colour = f"C{i % 10}"
-        ax.plot(x, y, LINES.get(method, "-"), marker=MARKERS.get(method, "o"), color=colour,
-                label=f"{model} ({method.replace('_', ' ')}), sigma = {1e3 * sigma:g} mm")
-        for xi, r in zip(x, rows):
-            hi = r["ci_high"] if math.isfinite(r["ci_high"]) else 3 * r["ci_low"]
-            ax.plot([xi, xi], [max(r["ci_low"], 1e-1), hi], color=colour, lw=1, alpha=0.7)
-    ax.set_yscale("log")
-    ax.set_xlabel(name)
-    ax.set_ylabel("MFPT [steps]")
-    ax.set_title(title or f"MFPT against {name}", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    if curves:
-        ax.legend(fontsize=7)
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.8),
+                             squeeze=False, sharey=True)
+    for ax, (name, tables) in zip(axes[0], groups.items()):
+        curves: dict[tuple, list[dict]] = {}
+        for rows in tables:
+            for r in rows:
+                curves.setdefault((r["model"], r["method"], r["sigma"]), []).append(r)
+        for i, ((model, method, sigma), rows) in enumerate(sorted(curves.items())):
+            rows.sort(key=lambda r: r[name])
+            x = [r[name] for r in rows]
+            colour = f"C{i % 10}"
+            ax.plot(x, [r["mfpt_steps"] for r in rows], LINES.get(method, "-"),
+                    marker=MARKERS.get(method, "o"), color=colour,
+                    label=f"{model}, sigma = {1e3 * sigma:g} mm")
+            for xi, r in zip(x, rows):
+                hi = r["ci_high"] if math.isfinite(r["ci_high"]) else 3 * r["ci_low"]
+                ax.plot([xi, xi], [max(r["ci_low"], 1e-1), hi], color=colour, lw=1,
+                        alpha=0.7)
+        ax.set_yscale("log")
+        ax.set_xlabel(name)
+        ax.grid(True, which="both", alpha=0.3)
+        if curves:
+            ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("MFPT [steps]")
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     for path in paths:
         fig.savefig(path)
@@ -121,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mfpt_plot: error: {e}", file=sys.stderr)
         return 2
     if against is not None:
-        plot_against(tables, against, [args[0]])
+        plot_against({against: tables}, [args[0]])
     else:
         plot_mfpt(tables, [args[0]])
     print(f"wrote {args[0]}")
