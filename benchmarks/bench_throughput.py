@@ -5,9 +5,11 @@ machine read the ratios, which are taken in one run.
 
 * walk: walking steps simulated per core-second, VCRW1 and VCRW2 from the default
   start on flat ground for WALK_S s without recording samples (what an MFPT trial
-  does): the exact solver's hybrid.walk, and MuJoCo's batched trials
-  (vcrw_mj.engine.trials, one thread) at its validated default contact settings;
-  best of REPEAT. ``reference_over_mujoco`` is their ratio.
+  does): the exact solver's hybrid.walk at its default tolerance (``reference``,
+  rtol 1e-10) and at the trials' (``reference_trials``, reference_solver.trials,
+  rtol 1e-9), and MuJoCo's batched trials (vcrw_mj.engine.trials, one thread) at its
+  validated default contact settings; best of REPEAT. ``reference_over_mujoco`` is
+  the ratio of the trials' figures.
 * where_time_goes: the exact solver's step, taken apart: the share of its time in the
   compiled phase integrator (the rest is Python between phases), integration steps
   and right-hand-side evaluations per walking step, and the cost of one right-hand
@@ -49,7 +51,7 @@ def best_cpu(fn, n):
     return best, out
 
 
-def reference_walk(model: str, n: int):
+def reference_walk(model: str, n: int, opts=None):
     from reference_solver.dynamics import build_system
     from reference_solver.geometry import default_start
     from reference_solver.hybrid import walk
@@ -57,7 +59,8 @@ def reference_walk(model: str, n: int):
     p = make_params(model)
     sys_ = build_system(model, p)
     q, qd = default_start(model, p)
-    run = lambda: walk(sys_, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=WALK_S)  # noqa
+    run = lambda: walk(sys_, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=WALK_S,  # noqa
+                       opts=opts)
     run()                                                   # compile / load the cache
     cpu, r = best_cpu(run, n)
     # where the time goes: the compiled integrator's share (its wall time per call)
@@ -190,11 +193,14 @@ def main() -> None:
     n = 1 if args.quick else REPEAT
     big = 2000 if args.quick else TRIALS_BIG
     res = {"walk_s": WALK_S, "cores": len(os.sched_getaffinity(0))}
+    from reference_solver.trials import TRIAL_OPTIONS
     for model in ("vcrw1", "vcrw2"):
         ref = reference_walk(model, n)
+        trial = reference_walk(model, n, TRIAL_OPTIONS)
         mj = mujoco_walk(model, n)
-        res[model] = {"reference": ref, "mujoco": mj,
-                      "reference_over_mujoco": ref["steps_per_core_s"] / mj["steps_per_core_s"]}
+        res[model] = {"reference": ref, "reference_trials": trial, "mujoco": mj,
+                      "reference_over_mujoco": trial["steps_per_core_s"]
+                      / mj["steps_per_core_s"]}
     res["where_time_goes"] = {m: rhs_parts(m) for m in ("vcrw1", "vcrw2")}
     with tempfile.TemporaryDirectory() as folder:
         res["mfpt"] = {

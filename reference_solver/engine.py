@@ -23,7 +23,7 @@ from .geometry import default_start, feet
 from .hybrid import STEP_TIMEOUT, Options, WalkResult, walk
 from .params import Params
 from .records import Failure, GaitResult, Run, Trajectory
-from .terrain import FLAT, Profile, TerrainSpec, ground, lift_onto
+from .terrain import Profile, TerrainSpec, check_walked, ground, lift_onto
 
 ENGINE = "reference"
 #: The paper's averaging: 20 steps after 100 s of walking (Section III-B).
@@ -68,14 +68,9 @@ def _dip_note(dip: float) -> str:
 
 
 def check_on_profile(r: WalkResult, floor: Profile) -> None:
-    """A walk that landed beyond its terrain profile is bad input (the profile is too
-    short for it), reported before anything is written."""
-    if r.off_profile is not None:
-        t, x = r.off_profile
-        lo, hi = floor.extent
-        raise InputError(f"the terrain {floor.spec} covers x in [{lo:g}, {hi:g}] m; the "
-                         f"walk reached x = {x:.4g} m at t = {t:.4g} s: the profile is too "
-                         "short for this walk")
+    """A walk that landed beyond its terrain profile is bad input, reported before
+    anything is written."""
+    check_walked(floor, r.off_profile)
 
 
 def _flat_only(model: str, terrain: TerrainSpec | None) -> None:

@@ -275,7 +275,6 @@ def _rough_values(sigma: float, corr: float, seed: int, x: np.ndarray):
     j0 = math.floor((x[0] - reach) / dw)
     j1 = math.ceil((x[-1] + reach) / dw)
     w = _weights(seed, j0, j1)
-    xj = np.arange(j0, j1 + 1) * dw
     z, dz = _bump_sum(x, w, j0, dw, s, int(math.ceil(reach / dw)))
     return amp * z, amp * dz
 
@@ -469,6 +468,18 @@ def ground(spec: "TerrainSpec | None", L: float, duration: float | None = None,
     if not reach:
         raise ValueError("ground() needs a duration or a number of steps")
     return spec.profile(-2 * L - WALK_MARGIN, min(reach) + 2 * L + WALK_MARGIN)
+
+
+def check_walked(profile: Profile, off: tuple | None) -> None:
+    """Raise the bad-input error of a walk that went past its profile's ends (``off``:
+    (t, x) where it did, None if it did not): the profile is too short for the walk,
+    which is no failure of the walker."""
+    if off is not None:
+        t, x = off
+        lo, hi = profile.extent
+        raise InputError(f"the terrain {profile.spec} covers x in [{lo:g}, {hi:g}] m; the "
+                         f"walk reached x = {x:.4g} m at t = {t:.4g} s: the profile is too "
+                         "short for this walk")
 
 
 def lift_onto(profile: Profile, q: np.ndarray, feet_xz: np.ndarray, stance: int = 0):

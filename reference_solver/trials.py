@@ -31,6 +31,13 @@ from .params import Params
 from .records import Failure, Run
 from .terrain import Profile, TerrainSpec, ground, lift_onto
 
+#: Integrator tolerance of trials and of the chain's steps (relative; the walks of
+#: ``engine`` use hybrid.RTOL, 1e-10). A trial needs each step's outcome, not its
+#: period to 1e-10: at 1e-9 it takes a quarter fewer integration steps, and 100 MFPT
+#: trials at sigma = 6 mm (VCRW2, up to 500 steps) end at the same step for the same
+#: reason as at 1e-10 (and at 1e-8); step periods differ by about 2e-10.
+TRIAL_OPTIONS = Options(rtol=1e-9)
+
 
 @dataclass
 class SectionState:
@@ -79,7 +86,7 @@ def section_state(td, floor: Profile) -> SectionState | None:
 
 
 def step_from(model: str, p: Params, state: SectionState, floor: Profile,
-              opts: Options | None = None):
+              opts: Options = TRIAL_OPTIONS):
     """One step from ``state`` on ``floor`` (which must pass through its feet): the
     next SectionState, or None with the failure (a records.Failure; a landing from a
     flight, off the section, is reported as reason "flight")."""
@@ -98,7 +105,7 @@ def step_from(model: str, p: Params, state: SectionState, floor: Profile,
 
 def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
            max_steps: int, starts: list | None = None,
-           opts: Options | None = None, sections: list | None = None) -> list[Run]:
+           opts: Options = TRIAL_OPTIONS, sections: list | None = None) -> list[Run]:
     """One walk per (params, terrain[, start]) until failure or ``max_steps`` steps.
     ``starts``: (q, qd) per trial in the paper's coordinates on flat ground, standing
     on foot 1A (None: the default start of each trial's params); each is lifted onto

@@ -143,3 +143,23 @@ def test_bad_profile_files_are_refused_with_the_reason(tmp_path, text, words):
 def test_missing_profile_file(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
         parse_terrain(f"file:{tmp_path / 'nope.csv'}")
+
+
+def test_conditioned_ground_is_the_process_given_its_values():
+    """Through the given points exactly; elsewhere the Gaussian process's conditional
+    distribution: at 5 cm from a point held at (h, h') = (0, 0) the variance is
+    sigma^2 (1 - k^2 - (d k / corr)^2), k = exp(-d^2 / (2 corr^2)) (3000 draws: the
+    sample variance is within 8 % of it at 3 standard errors)."""
+    spec = RoughSpec(SIGMA, CORR, 0)
+    pts = [(0.0, 0.001, 0.02), (0.23, -0.004, -0.03)]
+    c = spec.conditioned(-1.0, 2.0, pts)
+    h, s = c.evaluate([0.0, 0.23])
+    np.testing.assert_allclose(h, [0.001, -0.004], atol=1e-12)
+    np.testing.assert_allclose(s, [0.02, -0.03], atol=1e-6)     # 0.23 is between knots
+    d = 0.05
+    vals = np.array([RoughSpec(SIGMA, CORR, seed).conditioned(-0.5, 0.8, [(0.0, 0.0, 0.0)])
+                     .height(d) for seed in range(3000)])
+    k = math.exp(-d * d / (2 * CORR ** 2))
+    var = SIGMA ** 2 * (1 - k * k - (d * k / CORR) ** 2)
+    assert abs(vals.mean()) < 3 * math.sqrt(var / len(vals))
+    assert vals.var() == pytest.approx(var, rel=3 * math.sqrt(2 / len(vals)))

@@ -20,9 +20,10 @@ rough ground, contact normals against the profile's):
 * MuJoCo cuts the field into triangular prisms; a foot that rests within a few
   micrometres of a prism's side (a sample line, or the diagonal that splits a cell)
   also touches the neighbouring prism through that side, a contact with a nearly
-  horizontal normal. That happens to about 0.5 % of contact samples at 2 mm spacing
-  (fewer with a coarser field), and its effect on a walk is measured with the others
-  in docs/robustness.md.
+  horizontal normal. On three walks of 5 s at 2 mm spacing that was 0.5 %, 0.7 % and
+  5 % of the contact samples (a foot that lands in such a spot keeps it for its whole
+  stance); the field's spacing, which sets how many such spots there are, is measured
+  against the walk in docs/robustness.md.
 """
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ from reference_solver.errors import InputError
 from reference_solver.geometry import coordinate_count, default_start, feet
 from reference_solver.params import Params, ParameterError, check_model
 from reference_solver.records import GaitResult, Run, Trajectory
-from reference_solver.terrain import FLAT, Profile, TerrainSpec, ground, lift_onto
+from reference_solver.terrain import Profile, TerrainSpec, check_walked, ground, lift_onto
 
 from . import model as vm
 from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings
@@ -58,14 +58,9 @@ def start_on(model: str, p: Params, terrain: Profile):
 
 
 def check_on_profile(tracker: Tracker, terrain: Profile) -> None:
-    """A walk that ran off the end of its terrain profile is bad input (the profile is
-    too short for it), reported before anything is written."""
-    if tracker.off_profile is not None:
-        t, x = tracker.off_profile
-        lo, hi = terrain.extent
-        raise InputError(f"the terrain {terrain.spec} covers x in [{lo:g}, {hi:g}] m; the "
-                         f"walk reached x = {x:.4g} m at t = {t:.4g} s: the profile is too "
-                         "short for this walk")
+    """A walk that ran off the end of its terrain profile is bad input, reported before
+    anything is written."""
+    check_walked(terrain, tracker.off_profile)
 
 
 def simulate(model: str, p: Params, duration: float,

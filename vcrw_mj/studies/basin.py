@@ -18,11 +18,9 @@ as starts finish, resumable) and a map of the plane (FILE.png, FILE.pdf) are wri
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from reference_solver.errors import InputError
 from reference_solver.geometry import default_start
@@ -210,8 +208,7 @@ class Outputs:
 
 
 def outputs(out: str) -> Outputs:
-    stem, ext = os.path.splitext(out)
-    stem = stem if ext.lower() == ".csv" else out
+    stem = runner.stem(out)
     return Outputs(out, stem + ".png", stem + ".pdf")
 
 

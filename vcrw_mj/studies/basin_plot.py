@@ -34,7 +34,7 @@ def plot_basin(rows: list[dict], paths: list[str], title: str = "",
 
     from reference_solver.records import FAILURE_REASONS
 
-    from .sweep_plot import _plt
+    from .sweep_plot import _plt, save
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     if rows:
@@ -55,8 +55,4 @@ def plot_basin(rows: list[dict], paths: list[str], title: str = "",
         for axis, name in ((ax.set_xlabel, rows[0]["x_name"]), (ax.set_ylabel, rows[0]["y_name"])):
             axis(f"{name} [{units[name]}]" if name in units else name)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    for path in paths:
-        fig.savefig(path)
-    plt.close(fig)
-    return paths
+    return save(fig, paths)

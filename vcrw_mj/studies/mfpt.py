@@ -26,13 +26,12 @@ killed at any moment, SIGKILL included, resumes from it); ``FILE`` holds one row
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 
 from reference_solver.errors import InputError
 from reference_solver.params import Params
-from reference_solver.terrain import DEFAULT_CORR, MAX_RMS_SLOPE, RoughSpec
+from reference_solver.terrain import DEFAULT_CORR, RoughSpec
 
 from . import runner
 from . import sweep_store as store
@@ -243,8 +242,7 @@ class Outputs:
 
 
 def outputs(out: str) -> Outputs:
-    stem, ext = os.path.splitext(out)
-    stem = stem if ext.lower() == ".csv" else out
+    stem = runner.stem(out)
     return Outputs(out, stem + ".trials.csv", stem + ".markov.csv", stem + ".png",
                    stem + ".pdf")
 

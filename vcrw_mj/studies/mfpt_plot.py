@@ -21,7 +21,7 @@ LINES = {"monte_carlo": "-", "markov": "--"}
 
 def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> list[str]:
     """Write the plot of the summary rows of ``tables`` to each of ``paths``."""
-    from .sweep_plot import _plt
+    from .sweep_plot import _plt, save
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     curves: dict[tuple, list[dict]] = {}
@@ -58,18 +58,14 @@ def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> li
     ax.grid(True, which="both", alpha=0.3)
     if curves:
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    for path in paths:
-        fig.savefig(path)
-    plt.close(fig)
-    return paths
+    return save(fig, paths)
 
 
 def plot_against(groups: dict[str, list[list[dict]]], paths: list[str],
                  title: str = "") -> list[str]:
     """MFPT against parameters: one panel per name of ``groups`` (name -> the summary
     tables of the studies that vary it), one curve per (model, method, sigma)."""
-    from .sweep_plot import _plt
+    from .sweep_plot import _plt, save
     plt = _plt()
     fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.8),
                              squeeze=False, sharey=True)
@@ -97,11 +93,7 @@ def plot_against(groups: dict[str, list[list[dict]]], paths: list[str],
     axes[0][0].set_ylabel("MFPT [steps]")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    for path in paths:
-        fig.savefig(path)
-    plt.close(fig)
-    return paths
+    return save(fig, paths)
 
 
 def main(argv: list[str] | None = None) -> int:

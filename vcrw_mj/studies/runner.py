@@ -19,6 +19,7 @@ does the rest, the same way for all of them:
 """
 from __future__ import annotations
 
+import os
 import signal
 import time
 from dataclasses import dataclass
@@ -34,6 +35,12 @@ MAX_STUDY_S = 86400.0
 #: held in memory point by point (about 50 us and 2 kB each), so this keeps planning
 #: to seconds and a few hundred MiB.
 MAX_POINTS = 100_000
+
+
+def stem(out: str) -> str:
+    """What a study's other files are named after: ``--out`` without its .csv."""
+    base, ext = os.path.splitext(out)
+    return base if ext.lower() == ".csv" else out
 
 
 def duration_text(seconds: float) -> str:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import time
 from dataclasses import dataclass
 
@@ -297,8 +296,7 @@ class Outputs:
 
 
 def outputs(out: str) -> Outputs:
-    stem, ext = os.path.splitext(out)
-    stem = stem if ext.lower() == ".csv" else out
+    stem = runner.stem(out)
     return Outputs(out, stem + ".parquet", stem + ".edges.csv", stem + ".edges.parquet",
                    stem + ".png", stem + ".pdf")
 

@@ -29,6 +29,15 @@ def _plt():
     return plt
 
 
+def save(fig, paths: list[str]) -> list[str]:
+    """Lay out ``fig``, write it to each of ``paths`` (format from the suffix), close it."""
+    fig.tight_layout()
+    for path in paths:
+        fig.savefig(path)
+    _plt().close(fig)
+    return paths
+
+
 def _same(a: tuple, b: tuple) -> bool:
     """Curve keys read back from two CSV files, equal up to their printed digits."""
     return len(a) == len(b) and all(abs(x - y) <= 1e-9 * max(1.0, abs(y))
