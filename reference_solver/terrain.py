@@ -450,12 +450,14 @@ def from_description(d: dict[str, str]) -> Profile:
             from None
 
 
-def ground(spec: "TerrainSpec | None", L: float, duration: float | None = None,
+def ground(spec: "TerrainSpec | Profile | None", L: float, duration: float | None = None,
            steps: int | None = None) -> Profile:
     """The ground of a walk from the default start (foot 1A at x = 0) on ``spec`` (None:
     flat): a file's profile as it is; a rough profile built far enough for ``duration``
     seconds (WALK_SPEED_BOUND) or ``steps`` steps (STEP_BOUND_L L each) of walking, L the
-    limb half length [m]."""
+    limb half length [m]. A Profile is the ground as it is."""
+    if isinstance(spec, Profile):
+        return spec
     if spec is None or spec.flat:
         return FLAT
     if isinstance(spec, FileSpec):

@@ -21,13 +21,15 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Union
 
 from reference_solver.errors import InputError
-from reference_solver.params import Params, make_params
+from reference_solver.params import Params, check_friction, make_params
 from reference_solver.records import GaitResult, Run
-from reference_solver.terrain import FileSpec, RoughSpec, TerrainSpec, parse_terrain
 
+from .outputs.rates import LOG_RATE_HZ, check_rate
 from .registry import DEFAULT_METHOD, check_engine, engine_module
 
 if TYPE_CHECKING:   # heavy modules, imported only when a call needs them
+    from reference_solver.terrain import TerrainSpec
+
     from .engine.contact import ContactSettings
     from .studies.basin import BasinResult
     from .studies.mfpt import MfptResult
@@ -67,9 +69,19 @@ def _liftoff(model: str, engine: str, liftoff: str | None) -> dict:
     return {"liftoff": liftoff}
 
 
-def terrain_spec(terrain: "str | TerrainSpec | None") -> TerrainSpec | None:
+def _friction(engine: str, friction: str | None) -> dict:
+    if friction is None:
+        return {}
+    if engine != "reference":
+        raise InputError("--friction applies only to --engine reference (MuJoCo's contact "
+                         "is always Coulomb friction with mu)")
+    return {"friction": check_friction(friction)}
+
+
+def terrain_spec(terrain: "str | TerrainSpec | None") -> "TerrainSpec | None":
     """The ground as a spec: text ``rough:sigma=S,corr=C,seed=N`` or
     ``file:PROFILE.csv`` (docs/robustness.md), a spec, or None for the flat slope."""
+    from reference_solver.terrain import FileSpec, RoughSpec, parse_terrain
     if terrain is None or isinstance(terrain, (RoughSpec, FileSpec)):
         return terrain
     if isinstance(terrain, str):
@@ -87,13 +99,16 @@ def _terrain(terrain) -> dict:
 def gait(model: str, engine: str = "reference", method: str | None = None,
          slope: float | None = None, preset: str | None = None, *,
          contact: "ContactSettings | Mapping | None" = None, liftoff: str | None = None,
-         terrain: "str | TerrainSpec | None" = None, **values: float) -> GaitResult:
+         friction: str | None = None, terrain: "str | TerrainSpec | None" = None,
+         **values: float) -> GaitResult:
     """The steady gait of ``model`` and its descriptors.
 
     ``method``: ``"cycle"`` (reference only, its default: Newton on the Poincare map,
     with Floquet multipliers) or ``"simulate"`` (MuJoCo's default: 100 s from the
     default start, then the mean of 20 steps, as the paper does). ``contact``: MuJoCo's
     contact settings; ``liftoff``: VCRW3's lift-off reading (reference only);
+    ``friction``: the exact model's friction law, ``"no_slip"`` (the default, the
+    paper's reading) or ``"coulomb"`` (with the parameter mu; reference only).
     ``terrain``: uneven ground (``simulate`` only; see ``terrain_spec``).
     """
     check_engine(engine)
@@ -108,7 +123,8 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     if ground and method == "cycle":
         raise InputError("--terrain needs --method simulate: on uneven ground no two "
                          "steps are alike, so there is no limit cycle to find")
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff), **ground}
+    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+            **_friction(engine, friction), **ground}
     return engine_module(engine).gait(model, p, method, **opts)
 
 
@@ -124,18 +140,55 @@ def check_duration(duration: float) -> None:
 def simulate(model: str, duration: float = 10.0, engine: str = "reference",
              slope: float | None = None, preset: str | None = None, *,
              contact: "ContactSettings | Mapping | None" = None,
-             liftoff: str | None = None, terrain: "str | TerrainSpec | None" = None,
-             **values: float) -> Run:
+             liftoff: str | None = None, friction: str | None = None,
+             log: str | None = None, video: str | None = None,
+             log_rate: float | None = LOG_RATE_HZ, keep_trajectory: bool = True,
+             terrain: "str | TerrainSpec | None" = None, **values: float) -> Run:
     """Walk ``duration`` seconds from the default start; ``Run.trajectory`` holds the
     samples, ``Run.steps`` the steps, ``Run.failure`` why it ended early (or None).
-    ``terrain``: uneven ground (see ``terrain_spec``). Write it out with
-    ``vcrw_mj.outputs.mcap_log.write_run`` and ``vcrw_mj.outputs.video.render_run``."""
+    ``friction``: as for ``gait``; ``terrain``: uneven ground (see ``terrain_spec``).
+
+    ``log`` (an .mcap path) and ``video`` (an .mp4 path) are written while the walk
+    runs: the samples stream into them as the engine produces them. The log holds
+    the dense samples at ``log_rate`` Hz (None: every sample, read back bit for bit)
+    and Foxglove's views at their own rates (docs/logs.md). ``keep_trajectory=False``
+    keeps no samples in memory (``Run.trajectory`` is None): with a log or a video,
+    memory then stays the same whatever the duration. A finished Run can also be
+    written afterwards with ``vcrw_mj.outputs.mcap_log.write_run`` and
+    ``vcrw_mj.outputs.video.render_run``. A walk that goes past the end of a profile
+    file is bad input: nothing is written."""
     check_engine(engine)
     check_duration(duration)
+    check_rate(log_rate, "log_rate")
     p = params(model, preset, slope, **values)
     opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
-            **_terrain(terrain)}
-    return engine_module(engine).simulate(model, p, float(duration), **opts)
+            **_friction(engine, friction)}
+    mod = engine_module(engine)
+    spec = terrain_spec(terrain)
+    if spec is not None and not spec.flat:   # the ground, built once: the run and its
+        from reference_solver.terrain import ground        # log and video share it
+        opts["terrain"] = ground(spec, p.L, duration=float(duration))
+    if log is None and video is None:
+        return mod.simulate(model, p, float(duration), keep_trajectory=keep_trajectory,
+                            **opts)
+    from .outputs.streams import Outputs
+    settings = None
+    if engine == "mujoco":           # the settings the run uses, for the log's metadata
+        from .engine.contact import default_for
+        settings = opts.get("contact") or default_for(model)
+    out = Outputs(model, engine, p, float(duration), log=log, video=video,
+                  log_rate=log_rate, contact=settings, terrain=opts.get("terrain"))
+    try:
+        run = mod.simulate(model, p, float(duration), sink=out.sink,
+                           keep_trajectory=keep_trajectory, **opts)
+    except InputError:    # bad input found by the walk (a profile too short): no files
+        out.discard()
+        raise
+    except BaseException:
+        out.abort()
+        raise
+    out.close(run)
+    return run
 
 
 def view(target: str, engine: str = "mujoco", slope: float | None = None,
@@ -169,19 +222,20 @@ def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | Non
           grid: "Mapping[str, ValueList] | Sequence[tuple[str, ValueList]]" = (),
           preset: str | None = None, jobs: int | None = None, executor: str = "local",
           scheduler: str | None = None, fixed: Mapping[str, float] | None = None,
-          **values: float) -> "SweepResult":
+          friction: str | None = None, **values: float) -> "SweepResult":
     """Gait descriptors over a grid (the paper's Figs. 3-4), written to ``out`` (CSV,
     with Parquet, edges and a plot beside it) as the points finish; a second call with
     the same arguments resumes. ``b`` and ``slope`` default to the paper's grid;
     ``grid`` sweeps any other parameter; ``fixed`` (or keywords) holds values at every
     point.
     ``executor``: ``"local"`` (``jobs`` processes) or ``"dask"`` (``scheduler``, else a
-    local cluster)."""
+    local cluster); ``friction``: as for ``gait`` (reference only)."""
     from .studies import sweep as study
     check_engine(engine)
+    _friction(engine, friction)
     _study_executor(executor)
     plan = study.build_plan(model, engine, preset=preset, fixed={**(fixed or {}), **values},
-                            b=b, slope=slope, grid=grid, jobs=jobs)
+                            b=b, slope=slope, grid=grid, friction=friction, jobs=jobs)
     return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
 
 

@@ -55,11 +55,15 @@ def grid(profile: Profile, dx: float) -> tuple[np.ndarray, np.ndarray]:
     inside the profile's extent [m]. The default start's foot (x = 0) is then mid-cell,
     away from the prisms' sides."""
     lo, hi = profile.extent
-    i0, i1 = math.ceil(lo / dx - 0.5), math.floor(hi / dx - 0.5)
+    return window(profile, dx, math.ceil(lo / dx - 0.5), math.floor(hi / dx - 0.5))
+
+
+def window(profile: Profile, dx: float, i0: int, i1: int) -> tuple[np.ndarray, np.ndarray]:
+    """Samples i0..i1 of the field's grid (positions (i + 1/2) dx) and their heights."""
     n = i1 - i0 + 1
     if n > MAX_SAMPLES:
         raise InputError(f"the terrain's height field would hold {n} samples "
-                         f"({(hi - lo):.4g} m at {dx:g} m), more than {MAX_SAMPLES}: "
+                         f"({n * dx:.4g} m at {dx:g} m), more than {MAX_SAMPLES}: "
                          "ask for a shorter walk or a coarser field")
     if n < 2:
         raise InputError(f"the terrain {profile.spec} is shorter than two height-field "
@@ -68,18 +72,21 @@ def grid(profile: Profile, dx: float) -> tuple[np.ndarray, np.ndarray]:
     return x, profile.height(x)
 
 
+def _elevation(z: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """MuJoCo's form of heights z: data in [0, 1], the range and the lowest height."""
+    z0, z1 = float(z.min()), float(z.max())
+    if z1 > z0:
+        return (z - z0) / (z1 - z0), z1 - z0, z0
+    return np.zeros_like(z), 1e-9, z0     # level: MuJoCo needs a positive range
+
+
 def apply(spec: mujoco.MjSpec, profile: Profile, contact) -> None:
     """Make the spec's floor a height field of ``profile`` (nothing for flat ground),
     with the foot radius and spacing of the ``contact`` settings."""
     if profile.flat:
         return
     x, z = grid(profile, contact.hfield_dx)
-    z0, z1 = float(z.min()), float(z.max())
-    span = z1 - z0
-    if span > 0:
-        data = (z - z0) / span
-    else:   # a level profile: MuJoCo needs a positive elevation range
-        span, data = 1e-9, np.zeros_like(z)
+    data, span, z0 = _elevation(z)
     spec.add_hfield(name=HFIELD_NAME, nrow=2, ncol=len(x),
                     size=[0.5 * (x[-1] - x[0]), HFIELD_HALF_WIDTH, span, HFIELD_BASE],
                     userdata=np.concatenate([data, data]).tolist())
@@ -89,5 +96,20 @@ def apply(spec: mujoco.MjSpec, profile: Profile, contact) -> None:
     floor.pos = [0.5 * (x[0] + x[-1]), 0.0, z0 - contact.foot_radius]
     if USE_LIBCCD:
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_NATIVECCD
+
+
+def move(m: mujoco.MjModel, profile: Profile, contact, centre: float) -> None:
+    """Sample the compiled model's field afresh about x = ``centre`` (same number of
+    samples): for drawing a long profile through a window that follows the walker
+    (the renderer uploads the new data)."""
+    n = int(m.hfield_ncol[0])
+    dx = contact.hfield_dx
+    i0 = int(round(centre / dx)) - n // 2
+    x, z = window(profile, dx, i0, i0 + n - 1)
+    data, span, z0 = _elevation(z)
+    m.hfield_data[:] = np.concatenate([data, data])
+    m.hfield_size[0][2] = span
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR)
+    m.geom_pos[floor] = (0.5 * (x[0] + x[-1]), 0.0, z0 - contact.foot_radius)
 
 

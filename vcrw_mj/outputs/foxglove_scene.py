@@ -6,14 +6,18 @@ limb's centre, +z towards its B end, so the A foot is at z = -L; to follow the
 walker, follow ``limb1`` by position) and, for VCRW3, ``upper_body`` (origin at the
 hinge, +z along the link). The slope frame is constant: it is sent once a second,
 with the limbs, feet and floor, which are fixed to their frames. The springs change
-shape every sample, so they are a closed line in the slope frame of their own.
-On uneven ground the floor is the profile: a band of triangles in the slope frame,
-FLOOR_WIDTH across, sampled every TERRAIN_DRAW_DX along the stretch walked.
+shape every sample, so they are a closed line in the slope frame of their own. When
+the walk's extent is not known beforehand (a run logged as it is simulated), each
+floor sent spans FOLLOW_FLOOR_M either side of the walker. On uneven ground the floor
+is the profile: a band of triangles in the slope frame, FLOOR_WIDTH across, sampled
+every TERRAIN_DRAW_DX over TERRAIN_FOLLOW_M either side of the walker (or over the
+floor's extent when it is known).
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                FrameTransform, FrameTransforms, LinePrimitive,
                                LinePrimitiveLineType, Point3, Pose, Quaternion,
@@ -22,6 +26,8 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
 
 from reference_solver.params import Params
 
+from . import wire
+
 #: Drawing sizes [m]: limb bar diameter, foot ball diameter, spring line width,
 #: floor thickness and width (along y). Visual only.
 LIMB_DIAMETER = 0.02
@@ -29,9 +35,13 @@ FOOT_DIAMETER = 0.035
 SPRING_WIDTH = 0.006
 FLOOR_THICKNESS = 0.01
 FLOOR_WIDTH = 0.6
-#: Spacing of the drawn profile of uneven ground [m] (the ground itself is smooth on the
-#: scale of its correlation length, 0.1 m by default).
-TERRAIN_DRAW_DX = 0.01
+#: Half length of a floor that follows the walker [m] (it is sent again every second).
+FOLLOW_FLOOR_M = 20.0
+#: Uneven ground: spacing of the drawn profile [m] (the ground is smooth on the scale of
+#: its correlation length, 0.1 m by default), and the half length of a band that
+#: follows the walker [m] (each band is a few hundred triangles, sent every second).
+TERRAIN_DRAW_DX = 0.02
+TERRAIN_FOLLOW_M = 3.0
 
 #: Colours (r, g, b, a): cross frame 1, cross frame 2, upper body, springs, feet, floor.
 FRAME_COLOURS = ((0.20, 0.45, 0.85, 1.0), (0.90, 0.50, 0.15, 1.0))
@@ -63,12 +73,16 @@ def _pose(x: float = 0.0, z: float = 0.0) -> Pose:
 
 
 class WalkerScene:
-    """Builds the scene messages of one walker; ``q`` is the paper's coordinate vector."""
+    """Builds the scene messages of one walker; ``q`` is the paper's coordinate vector.
+    ``floor_x``: the floor's extent along x [m], or None for one that follows the
+    walker. The per-sample messages (``transforms``, ``springs``) define what
+    SceneBatch encodes many at a time; a log writes them through SceneBatch."""
 
-    def __init__(self, model: str, p: Params, floor_x: tuple[float, float], terrain=None):
+    def __init__(self, model: str, p: Params, floor_x: tuple[float, float] | None,
+                 terrain=None):
         self.model, self.p = model, p
         self.floor_x = floor_x
-        self._floor = self._floor_entity_args(terrain)
+        self.terrain = None if terrain is None or terrain.flat else terrain
         self._origin = _pose()
         self._spring_colour = _colour(SPRING_COLOUR)
 
@@ -91,8 +105,9 @@ class WalkerScene:
                 translation=Vector3(x=q[0], y=0.0, z=q[1]), rotation=_about_y(q[14])))
         return FrameTransforms(transforms=out)
 
-    def bodies(self, t: float) -> SceneUpdate:
-        """Limbs with their feet, the upper body and the floor, each fixed to its frame."""
+    def bodies(self, t: float, x: float = 0.0) -> SceneUpdate:
+        """Limbs with their feet, the upper body and the floor, each fixed to its frame
+        (``x``: where the walker is, for a floor that follows it)."""
         p, ts = self.p, stamp(t)
         entities = []
         for i, name in enumerate(LIMB_FRAMES):
@@ -115,23 +130,24 @@ class WalkerScene:
             entities.append(SceneEntity(timestamp=ts, frame_id="upper_body", id="upper_body",
                                         frame_locked=True, cylinders=[link], spheres=[mass]))
         entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
-                                    frame_locked=True, **self._floor))
+                                    frame_locked=True, **self._floor(x)))
         return SceneUpdate(entities=entities)
 
-    def _floor_entity_args(self, terrain) -> dict:
-        """The floor's primitives: a slab for the flat slope, the profile's band for
-        uneven ground (two triangles per TERRAIN_DRAW_DX, built once)."""
-        x0, x1 = self.floor_x
-        if terrain is None or terrain.flat:
+    def _floor(self, x: float) -> dict:
+        """The floor's primitives (``x``: where the walker is): a slab for the flat
+        slope, the profile's band of triangles for uneven ground."""
+        if self.terrain is None:
+            x0, x1 = self.floor_x or (x - FOLLOW_FLOOR_M, x + FOLLOW_FLOOR_M)
             return {"cubes": [CubePrimitive(
                 pose=_pose(x=(x0 + x1) / 2, z=-FLOOR_THICKNESS / 2),
                 color=_colour(FLOOR_COLOUR),
                 size=Vector3(x=x1 - x0, y=FLOOR_WIDTH, z=FLOOR_THICKNESS))]}
-        lo, hi = terrain.extent
+        lo, hi = self.terrain.extent
+        x0, x1 = self.floor_x or (x - TERRAIN_FOLLOW_M, x + TERRAIN_FOLLOW_M)
         x0, x1 = max(x0, lo), min(x1, hi)
         n = max(2, int(math.ceil((x1 - x0) / TERRAIN_DRAW_DX)) + 1)
         xs = [x0 + (x1 - x0) * i / (n - 1) for i in range(n)]
-        zs = terrain.height(xs).tolist()
+        zs = self.terrain.height(xs).tolist()
         w = FLOOR_WIDTH / 2
         pts = []
         for i in range(n - 1):
@@ -151,3 +167,52 @@ class WalkerScene:
                              thickness=SPRING_WIDTH, points=pts, color=self._spring_colour)
         return SceneUpdate(entities=[SceneEntity(timestamp=stamp(t), frame_id="slope",
                                                  id="springs", lines=[line])])
+
+
+def stamps(t: np.ndarray) -> wire.Batch:
+    """foxglove.Timestamp of each time, as ``stamp`` makes it."""
+    ns = np.rint(np.asarray(t, float) * 1e9).astype(np.int64)
+    return wire.Batch(len(ns)).uint(1, ns // 1_000_000_000).uint(2, ns % 1_000_000_000)
+
+
+class SceneBatch:
+    """The per-sample scene messages of many samples at once, encoded with numpy:
+    byte for byte what foxglove-sdk writes for ``WalkerScene.transforms`` and
+    ``WalkerScene.springs`` (tests/test_mcap_log.py checks it), at a fraction of the
+    cost of building the message objects one by one."""
+
+    def __init__(self, scene: WalkerScene):
+        self.model = scene.model
+        # the springs' constant fields, as the SDK encodes them
+        line = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=scene._origin,
+                             thickness=SPRING_WIDTH, points=[]).encode()
+        self._line_head = line
+        self._line_tail = LinePrimitive(color=scene._spring_colour).encode()
+
+    def transforms(self, t: np.ndarray, q: np.ndarray) -> list[bytes]:
+        """Encoded ``WalkerScene.transforms(t[i], q[i])`` for every row."""
+        n = len(t)
+        ts = stamps(t)
+        frames = [(name, q[:, 3 * i], q[:, 3 * i + 1], q[:, 3 * i + 2])
+                  for i, name in enumerate(LIMB_FRAMES)]
+        if self.model == "vcrw3":
+            frames.append(("upper_body", q[:, 0], q[:, 1], q[:, 14]))
+        out = wire.Batch(n)
+        for name, x, z, angle in frames:
+            out.message(1, wire.Batch(n).message(1, ts).string(2, "slope").string(3, name)
+                        .message(4, wire.Batch(n).double(1, x).double(3, z))
+                        .message(5, wire.Batch(n).double(2, np.sin(angle / 2))
+                                 .double(4, np.cos(angle / 2))))
+        return out.messages()
+
+    def springs(self, t: np.ndarray, ends: np.ndarray) -> list[bytes]:
+        """Encoded ``WalkerScene.springs(t[i], ends[i])`` for every row (ends: n x 8 x
+        [x, z])."""
+        n = len(t)
+        line = wire.Batch(n).raw(self._line_head)
+        for k in range(ends.shape[1]):
+            line.message(5, wire.Batch(n).double(1, ends[:, k, 0]).double(3, ends[:, k, 1]))
+        line.raw(self._line_tail)
+        entity = (wire.Batch(n).message(1, stamps(t)).string(2, "slope")
+                  .string(3, "springs").message(11, line))
+        return wire.Batch(n).message(2, entity).messages()
