@@ -49,12 +49,13 @@ SECONDS_PER_STEP = {"reference": 1 / 400, "mujoco": 1 / 50}
 RESULTS = ("plane", "x_name", "x", "y_name", "y", "steps", "steps_walked", "status",
            "failure_reason", "failure_step", "T_last", "S_last", "T_gait", "S_gait",
            "deviation")
-TEXT = ("model", "engine", "plane", "x_name", "y_name", "status", "failure_reason")
+TEXT = ("model", "engine", "friction", "plane", "x_name", "y_name", "status",
+        "failure_reason")
 STATUSES = ("converged", "walking", "failed")
 
 
 def columns(model: str) -> list[str]:
-    return ["model", "engine", *RESULTS, *store.param_names(model)]
+    return ["model", "engine", "friction", *RESULTS, *store.param_names(model)]
 
 
 def spring_start(model: str, p: Params, dtheta: float, domega: float):
@@ -183,7 +184,8 @@ def execute(task: Task) -> dict:
     xn, yn = plan.names
     rows = []
     for (x, y), (p, _), run in zip(task.points, made, runs):
-        row = {"model": plan.model, "engine": plan.engine, "plane": plan.plane,
+        row = {"model": plan.model, "engine": plan.engine, "friction": "no_slip",
+               "plane": plan.plane,
                "x_name": xn, "x": x, "y_name": yn, "y": y, "steps": plan.steps,
                **p.as_dict(plan.model)}
         row.update(classify(run, plan.steps, task.gait))

@@ -71,9 +71,9 @@ PILOT_BATCH, STEP_BATCH = 16, 50
 #: Ground around a transition's feet [m]: behind the rear foot, ahead of the fore foot.
 BEHIND, AHEAD = 1.0, 2.0
 
-COLUMNS = ("model", "engine", "sigma", "corr", "kind", "seed", "bin", "sample", "source",
+COLUMNS = ("model", "engine", "friction", "sigma", "corr", "kind", "seed", "bin", "sample", "source",
            "steps", "status", "failure_reason", "states")
-TEXT = ("model", "engine", "kind", "status", "failure_reason", "states")
+TEXT = ("model", "engine", "friction", "kind", "status", "failure_reason", "states")
 
 
 def _columns(model: str) -> list[str]:
@@ -102,8 +102,9 @@ class StepTask:
 
 
 def _row(task, **values) -> dict:
-    return {"model": task.model, "engine": "reference", "sigma": task.sigma,
-            "corr": task.corr, **{c: None for c in COLUMNS[4:]}, **values,
+    return {"model": task.model, "engine": "reference", "friction": "no_slip",
+            "sigma": task.sigma, "corr": task.corr, **{c: None for c in COLUMNS[5:]},
+            **values,
             **task.p.as_dict(task.model)}
 
 

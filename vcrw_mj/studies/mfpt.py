@@ -54,15 +54,19 @@ TRIAL_RESULTS = ("sigma", "corr", "seed", "max_steps", "steps", "status",
                  "failure_reason", "failure_t", "wall_time_s")
 SUMMARY_RESULTS = ("sigma", "corr", "method", "mfpt_steps", "ci_low", "ci_high",
                    "trials", "failures", "censored", "max_steps", "confidence", "detail")
-TEXT = ("model", "engine", "status", "failure_reason", "method", "detail")
+TEXT = ("model", "engine", "friction", "status", "failure_reason", "method", "detail")
+
+
+#: The friction law of every study here: uneven ground holds its feet (no slip).
+FRICTION = "no_slip"
 
 
 def trial_columns(model: str) -> list[str]:
-    return ["model", "engine", *TRIAL_RESULTS, *store.param_names(model)]
+    return ["model", "engine", "friction", *TRIAL_RESULTS, *store.param_names(model)]
 
 
 def summary_columns(model: str) -> list[str]:
-    return ["model", "engine", *SUMMARY_RESULTS, *store.param_names(model)]
+    return ["model", "engine", "friction", *SUMMARY_RESULTS, *store.param_names(model)]
 
 
 # -- the estimator -------------------------------------------------------------------
@@ -199,7 +203,8 @@ class TrialTask:
 
 def trial_row(task: TrialTask, seed: int, run) -> dict:
     failed = run.failure is not None
-    return {"model": task.model, "engine": task.engine, "sigma": task.sigma,
+    return {"model": task.model, "engine": task.engine, "friction": FRICTION,
+            "sigma": task.sigma,
             "corr": task.corr, "seed": seed, "max_steps": task.max_steps,
             "steps": len(run.steps), "status": "failed" if failed else "censored",
             "failure_reason": run.failure.reason if failed else None,
@@ -273,7 +278,8 @@ def monte_carlo_rows(plan: Plan, trial_rows: list[dict]) -> list[dict]:
 
 
 def summary_row(plan: Plan, sigma: float, method: str, est: Estimate, detail: str) -> dict:
-    return {"model": plan.model, "engine": plan.engine, "sigma": sigma, "corr": plan.corr,
+    return {"model": plan.model, "engine": plan.engine, "friction": FRICTION,
+            "sigma": sigma, "corr": plan.corr,
             "method": method, "mfpt_steps": est.mfpt, "ci_low": est.low,
             "ci_high": est.high, "trials": est.trials, "failures": est.failures,
             "censored": est.censored, "max_steps": plan.max_steps,
