@@ -47,7 +47,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from .jit import njit
 
 from .control import apply_feedback, feedback
 from .linalg import cholesky_solve, cholesky_substitute

@@ -27,6 +27,10 @@ FAILURE_REASONS = {
     "timeout": "no touchdown within the allowed time for one step",
 }
 
+#: ``GaitResult.floquet_method`` of the exact solver: the eigenvalues of the
+#: central-difference Jacobian of its Poincare map at the fixed point (cycle.py).
+FLOQUET_POINCARE_JACOBIAN = "poincare_jacobian"
+
 #: Flags a step may carry: departures from the nominal sequence that the walker survived.
 STEP_FLAGS = ("fore_lift", "immediate_liftoff", "fore_bounce", "flight")
 
@@ -71,6 +75,9 @@ class Step:
     energy_input: float | None = None   # VCRW3: integral |u (th1' - th5')| dt [J]
     slide_distance: float | None = None  # total tangential slide of feet down [m]
     #                                     (exact model; 0 under no slip)
+    impact_energy_loss: float | None = None  # mechanical energy the impacts of the step
+    #                                     took, the touchdown that ends it included
+    #                                     (exact model: KE- - KE+ of each impulse) [J]
     impact_friction_ratio: float | None = None  # |P_t/P_n| of the landing impulse of
     #                                     the touchdown that ends the step (or of a
     #                                     re-landing in it, the largest; exact model) [-]
@@ -127,6 +134,7 @@ class GaitResult:
     failure: Failure | None = None
     period: int = 1
     multipliers: list[complex] | None = None
+    floquet_method: str | None = None   # how the multipliers were found
     sr: float | None = None
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)
@@ -164,7 +172,7 @@ class GaitResult:
             "period": self.period, "steps": [s.to_json() for s in self.steps],
             "step_period": self.step_period, "step_length": self.step_length,
             "speed": self.speed, "floquet_max": self.floquet_max,
-            "multipliers": mult, "sr": self.sr, "wall_time_s": self.wall_time_s,
+            "multipliers": mult, "floquet_method": self.floquet_method, "sr": self.sr, "wall_time_s": self.wall_time_s,
             "notes": self.notes,
         }
 

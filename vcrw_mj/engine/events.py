@@ -15,6 +15,20 @@ and are ignored. A touchdown is dated where the tip's height crosses zero, inter
 between the last sample above the floor and the first with a contact force (the
 floor sits at z = 0 for the tip whatever the foot radius, vcrw_mj.engine.model).
 
+Phase descriptors the exact model has too (records.Step): MuJoCo's impact is not
+instantaneous but lasts a few contact time constants, so the tracker takes each
+touchdown's ``impact_window`` (IMPACT_TIMECONSTS contact time constants) as its soft
+impact. A step's ``impact_energy_loss`` is, for the touchdown that ends it, the
+mechanical energy (kinetic, gravitational, elastic) lost across that window less what
+the dampers dissipated in it: the energy the impact took, as KE- - KE+ in the exact
+model (the last step of a walk has none until its window has closed). ``peak_normal_force`` is the peak of
+the feet's normal forces averaged over PEAK_AVERAGE_S, leaving out the window after
+every rise of a foot's force from zero, touchdowns and micro-bounces alike (the exact
+model's peak has no impulse in it, and its force does not flicker). ``slide_distance``
+sums, over the feet that lift off in the step, how far each slid between its
+touchdown and its last loaded sample (the net distance: a sticking soft contact
+creeps back and forth by micrometres).
+
 On uneven ground (``floor``, a reference_solver.terrain.Profile) heights are taken above
 the profile under each tip, and the floor's force on a foot is split along the local
 surface (tangential, normal), as in the exact solver.
@@ -29,6 +43,22 @@ from reference_solver.geometry import SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step, friction_ratio_min_force
 from reference_solver.terrain import FLAT, Profile
+
+
+def mechanical_energy(p: Params, model: str, q: np.ndarray, qd: np.ndarray,
+                      spring_length: np.ndarray) -> np.ndarray:
+    """Kinetic + gravitational + elastic energy [J] of sampled states in the paper's
+    coordinates, (N, nq) -> (N,): limbs of mass m and inertia m a^2, VCRW3's upper
+    body (m5, I5) at its centre of mass, the springs' k (l - L0)^2 / 2."""
+    mass = [p.m] * 4 + ([p.m5] if model == "vcrw3" else [])
+    inertia = [p.inertia] * 4 + ([p.I5] if model == "vcrw3" else [])
+    e = 0.5 * p.k * np.sum((spring_length - p.L0) ** 2, axis=-1)
+    gx, gz = p.g * np.sin(p.slope), -p.g * np.cos(p.slope)   # gravity in the slope frame
+    for b, (mb, ib) in enumerate(zip(mass, inertia)):
+        x, z, w = qd[..., 3 * b], qd[..., 3 * b + 1], qd[..., 3 * b + 2]
+        e = e + 0.5 * mb * (x * x + z * z) + 0.5 * ib * w * w
+        e = e - mb * (gx * q[..., 3 * b] + gz * q[..., 3 * b + 1])
+    return e
 
 #: A foot touches the floor while its normal force exceeds this [N].
 CONTACT_FORCE_EPS = 1e-6
@@ -59,6 +89,16 @@ STEP_TIMEOUT_S = 5.0
 MAX_TOUCHDOWNS_PER_STEP = 20
 #: A spring shorter than this has collapsed [m].
 SPRING_COLLAPSE_M = 1e-4
+#: MuJoCo's soft impact is taken to last this many contact time constants after a
+#: touchdown (a critically damped contact has settled to 0.3 % after eight).
+IMPACT_TIMECONSTS = 8.0
+#: ``peak_normal_force`` is the peak of the normal forces averaged over this long [s].
+PEAK_AVERAGE_S = 5e-3
+
+
+def impact_window(contact) -> float:
+    """The soft impact's length [s] for ContactSettings ``contact``."""
+    return IMPACT_TIMECONSTS * contact.effective_timeconst
 
 
 def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
@@ -97,12 +137,21 @@ class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
     def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
-                 keep_events: bool = True, model: str = "vcrw2", floor: Profile = FLAT):
+                 keep_events: bool = True, impact_window: float = 0.0,
+                 model: str = "vcrw2", floor: Profile = FLAT):
         """``model``: which walker (its total mass sets where a foot's friction ratio
         counts, records.friction_ratio_min_force; VCRW1 and VCRW2 weigh the same);
-        ``floor``: the ground (reference_solver.terrain.Profile; flat by default)."""
+        ``impact_window``: the soft impact's length (module docstring); ``floor``: the
+        ground (reference_solver.terrain.Profile; flat by default)."""
         self.p = p
         self.floor = floor
+        self.impact_window = impact_window
+        self.last_rose = -np.inf         # latest time a foot's force rose from zero
+        self.impacts: list[dict] = []    # soft impacts whose energy is still open
+        self.last_sample: tuple | None = None   # (t, energy, damper power) of the last
+        self.slide = 0.0
+        self.x_loaded = np.zeros(8)           # tip x at each foot's last loaded sample
+        self.fn_tail: tuple | None = None     # the last PEAK_AVERAGE_S of samples
         self.ratio_min_force = friction_ratio_min_force(p, model)
         k0 = SPOKES.index(stance)
         self.down = np.zeros(8, bool)
@@ -123,6 +172,8 @@ class Tracker:
         self.flight_since: float | None = None
         self.stop_since: float | None = None
         self.steps: list[Step] = []
+        #: (time, rear spoke index) of every touchdown that advanced the ring
+        self.touchdowns: list[tuple[float, int]] = []
         self.events: list[Event] = []
         self.keep_events = keep_events
         self.failure: Failure | None = None
@@ -153,6 +204,21 @@ class Tracker:
         self._t, self._z = t, z
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
+        # where each foot's tip was at its last loaded sample (slide_distance)
+        loaded_at = np.where(raw, np.arange(len(t))[:, None], -1)
+        last = np.maximum.accumulate(loaded_at, axis=0)
+        self._x_loaded = np.where(last >= 0, tip[np.maximum(last, 0), np.arange(8), 0],
+                                  self.x_loaded)
+        self.x_loaded = self._x_loaded[-1].copy()
+        # samples clear of a soft impact: impact_window after any foot's force rose
+        # from zero (touchdowns, and the micro-bounces the debounce leaves out), and
+        # the normal forces averaged over PEAK_AVERAGE_S (peak_normal_force)
+        was = np.vstack([self.raw[None], raw[:-1]])
+        rose = np.where((raw & ~was).any(axis=1), t, -np.inf)
+        last_rose = np.maximum.accumulate(np.r_[self.last_rose, rose])[1:]
+        self._clear = t - last_rose >= self.impact_window + PEAK_AVERAGE_S
+        self.last_rose = float(last_rose[-1])
+        self._fn_mean = self._averaged(t, fn)
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length, tip, fn,
                               getattr(b, "warnings", ()))
         # contact transitions of every foot, in time order
@@ -202,6 +268,7 @@ class Tracker:
         if bad is not None:
             self._fail(bad[1], float(t[bad[0]]), bad[2])
             return True
+        self._impact_energy(b)
         self.raw = raw[-1].copy()
         self.t_end = float(t[-1])
         self.prev_z, self.prev_t = z[-1].copy(), float(t[-1])
@@ -310,7 +377,9 @@ class Tracker:
             return True
         if self.step_t0 is not None:
             f = fn[seg]
-            self.peak_fn = max(self.peak_fn, float(f.max()))
+            clear = self._clear[seg]
+            if clear.any():
+                self.peak_fn = max(self.peak_fn, float(self._fn_mean[seg][clear].max()))
             checked = f > self.ratio_min_force
             if checked.any():
                 r = np.abs(force[seg, :, 0][checked]) / f[checked]
@@ -336,7 +405,11 @@ class Tracker:
                 self._close_step(t, tip_now[k, 0] - tip_now[self.fore, 0])
             elif flew:
                 self.step_flags.append("flight")
+            if self.impact_window > 0 and self.step_t0 is not None:   # it closed a step
+                self.impacts.append({"t": t, "until": t + self.impact_window,
+                                     "step": len(self.steps) - 1})
             self.rear, self.fore = self.fore, k
+            self.touchdowns.append((t, self.rear))
             self.step_t0, self.step_rear_lift = t, None
             self.step_touchdowns = 1
             self.last_new_step = t
@@ -356,7 +429,29 @@ class Tracker:
         self._fail("wrong_tip", t, f"foot {SPOKES[k]} touched the floor ({which}); the "
                    f"next in the ring is {SPOKES[nxt]}")
 
+    def _averaged(self, t: np.ndarray, fn: np.ndarray) -> np.ndarray:
+        """(N, 8) normal forces averaged (time-weighted, whole intervals) over the
+        PEAK_AVERAGE_S before each sample: MuJoCo's soft contact force flickers from
+        step to step, most where the step size changes (the contact's stiffness
+        follows it); the exact model's does not. The same for blocks of any length."""
+        tt, ff = t, fn
+        if self.fn_tail is not None:
+            tt, ff = np.r_[self.fn_tail[0], t], np.vstack([self.fn_tail[1], fn])
+        seg = np.vstack([0.5 * (ff[1:] + ff[:-1]) * np.diff(tt)[:, None], np.zeros((1, 8))])
+        idx = np.arange(len(tt) - len(t), len(tt))
+        start = np.searchsorted(tt, tt[idx] - PEAK_AVERAGE_S, side="left")
+        empty = start >= idx
+        bounds = np.column_stack([np.where(empty, idx, start), idx]).ravel()
+        area = np.add.reduceat(seg, np.minimum(bounds, len(seg) - 1), axis=0)[::2]
+        span = tt[idx] - tt[np.minimum(start, idx)]
+        mean = np.where(empty[:, None], ff[idx], area / np.where(empty, 1.0, span)[:, None])
+        keep = max(int(np.searchsorted(tt, tt[-1] - PEAK_AVERAGE_S)) - 1, 0)
+        self.fn_tail = (tt[keep:], ff[keep:])
+        return mean
+
     def _liftoff(self, k: int, date: float) -> None:
+        # the distance the foot slid while down, touchdown to its last loaded sample
+        self.slide += abs(float(self.x_loaded[k]) - float(self.td_x[k]))
         self.down[k] = False
         self._event(date, "liftoff", SPOKES[k])
         if self.step_t0 is not None:
@@ -378,10 +473,46 @@ class Tracker:
         self.steps.append(Step(
             t0=self.step_t0, T=T, S=float(S), dls_fraction=max(0.0, dls) / T,
             peak_normal_force=self.peak_fn, peak_friction_ratio=self.peak_ratio,
-            stance=SPOKES[self.fore], flags=list(dict.fromkeys(self.step_flags))))
+            stance=SPOKES[self.fore], flags=list(dict.fromkeys(self.step_flags)),
+            slide_distance=self.slide))
         self.step_flags = []
         self.peak_fn = 0.0
         self.peak_ratio = 0.0
+        self.slide = 0.0
+
+    def _impact_energy(self, b) -> None:
+        """Advance the soft impacts' energy balance over this block (module docstring).
+        Needs the block's state (q, qd, springs); synthetic blocks without it skip."""
+        if not hasattr(b, "qd"):
+            self.impacts.clear()
+            return
+        t = b.t
+        if self.impacts:
+            e = mechanical_energy(self.p, b.model, b.q, b.qd, b.spring_length)
+            pw = self.p.c * np.sum(b.spring_rate ** 2, axis=1)
+            if self.last_sample is not None:        # the sample before this block
+                t0, e0, p0 = self.last_sample
+                t, e, pw = np.r_[t0, t], np.r_[e0, e], np.r_[p0, pw]
+            for imp in list(self.impacts):
+                if "e0" not in imp:              # the last sample before the landing
+                    i = max(int(np.searchsorted(t, imp["t"])) - 1, 0)
+                    imp.update(e0=float(e[i]), dissipated=0.0, t_last=float(t[i]),
+                               p_last=float(pw[i]))
+                a = int(np.searchsorted(t, imp["t_last"], side="right"))
+                j = int(np.searchsorted(t, imp["until"]))   # first sample past the window
+                tt = np.r_[imp["t_last"], t[a:j + 1]]
+                pp = np.r_[imp["p_last"], pw[a:j + 1]]
+                imp["dissipated"] += float(np.sum(0.5 * (pp[1:] + pp[:-1]) * np.diff(tt)))
+                imp["t_last"], imp["p_last"] = float(tt[-1]), float(pp[-1])
+                if j < len(t):                   # closed: the step this touchdown ended
+                    self.steps[imp["step"]].impact_energy_loss = (
+                        imp["e0"] - float(e[j]) - imp["dissipated"])
+                    self.impacts.remove(imp)
+        last = slice(len(b.t) - 1, len(b.t))
+        self.last_sample = (float(b.t[-1]),
+                            float(mechanical_energy(self.p, b.model, b.q[last], b.qd[last],
+                                                    b.spring_length[last])[0]),
+                            float(self.p.c * np.sum(b.spring_rate[-1] ** 2)))
 
     def _fail(self, reason: str, t: float, detail: str) -> None:
         if self.failure is None:

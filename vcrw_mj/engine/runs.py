@@ -18,9 +18,10 @@ from reference_solver.records import GaitResult, Run
 from reference_solver.stream import Feed, Recorder, Tee, check_memory
 from reference_solver.terrain import Profile, TerrainSpec, check_walked, ground, lift_onto
 
+from . import floquet
 from . import model as vm
 from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings, default_for
-from .events import STEP_TIMEOUT_S, Tracker
+from .events import STEP_TIMEOUT_S, Tracker, impact_window
 from .rollout import Block, initial_state, run_many
 
 ENGINE = "mujoco"
@@ -50,14 +51,15 @@ def check_on_profile(tracker: Tracker, terrain: Profile) -> None:
 
 
 def simulate(model: str, p: Params, duration: float,
-             contact: ContactSettings | None = None, *, sink=None,
-             keep_trajectory: bool = True,
+             contact: ContactSettings | None = None, liftoff: str | None = None, *,
+             sink=None, keep_trajectory: bool = True,
              terrain: TerrainSpec | Profile | None = None) -> Run:
     """Walk from the default start for ``duration`` s, recording every sample.
 
     ``sink`` (reference_solver.stream) is handed the samples, events and steps block by
     block as the walk goes; ``keep_trajectory=False`` keeps no samples (Run.trajectory
     None), so a run streamed to a sink takes the same memory whatever its duration.
+    ``liftoff``: VCRW3's controller phase reading (vcrw_mj.engine.vcrw3).
     ``terrain``: the ground (reference_solver.terrain; None: flat).
     """
     _check(model)
@@ -68,12 +70,13 @@ def simulate(model: str, p: Params, duration: float,
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
         _flat_only(model, terrain)
-        return vcrw3.simulate(p, duration, c, sink=sink, keep_trajectory=keep_trajectory)
+        return vcrw3.simulate(p, duration, c, sink=sink, keep_trajectory=keep_trajectory,
+                              **_reading(liftoff))
     wall = time.perf_counter()
     floor = ground(terrain, p.L, duration=duration)
     m = vm.build(model, p, c, floor)
     q0, qd0 = start_on(model, p, floor)
-    tracker = Tracker(p, floor=floor)
+    tracker = Tracker(p, impact_window=impact_window(c), floor=floor)
     rec = Recorder() if keep_trajectory else None
     feed = Feed(Tee(rec, sink)) if rec is not None or sink is not None else None
     covered = 0.0                        # time of the last sample kept [s]
@@ -97,7 +100,7 @@ def simulate(model: str, p: Params, duration: float,
         return done
 
     run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
-             t_max=duration + m.opt.timestep, nthread=1)
+             t_max=duration + m.opt.timestep, contact=c, nthread=1, grounds=[floor])
     check_on_profile(tracker, floor)
     if feed is not None:
         feed.finish(tracker.events, tracker.steps, tracker.failure)
@@ -114,28 +117,37 @@ def _flat_only(model: str, terrain: TerrainSpec | None) -> None:
                          "(its controller's stepping loop keeps the flat floor)")
 
 
+def _reading(liftoff: str | None) -> dict:
+    return {} if liftoff is None else {"liftoff": liftoff}
+
+
 def gait(model: str, p: Params, method: str = "simulate",
-         contact: ContactSettings | None = None,
+         contact: ContactSettings | None = None, liftoff: str | None = None,
          terrain: TerrainSpec | None = None) -> GaitResult:
-    """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking."""
+    """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking, with the
+    Floquet multipliers of MuJoCo's return map (VCRW1, VCRW2, flat ground)."""
     if method != "simulate":
         raise ParameterError(f"method {method!r} is not supported by the MuJoCo engine "
                              "(it has no Poincare map); use 'simulate'")
     if check_model(model) == "vcrw3":
         from . import vcrw3
         _flat_only(model, terrain)
-        return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact)
-    return gait_batch(model, [p], nthread=1, contact=contact, terrain=terrain)[0]
+        return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact,
+                          **_reading(liftoff))
+    return gait_batch(model, [p], contact=contact, multipliers=True, terrain=terrain)[0]
 
 
 def gait_batch(model: str, params_list: list[Params], nthread: int | None = None,
                contact: ContactSettings | None = None,
                warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS,
+               multipliers: bool = False,
                terrain: TerrainSpec | None = None) -> list[GaitResult]:
     """``gait`` for many parameter sets (initial states follow each set's omega0,
-    theta1), on ``nthread`` threads (default: all cores) through mujoco.rollout, all on
-    the ground ``terrain``. VCRW3's controller needs the state at every step, so its
-    runs go one by one."""
+    theta1), on ``nthread`` threads (default: all cores), all on the ground
+    ``terrain``. ``multipliers``: also the Floquet multipliers from MuJoCo's return map
+    (vcrw_mj.engine.floquet; a batch of perturbed walks per gait; flat ground only, as
+    a return map needs the same ground under every step). VCRW3's controller needs the
+    state at every step, so its runs go one by one, without multipliers."""
     _check(model)
     if model == "vcrw3":
         _flat_only(model, terrain)
@@ -152,25 +164,63 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     models = [vm.build(model, p, c, g) for p, g in zip(params_list, grounds)]
     states = [initial_state(model, m, *start_on(model, p, g))
               for m, p, g in zip(models, params_list, grounds)]
-    trackers = [Tracker(p, keep_events=False, floor=g) for p, g in zip(params_list, grounds)]
+    recorders = [floquet.SectionRecorder(model, p, Tracker(
+        p, keep_events=False, impact_window=impact_window(c), floor=g))
+        for p, g in zip(params_list, grounds)]
 
-    def consumer(tr: Tracker):
+    def consumer(rec: floquet.SectionRecorder):
         def consume(b: Block) -> bool:
-            if tr.feed(b):
+            if rec(b):
                 return True
-            return sum(s.t0 >= warmup for s in tr.steps) >= nsteps
+            # the last step's impact energy needs its closing impact's window
+            return (sum(s.t0 >= warmup for s in rec.tracker.steps) >= nsteps
+                    and not rec.tracker.impacts)
         return consume
 
-    run_many(model, models, params_list, states, [consumer(tr) for tr in trackers],
-             t_max=t_max, nthread=nthread)
-    for tr, g in zip(trackers, grounds):
-        check_on_profile(tr, g)
+    run_many(model, models, params_list, states, [consumer(r) for r in recorders],
+             t_max=t_max, contact=c, nthread=nthread, grounds=grounds)
+    for r, g in zip(recorders, grounds):
+        check_on_profile(r.tracker, g)
     wall = (time.perf_counter() - wall) / max(1, len(params_list))
-    return [_result(model, p, tr, c, warmup, nsteps, wall)
-            for p, tr in zip(params_list, trackers)]
+    results = [gait_result(model, p, r.tracker, c, warmup, nsteps, wall)
+               for p, r in zip(params_list, recorders)]
+    if multipliers:
+        for res, p, rec, g in zip(results, params_list, recorders, grounds):
+            if g.flat:
+                _multipliers(res, model, p, c, rec, warmup, nthread)
+            elif res.failure is None:
+                res.notes.append("Floquet multipliers not estimated: on uneven ground "
+                                 "no two steps meet the same floor")
+    return results
 
 
-def _result(model, p, tr: Tracker, c: ContactSettings, warmup, nsteps, wall) -> GaitResult:
+def _multipliers(res: GaitResult, model: str, p: Params, c: ContactSettings,
+                 rec, warmup: float, nthread: int | None) -> None:
+    """Fill res.multipliers from MuJoCo's return map about the averaged steps'
+    section states (a period-1 gait only: the map is one step)."""
+    if res.failure is not None:
+        return
+    if res.period != 1:
+        res.notes.append(f"Floquet multipliers not estimated: the gait repeats after "
+                         f"{res.period} steps, the return map is one step")
+        return
+    wall = time.perf_counter()
+    z = np.mean([z for z, t in zip(rec.z, rec.t) if t >= warmup], axis=0)
+    found = floquet.multipliers(model, p, c, z, nthread)
+    if found is None:
+        res.notes.append("Floquet multipliers not estimated: a perturbed walk failed")
+    else:
+        res.multipliers = [complex(m) for m in found[0]]
+        res.floquet_method = floquet.METHOD
+        res.notes.append(f"Floquet multipliers from MuJoCo's return map: least squares "
+                         f"over {floquet.STEPS} steps of walks started +-{found[1]:g} "
+                         "along each section coordinate")
+    res.wall_time_s += time.perf_counter() - wall
+
+
+def gait_result(model: str, p: Params, tr: Tracker, c: ContactSettings, warmup: float,
+                nsteps: int, wall: float) -> GaitResult:
+    """The GaitResult of a tracked walk: the ``nsteps`` steps after ``warmup``."""
     notes = [f"contact settings {c.version}",
              f"mean of {nsteps} steps after {warmup:g} s of walking"]
     steps = [s for s in tr.steps if s.t0 >= warmup][:nsteps]

@@ -5,7 +5,7 @@ fails or completes ``max_steps`` steps, and returns a records.Run with its steps
 failure only (None: still walking after ``max_steps`` steps, a censored trial): no
 samples and no profile, so that thousands of them stay small.
 Each trial has its own compiled model (its ground is a height field), and one
-mujoco.rollout call advances them all on ``nthread`` threads (vcrw_mj.engine.rollout).
+run_many call advances them all on ``nthread`` threads (vcrw_mj.engine.rollout).
 """
 from __future__ import annotations
 
@@ -55,7 +55,8 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
         return consume
 
     run_many(model, models, params, states, [consumer(tr) for tr in trackers],
-             t_max=(max_steps + 1) * STEP_TIMEOUT_S, nthread=nthread)
+             t_max=(max_steps + 1) * STEP_TIMEOUT_S, contact=c, nthread=nthread,
+             grounds=grounds)
     wall = (time.perf_counter() - wall) / max(1, n)
     out = []
     for p, g, tr in zip(params, grounds, trackers):

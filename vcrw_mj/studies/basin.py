@@ -41,10 +41,8 @@ MAX_DTHETA = math.pi / 8
 DEFAULT_STEPS = 30
 #: A start has converged when its last step's T and S are this close to the gait's.
 TOLERANCE = 0.01
-#: Starts per task (reference: one process; MuJoCo: one rollout call).
+#: Starts per task (reference: one process; MuJoCo: one run of them together on threads).
 BATCH = {"reference": 8, "mujoco": 8}
-#: CPU seconds a step costs, for the size check (as mfpt.SECONDS_PER_STEP).
-SECONDS_PER_STEP = {"reference": 1 / 400, "mujoco": 1 / 50}
 
 RESULTS = ("plane", "x_name", "x", "y_name", "y", "steps", "steps_walked", "status",
            "failure_reason", "failure_step", "T_last", "S_last", "T_gait", "S_gait",
@@ -109,7 +107,7 @@ def build_plan(model: str, engine: str, p: Params, plane: str = "start", x=None,
     y = DEFAULT_GRID[yn] if y is None else y
     n = _count(x) * _count(y)
     runner.check_size(f"vcrw basin {model} ({engine})", n,
-                      steps * SECONDS_PER_STEP[engine], runner.cores_for("local", jobs),
+                      steps * runner.SECONDS_PER_STEP[engine], runner.cores_for("local", jobs),
                       unit="starts")
     xs, ys = _values(x, f"--x ({xn})"), _values(y, f"--y ({yn})")
     for name, vals in ((xn, xs), (yn, ys)):

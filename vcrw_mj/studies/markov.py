@@ -50,6 +50,7 @@ from reference_solver.terrain import RoughSpec
 
 from . import runner
 from . import sweep_store as store
+from .mfpt_estimate import CONFIDENCE, Estimate, summary_row
 
 #: Pilot walks per sigma, and their seeds' offset (apart from the Monte Carlo trials).
 PILOT_TRIALS = 400
@@ -278,10 +279,9 @@ def pilot_bins(pilot_rows: list[dict], model: str, p: Params):
 
 # -- as part of vcrw mfpt --------------------------------------------------------------
 def check_size(plan, cores: int) -> None:
-    from .mfpt import SECONDS_PER_STEP
     steps = len(plan.sigmas) * (PILOT_TRIALS * plan.max_steps + BINS * SAMPLES_PER_BIN)
     runner.check_size(f"vcrw mfpt {plan.model} (markov)", steps,
-                      SECONDS_PER_STEP["reference"], cores, unit="steps at most",
+                      runner.SECONDS_PER_STEP["reference"], cores, unit="steps at most",
                       planned=False)
 
 
@@ -380,7 +380,6 @@ class Chain:
         return wall, cpu
 
     def _estimate(self, rows) -> None:
-        from .mfpt import CONFIDENCE
         for sigma in self.plan.sigmas:
             pilot = [r for r in rows if r["kind"] == "pilot" and r["sigma"] == sigma]
             steps = [r for r in rows if r["kind"] == "step" and r["sigma"] == sigma]
@@ -389,7 +388,6 @@ class Chain:
                                                  self.plan.p, CONFIDENCE)
 
     def summary_rows(self) -> list[dict]:
-        from .mfpt import Estimate, summary_row
         out = []
         for sigma, e in sorted(self.estimates.items()):
             est = Estimate(e.mfpt, e.low, e.high, e.transitions, e.failed,

@@ -13,8 +13,8 @@ completes before a failure (Byl and Tedrake's measure of robustness). Two estima
   counts censored trials for the steps they did: with S the steps completed over all
   trials and F the failures, MFPT = S / F (the plain mean when no trial is censored),
   and its interval comes from the exact (Clopper-Pearson) interval of p = F / (S + F)
-  at ``CONFIDENCE``, MFPT = (1 - p) / p. No failure gives a lower bound only
-  (``ci_high`` infinite).
+  at ``mfpt_estimate.CONFIDENCE``, MFPT = (1 - p) / p. No failure gives a lower
+  bound only (``ci_high`` infinite).
 * ``markov`` (reference engine): the Markov chain of the step-to-step return map on
   random ground (vcrw_mj.studies.markov), with its eigenvalue estimate.
 
@@ -25,7 +25,6 @@ killed at any moment, SIGKILL included, resumes from it); ``FILE`` holds one row
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -35,74 +34,22 @@ from reference_solver.terrain import DEFAULT_CORR, RoughSpec
 
 from . import runner
 from . import sweep_store as store
+from .mfpt_estimate import FRICTION, TEXT, censored_mfpt, summary_columns, summary_row
 
 METHODS = ("monte_carlo", "markov", "both")
 #: Defaults of the command line.
 DEFAULT_TRIALS = 200
 DEFAULT_MAX_STEPS = 200
-#: Confidence level of the intervals.
-CONFIDENCE = 0.95
 #: Trials per task: a reference task runs in one process; a MuJoCo task is one
-#: rollout call over its trials on the task's threads.
+#: run of its trials together on the task's threads (vcrw_mj.engine.trials).
 BATCH = {"reference": 16, "mujoco": 8}
-#: CPU seconds a simulated step costs, for refusing a study too large before any work
-#: (benchmarks/bench_throughput.py on the 2-core development machine; the check
-#: assumes every trial reaches max_steps, the most it can cost).
-SECONDS_PER_STEP = {"reference": 1 / 400, "mujoco": 1 / 50}
 
 TRIAL_RESULTS = ("sigma", "corr", "seed", "max_steps", "steps", "status",
                  "failure_reason", "failure_t", "wall_time_s")
-SUMMARY_RESULTS = ("sigma", "corr", "method", "mfpt_steps", "ci_low", "ci_high",
-                   "trials", "failures", "censored", "max_steps", "confidence", "detail")
-TEXT = ("model", "engine", "friction", "status", "failure_reason", "method", "detail")
-
-
-#: The friction law of every study here: uneven ground holds its feet (no slip).
-FRICTION = "no_slip"
 
 
 def trial_columns(model: str) -> list[str]:
     return ["model", "engine", "friction", *TRIAL_RESULTS, *store.param_names(model)]
-
-
-def summary_columns(model: str) -> list[str]:
-    return ["model", "engine", "friction", *SUMMARY_RESULTS, *store.param_names(model)]
-
-
-# -- the estimator -------------------------------------------------------------------
-@dataclass(frozen=True)
-class Estimate:
-    """An MFPT estimate [steps] with its interval at ``confidence``."""
-
-    mfpt: float
-    low: float
-    high: float
-    trials: int
-    failures: int
-    censored: int
-    confidence: float = CONFIDENCE
-
-
-def censored_mfpt(steps: list[int], failed: list[bool],
-                  confidence: float = CONFIDENCE) -> Estimate:
-    """MFPT from trials that failed after ``steps`` completed steps or were censored
-    there (see the module docstring: geometric maximum likelihood, Clopper-Pearson)."""
-    from scipy.stats import beta
-
-    S = int(sum(steps))
-    F = int(sum(bool(f) for f in failed))
-    n = len(steps)
-    alpha = 1.0 - confidence
-    N = S + F                        # step attempts: each either completes or fails
-    if F == 0:
-        p_lo = 0.0
-    else:
-        p_lo = float(beta.ppf(alpha / 2, F, N - F + 1))
-    p_hi = 1.0 if S == 0 else float(beta.ppf(1 - alpha / 2, F + 1, N - F))
-    mfpt = S / F if F else math.inf
-    high = (1 - p_lo) / p_lo if p_lo > 0 else math.inf
-    low = (1 - p_hi) / p_hi
-    return Estimate(mfpt, low, high, n, F, n - F, confidence)
 
 
 # -- the plan ------------------------------------------------------------------------
@@ -156,7 +103,7 @@ def build_plan(model: str, engine: str, p: Params, sigmas, corr: float | None = 
     cores = runner.cores_for("local", jobs)
     if method != "markov":
         runner.check_size(f"vcrw mfpt {model} ({engine})", n_sigma * trials * max_steps,
-                          SECONDS_PER_STEP[engine], cores, unit="steps at most",
+                          runner.SECONDS_PER_STEP[engine], cores, unit="steps at most",
                           planned=False)
     values = _values(sigmas, "--sigma")
     if len(set(values)) != len(values):
@@ -223,7 +170,7 @@ def execute(task: TrialTask) -> dict:
 
 def make_tasks(plan: Plan, done: set, executor: str, jobs: int) -> list[TrialTask]:
     """Batches of the trials not in ``done`` (keys (sigma, seed)). MuJoCo's batches run
-    in this process on ``jobs`` rollout threads (local), one thread each on Dask."""
+    in this process on ``jobs`` threads (local), one thread each on Dask."""
     threads = jobs if plan.engine == "mujoco" and executor == "local" else 1
     size = BATCH[plan.engine] * threads
     tasks = []
@@ -275,16 +222,6 @@ def monte_carlo_rows(plan: Plan, trial_rows: list[dict]) -> list[dict]:
                                  or "none")
         out.append(summary_row(plan, sigma, "monte_carlo", est, detail))
     return out
-
-
-def summary_row(plan: Plan, sigma: float, method: str, est: Estimate, detail: str) -> dict:
-    return {"model": plan.model, "engine": plan.engine, "friction": FRICTION,
-            "sigma": sigma, "corr": plan.corr,
-            "method": method, "mfpt_steps": est.mfpt, "ci_low": est.low,
-            "ci_high": est.high, "trials": est.trials, "failures": est.failures,
-            "censored": est.censored, "max_steps": plan.max_steps,
-            "confidence": est.confidence, "detail": detail,
-            **plan.p.as_dict(plan.model)}
 
 
 @dataclass

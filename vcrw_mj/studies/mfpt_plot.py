@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     from reference_solver.errors import InputError
 
     from . import sweep_store as store
-    from .mfpt import TEXT, summary_columns
+    from .mfpt_estimate import TEXT, summary_columns
     args = sys.argv[1:] if argv is None else argv
     against = None
     if len(args) > 1 and args[0] == "--against":

@@ -35,6 +35,10 @@ MAX_STUDY_S = 86400.0
 #: held in memory point by point (about 50 us and 2 kB each), so this keeps planning
 #: to seconds and a few hundred MiB.
 MAX_POINTS = 100_000
+#: CPU seconds a simulated step costs in each engine, for refusing a study too large
+#: before any work (benchmarks/bench_throughput.py on the 2-core development machine;
+#: the checks assume every walk reaches its step limit, the most it can cost).
+SECONDS_PER_STEP = {"reference": 1 / 400, "mujoco": 1 / 50}
 
 
 def stem(out: str) -> str:
