@@ -24,7 +24,7 @@ FILES = sorted(MODEL_DIR.glob("*.xml"))
 INCLUDED = {m for f in FILES for m in re.findall(r'<include\s+file="([^"]+)"', f.read_text())}
 WALKERS = [f for f in FILES if f.name not in INCLUDED]
 #: The walkers vcrw_mj.engine.model.build writes (files checked against it and the settings).
-BUILT_WALKERS = ("vcrw1", "vcrw2", "vcrw3")
+BUILT_WALKERS = ("vcrw1", "vcrw2", "vcrw3", "rw8", "tw4")
 #: Controllers for walkers with actuators, by model name: an actuated file without one
 #: fails the walk test instead of standing still.
 CONTROLLERS = {"vcrw3": control.install}

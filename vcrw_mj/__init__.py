@@ -27,8 +27,8 @@ _LAZY = {
     **{name: "reference_solver.records"
        for name in ("Event", "Failure", "GaitResult", "Run", "Step", "Trajectory")},
     **{name: "vcrw_mj.api"
-       for name in ("basin", "gait", "mfpt", "params", "simulate", "sweep", "terrain_spec",
-                    "validate", "view")},
+       for name in ("basin", "drop", "drop_study", "family", "gait", "mfpt", "params",
+                    "simulate", "sweep", "terrain_spec", "validate", "view")},
 }
 __all__ = sorted(_LAZY) + ["__version__"]
 

@@ -76,7 +76,7 @@ def simulate(model: str, p: Params, duration: float,
     floor = ground(terrain, p.L, duration=duration)
     m = vm.build(model, p, c, floor)
     q0, qd0 = start_on(model, p, floor)
-    tracker = Tracker(p, impact_window=impact_window(c), floor=floor)
+    tracker = Tracker(p, impact_window=impact_window(c), model=model, floor=floor)
     rec = Recorder() if keep_trajectory else None
     feed = Feed(Tee(rec, sink)) if rec is not None or sink is not None else None
     covered = 0.0                        # time of the last sample kept [s]
@@ -165,7 +165,7 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     states = [initial_state(model, m, *start_on(model, p, g))
               for m, p, g in zip(models, params_list, grounds)]
     recorders = [floquet.SectionRecorder(model, p, Tracker(
-        p, keep_events=False, impact_window=impact_window(c), floor=g))
+        p, keep_events=False, impact_window=impact_window(c), model=model, floor=g))
         for p, g in zip(params_list, grounds)]
 
     def consumer(rec: floquet.SectionRecorder):

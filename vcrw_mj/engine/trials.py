@@ -47,7 +47,8 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
         states.append(initial_state(model, m, lift_onto(g, np.asarray(q, float),
                                                         feet(np.asarray(q, float), p)),
                                     np.asarray(qd, float)))
-    trackers = [Tracker(p, keep_events=False, floor=g) for p, g in zip(params, grounds)]
+    trackers = [Tracker(p, keep_events=False, model=model, floor=g)
+                for p, g in zip(params, grounds)]
 
     def consumer(tr: Tracker):
         def consume(b: Block) -> bool:
