@@ -69,3 +69,14 @@ def test_bad_input(tmp_path, capsys, argv, words):
     err = capsys.readouterr().err
     assert words in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_every_outcome_has_its_own_colour_on_the_map():
+    """The map's colour scale has one colour per outcome: with fewer colours than
+    failure reasons, matplotlib stretches the scale and a cell and its legend entry
+    show different colours (as wrong_tip did once fold joined the reasons)."""
+    from reference_solver.records import FAILURE_REASONS
+    from vcrw_mj.studies.basin_plot import COLOURS, FAILURE_COLOURS
+    colours = [*COLOURS.values(), *FAILURE_COLOURS]
+    assert len(FAILURE_COLOURS) == len(FAILURE_REASONS)
+    assert len(set(colours)) == len(colours)

@@ -10,7 +10,7 @@ import numpy as np
 #: Colours of the outcomes (failure reasons follow records.FAILURE_REASONS' order).
 COLOURS = {"converged": "#2ca02c", "walking": "#f2c40f"}
 FAILURE_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#17becf",
-                   "#1f77b4", "#ff7f0e", "#bcbd22")
+                   "#1f77b4", "#ff7f0e", "#bcbd22", "#aec7e8", "#c49c94")
 
 
 def _edges(v: np.ndarray) -> np.ndarray:
