@@ -34,8 +34,9 @@ MODELS = ("vcrw1", "vcrw2")
 SEEDS = tuple(range(10))
 SIGMA, CORR = 0.003, 0.1
 SIGMA_FAILING = 0.006
-#: Friction coefficient of both engines, as on the flat rows (validate.VALIDATION_MU):
-#: the exact model holds its feet.
+#: Friction coefficient of both engines: the exact model holds its feet (no slip; its
+#: Coulomb friction is flat-ground only, so these rows cannot use the flat rows'
+#: Coulomb reading), and at mu = 10 MuJoCo's feet do not slide either.
 MU = 10.0
 #: Walk length [s], steps compared and the tolerance on each step's period.
 DURATION_S = 20.0
