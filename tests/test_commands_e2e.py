@@ -349,9 +349,10 @@ def test_validate_passes_with_its_rows(validate_quick):
 
 
 def _validate_with(monkeypatch, pts):
-    from vcrw_mj.studies import validate, vcrw3_validate
+    from vcrw_mj.studies import terrain_validate, validate, vcrw3_validate
     monkeypatch.setattr(validate, "points", lambda quick=False: pts)
     monkeypatch.setattr(vcrw3_validate, "rows", lambda *a, **k: [])
+    monkeypatch.setattr(terrain_validate, "section", lambda *a, **k: [])
     return _run(["validate"])
 
 
