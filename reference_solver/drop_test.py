@@ -27,6 +27,7 @@ from .geometry import SPOKES, drop_start
 from .hybrid import ATOL, MAX_STEPS_PER_PHASE, RTOL, Options
 from .params import Params
 from .records import DropResult
+from .terrain import FLAT
 
 ENGINE = "reference"
 #: How long the walker is followed after its first impact [s].
@@ -51,7 +52,8 @@ def _phase(sys, p, t, q, qd, contacts, t_stop, sample_dt=0.0):
     k0 = int(math.ceil(t / sample_dt)) if sample_dt > 0 else 0
     out = ig.run_phase(float(t), np.concatenate([q, qd]), float(t_stop), 1e-4, RTOL, ATOL,
                        MAX_STEPS_PER_PHASE, sys.sysa, con, nc, cspk, sys.foot_body,
-                       sys.foot_r, -1, gpar, sample_dt, k0, s_t, s_y, s_lam, 0)
+                       sys.foot_r, -1, gpar, FLAT.arrays(), sample_dt, k0, s_t, s_y,
+                       s_lam, 0)
     status, gi, t1, y1, n = out[0], out[1], out[2], out[3], out[6]
     return status, gi, t1, y1[:nq].copy(), y1[nq:].copy(), (s_t[:n], s_y[:n])
 

@@ -8,7 +8,8 @@ one routine gives positions, Jacobians and the velocity-product term Jdot qdot o
 of them. Constraints come in two generic kinds:
 
 * point constraints: a point of body a held on a point of body b (a pin), or on a
-  fixed floor point (x, 0) when b = -1 (a foot in contact);
+  fixed floor point (x, z) when b = -1 (a foot in contact; z = 0 on the flat slope,
+  the ground's height on uneven ground);
 * angle locks: theta_a - theta_b = offset (VCRW1's rigid Greek crosses).
 
 A foot on the floor is held (both rows enforced: it sticks) or slides (Coulomb
@@ -97,21 +98,25 @@ class System:
     def minv(self) -> np.ndarray:
         return self.sysa[0]
 
-    def constraints(self, contacts, mu: float = 0.0) -> tuple:
+    def constraints(self, contacts, mu: float = 0.0, heights=None) -> tuple:
         """``con`` for a phase: ``contacts`` is a sequence of (spoke, floor x) or
         (spoke, floor x, mode) with mode HELD, SLIDE_POS or SLIDE_NEG; ``mu``: the
-        friction coefficient of the sliding feet."""
+        friction coefficient of the sliding feet; ``heights``: the floor point's z of
+        each contact (uneven ground), held after the x values in the same array (the
+        flat slope has none: z = 0)."""
         nc = len(contacts)
         npt = nc + len(self.pin_body)
         cb = np.empty((npt, 2), np.int64)
         cr = np.zeros((npt, 2))
-        cx = np.zeros(npt)
+        cx = np.zeros(npt if heights is None else 2 * npt)
         cs = np.zeros((npt, 2))
         for i, c in enumerate(contacts):
             k, x = c[0], c[1]
             cb[i] = (self.foot_body[k], GROUND)
             cr[i, 0] = self.foot_r[k]
             cx[i] = x
+            if heights is not None:
+                cx[npt + i] = heights[i]
             if len(c) > 2 and c[2] != HELD:
                 cs[i] = (c[2], mu * c[2])
         cb[nc:] = self.pin_body
@@ -257,8 +262,10 @@ def _rows(q, qd, sn, cs, con, J, jdqd, phi):
         for side in range(2):
             b = cb[i, side]
             sg = 1.0 if side == 0 else -1.0
-            if b < 0:          # a floor point (cx, 0)
+            if b < 0:          # a floor point (cx[i], 0), or (cx[i], cx[npt + i])
                 px -= cx[i]
+                if cx.shape[0] > npt:
+                    pz -= cx[npt + i]
                 continue
             r = cr[i, side]
             w = qd[3 * b + 2]
@@ -288,15 +295,31 @@ def _rows(q, qd, sn, cs, con, J, jdqd, phi):
 
 @njit(cache=True)
 def _gram(J, minv, A):
+    """A = J M^-1 J^T, body by body: a body's three columns meet only the rows of the
+    constraints on it (two to five of them), so each body adds a small outer product
+    instead of every pair of rows scanning every column."""
     n, nq = J.shape
     for i in range(n):
         for j in range(i + 1):
-            s = 0.0
-            for k in range(nq):
-                if J[i, k] != 0.0 and J[j, k] != 0.0:
-                    s += J[i, k] * minv[k] * J[j, k]
-            A[i, j] = s
-            A[j, i] = s
+            A[i, j] = 0.0
+    rows = np.empty(n, np.int64)
+    for b in range(nq // 3):
+        c = 3 * b
+        m = 0
+        for i in range(n):
+            if J[i, c] != 0.0 or J[i, c + 1] != 0.0 or J[i, c + 2] != 0.0:
+                rows[m] = i
+                m += 1
+        w0, w1, w2 = minv[c], minv[c + 1], minv[c + 2]
+        for a in range(m):
+            i = rows[a]
+            ji0, ji1, ji2 = J[i, c] * w0, J[i, c + 1] * w1, J[i, c + 2] * w2
+            for k in range(a + 1):
+                j = rows[k]
+                A[i, j] += ji0 * J[j, c] + ji1 * J[j, c + 1] + ji2 * J[j, c + 2]
+    for i in range(n):
+        for j in range(i):
+            A[j, i] = A[i, j]
 
 
 @njit(cache=True)

@@ -20,12 +20,14 @@ import numpy as np
 from .cycle import CYCLE_ATOL, CYCLE_RTOL, Cycle, find_cycle, reduced_names
 from .drop_test import drop  # noqa: F401  (the engine interface: the drop test)
 from .dynamics import build_system, spring_series
-from .geometry import default_start
-from .hybrid import STEP_TIMEOUT, Options, walk
+from .errors import InputError
+from .geometry import default_start, feet
+from .hybrid import STEP_TIMEOUT, Options, WalkResult, walk
 from .params import Params, check_friction
 from .records import FLOQUET_POINCARE_JACOBIAN as FLOQUET_METHOD
 from .records import Failure, GaitResult, Run
 from .stream import Feed, Recorder, Tee, check_memory
+from .terrain import Profile, TerrainSpec, check_walked, ground, lift_onto
 
 ENGINE = "reference"
 #: The paper's averaging: 20 steps after 100 s of walking (Section III-B).
@@ -93,16 +95,39 @@ def friction_notes(p: Params, steps, dip: float, opts: Options | None) -> list[s
     return notes
 
 
+def check_on_profile(r: WalkResult, floor: Profile) -> None:
+    """A walk that landed beyond its terrain profile is bad input, reported before
+    anything is written."""
+    check_walked(floor, r.off_profile)
+
+
+def _flat_only(model: str, terrain: TerrainSpec | None) -> None:
+    if terrain is not None and not terrain.flat:
+        raise InputError(f"uneven ground is not modelled for {model} in the reference "
+                         "engine (its controller's phases assume the flat floor)")
+
+
+def start_on(model: str, p: Params, floor: Profile):
+    """The default start (q, qd) standing on ``floor``."""
+    q, qd = default_start(model, p)
+    return lift_onto(floor, q, feet(q, p)), qd
+
+
 def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = None,
-         liftoff: str | None = None, friction: str | None = None) -> GaitResult:
+         liftoff: str | None = None, friction: str | None = None,
+         terrain: TerrainSpec | Profile | None = None) -> GaitResult:
     """The steady gait of ``model`` at ``p`` by ``method`` ("cycle" or "simulate").
     ``liftoff`` picks VCRW3's lift-off reading (vcrw3.READINGS; None: its default);
-    ``friction`` the friction law (params.FRICTION_LAWS; None: that of ``opts``)."""
+    ``friction`` the friction law (params.FRICTION_LAWS; None: that of ``opts``);
+    ``terrain``: uneven ground (reference_solver.terrain; "simulate" only)."""
     if method not in ("cycle", "simulate"):
         raise ValueError(f"unknown method {method!r}; known: cycle, simulate")
+    if terrain is not None and not terrain.flat and method == "cycle":
+        raise InputError("uneven ground needs method 'simulate' (no limit cycle there)")
     opts = options(opts, friction, cycle=method == "cycle")
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.gait(p, method, opts, reading=liftoff or vcrw3.DEFAULT_READING)
     t0 = time.perf_counter()
     res = GaitResult(model, ENGINE, method, p.as_dict(model), [])
@@ -111,11 +136,15 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
             res = gait_from_cycle(model, p, find_cycle(model, p, opts=opts), 0.0, opts)
         else:
             sys = build_system(model, p)
-            q, qd = default_start(model, p)
-            r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0,
-                     t_end=PAPER_SETTLE_TIME + (PAPER_MEAN_STEPS + 2) * STEP_TIMEOUT,
+            t_end = PAPER_SETTLE_TIME + (PAPER_MEAN_STEPS + 2) * STEP_TIMEOUT
+            floor = ground(terrain, p.L, duration=t_end)
+            q, qd = start_on(model, p, floor)
+            r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=t_end,
                      stop_after=PAPER_MEAN_STEPS + 1, count_from=PAPER_SETTLE_TIME,
-                     opts=opts)
+                     opts=opts, terrain=floor)
+            check_on_profile(r, floor)
+            if not floor.flat:
+                res.notes.append(f"on the terrain {floor.spec}")
             res.steps = [s for s in r.steps if s.t0 >= PAPER_SETTLE_TIME][:PAPER_MEAN_STEPS]
             res.failure = r.failure
             if r.failure is None:
@@ -131,8 +160,10 @@ def gait(model: str, p: Params, method: str = "cycle", opts: Options | None = No
 
 def simulate(model: str, p: Params, duration: float, opts: Options | None = None,
              liftoff: str | None = None, friction: str | None = None, *, sink=None,
-             keep_trajectory: bool = True) -> Run:
-    """Walk ``duration`` seconds from the default start, sampling the trajectory.
+             keep_trajectory: bool = True,
+             terrain: TerrainSpec | Profile | None = None) -> Run:
+    """Walk ``duration`` seconds from the default start, sampling the trajectory;
+    ``terrain``: uneven ground (reference_solver.terrain; None: the flat slope).
 
     Samples every ``Options.sample_dt`` (2 ms) plus the event instants (an impact
     appears twice at one time: before and after). foot_force[:, k] is the floor's
@@ -144,27 +175,31 @@ def simulate(model: str, p: Params, duration: float, opts: Options | None = None
     opts = options(opts, friction) or Options()
     if model == "vcrw3":   # hook: VCRW3 lives in reference_solver/vcrw3.py
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.simulate(p, duration, reading=liftoff or vcrw3.DEFAULT_READING,
                               opts=opts, sink=sink, keep_trajectory=keep_trajectory)
     check_memory(model, duration, 1.0 / opts.sample_dt if keep_trajectory else None)
     t0 = time.perf_counter()
+    floor = ground(terrain, p.L, duration=float(duration))
+    q, qd = start_on(model, p, floor)
     rec = Recorder() if keep_trajectory else None
     feed = Feed(Tee(rec, sink))
     try:
         sys = build_system(model, p)
-        q, qd = default_start(model, p)
 
         def on_samples(t, q, qd, ff, events, steps, slide):
             feed.chunk(t, q, qd, ff, *spring_series(sys, q, qd), events=events, steps=steps)
         # no one to take the samples: the walk takes none (the same steps, sooner)
         r = walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=float(duration),
-                 opts=opts, on_samples=on_samples if feed.sink.sinks else None)
+                 opts=opts, on_samples=on_samples if feed.sink.sinks else None,
+                 terrain=floor)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         failure = _numerical(e)
         feed.finish([], [], failure)
         return Run(model, ENGINE, p.as_dict(model), None, [], failure, 0.0,
                    time.perf_counter() - t0)
+    check_on_profile(r, floor)
     feed.finish(r.events, r.steps, r.failure)
     traj = rec.trajectory(model, ENGINE, r.events) if rec is not None else None
     return Run(model, ENGINE, p.as_dict(model), traj, r.steps, r.failure, float(r.t),
-               time.perf_counter() - t0)
+               time.perf_counter() - t0, terrain=None if floor.flat else floor)

@@ -69,6 +69,13 @@ zero (it slides while its normal force falls), so it does not sink.
 Steps run from one touchdown that advances the ring to the next; a re-landing of
 the same foot (after ``fore_lift``, ``fore_bounce`` or a flight) stays within the
 step and moves its stance point.
+
+Uneven ground (``walk(..., terrain=Profile)``, docs/model.md): a touchdown is a tip
+reaching the profile h at its x; the foot is then pinned where it landed, (x, h(x));
+its normal and tangential forces, and so lift-off and the slip check, are taken along
+the surface there (integrator.contact_force). A landing beyond the profile's ends
+stops the walk with ``WalkResult.off_profile`` set: the profile was too short for
+it, which is not a failure of the walker.
 """
 from __future__ import annotations
 
@@ -85,6 +92,7 @@ from .errors import InputError
 from .geometry import FREE_LIMB_MODELS, SPOKES
 from .params import FRICTION_LAWS, Params, check_friction
 from .records import Event, Failure, Step, friction_ratio_min_force
+from .terrain import FLAT, Profile
 
 #: Relative and absolute local error tolerances of the DOP853 integrator.
 RTOL, ATOL = 1e-10, 1e-12
@@ -148,11 +156,15 @@ class Options:
         return self.friction == "coulomb"
 
     def phase_params(self, p: Params, model: str) -> np.ndarray:
-        """The parameter vector ``gpar`` of ``integrator.run_phase`` (its P_* layout)."""
-        return np.array([p.mu, friction_ratio_min_force(p, model), self.spring_min_length,
-                         self.release_dip_max, self.arm_height,
-                         1.0 if self.coulomb else 0.0, self.slide_speed_eps,
-                         self.painleve_margin])
+        """The parameter vector ``gpar`` of ``integrator.run_phase`` (its P_* layout),
+        on flat ground (a walk on a profile sets the ground's slots, P_SHIFT on, per
+        phase)."""
+        gpar = np.zeros(ig.GPAR_SIZE)
+        gpar[:ig.P_SHIFT] = (p.mu, friction_ratio_min_force(p, model),
+                             self.spring_min_length, self.release_dip_max, self.arm_height,
+                             1.0 if self.coulomb else 0.0, self.slide_speed_eps,
+                             self.painleve_margin)
+        return gpar
 
 
 @dataclass
@@ -183,6 +195,7 @@ class WalkResult:
     max_dip: float = 0.0              # deepest a released foot went below the floor [m]
     n_steps_integrator: int = 0
     n_rhs: int = 0
+    off_profile: tuple | None = None  # (t, x): a landing beyond the terrain profile
 
 
 class _OpenStep:
@@ -217,7 +230,8 @@ def _shift(q, dx):
 
 def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
          stop_after=None, count_from=-math.inf, opts: Options | None = None,
-         record=False, open_step=False, on_samples=None) -> WalkResult:
+         record=False, open_step=False, on_samples=None,
+         terrain: Profile = FLAT) -> WalkResult:
     """Follow the hybrid dynamics from (t0, q, qd).
 
     contacts: list of (spoke, floor x) held at the start, rear first, or (spoke, floor x,
@@ -231,23 +245,31 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
     steps, foot_slide)``: be handed the same samples in consecutive chunks of about CHUNK_ROWS, in
     time order, as the walk goes, with the events and steps so far (then memory does
     not grow with t_end: the sample buffer holds the longest possible phase plus one
-    chunk).
+    chunk). ``terrain``: the ground (see the module docstring; held feet only, no
+    Coulomb friction on it); the feet of ``contacts`` stand on it.
     """
     opts = opts or Options()
     if not opts.coulomb and any(len(c) > 2 and c[2] != HELD for c in contacts):
         raise InputError("a sliding foot needs friction 'coulomb'")
-    w = _Walker(sys, p, opts, record, t_end, t0, on_samples)
+    if opts.coulomb and not terrain.flat:
+        raise InputError("uneven ground is modelled with the feet held (friction "
+                         "'no_slip'), not with Coulomb friction")
+    w = _Walker(sys, p, opts, record, t_end, t0, on_samples, terrain)
     return w.run(t0, np.array(q, float), np.array(qd, float), contacts, lead,
                  stop_after, open_step, count_from)
 
 
 class _Walker:
-    def __init__(self, sys, p, opts, record, t_end, t0=0.0, on_samples=None):
+    def __init__(self, sys, p, opts, record, t_end, t0=0.0, on_samples=None,
+                 terrain=FLAT):
         self.sys, self.p, self.opts, self.t_end = sys, p, opts, t_end
         self.keep, self.on_samples = record, on_samples
         self.record = record or on_samples is not None     # sampling on
         self.coulomb = opts.coulomb
-        self.gpar = opts.phase_params(p, sys.model)
+        self.gpar = opts.phase_params(p, sys.model)   # the ground's slots are per phase
+        self.terrain = terrain
+        self.terr = terrain.arrays()
+        self.off_profile = None
         self.nq = sys.nq
         self.events: list[Event] = []
         self.steps: list[Step] = []
@@ -292,6 +314,17 @@ class _Walker:
         return [(k, x - x_ref, s) for k, x, s in
                 (self.contacts if contacts is None else contacts)]
 
+    def phase_constraints(self, x_ref):
+        """``con`` of the current contacts (their floor points on the ground), and the
+        phase's entries of gpar: its x shift, the surface slopes at the contacts."""
+        local = self.local_contacts(x_ref)
+        if self.terrain.flat:
+            return self.sys.constraints(local, self.p.mu)
+        h, s = self.terrain.evaluate([c[1] for c in self.contacts])
+        self.gpar[ig.P_SHIFT] = x_ref
+        self.gpar[ig.P_SLOPE:ig.P_SLOPE + len(s)] = s
+        return self.sys.constraints(local, self.p.mu, heights=h)
+
     def forces_now(self, contacts=None, with_painleve=False):
         """lambda in the current contact set (or ``contacts``) at the current state;
         with_painleve: (qdd, lambda, painleve values)."""
@@ -302,6 +335,14 @@ class _Walker:
         if with_painleve:
             return painleve_values(*args)
         return solve_accel(*args)[1]
+
+    def normal_forces(self, lam):
+        """The floor's normal force on each contact (along the surface's normal)."""
+        if self.terrain.flat:
+            return [lam[2 * i + 1] for i in range(len(self.contacts))]
+        self.phase_constraints(self.contacts[0][1])
+        return [ig.contact_force(lam, i, self.gpar, self.terr)[1]
+                for i in range(len(self.contacts))]
 
     def add_event_sample(self):
         if not self.record:
@@ -328,7 +369,7 @@ class _Walker:
             if self.indeterminate_slide():
                 return True
             lam = self.forces_now()
-            lz = [lam[2 * i + 1] for i in range(len(self.contacts))]
+            lz = self.normal_forces(lam)
             if self.open is not None:
                 self.open.peak_n = max(self.open.peak_n, max(lz))
             if min(lz) >= 0.0:
@@ -467,7 +508,9 @@ class _Walker:
         while not stop:
             nc = len(self.contacts)
             x_ref = self.contacts[0][1] if nc else self.last_x
-            con = sys.constraints(self.local_contacts(x_ref), self.p.mu)
+            if not nc:
+                self.gpar[ig.P_SHIFT] = x_ref
+            con = self.phase_constraints(x_ref)
             cspk = np.array([c[0] for c in self.contacts] + [-1] * (2 - nc), np.int64)
             lead_body = sys.foot_body[self.contacts[-1][0]] if nc else -1
             t_stop = min(self.t_end, self.last_td + opts.step_timeout)
@@ -481,7 +524,7 @@ class _Walker:
              n_fev, drift, dip) = ig.run_phase(
                 float(self.t), y, float(t_stop), h, opts.rtol, opts.atol,
                 MAX_STEPS_PER_PHASE, sys.sysa, con, nc, cspk, sys.foot_body, sys.foot_r,
-                lead_body, self.gpar, opts.sample_dt if self.record else 0.0,
+                lead_body, self.gpar, self.terr, opts.sample_dt if self.record else 0.0,
                 self.k_sample, self.s_t, self.s_y, self.s_lam, self.s_idx)
             self.n_int += n_acc
             self.n_rhs += n_fev
@@ -515,7 +558,8 @@ class _Walker:
             if status == ig.ST_PENETRATION:
                 k = gi - ig.G_FOOT
                 depth = -(self.q[3 * sys.foot_body[k] + 1]
-                          - sys.foot_r[k] * math.cos(self.q[3 * sys.foot_body[k] + 2]))
+                          - sys.foot_r[k] * math.cos(self.q[3 * sys.foot_body[k] + 2])
+                          - float(self.terrain.height(_foot_x(sys, self.q, k))))
                 sank = (f"released foot {SPOKES[k]} sank {depth * 1e3:.3g} mm below the "
                         f"floor (limit {opts.release_dip_max * 1e3:g} mm)")
                 if self.coulomb:
@@ -543,7 +587,7 @@ class _Walker:
         self.close_samples()
         return WalkResult(self.steps, self.failure, self.events, self.touchdowns, self.t,
                           self.q, self.qd, self.samples, self.drift, self.dip, self.n_int,
-                          self.n_rhs)
+                          self.n_rhs, self.off_profile)
 
     def track_slides(self):
         """Sliding feet: add the distance slid in the phase to the open step, and move
@@ -569,13 +613,17 @@ class _Walker:
                         else self.stop_sliding(i))
             k = self.contacts[i][0]
             lam = self.forces_now()
-            lx, lz = lam[2 * i], lam[2 * i + 1]
+            self.phase_constraints(self.contacts[0][1])
+            lx, lz = ig.contact_force(lam, i, self.gpar, self.terr)
+            along = "" if self.terrain.flat else " (along the ground's surface)"
             return self.fail("slip", f"foot {SPOKES[k]} needs |lambda_x/lambda_z| = "
-                                     f"|{lx:.4g}/{lz:.4g}| = {abs(lx) / lz:.4g} > mu = {p.mu:g}")
+                                     f"|{lx:.4g}/{lz:.4g}| = {abs(lx) / lz:.4g} > mu = "
+                                     f"{p.mu:g}{along}")
         if gi == ig.G_SPIN:
             k = self.contacts[-1][0]
             b = sys.foot_body[k]
-            foot = np.array([_foot_x(sys, self.q, k), 0.0])
+            x = _foot_x(sys, self.q, k)
+            foot = np.array([x, float(self.terrain.height(x))])
             centre = self.q[3 * b:3 * b + 2]
             ahead = float(np.dot(centre - foot, [math.cos(p.slope), math.sin(p.slope)]))
             lean = math.degrees(math.atan2(ahead, float(np.dot(
@@ -621,6 +669,10 @@ class _Walker:
 
     def touchdown(self, k) -> bool:
         sys = self.sys
+        x = _foot_x(sys, self.q, k)
+        if not self.terrain.covers(x, x):     # the profile ends before this landing
+            self.off_profile = (float(self.t), x)
+            return True
         front = self.contacts[-1][0] if self.contacts else None
         advance = False
         if front is not None:

@@ -48,6 +48,22 @@ def _add_liftoff_arg(p: argparse.ArgumentParser):
                         "leaving is consistent, docs/vcrw3.md)")
 
 
+def _add_study_args(p: argparse.ArgumentParser):
+    p.add_argument("--jobs", type=int, default=None, help="worker processes/threads")
+    p.add_argument("--executor", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler address (default: $VCRW_DASK_SCHEDULER, else "
+                        "a LocalCluster on this machine)")
+
+
+def _add_terrain_arg(p: argparse.ArgumentParser):
+    p.add_argument("--terrain", metavar="SPEC", default=None,
+                   help="uneven ground: rough:sigma=S,corr=C,seed=N (Gaussian-correlated "
+                        "heights, S and C in m) or file:PROFILE.csv (columns x,z in the "
+                        "slope frame, m); sigma=0 is the flat slope (gait: with --method "
+                        "simulate)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     top = _Parser(prog="vcrw", description="walk, analyse and compare the "
                                            "viscoelastically-combined rimless wheels")
@@ -58,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(g)
     _add_liftoff_arg(g)
     _add_friction_arg(g)
+    _add_terrain_arg(g)
     g.add_argument("--method", choices=("cycle", "simulate"), default=None,
                    help="cycle: Newton on the Poincare map (reference default); "
                         "simulate: 100 s from the default start, mean of 20 steps")
@@ -67,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(s)
     _add_liftoff_arg(s)
     _add_friction_arg(s)
+    _add_terrain_arg(s)
     s.add_argument("--duration", type=float, default=10.0, help="simulated time [s]")
     s.add_argument("--log", metavar="FILE.mcap",
                    help="write an MCAP log while the walk runs (docs/logs.md)")
@@ -87,12 +105,46 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--b", default=None, metavar="LIST", help="b values: a,b,c or START:STOP:N")
     sw.add_argument("--grid", action="append", metavar="NAME=LIST",
                     help="sweep any parameter (repeatable)")
-    sw.add_argument("--jobs", type=int, default=None, help="worker processes/threads")
-    sw.add_argument("--executor", choices=("local", "dask"), default="local")
-    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                    help="Dask scheduler address (default: $VCRW_DASK_SCHEDULER, else "
-                         "a LocalCluster on this machine)")
+    _add_study_args(sw)
     sw.add_argument("--out", required=True, metavar="FILE", help="CSV output (Parquet beside)")
+
+    mf = sub.add_parser("mfpt", help="mean first-passage time (steps before a failure) "
+                                     "on rough ground, against sigma")
+    _add_model_args(mf)
+    mf.add_argument("--sigma", required=True, metavar="LIST",
+                    help="terrain height std [m]: a,b,c or START:STOP:N")
+    mf.add_argument("--corr", type=float, default=None, metavar="C",
+                    help="terrain correlation length [m] (default 0.1)")
+    mf.add_argument("--trials", type=int, default=None,
+                    help="Monte Carlo walks per sigma (default 200)")
+    mf.add_argument("--max-steps", type=int, default=None, dest="max_steps",
+                    help="a walk still going after this many steps is censored "
+                         "(default 200)")
+    mf.add_argument("--method", choices=("monte_carlo", "markov", "both"),
+                    default="monte_carlo",
+                    help="Monte Carlo (both engines), the Markov chain of the exact "
+                         "return map (reference), or both")
+    mf.add_argument("--seed", type=int, default=0, help="seed of the first trial's ground")
+    _add_study_args(mf)
+    mf.add_argument("--out", required=True, metavar="FILE.csv",
+                    help="one row per sigma and method (trials beside it)")
+
+    bs = sub.add_parser("basin", help="basins of attraction: which starts converge to "
+                                      "the gait")
+    _add_model_args(bs)
+    bs.add_argument("--plane", choices=("start", "springs"), default="start",
+                    help="start: theta1 [rad] x omega0 [rad/s] of the default start; "
+                         "springs: frame 2 turned by dtheta [rad] x spinning domega "
+                         "[rad/s] faster")
+    bs.add_argument("--x", default=None, metavar="LIST",
+                    help="first axis (theta1 or dtheta): a,b,c or START:STOP:N")
+    bs.add_argument("--y", default=None, metavar="LIST",
+                    help="second axis (omega0 or domega): a,b,c or START:STOP:N")
+    bs.add_argument("--steps", type=int, default=None,
+                    help="steps walked from each start (default 30)")
+    _add_study_args(bs)
+    bs.add_argument("--out", required=True, metavar="FILE.csv",
+                    help="one row per start (a map beside it)")
 
     r = sub.add_parser("render", help="a video from an MCAP log")
     r.add_argument("log", metavar="FILE.mcap")

@@ -49,6 +49,11 @@ class ContactSettings:
     rest, get two timesteps and ``smooth_dampratio`` (a higher ratio there would only
     soften the stance contact). ``timestep_max = timestep`` is uniform stepping.
 
+    hfield_dx is the sample spacing of the height field that stands for uneven ground
+    (vcrw_mj.engine.heightfield). It does nothing on the flat slope, so adding it left
+    every published version's flat-ground numbers as they were, and no version changed
+    for it (mj-contact-3 included).
+
     The field defaults are version mj-contact-2; DEFAULT below is the current default.
     """
 
@@ -68,6 +73,7 @@ class ContactSettings:
     event_fraction: float = 0.5          # step / predicted time to the next event [-]
     event_hold: float = 4e-3             # finest steps after a contact starts or ends [s]
     smooth_dampratio: float = 1.0        # solref[1] at the coarser steps [-]
+    hfield_dx: float = 2e-3              # uneven ground: height-field spacing [m]
 
     def __post_init__(self) -> None:
         if self.cone not in _CONES:
@@ -76,7 +82,8 @@ class ContactSettings:
             raise ParameterError(
                 f"integrator must be one of {', '.join(_INTEGRATORS)}, got {self.integrator!r}")
         for name in ("timestep", "timeconst", "dampratio", "foot_radius", "impratio",
-                     "tolerance", "timestep_max", "event_fraction", "smooth_dampratio"):
+                     "tolerance", "timestep_max", "event_fraction", "smooth_dampratio",
+                     "hfield_dx"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"contact setting {name} must be positive, got {getattr(self, name)!r}")
         if not self.event_hold >= 0:

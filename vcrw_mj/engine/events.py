@@ -28,6 +28,10 @@ model's peak has no impulse in it, and its force does not flicker). ``slide_dist
 sums, over the feet that lift off in the step, how far each slid between its
 touchdown and its last loaded sample (the net distance: a sticking soft contact
 creeps back and forth by micrometres).
+
+On uneven ground (``floor``, a reference_solver.terrain.Profile) heights are taken above
+the profile under each tip, and the floor's force on a foot is split along the local
+surface (tangential, normal), as in the exact solver.
 """
 from __future__ import annotations
 
@@ -38,6 +42,7 @@ import numpy as np
 from reference_solver.geometry import FREE_LIMB_MODELS, SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step, friction_ratio_min_force
+from reference_solver.terrain import FLAT, Profile
 
 
 def mechanical_energy(p: Params, model: str, q: np.ndarray, qd: np.ndarray,
@@ -120,18 +125,28 @@ def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float
     return hit, start
 
 
+def _past_vertical(tip: np.ndarray, stance: int, slope: float) -> bool:
+    """Whether the centre of the stance foot's limb (the midpoint of its two tips) is
+    ahead of the foot along the level (downhill), at one sample of tips (8, 2)."""
+    foot = tip[stance]
+    d = 0.5 * (foot + tip[(stance + 4) % 8]) - foot
+    return d[0] * np.cos(slope) + d[1] * np.sin(slope) > 0
+
+
 class Tracker:
     """Turns samples into steps, events and at most one failure (see module doc)."""
 
     def __init__(self, p: Params, t0: float = 0.0, stance: str = "1A",
                  keep_events: bool = True, impact_window: float = 0.0,
-                 model: str = "vcrw2"):
+                 model: str = "vcrw2", floor: Profile = FLAT):
         """``model``: which walker (its total mass sets where a foot's friction ratio
         counts, records.friction_ratio_min_force; VCRW1 and VCRW2 weigh the same; a foot
         out of turn is ``fold`` for walkers of free limbs (tw4), as in the reference,
         reference_solver.hybrid); ``impact_window``: the soft impact's length (module
-        docstring)."""
+        docstring); ``floor``: the ground (reference_solver.terrain.Profile; flat by
+        default)."""
         self.p = p
+        self.floor = floor
         self.impact_window = impact_window
         self.last_rose = -np.inf         # latest time a foot's force rose from zero
         self.impacts: list[dict] = []    # soft impacts whose energy is still open
@@ -168,6 +183,7 @@ class Tracker:
         self.t_end = t0
         self.prev_t = t0
         self.prev_z: np.ndarray | None = None   # tip heights at the last sample seen
+        self.off_profile: tuple[float, float] | None = None   # (t, x) a tip left the ground
 
     # -- public -----------------------------------------------------------------------
     def feed(self, b) -> bool:
@@ -176,11 +192,19 @@ class Tracker:
         if self.failure is not None or len(b.t) == 0:
             return self.failure is not None
         t, tip, force = b.t, b.tips, b.force
+        z = tip[..., 1]
+        if not self.floor.flat:    # heights above the ground, forces in its local frame
+            if self._left_profile(t, tip):
+                return True
+            h, s = self.floor.evaluate(tip[..., 0])
+            z = z - h
+            c = 1.0 / np.sqrt(1.0 + s * s)
+            force = np.stack([(force[..., 0] + s * force[..., 1]) * c,
+                              (force[..., 1] - s * force[..., 0]) * c], axis=-1)
         if self.prev_z is None:
             self.td_x[:] = tip[0, :, 0]
-            self.prev_z, self.prev_t = tip[0, :, 1], float(t[0])
-            self.prev_x = tip[0, :, 0].copy()
-        self._t, self._z = t, tip[..., 1]
+            self.prev_z, self.prev_t = z[0], float(t[0])
+        self._t, self._z = t, z
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
         # where each foot's tip was at its last loaded sample (slide_distance)
@@ -198,7 +222,7 @@ class Tracker:
         self._clear = t - last_rose >= self.impact_window + PEAK_AVERAGE_S
         self.last_rose = float(last_rose[-1])
         self._fn_mean = self._averaged(t, fn)
-        bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length,
+        bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length, tip, fn,
                               getattr(b, "warnings", ()))
         # contact transitions of every foot, in time order
         prev = np.vstack([self.raw[None], raw[:-1]])
@@ -250,8 +274,7 @@ class Tracker:
         self._impact_energy(b)
         self.raw = raw[-1].copy()
         self.t_end = float(t[-1])
-        self.prev_z, self.prev_t = tip[-1, :, 1].copy(), float(t[-1])
-        self.prev_x = tip[-1, :, 0].copy()
+        self.prev_z, self.prev_t = z[-1].copy(), float(t[-1])
         return False
 
     def _touch_time(self, i: int, k: int) -> float:
@@ -268,6 +291,18 @@ class Tracker:
         self.t_end = t
 
     # -- internals --------------------------------------------------------------------
+    def _left_profile(self, t, tip) -> bool:
+        """Whether a tip has gone past the ends of the profile (the walk cannot go on:
+        the caller reports a profile too short for it, not a failure of the walker)."""
+        lo, hi = self.floor.extent
+        x = tip[..., 0]
+        out = (x < lo) | (x > hi)
+        if not out.any():
+            return False
+        i, k = np.argwhere(out)[0]
+        self.off_profile = (float(t[i]), float(x[i, k]))
+        return True
+
     def _schedule_liftoff(self, heap, k, since, i0, t, raw, tip) -> None:
         """Push the confirmation of foot k's zero run (started at time ``since``) at the
         first index >= i0 where it has lasted LIFTOFF_HOLD_S or the tip has risen
@@ -275,13 +310,16 @@ class Tracker:
         back = np.flatnonzero(raw[i0 + 1:, k])
         stop = len(t) if len(back) == 0 else i0 + 1 + int(back[0])
         seg = slice(i0, stop)
-        ok = (t[seg] - since >= LIFTOFF_HOLD_S) | (tip[seg, k, 1] > LIFTOFF_RISE_M)
+        ok = (t[seg] - since >= LIFTOFF_HOLD_S) | (self._z[seg, k] > LIFTOFF_RISE_M)
         if ok.any():
             heapq.heappush(heap, (i0 + int(np.argmax(ok)), 2, k, since))
 
-    def _first_bad(self, t, finite, limb_rates, spring_length, warnings=()):
+    def _first_bad(self, t, finite, limb_rates, spring_length, tip, fn, warnings=()):
         """Earliest sample of numerical trouble, rolling back or a collapsed spring.
-        A MuJoCo warning is dated at the end of its block (MuJoCo does not say when)."""
+        A MuJoCo warning is dated at the end of its block (MuJoCo does not say when).
+        A wheel that turns back is ``stopped`` if its stance limb had not passed the
+        vertical over its foot when it turned, else ``rolled_back`` (as the exact
+        solver names them)."""
         found = []
         if warnings:
             found.append((len(t) - 1, "numerical", f"MuJoCo warning {', '.join(warnings)}"))
@@ -295,8 +333,15 @@ class Tracker:
         back = rate < -ROLLBACK_RATE
         if back.any():
             i = int(np.argmax(back))
-            found.append((i, "rolled_back", f"mean limb rate {rate[i]:.3f} rad/s < "
-                          f"-{ROLLBACK_RATE} rad/s"))
+            turned = np.flatnonzero(rate[:i] >= 0)
+            j = int(turned[-1]) if len(turned) else 0     # the sample it turned back at
+            if _past_vertical(tip[j], int(np.argmax(fn[j])), self.p.slope):
+                found.append((i, "rolled_back", f"mean limb rate {rate[i]:.3f} rad/s < "
+                              f"-{ROLLBACK_RATE} rad/s"))
+            else:
+                found.append((i, "stopped", f"the stance limb turned back before the "
+                              f"vertical over its foot (mean limb rate {rate[i]:.3f} "
+                              f"rad/s)"))
         hit, self.stop_since = _held_from(t, np.abs(rate) < STOP_RATE, self.stop_since,
                                           STOP_HOLD_S)
         if hit is not None:

@@ -10,9 +10,12 @@ MjData and a ladder of MjModel copies that differ only in opt.timestep (timestep
 and every step picks its rung from the contact sensors of the last two samples:
 
 * a tip that is off the floor and coming down limits the step to ``event_fraction`` of
-  its predicted time to reach the floor;
+  its predicted time to reach the floor (on uneven ground, its height above the
+  profile under it, reference_solver.terrain.height_slope: the height field follows
+  the profile to micrometres, vcrw_mj.engine.heightfield);
 * in double support, a loaded foot whose normal force is falling limits it to the same
-  fraction of its predicted time to reach zero (the rear foot's lift-off);
+  fraction of its predicted time to reach zero (the rear foot's lift-off; on uneven
+  ground the force normal to the profile's surface there);
 * for ``event_hold`` after any foot's contact starts or ends, the step is the finest;
 * the step grows by at most one rung (a factor 2) per step, and shrinks where it
   would pass the end of the chunk, so that a run ends on the time asked for.
@@ -34,6 +37,8 @@ import numpy as np
 import numba.experimental.function_type  # noqa: F401  (registers the typing of _CFunction)
 from numba import njit
 from numba.core import types as nbtypes
+
+from reference_solver.terrain import FLAT, Profile, height_slope
 
 from .contact import ContactSettings
 from .events import CONTACT_FORCE_EPS
@@ -76,9 +81,10 @@ def _mj_step() -> _CFunction:
 
 
 class Ladder:
-    """One run's MjData and its models, one per timestep of ``contact.timesteps``."""
+    """One run's MjData and its models, one per timestep of ``contact.timesteps``, on
+    the ground ``floor`` (the profile ``m``'s floor was built from)."""
 
-    def __init__(self, m: mujoco.MjModel, contact: ContactSettings):
+    def __init__(self, m: mujoco.MjModel, contact: ContactSettings, floor: Profile = FLAT):
         self.dt = np.array(contact.timesteps)
         if abs(m.opt.timestep - self.dt[0]) > _SLACK * self.dt[0]:
             raise ValueError("the model was built with other contact settings")
@@ -92,6 +98,7 @@ class Ladder:
         self.fraction = contact.event_fraction
         self.hold = contact.event_hold
         self.data = mujoco.MjData(m)
+        self.floor = tuple(np.ascontiguousarray(a, float) for a in floor.arrays())
         # predictor memory, carried from chunk to chunk (see _advance)
         self.hist_t = np.zeros(2)
         self.hist_z = np.zeros((2, 8))
@@ -134,11 +141,14 @@ def _rung(t, dts, hist_t, hist_z, hist_f, marks, fraction, hold):
 
 
 @njit(cache=True, nogil=True)
-def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, iz, ifn, t, t_stop,
-             hist_t, hist_z, hist_f, marks, fraction, hold, out, out_sens):
+def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, ix, ifx, t, t_stop,
+             hist_t, hist_z, hist_f, marks, fraction, hold, out, out_sens, tx, tz, tdz):
     """Step from time t until t_stop (or the buffer is full, or qacc is not finite).
     Row i of ``out`` holds (t, qpos, qvel) before step i, ``out_sens`` the sensors at
-    that state; returns (rows, t)."""
+    that state; returns (rows, t). ``ix``, ``ifx``: each tip's x sensor (z two after
+    it) and each foot's contact force along x (z two after it); ``tx, tz, tdz``: the
+    ground's knots (none: flat)."""
+    flat = tx.shape[0] == 0
     nq, nv = qpos.shape[0], qvel.shape[0]
     n = 0
     while n < out.shape[0] and t < t_stop - _SLACK * dts[0]:
@@ -154,7 +164,12 @@ def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, iz, ifn, t, t_
         hist_t[1] = hist_t[0]
         hist_t[0] = t
         for k in range(8):
-            f = -sens[ifn[k]]            # floor force on the foot (Layout.foot_forces)
+            f = -sens[ifx[k] + 2]        # floor force on the foot (Layout.foot_forces)
+            z = sens[ix[k] + 2]
+            if not flat:                 # above, and normal to, the profile under the tip
+                h, sl = height_slope(tx, tz, tdz, sens[ix[k]])
+                z -= h
+                f = (f + sl * sens[ifx[k]]) / np.sqrt(1.0 + sl * sl)
             was = hist_f[0, k] > CONTACT_FORCE_EPS
             now = f > CONTACT_FORCE_EPS
             if now and not was:
@@ -164,7 +179,7 @@ def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, iz, ifn, t, t_
             hist_f[1, k] = hist_f[0, k]
             hist_f[0, k] = f
             hist_z[1, k] = hist_z[0, k]
-            hist_z[0, k] = sens[iz[k]]
+            hist_z[0, k] = z
         marks[2] = j
         marks[3] = min(marks[3] + 1, 2)
         t = t + dts[j]
@@ -184,9 +199,9 @@ def advance(ladder: Ladder, layout: Layout, t_stop: float, out: np.ndarray,
     Releases the GIL, so runs on separate threads step in parallel."""
     d = ladder.data
     n, t = _advance(_mj_step(), ladder.addresses, ladder.dt, d._address, d.qpos, d.qvel,
-                    d.qacc, d.sensordata, layout.tip + 2, layout.contact + 3,
+                    d.qacc, d.sensordata, layout.tip, layout.contact + 1,
                     float(d.time), float(t_stop), ladder.hist_t, ladder.hist_z,
                     ladder.hist_f, ladder.marks, ladder.fraction, ladder.hold, out,
-                    out_sens)
+                    out_sens, *ladder.floor)
     d.time = t          # MuJoCo advanced it by the same sums; kept exact here
     return int(n)

@@ -8,7 +8,10 @@ hinge, +z along the link). The slope frame is constant: it is sent once a second
 with the limbs, feet and floor, which are fixed to their frames. The springs change
 shape every sample, so they are a closed line in the slope frame of their own. When
 the walk's extent is not known beforehand (a run logged as it is simulated), each
-floor sent spans FOLLOW_FLOOR_M either side of the walker.
+floor sent spans FOLLOW_FLOOR_M either side of the walker. On uneven ground the floor
+is the profile: a band of triangles in the slope frame, FLOOR_WIDTH across, sampled
+every TERRAIN_DRAW_DX over TERRAIN_FOLLOW_M either side of the walker (or over the
+floor's extent when it is known).
 """
 from __future__ import annotations
 
@@ -19,7 +22,7 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive,
                                FrameTransform, FrameTransforms, LinePrimitive,
                                LinePrimitiveLineType, Point3, Pose, Quaternion,
                                SceneEntity, SceneUpdate, SpherePrimitive, Timestamp,
-                               Vector3)
+                               TriangleListPrimitive, Vector3)
 
 from reference_solver.params import SPRINGLESS_MODELS, Params
 
@@ -34,6 +37,11 @@ FLOOR_THICKNESS = 0.01
 FLOOR_WIDTH = 0.6
 #: Half length of a floor that follows the walker [m] (it is sent again every second).
 FOLLOW_FLOOR_M = 20.0
+#: Uneven ground: spacing of the drawn profile [m] (the ground is smooth on the scale of
+#: its correlation length, 0.1 m by default), and the half length of a band that
+#: follows the walker [m] (each band is a few hundred triangles, sent every second).
+TERRAIN_DRAW_DX = 0.02
+TERRAIN_FOLLOW_M = 3.0
 
 #: Colours (r, g, b, a): cross frame 1, cross frame 2, upper body, springs, feet, floor.
 FRAME_COLOURS = ((0.20, 0.45, 0.85, 1.0), (0.90, 0.50, 0.15, 1.0))
@@ -70,9 +78,11 @@ class WalkerScene:
     walker. The per-sample messages (``transforms``, ``springs``) define what
     SceneBatch encodes many at a time; a log writes them through SceneBatch."""
 
-    def __init__(self, model: str, p: Params, floor_x: tuple[float, float] | None):
+    def __init__(self, model: str, p: Params, floor_x: tuple[float, float] | None,
+                 terrain=None):
         self.model, self.p = model, p
         self.floor_x = floor_x
+        self.terrain = None if terrain is None or terrain.flat else terrain
         self._origin = _pose()
         self._spring_colour = _colour(SPRING_COLOUR)
 
@@ -119,13 +129,34 @@ class WalkerScene:
                                                 z=2 * FOOT_DIAMETER))
             entities.append(SceneEntity(timestamp=ts, frame_id="upper_body", id="upper_body",
                                         frame_locked=True, cylinders=[link], spheres=[mass]))
-        x0, x1 = self.floor_x or (x - FOLLOW_FLOOR_M, x + FOLLOW_FLOOR_M)
-        floor = CubePrimitive(pose=_pose(x=(x0 + x1) / 2, z=-FLOOR_THICKNESS / 2),
-                              color=_colour(FLOOR_COLOUR),
-                              size=Vector3(x=x1 - x0, y=FLOOR_WIDTH, z=FLOOR_THICKNESS))
         entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
-                                    frame_locked=True, cubes=[floor]))
+                                    frame_locked=True, **self._floor(x)))
         return SceneUpdate(entities=entities)
+
+    def _floor(self, x: float) -> dict:
+        """The floor's primitives (``x``: where the walker is): a slab for the flat
+        slope, the profile's band of triangles for uneven ground."""
+        if self.terrain is None:
+            x0, x1 = self.floor_x or (x - FOLLOW_FLOOR_M, x + FOLLOW_FLOOR_M)
+            return {"cubes": [CubePrimitive(
+                pose=_pose(x=(x0 + x1) / 2, z=-FLOOR_THICKNESS / 2),
+                color=_colour(FLOOR_COLOUR),
+                size=Vector3(x=x1 - x0, y=FLOOR_WIDTH, z=FLOOR_THICKNESS))]}
+        lo, hi = self.terrain.extent
+        x0, x1 = self.floor_x or (x - TERRAIN_FOLLOW_M, x + TERRAIN_FOLLOW_M)
+        x0, x1 = max(x0, lo), min(x1, hi)
+        n = max(2, int(math.ceil((x1 - x0) / TERRAIN_DRAW_DX)) + 1)
+        xs = [x0 + (x1 - x0) * i / (n - 1) for i in range(n)]
+        zs = self.terrain.height(xs).tolist()
+        w = FLOOR_WIDTH / 2
+        pts = []
+        for i in range(n - 1):
+            a, b = (xs[i], zs[i]), (xs[i + 1], zs[i + 1])
+            corners = [Point3(x=a[0], y=-w, z=a[1]), Point3(x=b[0], y=-w, z=b[1]),
+                       Point3(x=b[0], y=w, z=b[1]), Point3(x=a[0], y=w, z=a[1])]
+            pts += [corners[0], corners[1], corners[2], corners[0], corners[2], corners[3]]
+        return {"triangles": [TriangleListPrimitive(pose=_pose(), points=pts,
+                                                    color=_colour(FLOOR_COLOUR))]}
 
     def springs(self, t: float, s) -> SceneUpdate:
         """The eight elements: they join neighbours in the ring (geometry.SPRINGS), so

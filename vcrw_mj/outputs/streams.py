@@ -46,11 +46,12 @@ class _Bar:
 class Outputs:
     """The log (``log``: path of an .mcap, dense samples at ``log_rate`` Hz or every
     sample for None) and the video (``video``: path of an .mp4) of one run, checked
-    before any work (InputError: an unwritable path, a bad rate or video name)."""
+    before any work (InputError: an unwritable path, a bad rate or video name);
+    ``terrain``: the ground walked on (both show it)."""
 
     def __init__(self, model: str, engine: str, p: Params, duration: float, *,
                  log: str | None = None, video: str | None = None,
-                 log_rate: float | None = None, contact=None):
+                 log_rate: float | None = None, contact=None, terrain=None):
         from .mcap_log import LogWriter
         from .video import VideoWriter
         for path in (log, video):
@@ -58,8 +59,10 @@ class Outputs:
                 check_writable(path)
         values = p.as_dict(model)
         self.log = (LogWriter(log, model, engine, values, contact=contact,
-                              sample_rate=log_rate) if log else None)
-        self.video = VideoWriter(video, model, values, engine) if video else None
+                              sample_rate=log_rate, terrain=terrain) if log else None)
+        self.video = (VideoWriter(video, model, values, engine, terrain=terrain)
+                      if video else None)
+        self.paths = [path for path in (log, video) if path]
         self._bar = _Bar(duration)
         self.sink = Tee(self.log, self.video, self._bar)
 
@@ -81,6 +84,15 @@ class Outputs:
             problem = "the run ended before its first sample; no log or video written"
         if problem:
             warnings.warn(OutputWarning(problem), stacklevel=3)
+
+    def discard(self) -> None:
+        """Close and remove the files after bad input found during the run (a terrain
+        profile too short for the walk): bad input writes nothing."""
+        import os
+        self.abort()
+        for path in self.paths:
+            if os.path.exists(path):
+                os.remove(path)
 
     def abort(self) -> None:
         """Finish the files after an error or an interruption, with what they hold."""
