@@ -33,8 +33,8 @@ def built(monkeypatch):
     models = []
     original = vm.build
 
-    def spy(model, p, contact=None):
-        m = original(model, p, contact)
+    def spy(model, p, contact=None, *ground):
+        m = original(model, p, contact, *ground)
         models.append(m)
         return m
     monkeypatch.setattr(vm, "build", spy)

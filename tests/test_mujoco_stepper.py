@@ -5,23 +5,25 @@ import numpy as np
 import pytest
 from mujoco import rollout as mj_rollout
 
-from reference_solver.geometry import default_start
 from reference_solver.params import make_params
+from reference_solver.terrain import FLAT, RoughSpec, ground
 from vcrw_mj.engine import model as vm
 from vcrw_mj.engine.contact import CONTACT_V2, DEFAULT
 from vcrw_mj.engine.events import CONTACT_FORCE_EPS
 from vcrw_mj.engine.names import Layout
 from vcrw_mj.engine.rollout import STATE_SPEC, initial_state
+from vcrw_mj.engine.runs import start_on
 from vcrw_mj.engine.stepper import Ladder, advance
 
 MODEL = "vcrw2"
 
 
-def _walk(c, duration):
+def _walk(c, duration, floor=FLAT, predict_on=None):
+    """``predict_on``: the ground the stepper predicts events on (default ``floor``)."""
     p = make_params(MODEL)
-    m = vm.build(MODEL, p, c)
-    lad = Ladder(m, c)
-    s0 = initial_state(MODEL, m, *default_start(MODEL, p))
+    m = vm.build(MODEL, p, c, floor)
+    lad = Ladder(m, c, floor if predict_on is None else predict_on)
+    s0 = initial_state(MODEL, m, *start_on(MODEL, p, floor))
     mujoco.mj_setState(m, lad.data, s0, STATE_SPEC)
     rows = int(duration / c.timestep) + 2
     out, sens = np.empty((rows, 1 + m.nq + m.nv)), np.empty((rows, m.nsensordata))
@@ -39,12 +41,26 @@ def test_uniform_stepping_is_mujocos_rollout_bit_for_bit():
     assert lad.data.time == state[0, -1, 0]
 
 
-@pytest.fixture(scope="module")
-def adaptive():
-    m, _, lad, out, sens = _walk(DEFAULT, 3.0)
+def _stepped(floor=FLAT, predict_on=None, duration=3.0):
+    m, _, lad, out, sens = _walk(DEFAULT, duration, floor, predict_on)
     lay = Layout.of(MODEL, m)
     dt = np.diff(np.r_[out[:, 0], lad.data.time])
     return out, dt, lay.foot_forces(sens)[:, :, 1]
+
+
+@pytest.fixture(scope="module")
+def adaptive():
+    return _stepped()
+
+
+def _landing_steps(out, dt, fn):
+    """The step sizes [s] that took each foot landing (its force rising from zero after
+    10 ms without any, unlike the flickers of a loaded foot)."""
+    t = out[:, 0]
+    loaded = fn > CONTACT_FORCE_EPS
+    rises = np.argwhere(loaded[1:] & ~loaded[:-1]) + [1, 0]
+    return np.array([dt[i - 1] for i, k in rises
+                     if not loaded[np.searchsorted(t, t[i] - 0.01):i, k].any()])
 
 
 def test_steps_are_rungs_of_the_ladder_and_grow_one_rung_at_a_time(adaptive):
@@ -60,15 +76,24 @@ def test_every_touchdown_is_taken_at_the_finest_step(adaptive):
     """A foot landing (its force rising from zero after 10 ms without any, unlike the
     flickers of a loaded foot) does so in a step of the finest size: the touchdown and
     its soft impact are resolved at ``timestep``."""
-    out, dt, fn = adaptive
-    t = out[:, 0]
-    loaded = fn > CONTACT_FORCE_EPS
-    rises = np.argwhere(loaded[1:] & ~loaded[:-1]) + [1, 0]
-    landings = [i for i, k in rises
-                if not loaded[np.searchsorted(t, t[i] - 0.01):i, k].any()]
-    assert len(landings) >= 6
-    for i in landings:
-        assert dt[i - 1] == pytest.approx(DEFAULT.timestep, rel=1e-9)
+    steps = _landing_steps(*adaptive)
+    assert len(steps) >= 6
+    np.testing.assert_allclose(steps, DEFAULT.timestep, rtol=1e-9)
+
+
+def test_on_rough_ground_touchdowns_are_predicted_above_the_profile():
+    """On uneven ground a tip reaches the floor at the profile's height under it, not
+    at z = 0: every landing is still taken at the finest step. Predicting on the flat
+    floor instead, on the same ground, lets some landing on a rise (which comes sooner
+    than z = 0) be taken at a coarser step; that is what the terrain-aware
+    prediction prevents."""
+    p = make_params(MODEL)
+    floor = ground(RoughSpec(0.003, 0.1, 0), p.L, duration=3.0)
+    steps = _landing_steps(*_stepped(floor))
+    assert len(steps) >= 6
+    np.testing.assert_allclose(steps, DEFAULT.timestep, rtol=1e-9)
+    blind = _landing_steps(*_stepped(floor, predict_on=FLAT))
+    assert blind.max() > 1.5 * DEFAULT.timestep
 
 
 def test_single_support_runs_at_the_coarsest_step(adaptive):

@@ -29,10 +29,13 @@ from .registry import DEFAULT_METHOD, check_engine, engine_module
 
 if TYPE_CHECKING:   # heavy modules, imported only when a call needs them
     from reference_solver.records import DropResult
+    from reference_solver.terrain import TerrainSpec
 
     from .engine.contact import ContactSettings
+    from .studies.basin import BasinResult
     from .studies.drop import DropStudy
     from .studies.family import FamilyResult
+    from .studies.mfpt import MfptResult
     from .studies.sweep import SweepResult
     from .studies.validate import Report
 
@@ -77,10 +80,29 @@ def _friction(engine: str, friction: str | None) -> dict:
     return {"friction": check_friction(friction)}
 
 
+def terrain_spec(terrain: "str | TerrainSpec | None") -> "TerrainSpec | None":
+    """The ground as a spec: text ``rough:sigma=S,corr=C,seed=N`` or
+    ``file:PROFILE.csv`` (docs/robustness.md), a spec, or None for the flat slope."""
+    from reference_solver.terrain import FileSpec, RoughSpec, parse_terrain
+    if terrain is None or isinstance(terrain, (RoughSpec, FileSpec)):
+        return terrain
+    if isinstance(terrain, str):
+        return parse_terrain(terrain)
+    raise InputError(f"terrain must be a spec text or None, got {terrain!r}")
+
+
+def _terrain(terrain) -> dict:
+    """Engine keywords for the ground (none for the flat slope, sigma = 0 included: the
+    engines then take the flat floor's code, bit for bit)."""
+    spec = terrain_spec(terrain)
+    return {} if spec is None or spec.flat else {"terrain": spec}
+
+
 def gait(model: str, engine: str = "reference", method: str | None = None,
          slope: float | None = None, preset: str | None = None, *,
          contact: "ContactSettings | Mapping | None" = None, liftoff: str | None = None,
-         friction: str | None = None, **values: float) -> GaitResult:
+         friction: str | None = None, terrain: "str | TerrainSpec | None" = None,
+         **values: float) -> GaitResult:
     """The steady gait of ``model`` and its descriptors.
 
     ``method``: ``"cycle"`` (reference only, its default: Newton on the Poincare map,
@@ -89,7 +111,8 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     contact settings; ``liftoff``: VCRW3's lift-off reading (in MuJoCo, the contact
     phase its controller uses); ``friction``: the exact model's friction law,
     ``"no_slip"`` (the default, the paper's reading) or ``"coulomb"`` (with the
-    parameter mu; reference only).
+    parameter mu; reference only). ``terrain``: uneven ground (``simulate`` only; see
+    ``terrain_spec``).
     """
     check_engine(engine)
     p = params(model, preset, slope, **values)
@@ -99,8 +122,12 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     if method == "cycle" and engine != "reference":
         raise InputError("--method cycle needs --engine reference (MuJoCo has no "
                          "Poincare map)")
+    ground = _terrain(terrain)
+    if ground and method == "cycle":
+        raise InputError("--terrain needs --method simulate: on uneven ground no two "
+                         "steps are alike, so there is no limit cycle to find")
     opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
-            **_friction(engine, friction)}
+            **_friction(engine, friction), **ground}
     return engine_module(engine).gait(model, p, method, **opts)
 
 
@@ -119,10 +146,10 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
              liftoff: str | None = None, friction: str | None = None,
              log: str | None = None, video: str | None = None,
              log_rate: float | None = LOG_RATE_HZ, keep_trajectory: bool = True,
-             **values: float) -> Run:
+             terrain: "str | TerrainSpec | None" = None, **values: float) -> Run:
     """Walk ``duration`` seconds from the default start; ``Run.trajectory`` holds the
     samples, ``Run.steps`` the steps, ``Run.failure`` why it ended early (or None).
-    ``friction``: as for ``gait``.
+    ``friction``: as for ``gait``; ``terrain``: uneven ground (see ``terrain_spec``).
 
     ``log`` (an .mcap path) and ``video`` (an .mp4 path) are written while the walk
     runs: the samples stream into them as the engine produces them. The log holds
@@ -131,7 +158,8 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
     keeps no samples in memory (``Run.trajectory`` is None): with a log or a video,
     memory then stays the same whatever the duration. A finished Run can also be
     written afterwards with ``vcrw_mj.outputs.mcap_log.write_run`` and
-    ``vcrw_mj.outputs.video.render_run``."""
+    ``vcrw_mj.outputs.video.render_run``. A walk that goes past the end of a profile
+    file is bad input: nothing is written."""
     check_engine(engine)
     check_duration(duration)
     check_rate(log_rate, "log_rate")
@@ -139,6 +167,10 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
     opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
             **_friction(engine, friction)}
     mod = engine_module(engine)
+    spec = terrain_spec(terrain)
+    if spec is not None and not spec.flat:   # the ground, built once: the run and its
+        from reference_solver.terrain import ground        # log and video share it
+        opts["terrain"] = ground(spec, p.L, duration=float(duration))
     if log is None and video is None:
         return mod.simulate(model, p, float(duration), keep_trajectory=keep_trajectory,
                             **opts)
@@ -148,10 +180,13 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
         from .engine.contact import default_for
         settings = opts.get("contact") or default_for(model)
     out = Outputs(model, engine, p, float(duration), log=log, video=video,
-                  log_rate=log_rate, contact=settings)
+                  log_rate=log_rate, contact=settings, terrain=opts.get("terrain"))
     try:
         run = mod.simulate(model, p, float(duration), sink=out.sink,
                            keep_trajectory=keep_trajectory, **opts)
+    except InputError:    # bad input found by the walk (a profile too short): no files
+        out.discard()
+        raise
     except BaseException:
         out.abort()
         raise
@@ -201,10 +236,56 @@ def sweep(model: str, out: str, engine: str = "reference", *, b: ValueList | Non
     from .studies import sweep as study
     check_engine(engine)
     _friction(engine, friction)
+    _study_executor(executor)
+    plan = study.build_plan(model, engine, preset=preset, fixed={**(fixed or {}), **values},
+                            b=b, slope=slope, grid=grid, friction=friction, jobs=jobs)
+    return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
+
+
+def _study_executor(executor: str) -> None:
     if executor not in ("local", "dask"):
         raise InputError(f"unknown executor {executor!r}; known: local, dask")
-    plan = study.build_plan(model, engine, preset=preset, fixed={**(fixed or {}), **values},
-                            b=b, slope=slope, grid=grid, friction=friction)
+
+
+def mfpt(model: str, out: str, engine: str = "reference", *, sigma: ValueList,
+         corr: float | None = None, trials: int | None = None,
+         max_steps: int | None = None, method: str = "monte_carlo", seed: int = 0,
+         preset: str | None = None, slope: float | None = None, jobs: int | None = None,
+         executor: str = "local", scheduler: str | None = None,
+         **values: float) -> "MfptResult":
+    """Mean first-passage time on rough ground (docs/robustness.md): at each ``sigma``
+    [m] (a LIST), ``trials`` walks from the default start on rough ground of
+    correlation length ``corr`` [m], each until it fails or completes ``max_steps``
+    steps (``method`` "monte_carlo"), and/or the Markov chain of the exact step-to-step
+    return map ("markov", reference only; "both"). Writes ``out`` (one row per sigma
+    and method), the trials beside it as they finish, and a plot; a second call with
+    the same arguments resumes."""
+    from .studies import mfpt as study
+    check_engine(engine)
+    _study_executor(executor)
+    p = params(model, preset, slope, **values)
+    plan = study.build_plan(model, engine, p, sigma, corr,
+                            study.DEFAULT_TRIALS if trials is None else trials,
+                            study.DEFAULT_MAX_STEPS if max_steps is None else max_steps,
+                            method, seed, jobs)
+    return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
+
+
+def basin(model: str, out: str, engine: str = "reference", *, plane: str = "start",
+          x: ValueList | None = None, y: ValueList | None = None,
+          steps: int | None = None, preset: str | None = None, slope: float | None = None,
+          jobs: int | None = None, executor: str = "local", scheduler: str | None = None,
+          **values: float) -> "BasinResult":
+    """Basins of attraction (docs/robustness.md): a grid of starts in ``plane``
+    ("start": theta1 x omega0; "springs": frame 2 turned by dtheta x spinning domega
+    faster), each walked ``steps`` steps on flat ground and classified against the
+    engine's own gait. Writes ``out`` (one row per start, resumable) and a map."""
+    from .studies import basin as study
+    check_engine(engine)
+    _study_executor(executor)
+    p = params(model, preset, slope, **values)
+    plan = study.build_plan(model, engine, p, plane, x, y,
+                            study.DEFAULT_STEPS if steps is None else steps, jobs)
     return study.run(plan, out, jobs=jobs, executor=executor, scheduler=scheduler)
 
 

@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from reference_solver.params import Params
+from reference_solver.terrain import FLAT, Profile
 
 from . import model as vm
 from .contact import ContactSettings
@@ -105,9 +106,12 @@ def default_threads() -> int:
 
 def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
              states: list[np.ndarray], consumers: list[Consumer], t_max: float,
-             contact: ContactSettings, nthread: int | None = None) -> list[np.ndarray]:
+             contact: ContactSettings, nthread: int | None = None,
+             grounds: list[Profile] | None = None) -> list[np.ndarray]:
     """Advance every run until its consumer is done or t_max; returns final states.
-    ``models`` were built with ``contact`` (vcrw_mj.engine.model.build)."""
+    ``models`` were built with ``contact`` and each with its ground of ``grounds``
+    (vcrw_mj.engine.model.build; None: all flat), which the stepper's event
+    prediction measures the tips' heights from."""
     nthread = default_threads() if nthread is None else max(1, int(nthread))
     m0 = models[0]
     layout = Layout.of(model, m0)
@@ -115,7 +119,8 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
     if mujoco.mj_stateSize(m0, STATE_SPEC) != 1 + nq + nv:
         raise RuntimeError("unexpected MuJoCo state layout (time, qpos, qvel)")
     d5 = [p.d5 if model == "vcrw3" else 0.0 for p in params]
-    ladders = [Ladder(m, contact) for m in models]
+    grounds = [FLAT] * len(models) if grounds is None else grounds
+    ladders = [Ladder(m, contact, g) for m, g in zip(models, grounds)]
     for lad, m, s in zip(ladders, models, states):
         mujoco.mj_setState(m, lad.data, s, STATE_SPEC)
     rows = int(np.ceil(CHUNK_S / contact.timestep)) + 2

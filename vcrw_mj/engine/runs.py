@@ -11,15 +11,17 @@ import time
 
 import numpy as np
 
-from reference_solver.geometry import default_start
+from reference_solver.errors import InputError
+from reference_solver.geometry import default_start, feet
 from reference_solver.params import Params, ParameterError, check_model
 from reference_solver.records import GaitResult, Run
 from reference_solver.stream import Feed, Recorder, Tee, check_memory
+from reference_solver.terrain import Profile, TerrainSpec, check_walked, ground, lift_onto
 
 from . import floquet
 from . import model as vm
 from .contact import CLOSED_LOOP_DEFAULT, DEFAULT, ContactSettings, default_for
-from .events import Tracker, impact_window
+from .events import STEP_TIMEOUT_S, Tracker, impact_window
 from .rollout import Block, initial_state, run_many
 
 ENGINE = "mujoco"
@@ -36,15 +38,29 @@ def _check(model: str) -> None:
     check_model(model)
 
 
+def start_on(model: str, p: Params, terrain: Profile):
+    """The default start (q, qd), standing on ``terrain``."""
+    q, qd = default_start(model, p)
+    return lift_onto(terrain, q, feet(q, p)), qd
+
+
+def check_on_profile(tracker: Tracker, terrain: Profile) -> None:
+    """A walk that ran off the end of its terrain profile is bad input, reported before
+    anything is written."""
+    check_walked(terrain, tracker.off_profile)
+
+
 def simulate(model: str, p: Params, duration: float,
              contact: ContactSettings | None = None, liftoff: str | None = None, *,
-             sink=None, keep_trajectory: bool = True) -> Run:
+             sink=None, keep_trajectory: bool = True,
+             terrain: TerrainSpec | Profile | None = None) -> Run:
     """Walk from the default start for ``duration`` s, recording every sample.
 
     ``sink`` (reference_solver.stream) is handed the samples, events and steps block by
     block as the walk goes; ``keep_trajectory=False`` keeps no samples (Run.trajectory
     None), so a run streamed to a sink takes the same memory whatever its duration.
     ``liftoff``: VCRW3's controller phase reading (vcrw_mj.engine.vcrw3).
+    ``terrain``: the ground (reference_solver.terrain; None: flat).
     """
     _check(model)
     if not duration > 0:
@@ -53,12 +69,14 @@ def simulate(model: str, p: Params, duration: float,
     check_memory(model, duration, 1.0 / c.timestep if keep_trajectory else None)
     if model == "vcrw3":      # closed loop: its own stepping loop (vcrw_mj.engine.vcrw3)
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.simulate(p, duration, c, sink=sink, keep_trajectory=keep_trajectory,
                               **_reading(liftoff))
     wall = time.perf_counter()
-    m = vm.build(model, p, c)
-    q0, qd0 = default_start(model, p)
-    tracker = Tracker(p, impact_window=impact_window(c), model=model)
+    floor = ground(terrain, p.L, duration=duration)
+    m = vm.build(model, p, c, floor)
+    q0, qd0 = start_on(model, p, floor)
+    tracker = Tracker(p, impact_window=impact_window(c), model=model, floor=floor)
     rec = Recorder() if keep_trajectory else None
     feed = Feed(Tee(rec, sink)) if rec is not None or sink is not None else None
     covered = 0.0                        # time of the last sample kept [s]
@@ -82,13 +100,21 @@ def simulate(model: str, p: Params, duration: float,
         return done
 
     run_many(model, [m], [p], [initial_state(model, m, q0, qd0)], [consume],
-             t_max=duration + m.opt.timestep, contact=c, nthread=1)
+             t_max=duration + m.opt.timestep, contact=c, nthread=1, grounds=[floor])
+    check_on_profile(tracker, floor)
     if feed is not None:
         feed.finish(tracker.events, tracker.steps, tracker.failure)
     traj = rec.trajectory(model, ENGINE, tracker.events) if rec is not None else None
     return Run(model=model, engine=ENGINE, params=p.as_dict(model), trajectory=traj,
                steps=tracker.steps, failure=tracker.failure, duration=covered,
-               wall_time_s=time.perf_counter() - wall, contact=c.as_dict())
+               wall_time_s=time.perf_counter() - wall, contact=c.as_dict(),
+               terrain=None if floor.flat else floor)
+
+
+def _flat_only(model: str, terrain: TerrainSpec | None) -> None:
+    if terrain is not None and not terrain.flat:
+        raise InputError(f"uneven ground is not modelled for {model} in the MuJoCo engine "
+                         "(its controller's stepping loop keeps the flat floor)")
 
 
 def _reading(liftoff: str | None) -> dict:
@@ -96,30 +122,36 @@ def _reading(liftoff: str | None) -> dict:
 
 
 def gait(model: str, p: Params, method: str = "simulate",
-         contact: ContactSettings | None = None, liftoff: str | None = None) -> GaitResult:
+         contact: ContactSettings | None = None, liftoff: str | None = None,
+         terrain: TerrainSpec | None = None) -> GaitResult:
     """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking, with the
-    Floquet multipliers of MuJoCo's return map (VCRW1, VCRW2: floquet.MODELS)."""
+    Floquet multipliers of MuJoCo's return map (VCRW1, VCRW2: floquet.MODELS; flat
+    ground)."""
     if method != "simulate":
         raise ParameterError(f"method {method!r} is not supported by the MuJoCo engine "
                              "(it has no Poincare map); use 'simulate'")
     if check_model(model) == "vcrw3":
         from . import vcrw3
+        _flat_only(model, terrain)
         return vcrw3.gait(p, method, CLOSED_LOOP_DEFAULT if contact is None else contact,
                           **_reading(liftoff))
-    return gait_batch(model, [p], contact=contact, multipliers=True)[0]
+    return gait_batch(model, [p], contact=contact, multipliers=True, terrain=terrain)[0]
 
 
 def gait_batch(model: str, params_list: list[Params], nthread: int | None = None,
                contact: ContactSettings | None = None,
                warmup: float = GAIT_WARMUP_S, nsteps: int = GAIT_STEPS,
-               multipliers: bool = False) -> list[GaitResult]:
+               multipliers: bool = False,
+               terrain: TerrainSpec | None = None) -> list[GaitResult]:
     """``gait`` for many parameter sets (initial states follow each set's omega0,
-    theta1), on ``nthread`` threads (default: all cores). ``multipliers``: also the
-    Floquet multipliers from MuJoCo's return map (vcrw_mj.engine.floquet; a batch of
-    perturbed walks per gait). VCRW3's controller needs the state at every step, so
-    its runs go one by one, without multipliers."""
+    theta1), on ``nthread`` threads (default: all cores), all on the ground
+    ``terrain``. ``multipliers``: also the Floquet multipliers from MuJoCo's return map
+    (vcrw_mj.engine.floquet; a batch of perturbed walks per gait; flat ground only, as
+    a return map needs the same ground under every step). VCRW3's controller needs the
+    state at every step, so its runs go one by one, without multipliers."""
     _check(model)
     if model == "vcrw3":
+        _flat_only(model, terrain)
         from . import vcrw3
         c = CLOSED_LOOP_DEFAULT if contact is None else contact
         return [vcrw3.gait(p, "simulate", c, settle=warmup, n_steps=nsteps)
@@ -128,12 +160,14 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
         return []
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
-    models = [vm.build(model, p, c) for p in params_list]
-    states = [initial_state(model, m, *default_start(model, p))
-              for m, p in zip(models, params_list)]
+    t_max = warmup + (nsteps + 1) * STEP_TIMEOUT_S
+    grounds = [ground(terrain, p.L, duration=t_max) for p in params_list]
+    models = [vm.build(model, p, c, g) for p, g in zip(params_list, grounds)]
+    states = [initial_state(model, m, *start_on(model, p, g))
+              for m, p, g in zip(models, params_list, grounds)]
     recorders = [floquet.SectionRecorder(model, p, Tracker(
-        p, keep_events=False, impact_window=impact_window(c), model=model))
-        for p in params_list]
+        p, keep_events=False, impact_window=impact_window(c), model=model, floor=g))
+        for p, g in zip(params_list, grounds)]
 
     def consumer(rec: floquet.SectionRecorder):
         def consume(b: Block) -> bool:
@@ -144,15 +178,20 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
                     and not rec.tracker.impacts)
         return consume
 
-    t_max = warmup + (nsteps + 1) * 5.0
     run_many(model, models, params_list, states, [consumer(r) for r in recorders],
-             t_max=t_max, contact=c, nthread=nthread)
+             t_max=t_max, contact=c, nthread=nthread, grounds=grounds)
+    for r, g in zip(recorders, grounds):
+        check_on_profile(r.tracker, g)
     wall = (time.perf_counter() - wall) / max(1, len(params_list))
     results = [gait_result(model, p, r.tracker, c, warmup, nsteps, wall)
                for p, r in zip(params_list, recorders)]
     if multipliers:
-        for res, p, rec in zip(results, params_list, recorders):
-            _multipliers(res, model, p, c, rec, warmup, nthread)
+        for res, p, rec, g in zip(results, params_list, recorders, grounds):
+            if g.flat:
+                _multipliers(res, model, p, c, rec, warmup, nthread)
+            elif res.failure is None:
+                res.notes.append("Floquet multipliers not estimated: on uneven ground "
+                                 "no two steps meet the same floor")
     return results
 
 

@@ -33,9 +33,9 @@ Channels (topic: schema, encoding):
 Chunks are compressed (COMPRESSION; docs/logs.md has the measurements behind the
 choice). Metadata records: vcrw.run (model, engine, package version, log format,
 sample rate, block span, spoke and spring names), vcrw.params (every parameter, repr
-of the float), vcrw.contact (the engine's contact settings, when given), and vcrw.end
-(duration, wall time, samples, status), written on close: a log without vcrw.end was
-cut short.
+of the float), vcrw.contact (the engine's contact settings, when given), vcrw.terrain
+(uneven ground: reference_solver.terrain.Profile.describe), and vcrw.end (duration,
+wall time, samples, status), written on close: a log without vcrw.end was cut short.
 
 Samples go to disk as they come, in chunks of about CHUNK_SIZE bytes (before
 compression), so a writer killed mid-way leaves a file that reads up to its last
@@ -269,7 +269,9 @@ class LogWriter:
     run that produces none leaves no file. ``contact`` (the engine's contact settings:
     dict or dataclass) and ``metadata`` (more named metadata records) are the hooks
     for what an engine wants to add; ``floor_x``: the 3D scene's floor along x [m]
-    (None: a floor that follows the walker). ``sample_rate``: the dense samples' rate
+    (None: a floor that follows the walker); ``terrain``: uneven ground walked on
+    (reference_solver.terrain.Profile: its description goes to the metadata record
+    vcrw.terrain and the 3D scene draws it). ``sample_rate``: the dense samples' rate
     [Hz] (None: every sample, read back bit for bit). ``plot_rate=None`` writes every
     sample on the plot channels too (slow); ``plot_rate=0`` and ``scene_rate=0``
     leave out the plot channels and the 3D scene, the two views that cost most to
@@ -283,7 +285,8 @@ class LogWriter:
                  sample_rate: float | None = None,
                  plot_rate: float | None = PLOT_RATE_HZ, scene_rate: float = SCENE_RATE_HZ,
                  compression: str | None = COMPRESSION,
-                 compression_level: int = COMPRESSION_LEVEL, chunk_size: int = CHUNK_SIZE):
+                 compression_level: int = COMPRESSION_LEVEL, chunk_size: int = CHUNK_SIZE,
+                 terrain=None):
         check_rate(sample_rate)
         if compression not in ("zstd", "lz4", None):
             raise ValueError(f"unknown compression {compression!r}; known: zstd, lz4")
@@ -294,6 +297,7 @@ class LogWriter:
         self._layout_json = json.dumps(self.layout)
         self._p = Params().with_values(**params)
         self._contact, self._metadata, self._floor_x = contact, metadata or {}, floor_x
+        self._terrain = None if terrain is None or terrain.flat else terrain
         self.sample_rate = sample_rate
         self._plot_rate, self._scene_rate = plot_rate, scene_rate
         self._compression, self._chunk_size = compression, chunk_size
@@ -331,7 +335,7 @@ class LogWriter:
         from vcrw_mj.version import __version__
         from .foxglove_scene import SceneBatch, WalkerScene
 
-        self._scene = WalkerScene(self.model, self._p, self._floor_x)
+        self._scene = WalkerScene(self.model, self._p, self._floor_x, self._terrain)
         self._batch = SceneBatch(self._scene)
         self._plots = self._plot_templates()
         self._ctx = foxglove.Context()
@@ -352,6 +356,8 @@ class LogWriter:
             k: repr(float(v)) for k, v in self._p.as_dict(self.model).items()})
         if self._contact is not None:
             self._mcap.write_metadata("vcrw.contact", _strings(_settings(self._contact)))
+        if self._terrain is not None:
+            self._mcap.write_metadata("vcrw.terrain", self._terrain.describe())
         for name, record in self._metadata.items():
             self._mcap.write_metadata(name, _strings(record))
         self._ch = {t: foxglove.Channel(t, schema=_schema(t), message_encoding="json",
@@ -565,7 +571,7 @@ def write_run(run: Run, path: str | Path, *, contact=None,
     with LogWriter(path, run.model, run.engine, run.params, with_u=tr.u is not None,
                    contact=contact, metadata=metadata, floor_x=floor_x,
                    sample_rate=sample_rate, plot_rate=plot_rate, scene_rate=scene_rate,
-                   compression=compression) as w:
+                   compression=compression, terrain=run.terrain) as w:
         w.open()
         k, n = 0, len(tr.t)
         with progress(total=n, desc="writing log", unit="sample") as bar:
@@ -785,6 +791,7 @@ def read_log(path: str | Path, *, start: float | None = None, end: float | None 
             duration = float(end_rec["duration"]) if "duration" in end_rec else \
                 (float(traj.t[-1]) if n else 0.0)
             wall = float(end_rec.get("wall_time_s", 0.0))
+            terrain = _terrain(meta)
             if (whole and TOPIC_SAMPLES in topics and "samples" in end_rec
                     and int(end_rec["samples"]) != n):
                 raise LogError(f"{path} is inconsistent: vcrw.end counts "
@@ -797,7 +804,20 @@ def read_log(path: str | Path, *, start: float | None = None, end: float | None 
         log.check_end(n, traj.t[-1] if n else None, whole and TOPIC_SAMPLES in topics,
                       allow_partial)
     return Run(model=log.model, engine=log.engine, params=params, trajectory=traj,
-               steps=step_list, failure=failure, duration=duration, wall_time_s=wall)
+               steps=step_list, failure=failure, duration=duration, wall_time_s=wall,
+               terrain=terrain)
+
+
+def _terrain(meta: dict):
+    """The ground of a log (vcrw.terrain), or None for the flat slope."""
+    if "vcrw.terrain" not in meta:
+        return None
+    from reference_solver.errors import InputError
+    from reference_solver.terrain import from_description
+    try:
+        return from_description(meta["vcrw.terrain"])
+    except InputError as e:
+        raise LogError(str(e)) from None
 
 
 def _step(d: dict) -> Step:

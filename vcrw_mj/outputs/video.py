@@ -38,6 +38,9 @@ CAMERA_FOVY = 45.0
 #: Time constant of the camera's follow of the walker's centre [s] (smooths the
 #: vaulting motion of the rimless wheel, which would otherwise shake the picture).
 CAMERA_LAG_S = 0.3
+#: Uneven ground: the height field drawn spans this much either side of the camera
+#: [m], and is sampled afresh when the camera has moved this far [m].
+TERRAIN_WINDOW_M, TERRAIN_SHIFT_M = 4.0, 1.0
 #: Floor drawn in the video: half length around the camera target [m] and half width
 #: across it [m]. The models' floor is an infinite plane; a finite one renders at half
 #: the cost. It follows the walker in steps of FLOOR_STEP_M, a whole number of the
@@ -85,23 +88,39 @@ def _gl_context(width: int, height: int):
 
 
 class Renderer:
-    """Draws poses of one walker into RGB frames (bottom row first, as OpenGL reads)."""
+    """Draws poses of one walker into RGB frames (bottom row first, as OpenGL reads).
+    On uneven ground (``terrain``, a reference_solver.terrain.Profile) the floor is the
+    MuJoCo engine's height field over TERRAIN_WINDOW_M either side of the camera,
+    sampled afresh whenever the camera has moved TERRAIN_SHIFT_M."""
 
-    def __init__(self, model: str, p: Params, width: int = WIDTH, height: int = HEIGHT):
+    def __init__(self, model: str, p: Params, width: int = WIDTH, height: int = HEIGHT,
+                 terrain=None):
         import mujoco
 
         from vcrw_mj.engine import model as vm
         from vcrw_mj.engine import names
+        from vcrw_mj.engine.contact import DEFAULT
         self.model, self.p = model, p
         self.width, self.height = width, height
-        m = vm.build(model, p)     # a copy for drawing only: its floor may change size
+        self.terrain = None if terrain is None or terrain.flat else terrain
+        self._field = DEFAULT      # the height field's spacing and lowering
+        if self.terrain is not None:   # a window of the field, moved along with the camera
+            lo, hi = self.terrain.extent
+            c = min(max(0.0, lo + TERRAIN_WINDOW_M), hi - TERRAIN_WINDOW_M)
+            m = vm.build(model, p, terrain=self.terrain.crop(c - TERRAIN_WINDOW_M,
+                                                             c + TERRAIN_WINDOW_M))
+            m.hfield_size[0][1] = FLOOR_HALF_WIDTH        # as wide as the flat floor
+            self._window = c
+        else:
+            m = vm.build(model, p)     # a copy for drawing only: its floor may change size
         m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
         m.vis.global_.offheight = max(m.vis.global_.offheight, height)
         m.vis.quality.offsamples = 0
         m.vis.quality.shadowsize = 0
         m.vis.quality.numslices, m.vis.quality.numstacks = MESH_SLICES, MESH_STACKS
         self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR)
-        m.geom_size[self.floor][:2] = (FLOOR_HALF_LENGTH, FLOOR_HALF_WIDTH)
+        if self.terrain is None:
+            m.geom_size[self.floor][:2] = (FLOOR_HALF_LENGTH, FLOOR_HALF_WIDTH)
         period = 1.0 / float(m.mat_texrepeat[m.geom_matid[self.floor]][0])
         self.floor_step = period * max(1, round(FLOOR_STEP_M / period))
         self.m, self.d = m, mujoco.MjData(m)
@@ -128,7 +147,14 @@ class Renderer:
         import mujoco
         m, d = self.m, self.d
         d.qpos[:] = qpos
-        m.geom_pos[self.floor][0] = self.floor_step * round(lookat[0] / self.floor_step)
+        if self.terrain is None:
+            m.geom_pos[self.floor][0] = self.floor_step * round(lookat[0] / self.floor_step)
+        elif abs(lookat[0] - self._window) > TERRAIN_SHIFT_M:
+            from vcrw_mj.engine import heightfield
+            lo, hi = self.terrain.extent
+            self._window = min(max(lookat[0], lo + TERRAIN_WINDOW_M), hi - TERRAIN_WINDOW_M)
+            heightfield.move(m, self.terrain, self._field, self._window)
+            mujoco.mjr_uploadHField(m, self.ctx, 0)
         mujoco.mj_fwdPosition(m, d)          # bodies, sites and tendon paths
         self.cam.lookat[:] = (lookat[0], 0.0, lookat[1])
         mujoco.mjv_updateScene(m, d, self.opt, None, self.cam,
@@ -161,7 +187,7 @@ class VideoWriter:
 
     def __init__(self, path: str | Path, model: str, params: dict, engine: str = "", *,
                  fps: float = FPS, width: int = WIDTH, height: int = HEIGHT,
-                 overlay: bool = True, frames_hint: int | None = None):
+                 overlay: bool = True, frames_hint: int | None = None, terrain=None):
         if Path(path).suffix.lower() != ".mp4":
             raise VideoError(f"cannot write {path}: the video must be an .mp4 file")
         if not (fps > 0 and width >= 16 and height >= 16 and width % 2 == 0
@@ -172,6 +198,9 @@ class VideoWriter:
         self.p = Params().with_values(**params)
         self.fps, self.width, self.height, self.overlay = fps, width, height, overlay
         self.label = f"{model}  {engine}  slope {self.p.slope:g} rad"
+        self.terrain = None if terrain is None or terrain.flat else terrain
+        if self.terrain is not None:
+            self.label += f"  {self.terrain.spec}"
         self._hint = frames_hint
         self._start = time.perf_counter()
         self._t0: float | None = None          # time of the first sample
@@ -231,8 +260,9 @@ class VideoWriter:
         text = (f"t = {self._t0 + i / self.fps:6.2f} s\n{self.label}" if self.overlay
                 else "")
         t0 = time.perf_counter()
+        ground = 0.0 if self.terrain is None else float(self.terrain.height(self._centre))
         rgb = self._renderer.frame(vm.qpos_from_paper(self.model, pose[None])[0],
-                                   (self._centre, self.p.L), text)
+                                   (self._centre, ground + self.p.L), text)
         self.render_s += time.perf_counter() - t0
         self._encoder.send(rgb)
         self.frames += 1
@@ -243,7 +273,7 @@ class VideoWriter:
 
         from .progress import progress
         self._bar = progress(total=self._hint, desc="rendering", unit="frame")
-        self._renderer = Renderer(self.model, self.p, self.width, self.height)
+        self._renderer = Renderer(self.model, self.p, self.width, self.height, self.terrain)
         self._encoder = imageio_ffmpeg.write_frames(
             self.path, (self.width, self.height), fps=self.fps, codec="libx264",
             pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=None, macro_block_size=1,
@@ -297,7 +327,8 @@ def render_run(run: Run, path: str | Path, *, fps: float = FPS, width: int = WID
     n = len(tr.t) if tr is not None else 0
     w = VideoWriter(path, run.model, run.params, run.engine, fps=fps, width=width,
                     height=height, overlay=overlay,
-                    frames_hint=int((tr.t[-1] - tr.t[0]) * fps) + 1 if n else None)
+                    frames_hint=int((tr.t[-1] - tr.t[0]) * fps) + 1 if n else None,
+                    terrain=run.terrain)
     try:
         if n:
             w.samples(tr.t, tr.q)
@@ -313,7 +344,7 @@ def render_log(log: str | Path, path: str | Path, *, start: float | None = None,
     """Render a log, or its samples with start <= t <= end [s], to an MP4, reading it
     block by block: a video of a long log holds one block of samples at a time. A log
     whose writer was interrupted renders what it holds, with a PartialLogWarning."""
-    from .mcap_log import LogFile
+    from .mcap_log import LogFile, _terrain
     with LogFile(log) as f:
         params = {k: float(v) for k, v in f.metadata.get("vcrw.params", {}).items()}
         duration = f.metadata.get("vcrw.end", {}).get("duration")
@@ -322,7 +353,8 @@ def render_log(log: str | Path, path: str | Path, *, start: float | None = None,
         w = VideoWriter(path, f.model, params, f.engine, fps=fps, width=width,
                         height=height, overlay=overlay,
                         frames_hint=None if hi is None else int(max(0.0, hi - (start or 0.0))
-                                                                * fps) + 1)
+                                                                * fps) + 1,
+                        terrain=_terrain(f.metadata))
         nq = f.layout["q"][0]
         n, t_last = 0, None
         try:
