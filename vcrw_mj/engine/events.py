@@ -167,9 +167,7 @@ def _window_means(tt, ff, n0, window):
             continue
         span = tt[i] - tt[s]
         for k in range(nf):
-            m = i - s - 1
-            total = _block_sum(seg, s + 1, m, k) if m <= 128 else _pairwise_sum(seg, s + 1, m, k)
-            out[i - n0, k] = (seg[s, k] + total) / span
+            out[i - n0, k] = (seg[s, k] + _pairwise_sum(seg, s + 1, i - s - 1, k)) / span
     return out, s
 
 

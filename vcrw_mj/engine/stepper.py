@@ -217,7 +217,8 @@ class Uniform:
     def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, layout: Layout):
         self.m, self.d = m, d
         self.addresses = np.array([m._address], np.int64)
-        self.iz, self.ifn = layout.tip + 2, layout.contact + 3
+        self.ix, self.ifx = layout.tip, layout.contact + 1
+        self.floor = tuple(np.ascontiguousarray(a, float) for a in FLAT.arrays())
         # the predictor's memory, which one rung never reads
         self.hist_t, self.hist_z, self.hist_f = np.zeros(2), np.zeros((2, 8)), np.zeros((2, 8))
         self.marks = np.zeros(4)
@@ -230,8 +231,8 @@ class Uniform:
         n = 0
         while n < len(out):      # the loop stops early after a non-finite qacc: go on
             k, t = _advance(_mj_step(), self.addresses, dts, d._address, d.qpos, d.qvel,
-                            d.qacc, d.sensordata, self.iz, self.ifn, float(d.time), np.inf,
+                            d.qacc, d.sensordata, self.ix, self.ifx, float(d.time), np.inf,
                             self.hist_t, self.hist_z, self.hist_f, self.marks, 0.0, 0.0,
-                            out[n:], out_sens[n:])
+                            out[n:], out_sens[n:], *self.floor)
             d.time = t           # the same sums as MuJoCo's own
             n += int(k)
