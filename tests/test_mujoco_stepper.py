@@ -13,7 +13,7 @@ from vcrw_mj.engine.events import CONTACT_FORCE_EPS
 from vcrw_mj.engine.names import Layout
 from vcrw_mj.engine.rollout import STATE_SPEC, initial_state
 from vcrw_mj.engine.runs import start_on
-from vcrw_mj.engine.stepper import Ladder, advance
+from vcrw_mj.engine.stepper import Ladder, Uniform, advance
 
 MODEL = "vcrw2"
 
@@ -106,10 +106,9 @@ def test_single_support_runs_at_the_coarsest_step(adaptive):
 def test_uniform_recording_is_a_python_mj_step_loop_bit_for_bit():
     """stepper.Uniform (the Gymnasium environment's frame_skip steps): the same rows as
     mj_getState / mj_step / sensordata in Python, over blocks, the clock included."""
-    from vcrw_mj.engine.stepper import Uniform
     p = make_params(MODEL)
     m = vm.build(MODEL, p, CONTACT_V2)
-    s0 = initial_state(MODEL, m, *default_start(MODEL, p))
+    s0 = initial_state(MODEL, m, *start_on(MODEL, p, FLAT))
     d_ref, d = mujoco.MjData(m), mujoco.MjData(m)
     for x in (d_ref, d):
         mujoco.mj_setState(m, x, s0, STATE_SPEC)
