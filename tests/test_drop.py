@@ -48,9 +48,10 @@ def test_mujoco_drop_is_near_the_exact_one():
     from vcrw_mj.engine.drop_test import drop as mj_drop
     p = make_params("rw8", slope=0.0)
     exact, soft = drop("rw8", p, 0.3), mj_drop("rw8", p, 0.3)
-    # the walker's change of momentum over the contact's transient: the exact impulse,
-    # give or take gravity's 0.8 N s over those 20 ms and a small rebound
-    assert soft.impulse[1] == pytest.approx(exact.impulse[1], rel=0.06)
+    # the walker's change of momentum over 10 contact time constants: the exact impulse
+    # and the over-damped contact's rebound, unfinished by then (+2.9 % at mj-contact-3,
+    # drop_test.IMPULSE_TIMECONSTS; docs/family.md claims 4 %)
+    assert soft.impulse[1] == pytest.approx(exact.impulse[1], rel=0.04)
     assert soft.energy_impact == pytest.approx(exact.energy_impact, rel=0.03)
     assert soft.peak_contact_force > exact.impulse[1] / (10 * soft.contact["timeconst"])
     p2 = make_params("vcrw1", slope=0.0)

@@ -2,11 +2,13 @@
 (reference_solver.drop_test).
 
 The walker falls from geometry.drop_start onto level ground and is followed for the
-exact engine's window after its first contact. MuJoCo's contact is soft, so besides the
-impulse (integrated over the first contact's transient, IMPULSE_TIMECONSTS contact time
-constants, as the walker's change of momentum) it gives a finite peak contact force. That force is set by the contact's
-stiffness (its time constant and damping ratio, reported beside it): it is MuJoCo's,
-not the walker's. The springs' peaks are the walker's, and comparable.
+exact engine's window after its first contact, at the settings' finest step (where
+their time constant and damping ratio apply). MuJoCo's contact is soft, so besides the
+impulse (the walker's change of momentum over IMPULSE_TIMECONSTS contact time constants
+after the touchdown) it gives a finite peak contact force. That force is set by the
+contact's stiffness (its time constant and damping ratio, reported beside it) and by
+where in a step the foot first touches: it is MuJoCo's, not the walker's. The springs'
+peaks are the walker's, and comparable.
 """
 from __future__ import annotations
 
@@ -27,8 +29,14 @@ from .events import CONTACT_FORCE_EPS
 from .names import Layout
 
 ENGINE = "mujoco"
-#: The first contact's impulse is integrated over this many contact time constants
-#: after the touchdown (the transient of a critically damped contact is over by then).
+#: The first contact's impulse is the change of momentum over this many contact time
+#: constants after the touchdown. The transient is not over by then at damping ratio 2
+#: (mj-contact-3: 0.5 ms, so a 5 ms window): the over-damped contact's slow mode has the
+#: time constant dampratio (dampratio + sqrt(dampratio^2 - 1)) timeconst = 3.7 ms, the
+#: foot is still backing out of the floor, and rw8's impulse reads 2.9 % (from 0.3 m) to
+#: 3.9 % (0.5 m) above the exact one, within 1 % only from 40 time constants on. A longer
+#: window takes in more of the springs' pull on the landing frame, which the exact impulse
+#: leaves out (VCRW1 from 0.3 m: +9.7 % at 10, +17 % at 20, +35 % at 40), so it stays 10.
 IMPULSE_TIMECONSTS = 10
 
 
@@ -72,9 +80,9 @@ def drop(model: str, p: Params, height: float, spin: float = 0.0,
     # steps ahead of the first reading, "after" the end of the contact's transient
     before = max(0, first - 2)
     after = min(end, first + int(round(IMPULSE_TIMECONSTS * c.timeconst / dt))) - 1
-    # the impact's impulse is the walker's change of momentum over the transient (as in
-    # the exact impact, where gravity's impulse vanishes; here it is M g times 10 time
-    # constants, 0.8 N s for Table I, next to 6 N s from 0.1 m)
+    # the impact's impulse is the walker's change of momentum over the window: the
+    # floor's impulse less gravity's, M g times the window (0.2 N s for rw8 over 5 ms),
+    # which the exact impact's instant does not have
     momentum = lambda i: p.m * qd[i].reshape(4, 3)[:, :2].sum(axis=0)  # noqa: E731
     impulse = momentum(after) - momentum(before)
     limb, r = spoke_limb(k), spoke_sign(k) * p.L
