@@ -38,6 +38,7 @@ from __future__ import annotations
 import heapq
 
 import numpy as np
+from numba import njit
 
 from reference_solver.geometry import FREE_LIMB_MODELS, SPOKES
 from reference_solver.params import Params
@@ -101,12 +102,82 @@ def impact_window(contact) -> float:
     return IMPACT_TIMECONSTS * contact.effective_timeconst
 
 
+#: The feet's indices, for gathers of one value per foot.
+_FEET = np.arange(8)
+
+
+@njit(cache=True, nogil=True)
+def _block_sum(a, lo, n, k):
+    """_pairwise_sum for n <= 128: eight running sums, combined pairwise."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i, k]
+        return res
+    r0, r1, r2, r3 = a[lo, k], a[lo + 1, k], a[lo + 2, k], a[lo + 3, k]
+    r4, r5, r6, r7 = a[lo + 4, k], a[lo + 5, k], a[lo + 6, k], a[lo + 7, k]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[lo + i, k]
+        r1 += a[lo + i + 1, k]
+        r2 += a[lo + i + 2, k]
+        r3 += a[lo + i + 3, k]
+        r4 += a[lo + i + 4, k]
+        r5 += a[lo + i + 5, k]
+        r6 += a[lo + i + 6, k]
+        r7 += a[lo + i + 7, k]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i, k]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum(a, lo, n, k):
+    """a[lo:lo + n, k].sum() in numpy's own order (pairwise, blocks of 8), so that the
+    compiled sums equal numpy's to the last bit."""
+    if n <= 128:
+        return _block_sum(a, lo, n, k)
+    half = n // 2
+    half -= half % 8
+    return _pairwise_sum(a, lo, half, k) + _pairwise_sum(a, lo + half, n - half, k)
+
+
+@njit(cache=True, nogil=True)
+def _window_means(tt, ff, n0, window):
+    """Rows n0.. of ff (N, nf) averaged over the ``window`` s before each (times tt):
+    the trapezoids of the whole intervals inside it, summed as np.add.reduceat sums
+    them, over their span; the sample itself where no interval fits. Also the first
+    index of the last row's window. Compiled: the Gymnasium environment feeds
+    40-sample blocks, on which the same arithmetic in numpy costs tens of calls."""
+    n, nf = ff.shape
+    seg = np.empty((n, nf))
+    for r in range(n - 1):
+        h = tt[r + 1] - tt[r]
+        for k in range(nf):
+            seg[r, k] = 0.5 * (ff[r + 1, k] + ff[r, k]) * h
+    out = np.empty((n - n0, nf))
+    s = 0
+    for i in range(n0, n):
+        s = np.searchsorted(tt, tt[i] - window)
+        if s >= i:
+            out[i - n0] = ff[i]
+            continue
+        span = tt[i] - tt[s]
+        for k in range(nf):
+            out[i - n0, k] = (seg[s, k] + _pairwise_sum(seg, s + 1, i - s - 1, k)) / span
+    return out, s
+
+
 def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
     """First index at which ``cond`` has held for ``hold`` seconds, and the start time
     of the run still open at the end (None if cond is false there). ``since``: start of
     a run open at the start of this block."""
+    if not cond.any():
+        return None, None
     hit = None
-    start = since
     # run starts: cond true where the previous sample was false
     prev = np.concatenate(([since is not None], cond[:-1]))
     starts = np.flatnonzero(cond & ~prev)
@@ -208,26 +279,26 @@ class Tracker:
         fn = force[..., 1]
         raw = fn > CONTACT_FORCE_EPS
         # where each foot's tip was at its last loaded sample (slide_distance)
-        loaded_at = np.where(raw, np.arange(len(t))[:, None], -1)
-        last = np.maximum.accumulate(loaded_at, axis=0)
-        self._x_loaded = np.where(last >= 0, tip[np.maximum(last, 0), np.arange(8), 0],
-                                  self.x_loaded)
-        self.x_loaded = self._x_loaded[-1].copy()
+        loaded = raw.any(axis=0)
+        if loaded.any():
+            last = len(t) - 1 - np.argmax(raw[::-1], axis=0)
+            self.x_loaded = np.where(loaded, tip[last, _FEET, 0], self.x_loaded)
+        # contact transitions of every foot
+        was = np.concatenate((self.raw[None], raw[:-1]))
+        on, off = raw & ~was, ~raw & was
         # samples clear of a soft impact: impact_window after any foot's force rose
         # from zero (touchdowns, and the micro-bounces the debounce leaves out), and
         # the normal forces averaged over PEAK_AVERAGE_S (peak_normal_force)
-        was = np.vstack([self.raw[None], raw[:-1]])
-        rose = np.where((raw & ~was).any(axis=1), t, -np.inf)
-        last_rose = np.maximum.accumulate(np.r_[self.last_rose, rose])[1:]
+        rose = np.where(on.any(axis=1), t, -np.inf)
+        last_rose = np.maximum.accumulate(np.concatenate(([self.last_rose], rose)))[1:]
         self._clear = t - last_rose >= self.impact_window + PEAK_AVERAGE_S
         self.last_rose = float(last_rose[-1])
         self._fn_mean = self._averaged(t, fn)
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length, tip, fn,
                               getattr(b, "warnings", ()))
-        # contact transitions of every foot, in time order
-        prev = np.vstack([self.raw[None], raw[:-1]])
-        on_i, on_k = np.nonzero(raw & ~prev)
-        off_i, off_k = np.nonzero(~raw & prev)
+        # the transitions in time order
+        on_i, on_k = np.nonzero(on)
+        off_i, off_k = np.nonzero(off)
         heap: list[tuple[int, int, int, float]] = []   # (index, order, foot, dated time)
         for i, k in zip(on_i, on_k):
             heapq.heappush(heap, (int(i), 1, int(k), float(t[i])))
@@ -359,17 +430,18 @@ class Tracker:
         if b <= a:
             return False
         seg = slice(a, b)
-        for k in np.flatnonzero(self.down):
-            # only while loaded: a released foot moves freely until its lift-off is
-            # confirmed (VCRW3's torque swings it fast within LIFTOFF_HOLD_S)
-            slid = ((np.abs(tip[seg, k, 0] - self.td_x[k]) > SLIP_DISTANCE_M)
-                    & (fn[seg, k] > CONTACT_FORCE_EPS))
-            if slid.any():
-                i = a + int(np.argmax(slid))
-                self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
-                           f"{abs(tip[i, k, 0] - self.td_x[k]) * 1e3:.1f} mm > "
-                           f"{SLIP_DISTANCE_M * 1e3:g} mm")
-                return True
+        down = np.flatnonzero(self.down)
+        # only while loaded: a released foot moves freely until its lift-off is
+        # confirmed (VCRW3's torque swings it fast within LIFTOFF_HOLD_S)
+        slid = ((np.abs(tip[seg, down, 0] - self.td_x[down]) > SLIP_DISTANCE_M)
+                & (fn[seg, down] > CONTACT_FORCE_EPS))
+        if slid.any():                       # the first foot in ring order that slid
+            j = int(np.argmax(slid.any(axis=0)))
+            k, i = int(down[j]), a + int(np.argmax(slid[:, j]))
+            self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
+                       f"{abs(tip[i, k, 0] - self.td_x[k]) * 1e3:.1f} mm > "
+                       f"{SLIP_DISTANCE_M * 1e3:g} mm")
+            return True
         if self.flight_since is not None and t[b - 1] - self.flight_since > FLIGHT_MAX_S:
             self._fail("flight", self.flight_since + FLIGHT_MAX_S,
                        f"no foot down for more than {FLIGHT_MAX_S} s")
@@ -438,18 +510,13 @@ class Tracker:
         PEAK_AVERAGE_S before each sample: MuJoCo's soft contact force flickers from
         step to step, most where the step size changes (the contact's stiffness
         follows it); the exact model's does not. The same for blocks of any length."""
-        tt, ff = t, fn
-        if self.fn_tail is not None:
-            tt, ff = np.r_[self.fn_tail[0], t], np.vstack([self.fn_tail[1], fn])
-        seg = np.vstack([0.5 * (ff[1:] + ff[:-1]) * np.diff(tt)[:, None], np.zeros((1, 8))])
-        idx = np.arange(len(tt) - len(t), len(tt))
-        start = np.searchsorted(tt, tt[idx] - PEAK_AVERAGE_S, side="left")
-        empty = start >= idx
-        bounds = np.column_stack([np.where(empty, idx, start), idx]).ravel()
-        area = np.add.reduceat(seg, np.minimum(bounds, len(seg) - 1), axis=0)[::2]
-        span = tt[idx] - tt[np.minimum(start, idx)]
-        mean = np.where(empty[:, None], ff[idx], area / np.where(empty, 1.0, span)[:, None])
-        keep = max(int(np.searchsorted(tt, tt[-1] - PEAK_AVERAGE_S)) - 1, 0)
+        if self.fn_tail is None:
+            tt, ff = np.ascontiguousarray(t), np.ascontiguousarray(fn)
+        else:
+            tt = np.concatenate((self.fn_tail[0], t))
+            ff = np.concatenate((self.fn_tail[1], fn))
+        mean, start = _window_means(tt, ff, len(tt) - len(t), PEAK_AVERAGE_S)
+        keep = max(int(start) - 1, 0)      # the window of the last sample, less one
         self.fn_tail = (tt[keep:], ff[keep:])
         return mean
 
@@ -486,8 +553,9 @@ class Tracker:
 
     def _impact_energy(self, b) -> None:
         """Advance the soft impacts' energy balance over this block (module docstring).
-        Needs the block's state (q, qd, springs); synthetic blocks without it skip."""
-        if not hasattr(b, "qd"):
+        Needs the block's state (q, qd, springs); synthetic blocks without it skip, and
+        so does a tracker with no impact window (it never opens an impact)."""
+        if self.impact_window <= 0 or not hasattr(b, "qd"):
             self.impacts.clear()
             return
         t = b.t
