@@ -1,3 +1,3 @@
 """The package version, defined here once (pyproject.toml reads it; ``vcrw --version``
 prints it; logs record it)."""
-__version__ = "0.2.0"
+__version__ = "0.3.0"
