@@ -22,3 +22,12 @@ def wait_for(event, proc=None, what: str = "the event") -> bool:
         assert time.monotonic() < end, f"no {what} within {HANG_S:g} s: a hang"
         time.sleep(POLL_S)
     return True
+
+
+def as_in_a_terminal() -> None:
+    """``preexec_fn`` for a child that will get Ctrl-C: SIGINT at its default action,
+    as in a terminal's foreground job, whatever the test process inherited (a child
+    started with SIGINT ignored keeps ignoring it, and Python then installs no
+    KeyboardInterrupt handler)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
