@@ -53,7 +53,7 @@ STATUSES = ("converged", "walking", "failed")
 
 
 def columns(model: str) -> list[str]:
-    return ["model", "engine", "friction", *RESULTS, *store.param_names(model)]
+    return store.study_columns(model, RESULTS)
 
 
 def spring_start(model: str, p: Params, dtheta: float, domega: float):

@@ -49,7 +49,7 @@ TRIAL_RESULTS = ("sigma", "corr", "seed", "max_steps", "steps", "status",
 
 
 def trial_columns(model: str) -> list[str]:
-    return ["model", "engine", "friction", *TRIAL_RESULTS, *store.param_names(model)]
+    return store.study_columns(model, TRIAL_RESULTS)
 
 
 # -- the plan ------------------------------------------------------------------------

@@ -20,7 +20,7 @@ TEXT = ("model", "engine", "friction", "status", "failure_reason", "method", "de
 
 
 def summary_columns(model: str) -> list[str]:
-    return ["model", "engine", "friction", *SUMMARY_RESULTS, *store.param_names(model)]
+    return store.study_columns(model, SUMMARY_RESULTS)
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,12 @@ def param_names(model: str) -> list[str]:
     return list(Params().as_dict(model))
 
 
+def study_columns(model: str, results) -> list[str]:
+    """A study table's header (basin, MFPT trials and summaries): which walker, engine
+    and friction law, the study's ``results``, then every parameter of ``model``."""
+    return ["model", "engine", "friction", *results, *param_names(model)]
+
+
 def row_columns(model: str) -> list[str]:
     return ["model", "engine", "method", "friction", *param_names(model), *RESULT_COLUMNS]
 
