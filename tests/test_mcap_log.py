@@ -634,7 +634,9 @@ def test_plot_numbers_print_as_percent_8e():
                          9.9999999995, 123456789.5, -1.0, np.nan, np.inf, -np.inf]])
     text = numbers(v)
     assert text.shape == (len(v), WIDTH)
-    back = json.loads(Template("[" + ",".join(["%s"] * len(v)) + "]").fill(text[None])[0])
+    line = Template("[" + ",".join(["%s"] * len(v)) + "]").fill(v[None])[0]
+    assert line[1:1 + WIDTH].tobytes() == text[0].tobytes()
+    back = json.loads(line.tobytes())
     fin = np.isfinite(v)
     assert [float("%.8e" % x) for x in v[fin]] == [x for x, ok in zip(back, fin) if ok]
     assert all(x is None for x, ok in zip(back, fin) if not ok)

@@ -172,50 +172,50 @@ class WalkerScene:
                                                  id="springs", lines=[line])])
 
 
-def stamps(t: np.ndarray) -> wire.Batch:
-    """foxglove.Timestamp of each time, as ``stamp`` makes it."""
-    ns = np.rint(np.asarray(t, float) * 1e9).astype(np.int64)
-    return wire.Batch(len(ns)).uint(1, ns // 1_000_000_000).uint(2, ns % 1_000_000_000)
+def nanoseconds(t: np.ndarray) -> np.ndarray:
+    """Times [s] as whole nanoseconds, rounded as ``stamp`` rounds them."""
+    return np.rint(np.asarray(t, float) * 1e9).astype(np.int64)
 
 
 class SceneBatch:
-    """The per-sample scene messages of many samples at once, encoded with numpy:
-    byte for byte what foxglove-sdk writes for ``WalkerScene.transforms`` and
-    ``WalkerScene.springs`` (tests/test_mcap_log.py checks it), at a fraction of the
-    cost of building the message objects one by one."""
+    """The per-sample scene messages of many samples at once, written by compiled
+    loops (encoders): byte for byte what foxglove-sdk writes for
+    ``WalkerScene.transforms`` and ``WalkerScene.springs`` (tests/test_mcap_log.py
+    checks it), at a fraction of the cost of building the message objects one by
+    one. They come as mcap_writer.Messages, ready for the log's MCAP writer."""
 
     def __init__(self, scene: WalkerScene):
         self.model = scene.model
-        # the springs' constant fields, as the SDK encodes them
-        line = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=scene._origin,
-                             thickness=SPRING_WIDTH, points=[]).encode()
-        self._line_head = line
-        self._line_tail = LinePrimitive(color=scene._spring_colour).encode()
-
-    def transforms(self, t: np.ndarray, q: np.ndarray) -> list[bytes]:
-        """Encoded ``WalkerScene.transforms(t[i], q[i])`` for every row."""
-        n = len(t)
-        ts = stamps(t)
-        frames = [(name, q[:, 3 * i], q[:, 3 * i + 1], q[:, 3 * i + 2])
-                  for i, name in enumerate(LIMB_FRAMES)]
+        frames = [(name, 3 * i, 3 * i + 1, 3 * i + 2) for i, name in enumerate(LIMB_FRAMES)]
         if self.model == "vcrw3":
-            frames.append(("upper_body", q[:, 0], q[:, 1], q[:, 14]))
-        out = wire.Batch(n)
-        for name, x, z, angle in frames:
-            out.message(1, wire.Batch(n).message(1, ts).string(2, "slope").string(3, name)
-                        .message(4, wire.Batch(n).double(1, x).double(3, z))
-                        .message(5, wire.Batch(n).double(2, np.sin(angle / 2))
-                                 .double(4, np.cos(angle / 2))))
-        return out.messages()
+            frames.append(("upper_body", 0, 1, 14))
+        self._pose_cols = np.array([f[1:] for f in frames])          # x, z, angle
+        children = [wire.field(3, wire.STRING, f[0]) for f in frames]
+        self._children = np.frombuffer(b"".join(children), np.uint8)
+        self._child_at = np.cumsum([0] + [len(c) for c in children])
+        self._parent = np.frombuffer(wire.field(2, wire.STRING, "slope"), np.uint8)
+        self._ident = np.frombuffer(wire.field(2, wire.STRING, "slope")
+                                    + wire.field(3, wire.STRING, "springs"), np.uint8)
+        # the springs' constant fields, as the SDK encodes them
+        self._line_head = np.frombuffer(LinePrimitive(
+            type=LinePrimitiveLineType.LineLoop, pose=scene._origin,
+            thickness=SPRING_WIDTH, points=[]).encode(), np.uint8)
+        self._line_tail = np.frombuffer(LinePrimitive(color=scene._spring_colour).encode(),
+                                        np.uint8)
 
-    def springs(self, t: np.ndarray, ends: np.ndarray) -> list[bytes]:
+    def transforms(self, t: np.ndarray, q: np.ndarray):
+        """Encoded ``WalkerScene.transforms(t[i], q[i])`` for every row."""
+        from .encoders import frame_transforms
+        from .mcap_writer import HEAD, Messages
+        pose = np.ascontiguousarray(np.asarray(q, float)[:, self._pose_cols])
+        return Messages(*frame_transforms(nanoseconds(t), pose, self._parent,
+                                          self._children, self._child_at, HEAD))
+
+    def springs(self, t: np.ndarray, ends: np.ndarray):
         """Encoded ``WalkerScene.springs(t[i], ends[i])`` for every row (ends: n x 8 x
         [x, z])."""
-        n = len(t)
-        line = wire.Batch(n).raw(self._line_head)
-        for k in range(ends.shape[1]):
-            line.message(5, wire.Batch(n).double(1, ends[:, k, 0]).double(3, ends[:, k, 1]))
-        line.raw(self._line_tail)
-        entity = (wire.Batch(n).message(1, stamps(t)).string(2, "slope")
-                  .string(3, "springs").message(11, line))
-        return wire.Batch(n).message(2, entity).messages()
+        from .encoders import line_updates
+        from .mcap_writer import HEAD, Messages
+        points = np.ascontiguousarray(ends, dtype=float)
+        return Messages(*line_updates(nanoseconds(t), points, self._ident, self._line_head,
+                                      self._line_tail, HEAD))

@@ -175,15 +175,20 @@ SAMPLE_BLOCK = (("t_first", 1, wire.DOUBLE), ("t_last", 2, wire.DOUBLE),
 _BLOCK_KINDS = {number: kind for _, number, kind in SAMPLE_BLOCK}
 
 
-def _schema(topic: str):
-    import foxglove
+def _schema(topic: str) -> tuple[str, str, bytes]:
+    """(name, encoding, data) of a channel's schema: the sample blocks' protobuf
+    descriptor, a JSON channel's JSON Schema, or foxglove-sdk's schema of a view."""
     if topic == TOPIC_SAMPLES:
-        return foxglove.Schema(name="vcrw.SampleBlock", encoding="protobuf",
-                               data=wire.file_descriptor_set("vcrw", "SampleBlock",
-                                                             list(SAMPLE_BLOCK)))
-    name, props = JSON_SCHEMAS[topic]
-    body = {"title": name, "type": "object", "properties": props}
-    return foxglove.Schema(name=name, encoding="jsonschema", data=json.dumps(body).encode())
+        return ("vcrw.SampleBlock", "protobuf",
+                wire.file_descriptor_set("vcrw", "SampleBlock", list(SAMPLE_BLOCK)))
+    if topic in JSON_SCHEMAS:
+        name, props = JSON_SCHEMAS[topic]
+        body = {"title": name, "type": "object", "properties": props}
+        return name, "jsonschema", json.dumps(body).encode()
+    from foxglove.messages import FrameTransforms, Log, SceneUpdate
+    sdk = {TOPIC_TF: FrameTransforms, TOPIC_BODIES: SceneUpdate,
+           TOPIC_SPRING_LINES: SceneUpdate, TOPIC_LOG: Log}[topic].get_schema()
+    return sdk.name, sdk.encoding, sdk.data
 
 
 def _jsonable(v):
@@ -197,11 +202,16 @@ def _jsonable(v):
     return v
 
 
+#: What json.dumps(..., allow_nan=False) uses, made once (dumps with an argument
+#: builds a new encoder every call, which costs more than the encoding).
+_JSON = json.JSONEncoder(allow_nan=False)
+
+
 def _dumps(d: dict) -> bytes:
     try:                              # the usual case: every number finite
-        return json.dumps(d, allow_nan=False).encode()
+        return _JSON.encode(d).encode()
     except ValueError:
-        return json.dumps(_jsonable(d), allow_nan=False).encode()
+        return _JSON.encode(_jsonable(d)).encode()
 
 
 _STEP_FIELDS = tuple(f.name for f in fields(Step))
@@ -211,10 +221,10 @@ def _ns(t: float) -> int:
     return max(0, int(round(t * 1e9))) if math.isfinite(t) else 0
 
 
-def _ns_all(t: np.ndarray) -> list[int]:
+def _ns_array(t: np.ndarray) -> np.ndarray:
     """``_ns`` of many times at once."""
     ns = np.rint(np.where(np.isfinite(t), t, 0.0) * 1e9)
-    return np.maximum(ns, 0).astype(np.int64).tolist()
+    return np.maximum(ns, 0).astype(np.int64)
 
 
 def _settings(record) -> dict:
@@ -304,7 +314,8 @@ class LogWriter:
         self._level = compression_level
         self._mcap = None
         self._early: list = []           # records given before the first samples
-        self._plot_tick = self._scene_tick = self._bodies_tick = self._block_tick = -1
+        self._last_tick = {"block": -1, "plot": -1, "scene": -1}   # of each stream
+        self._bodies_tick = -1
         self._views: tuple[list, list] = ([], [])   # rows for the plots and the scene
         self._pending = np.zeros((0, sum(int(np.prod(s)) for s in self.layout.values())))
         self.n_samples = 0               # rows written to /vcrw/samples
@@ -327,55 +338,46 @@ class LogWriter:
         ``samples`` call otherwise)."""
         if self._mcap is not None:
             return
-        import foxglove
-        from foxglove.channels import LogChannel, SceneUpdateChannel
-        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-        from foxglove.messages import FrameTransforms, SceneUpdate
-
         from vcrw_mj.version import __version__
         from .foxglove_scene import SceneBatch, WalkerScene
+        from .mcap_writer import McapWriter
 
         self._scene = WalkerScene(self.model, self._p, self._floor_x, self._terrain)
         self._batch = SceneBatch(self._scene)
         self._plots = self._plot_templates()
-        self._ctx = foxglove.Context()
-        comp = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4,
-                None: None}[self._compression]
-        self._mcap = foxglove.open_mcap(
-            self.path, allow_overwrite=True, context=self._ctx,
-            writer_options=MCAPWriteOptions(compression=comp, chunk_size=self._chunk_size,
-                                            compression_level=self._level))
-        self._mcap.write_metadata("vcrw.run", {
+        self._mcap = McapWriter(self.path, library=f"vcrw/{__version__}",
+                                compression=self._compression, level=self._level,
+                                chunk_size=self._chunk_size)
+        self._cid: dict[str, int] = {}
+        self._mcap.metadata("vcrw.run", {
             "model": self.model, "engine": self.engine, "version": __version__,
             "log_format": LOG_FORMAT, "nq": str(self.nq),
             "sample_rate": "every" if self.sample_rate is None else repr(float(self.sample_rate)),
             "block_s": repr(BLOCK_SECONDS),
             "spokes": " ".join(SPOKES), "springs": " ".join(SPRING_NAMES),
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
-        self._mcap.write_metadata("vcrw.params", {
+        self._mcap.metadata("vcrw.params", {
             k: repr(float(v)) for k, v in self._p.as_dict(self.model).items()})
         if self._contact is not None:
-            self._mcap.write_metadata("vcrw.contact", _strings(_settings(self._contact)))
+            self._mcap.metadata("vcrw.contact", _strings(_settings(self._contact)))
         if self._terrain is not None:
-            self._mcap.write_metadata("vcrw.terrain", self._terrain.describe())
+            self._mcap.metadata("vcrw.terrain", self._terrain.describe())
         for name, record in self._metadata.items():
-            self._mcap.write_metadata(name, _strings(record))
-        self._ch = {t: foxglove.Channel(t, schema=_schema(t), message_encoding="json",
-                                        context=self._ctx).base for t in JSON_SCHEMAS}
-        self._ch[TOPIC_SAMPLES] = foxglove.Channel(
-            TOPIC_SAMPLES, schema=_schema(TOPIC_SAMPLES), message_encoding="protobuf",
-            context=self._ctx).base
-        # the per-sample scene messages are encoded in batches (foxglove_scene.SceneBatch)
-        # and logged as bytes on channels with the SDK's own schemas
-        self._tf = foxglove.Channel(TOPIC_TF, schema=FrameTransforms.get_schema(),
-                                    message_encoding="protobuf", context=self._ctx).base
-        self._lines = foxglove.Channel(TOPIC_SPRING_LINES, schema=SceneUpdate.get_schema(),
-                                       message_encoding="protobuf", context=self._ctx).base
-        self._bodies = SceneUpdateChannel(TOPIC_BODIES, context=self._ctx)
-        self._log = LogChannel(TOPIC_LOG, context=self._ctx)
+            self._mcap.metadata(name, _strings(record))
         early, self._early = self._early, []
         for write, rec in early:
             write(rec)
+
+    def _channel(self, topic: str) -> int:
+        """The id of a topic's channel, registered with its first message (a channel
+        that gets none is not in the file)."""
+        cid = self._cid.get(topic)
+        if cid is None:
+            name, encoding, data = _schema(topic)
+            cid = self._cid[topic] = self._mcap.channel(
+                topic, "json" if encoding == "jsonschema" else encoding,
+                self._mcap.schema(name, encoding, data))
+        return cid
 
     def _plot_templates(self) -> list[tuple[jsontext.Template, np.ndarray]]:
         """(JSON template, its columns of a sample row) of each plot channel: state,
@@ -403,30 +405,40 @@ class LogWriter:
         if (u is not None) != self.with_u:
             raise ValueError(f"this log {'needs' if self.with_u else 'takes no'} control u")
         self.open()
-        cols = [t[:, None], np.reshape(q, (n, self.nq)), np.reshape(qd, (n, self.nq)),
-                np.reshape(foot_force, (n, 16)), np.reshape(spring_length, (n, 8)),
-                np.reshape(spring_force, (n, 8))]
+        block, plot, scene = (self._pick(t, rate, stream) for rate, stream in (
+            (self.sample_rate, "block"), (self._plot_rate, "plot"), (self._scene_rate, "scene")))
+        # the table of the rows some stream takes (a fraction of them at the default
+        # rates), in the columns of the layout
+        taken = np.zeros(n, bool)
+        taken[block] = taken[plot] = taken[scene] = True
+        rows = np.flatnonzero(taken)
+        take = slice(None) if len(rows) == n else rows
+        cols = [t[take, None], np.reshape(q, (n, self.nq))[take],
+                np.reshape(qd, (n, self.nq))[take], np.reshape(foot_force, (n, 16))[take],
+                np.reshape(spring_length, (n, 8))[take], np.reshape(spring_force, (n, 8))[take]]
         if u is not None:
-            cols.append(np.reshape(u, (n, 1)))
+            cols.append(np.reshape(u, (n, 1))[take])
         table = np.hstack(cols).astype("<f8", copy=False)
-        if self.sample_rate is None:
-            self._queue_rows(table)
-        else:
-            idx, self._block_tick = _ticks(t, self.sample_rate, self._block_tick)
-            self._queue_rows(table[idx])
-        if self._plot_rate is None:
-            self._views[0].append(table)
-        elif self._plot_rate > 0:
-            idx, self._plot_tick = _ticks(t, self._plot_rate, self._plot_tick)
-            self._views[0].append(table[idx])
-        if self._scene_rate > 0:
-            idx, self._scene_tick = _ticks(t, self._scene_rate, self._scene_tick)
-            rows = table[idx]
-            self._views[1].append(rows[np.isfinite(rows[:, :1 + self.nq]).all(axis=1)])
+        self._queue_rows(table[np.searchsorted(rows, block)])
+        if len(plot):
+            self._views[0].append(table[np.searchsorted(rows, plot)])
+        if len(scene):
+            picked = table[np.searchsorted(rows, scene)]
+            self._views[1].append(picked[np.isfinite(picked[:, :1 + self.nq]).all(axis=1)])
         if sum(len(r) for r in self._views[0]) >= VIEW_BATCH or \
                 sum(len(r) for r in self._views[1]) >= VIEW_BATCH:
             self._write_views()
         self.last_t = float(t[-1])
+
+    def _pick(self, t: np.ndarray, rate: float | None, stream: str) -> np.ndarray:
+        """Indices of the samples ``stream`` takes: the first of each new 1/rate
+        interval (None: every sample, 0: none)."""
+        if rate is None:
+            return np.arange(len(t))
+        if rate == 0:
+            return np.arange(0)
+        idx, self._last_tick[stream] = _ticks(t, rate, self._last_tick[stream])
+        return idx
 
     def _write_views(self) -> None:
         """The plot and scene messages of the rows gathered so far, in one batch each
@@ -459,37 +471,44 @@ class LogWriter:
                             (3, wire.UINT32, len(block)), (4, wire.STRING, self._layout_json),
                             (5, wire.STRING, SAMPLE_ENCODING),
                             (6, wire.BYTES, encode_rows(block))])
-        self._ch[TOPIC_SAMPLES].log(msg, _ns(t0))
+        self._mcap.message(self._channel(TOPIC_SAMPLES), msg, _ns(t0))
         self.n_samples += len(block)
 
     def _write_plots(self, rows: np.ndarray) -> None:
         """One message per row on each plot channel."""
         if not len(rows):
             return
-        text = jsontext.numbers(rows)
-        ns = _ns_all(rows[:, 0])
+        from .mcap_writer import HEAD, Messages
+        ns = _ns_array(rows[:, 0])
         for (template, cols), topic in zip(self._plots, (TOPIC_STATE, TOPIC_FORCES,
                                                          TOPIC_SPRINGS, TOPIC_CONTROL)):
-            log = self._ch[topic].log
-            for msg, at in zip(template.fill(text[:, cols]), ns):
-                log(msg, at)
+            self._mcap.messages(self._channel(topic), ns,
+                                Messages.rows(template.fill(rows, cols, HEAD)))
 
     def _write_scene(self, rows: np.ndarray) -> None:
         """The walker's pose and springs for each row (finite ones only), and the
-        bodies and the slope frame once every BODIES_PERIOD_S."""
+        bodies and the slope frame once every BODIES_PERIOD_S (on /tf before the pose
+        of the same sample)."""
         if not len(rows):
             return
         t, q = rows[:, 0], rows[:, 1:1 + self.nq]
+        ns = _ns_array(t)
         poses = self._batch.transforms(t, q)
         lines = self._batch.springs(t, attachments(q[:, :12], self._p))
-        ticks = np.floor(t / BODIES_PERIOD_S + 1e-9).astype(np.int64).tolist()
-        for i, (tk, ns) in enumerate(zip(t.tolist(), _ns_all(t))):
-            if ticks[i] > self._bodies_tick:
-                self._bodies_tick = ticks[i]
-                self._bodies.log(self._scene.bodies(tk, float(q[i, 0])), log_time=ns)
-                self._tf.log(self._scene.static_transforms(tk).encode(), ns)
-            self._tf.log(poses[i], ns)
-            self._lines.log(lines[i], ns)
+        bodies, tf, done = self._channel(TOPIC_BODIES), self._channel(TOPIC_TF), 0
+        ticks = np.floor(t / BODIES_PERIOD_S + 1e-9).astype(np.int64)
+        new = np.flatnonzero(ticks > np.maximum.accumulate(
+            np.concatenate([[self._bodies_tick], ticks[:-1]])))
+        for i in new.tolist():
+            self._mcap.messages(tf, ns, poses, done, i)
+            done, at = i, int(ns[i])
+            self._mcap.message(bodies, self._scene.bodies(float(t[i]), float(q[i, 0])).encode(),
+                               at)
+            self._mcap.message(tf, self._scene.static_transforms(float(t[i])).encode(), at)
+        if len(new):
+            self._bodies_tick = int(ticks[new[-1]])
+        self._mcap.messages(tf, ns, poses, done)
+        self._mcap.messages(self._channel(TOPIC_SPRING_LINES), ns, lines)
 
     def event(self, ev: Event) -> None:
         if self._mcap is None:
@@ -499,25 +518,25 @@ class LogWriter:
 
         from .foxglove_scene import stamp
         ns = _ns(ev.t)
-        self._ch[TOPIC_EVENTS].log(_dumps({"t": ev.t, "kind": ev.kind, "spoke": ev.spoke,
-                                           "detail": ev.detail}), ns)
+        self._mcap.message(self._channel(TOPIC_EVENTS), _dumps(
+            {"t": ev.t, "kind": ev.kind, "spoke": ev.spoke, "detail": ev.detail}), ns)
         level = {"failure": LogLevel.Error, "flag": LogLevel.Warning}.get(ev.kind, LogLevel.Info)
         text = f"{ev.kind} {ev.spoke}".strip() + (f": {ev.detail}" if ev.detail else "")
-        self._log.log(Log(timestamp=stamp(ev.t), level=level, message=text, name="vcrw"),
-                      log_time=ns)
+        self._mcap.message(self._channel(TOPIC_LOG), Log(
+            timestamp=stamp(ev.t), level=level, message=text, name="vcrw").encode(), ns)
 
     def step(self, st: Step) -> None:
         if self._mcap is None:
             self._early.append((self.step, st))
             return
-        self._ch[TOPIC_STEPS].log(_dumps({k: getattr(st, k) for k in _STEP_FIELDS}),
-                                  _ns(st.t0 + st.T))
+        self._mcap.message(self._channel(TOPIC_STEPS),
+                           _dumps({k: getattr(st, k) for k in _STEP_FIELDS}), _ns(st.t0 + st.T))
 
     def failure(self, f: Failure) -> None:
         if self._mcap is None:
             self._early.append((self.failure, f))
             return
-        self._ch[TOPIC_FAILURE].log(_dumps(f.to_json()), _ns(f.t))
+        self._mcap.message(self._channel(TOPIC_FAILURE), _dumps(f.to_json()), _ns(f.t))
 
     def close(self, *, duration: float | None = None, wall_time_s: float | None = None,
               status: str | None = None) -> None:
@@ -539,7 +558,7 @@ class LogWriter:
             end["wall_time_s"] = repr(float(wall_time_s))
         if status is not None:
             end["status"] = status
-        self._mcap.write_metadata("vcrw.end", end)
+        self._mcap.metadata("vcrw.end", end)
         self._mcap.close()
 
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import struct
 
-import numpy as np
-
 #: Field types (FieldDescriptorProto.Type) used by the logs' messages.
 DOUBLE, UINT32, STRING, BYTES = 1, 13, 9, 12
 _WIRE = {DOUBLE: 1, UINT32: 0, STRING: 2, BYTES: 2}
@@ -110,85 +108,3 @@ def file_descriptor_set(package: str, name: str,
     file = message([(1, STRING, f"{package}/{name}.proto"), (2, STRING, package),
                     (4, BYTES, desc), (12, STRING, "proto3")])
     return field(1, BYTES, file)                               # FileDescriptorSet.file
-
-
-class Batch:
-    """Many messages of one shape encoded side by side with numpy: the fields are
-    appended for all n messages at once, each message keeping its own length
-    (proto3 leaves out numbers equal to zero, and lengths are varints). ``messages``
-    gives the n encodings, byte for byte what a protobuf library writes for the
-    same fields in the same order."""
-
-    def __init__(self, n: int):
-        self.n = n
-        self.parts: list[tuple[np.ndarray, np.ndarray]] = []   # (n, width) bytes, lengths
-
-    def lengths(self) -> np.ndarray:
-        return sum((length for _, length in self.parts), np.zeros(self.n, np.int64))
-
-    def raw(self, data: bytes) -> "Batch":
-        """The same bytes in every message."""
-        if data:
-            row = np.frombuffer(data, np.uint8)
-            self.parts.append((np.broadcast_to(row, (self.n, len(row))),
-                               np.full(self.n, len(row), np.int64)))
-        return self
-
-    def string(self, number: int, text: str) -> "Batch":
-        return self.raw(field(number, STRING, text) if text else b"")
-
-    def double(self, number: int, values) -> "Batch":
-        """A double field, left out where the value is zero."""
-        v = np.ascontiguousarray(values, dtype="<f8")
-        data = np.empty((self.n, 9), np.uint8)
-        data[:, 0] = number << 3 | 1
-        data[:, 1:] = v.view(np.uint8).reshape(self.n, 8)
-        self.parts.append((data, np.where(v != 0.0, 9, 0)))
-        return self
-
-    def uint(self, number: int, values) -> "Batch":
-        """A varint field, left out where the value is zero."""
-        v = np.asarray(values, dtype=np.uint64)
-        present = v != 0
-        self.parts.append((np.full((self.n, 1), number << 3, np.uint8), present.astype(np.int64)))
-        data, length = _varints(v)
-        self.parts.append((data, np.where(present, length, 0)))
-        return self
-
-    def message(self, number: int, inner: "Batch") -> "Batch":
-        """A nested message field (written even when empty, as a set field is)."""
-        self.raw(bytes([number << 3 | 2]))
-        self.parts.append(_varints(inner.lengths().astype(np.uint64)))
-        self.parts.extend(inner.parts)
-        return self
-
-    def messages(self) -> list[bytes]:
-        """The n encoded messages."""
-        if not self.parts:
-            return [b""] * self.n
-        data = np.hstack([d for d, _ in self.parts])
-        widths = [d.shape[1] for d, _ in self.parts]
-        # byte k of part j is used where k < that message's length of part j
-        part = np.repeat(np.arange(len(widths)), widths)
-        within = np.arange(len(part)) - np.repeat(np.cumsum(widths) - widths, widths)
-        lengths = np.column_stack([length for _, length in self.parts])
-        used = within[None, :] < lengths[:, part]
-        flat = data[used].tobytes()
-        ends = np.cumsum(lengths.sum(axis=1)).tolist()
-        return [flat[a:b] for a, b in zip([0] + ends[:-1], ends)]
-
-
-def _varints(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Varint bytes of unsigned values: (n, width) and the length of each."""
-    width = max(1, (int(v.max()).bit_length() + 6) // 7) if len(v) else 1
-    if width == 1:                    # the usual case: short nested messages
-        return v.astype(np.uint8)[:, None], np.ones(len(v), np.int64)
-    data = np.empty((len(v), width), np.uint8)
-    length = np.ones(len(v), np.int64)
-    x = v.copy()
-    for k in range(width):
-        more = (x >> np.uint64(7)) > 0
-        data[:, k] = (x & np.uint64(0x7F)).astype(np.uint8) | np.where(more, 0x80, 0).astype(np.uint8)
-        length += more
-        x >>= np.uint64(7)
-    return data, length

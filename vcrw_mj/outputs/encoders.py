@@ -1,0 +1,263 @@
+"""Compiled loops (numba) that write a log's view messages many at a time.
+
+The plot channels and the 3D scene are some 150 small messages per simulated second;
+built with numpy, field by field, they cost more than a fast rollout, because every
+array operation pays its call overhead per field and touches every byte several
+times. These loops write each message's bytes once, straight into the buffer the
+MCAP writer appends to its chunk (mcap_writer.Messages: ``head`` free bytes before
+each message for its record header). What they write is fixed by the tests: the JSON
+numbers read back as ``'%.8e'`` prints them, and the protobuf messages are byte for
+byte foxglove-sdk's encoding of the same fields (proto3: a number equal to zero is
+left out, lengths and integers are varints).
+
+All the compiled functions live in this one module: numba's on-disk cache checks
+only the source file of the function it compiles, and a function compiled together
+with helpers from another file would not see their edits.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Powers of ten 1e-200 .. 1e200: any double is scaled to nine digits in two steps.
+_POW10 = 10.0 ** np.arange(-200, 201)
+#: The three characters of 0 .. 999.
+_TRIPLES = np.array([[48 + k // 100, 48 + k // 10 % 10, 48 + k % 10] for k in range(1000)],
+                    np.uint8)
+_NULL = np.frombuffer(b"null".rjust(16), np.uint8)
+_U1000, _U1E6 = np.uint64(1000), np.uint64(1000000)
+
+
+@njit(cache=True)
+def _decimal(a):
+    """The nine significant digits of a > 0 (an integer below 1e9) and the decimal
+    exponent: a = digits * 10**(exponent - 8), rounded."""
+    e = int(np.floor(np.log10(a)))
+    half = e // 2
+    m = np.rint(a * _POW10[200 - half] * _POW10[200 + half - e + 8])
+    if m >= 1e9:                      # log10 rounded down across a power of ten
+        m = np.rint(m / 10)
+        e += 1
+    return np.uint64(m), e
+
+
+@njit(cache=True)
+def fill_template(values, cols, row, slots, head):
+    """Row i of the (n, head + len(row)) result: ``head`` bytes left free, then
+    ``row`` with ``values[i, cols[j]]`` written into the 16 bytes at ``slots[j]``:
+    ``-1.23456789e+000`` (nine significant digits; a space for the sign of a
+    positive number), or ``null`` padded with spaces if not finite. (The writing is
+    spelt out in the loop: a compiled helper that takes arrays counts their
+    references on every call, which costs more than the helper's work.)"""
+    n, size = values.shape[0], row.shape[0]
+    out = np.empty((n, head + size), np.uint8)
+    for i in range(n):
+        line = out[i]
+        for j in range(size):
+            line[head + j] = row[j]
+        for c in range(cols.shape[0]):
+            v = values[i, cols[c]]
+            at = head + slots[c]
+            if not np.isfinite(v):
+                for j in range(16):
+                    line[at + j] = _NULL[j]
+                continue
+            k, e = (np.uint64(0), 0) if v == 0 else _decimal(abs(v))
+            # the digits in three triples (unsigned: numba's signed division rounds
+            # towards minus infinity, as Python's does, and that costs)
+            hi = np.int64(k // _U1E6)
+            k3 = np.int64(k // _U1000)
+            mid, lo = k3 - hi * 1000, np.int64(k) - k3 * 1000
+            line[at] = 45 if v < 0 else 32
+            line[at + 1] = _TRIPLES[hi, 0]
+            line[at + 2] = 46
+            line[at + 3] = _TRIPLES[hi, 1]
+            line[at + 4] = _TRIPLES[hi, 2]
+            for j in range(3):
+                line[at + 5 + j] = _TRIPLES[mid, j]
+                line[at + 8 + j] = _TRIPLES[lo, j]
+            line[at + 11] = 101
+            line[at + 12] = 45 if e < 0 else 43
+            x = abs(e)
+            for j in range(3):
+                line[at + 13 + j] = _TRIPLES[x, j]
+    return out
+
+
+# -- protobuf -------------------------------------------------------------------------
+
+@njit(cache=True)
+def _vsize(v):
+    """Bytes of the varint of v >= 0."""
+    n = 1
+    while v >= 128:
+        v >>= 7
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _varint(buf, j, v):
+    while v >= 128:
+        buf[j] = (v & 127) | 128
+        v >>= 7
+        j += 1
+    buf[j] = v
+    return j + 1
+
+
+@njit(cache=True)
+def _copy(buf, j, data):
+    for k in range(data.shape[0]):
+        buf[j + k] = data[k]
+    return j + data.shape[0]
+
+
+@njit(cache=True)
+def _dsize(x):
+    """Bytes of a double field holding x (left out when zero)."""
+    return 0 if x == 0.0 else 9
+
+
+@njit(cache=True)
+def _double(buf, j, key, x, scratch):
+    """A double field: key and the eight bytes of x (through ``scratch``, one float64);
+    nothing for zero."""
+    if x == 0.0:
+        return j
+    scratch[0] = x
+    raw = scratch.view(np.uint8)
+    buf[j] = key
+    for k in range(8):
+        buf[j + 1 + k] = raw[k]
+    return j + 9
+
+
+@njit(cache=True)
+def _stamp_size(ns):
+    """Bytes of foxglove.Timestamp's fields (sec, nsec) for ``ns`` nanoseconds."""
+    sec, nsec = ns // 1000000000, ns % 1000000000
+    return (0 if sec == 0 else 1 + _vsize(sec)) + (0 if nsec == 0 else 1 + _vsize(nsec))
+
+
+@njit(cache=True)
+def _stamp(buf, j, key, ns):
+    """A foxglove.Timestamp field (a nested message, written even when empty)."""
+    sec, nsec = ns // 1000000000, ns % 1000000000
+    buf[j] = key
+    j = _varint(buf, j + 1, _stamp_size(ns))
+    if sec != 0:
+        buf[j] = 0x08
+        j = _varint(buf, j + 1, sec)
+    if nsec != 0:
+        buf[j] = 0x10
+        j = _varint(buf, j + 1, nsec)
+    return j
+
+
+@njit(cache=True)
+def _nested(buf, j, key, size):
+    """The key and length of a nested message field of ``size`` bytes."""
+    buf[j] = key
+    return _varint(buf, j + 1, size)
+
+
+@njit(cache=True)
+def _field_size(size):
+    """Bytes of a nested field of ``size`` bytes: key, length, content."""
+    return 1 + _vsize(size) + size
+
+
+@njit(cache=True)
+def _starts(sizes, head):
+    starts = np.zeros(sizes.shape[0] + 1, np.int64)
+    for i in range(sizes.shape[0]):
+        starts[i + 1] = starts[i] + head + sizes[i]
+    return starts
+
+
+@njit(cache=True)
+def _transform_size(ns, x, z, qy, qw, parent, child):
+    """Bytes of one FrameTransform: timestamp, parent and child frame (constant
+    string fields), translation (x, z) and rotation (y, w)."""
+    return (_field_size(_stamp_size(ns)) + parent.shape[0] + child.shape[0]
+            + _field_size(_dsize(x) + _dsize(z)) + _field_size(_dsize(qy) + _dsize(qw)))
+
+
+@njit(cache=True)
+def frame_transforms(ns, pose, parent, children, child_at, head):
+    """foxglove.FrameTransforms, one per row: for frame f, a transform at ``ns[i]``
+    from ``parent`` to ``children[child_at[f]:child_at[f + 1]]`` (both encoded string
+    fields), translated by (x, 0, z) and turned by ``angle`` about y, from ``pose[i,
+    f]`` = (x, z, angle). Returns the buffer and the starts of the messages, each
+    after ``head`` free bytes."""
+    n, frames = pose.shape[0], pose.shape[1]
+    qy, qw = np.sin(pose[:, :, 2] / 2), np.cos(pose[:, :, 2] / 2)
+    sizes = np.zeros(n, np.int64)
+    for i in range(n):
+        for f in range(frames):
+            sizes[i] += _field_size(_transform_size(
+                ns[i], pose[i, f, 0], pose[i, f, 1], qy[i, f], qw[i, f], parent,
+                children[child_at[f]:child_at[f + 1]]))
+    starts = _starts(sizes, head)
+    buf = np.empty(starts[n], np.uint8)
+    scratch = np.empty(1, np.float64)
+    for i in range(n):
+        j = starts[i] + head
+        for f in range(frames):
+            x, z, y, w = pose[i, f, 0], pose[i, f, 1], qy[i, f], qw[i, f]
+            child = children[child_at[f]:child_at[f + 1]]
+            j = _nested(buf, j, 0x0A, _transform_size(ns[i], x, z, y, w, parent, child))
+            j = _stamp(buf, j, 0x0A, ns[i])
+            j = _copy(buf, j, parent)
+            j = _copy(buf, j, child)
+            j = _nested(buf, j, 0x22, _dsize(x) + _dsize(z))
+            j = _double(buf, j, 0x09, x, scratch)
+            j = _double(buf, j, 0x19, z, scratch)
+            j = _nested(buf, j, 0x2A, _dsize(y) + _dsize(w))
+            j = _double(buf, j, 0x11, y, scratch)
+            j = _double(buf, j, 0x21, w, scratch)
+    return buf, starts
+
+
+@njit(cache=True)
+def _line_size(points, line_head, line_tail):
+    size = line_head.shape[0] + line_tail.shape[0]
+    for k in range(points.shape[0]):
+        size += _field_size(_dsize(points[k, 0]) + _dsize(points[k, 1]))
+    return size
+
+
+@njit(cache=True)
+def _entity_size(ns, points, ident, line_head, line_tail):
+    return (_field_size(_stamp_size(ns)) + ident.shape[0]
+            + _field_size(_line_size(points, line_head, line_tail)))
+
+
+@njit(cache=True)
+def line_updates(ns, points, ident, line_head, line_tail, head):
+    """foxglove.SceneUpdate, one per row: one entity at ``ns[i]`` (``ident``: its
+    encoded frame_id and id fields) holding one line: ``line_head`` (its fields
+    before the points), the points ``points[i]`` (x, z), ``line_tail`` (the fields
+    after). Buffer and starts as for ``frame_transforms``."""
+    n = points.shape[0]
+    sizes = np.zeros(n, np.int64)
+    for i in range(n):
+        sizes[i] = _field_size(_entity_size(ns[i], points[i], ident, line_head, line_tail))
+    starts = _starts(sizes, head)
+    buf = np.empty(starts[n], np.uint8)
+    scratch = np.empty(1, np.float64)
+    for i in range(n):
+        p = points[i]
+        j = _nested(buf, starts[i] + head, 0x12,
+                    _entity_size(ns[i], p, ident, line_head, line_tail))
+        j = _stamp(buf, j, 0x0A, ns[i])
+        j = _copy(buf, j, ident)
+        j = _nested(buf, j, 0x5A, _line_size(p, line_head, line_tail))
+        j = _copy(buf, j, line_head)
+        for k in range(p.shape[0]):
+            j = _nested(buf, j, 0x2A, _dsize(p[k, 0]) + _dsize(p[k, 1]))
+            j = _double(buf, j, 0x09, p[k, 0], scratch)
+            j = _double(buf, j, 0x19, p[k, 1], scratch)
+        j = _copy(buf, j, line_tail)
+    return buf, starts
