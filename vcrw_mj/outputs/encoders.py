@@ -21,34 +21,30 @@ from numba import njit
 
 #: Powers of ten 1e-200 .. 1e200: any double is scaled to nine digits in two steps.
 _POW10 = 10.0 ** np.arange(-200, 201)
+#: 10**k at index k + 330, k = -330 .. 309 (correctly rounded; 0 and inf at the ends):
+#: where a decimal exponent starts.
+_DECADES = np.array([float(f"1e{k}") for k in range(-330, 310)])
 #: The three characters of 0 .. 999.
 _TRIPLES = np.array([[48 + k // 100, 48 + k // 10 % 10, 48 + k % 10] for k in range(1000)],
                     np.uint8)
 _NULL = np.frombuffer(b"null".rjust(16), np.uint8)
 _U1000, _U1E6 = np.uint64(1000), np.uint64(1000000)
 
-
-@njit(cache=True)
-def _decimal(a):
-    """The nine significant digits of a > 0 (an integer below 1e9) and the decimal
-    exponent: a = digits * 10**(exponent - 8), rounded."""
-    e = int(np.floor(np.log10(a)))
-    half = e // 2
-    m = np.rint(a * _POW10[200 - half] * _POW10[200 + half - e + 8])
-    if m >= 1e9:                      # log10 rounded down across a power of ten
-        m = np.rint(m / 10)
-        e += 1
-    return np.uint64(m), e
+#: The helpers below are inlined where they are used (numba's own inlining): a
+#: compiled call that takes arrays counts their references, which costs more than
+#: what these helpers do.
+_inline = njit(cache=True, inline="always")
 
 
 @njit(cache=True)
-def fill_template(values, cols, row, slots, head):
+def fill_template(values, bits, cols, row, slots, head):
     """Row i of the (n, head + len(row)) result: ``head`` bytes left free, then
     ``row`` with ``values[i, cols[j]]`` written into the 16 bytes at ``slots[j]``:
     ``-1.23456789e+000`` (nine significant digits; a space for the sign of a
-    positive number), or ``null`` padded with spaces if not finite. (The writing is
-    spelt out in the loop: a compiled helper that takes arrays counts their
-    references on every call, which costs more than the helper's work.)"""
+    positive number), or ``null`` padded with spaces if not finite. ``bits``:
+    ``values`` viewed as int64. (The loop body is spelt out: a compiled helper that
+    takes arrays counts their references on every call, which costs more than its
+    work.)"""
     n, size = values.shape[0], row.shape[0]
     out = np.empty((n, head + size), np.uint8)
     for i in range(n):
@@ -58,13 +54,31 @@ def fill_template(values, cols, row, slots, head):
         for c in range(cols.shape[0]):
             v = values[i, cols[c]]
             at = head + slots[c]
-            if not np.isfinite(v):
+            binary = (bits[i, cols[c]] >> 52) & 0x7FF        # the biased binary exponent
+            if binary == 0x7FF:                               # inf or nan
                 for j in range(16):
                     line[at + j] = _NULL[j]
                 continue
-            k, e = (np.uint64(0), 0) if v == 0 else _decimal(abs(v))
-            # the digits in three triples (unsigned: numba's signed division rounds
-            # towards minus infinity, as Python's does, and that costs)
+            a = abs(v)
+            k, e = np.uint64(0), 0
+            if a != 0:
+                # the decimal exponent: floor(log10 a), from the binary one (78913 / 2**18
+                # is log10(2) to the precision this needs) and one comparison; a
+                # subnormal number through log10
+                if binary == 0:
+                    e = int(np.floor(np.log10(a)))
+                else:
+                    e = ((binary - 1023) * 78913) >> 18
+                    if a >= _DECADES[e + 331]:
+                        e += 1
+                half = e >> 1
+                m = np.rint(a * _POW10[200 - half] * _POW10[200 + half - e + 8])
+                if m >= 1e9:                  # a rounded up to the next power of ten
+                    m = np.rint(m / 10)
+                    e += 1
+                k = np.uint64(m)
+            # the nine digits in three triples (unsigned: numba's signed division
+            # rounds towards minus infinity, as Python's does, and that costs)
             hi = np.int64(k // _U1E6)
             k3 = np.int64(k // _U1000)
             mid, lo = k3 - hi * 1000, np.int64(k) - k3 * 1000
@@ -86,7 +100,7 @@ def fill_template(values, cols, row, slots, head):
 
 # -- protobuf -------------------------------------------------------------------------
 
-@njit(cache=True)
+@_inline
 def _vsize(v):
     """Bytes of the varint of v >= 0."""
     n = 1
@@ -96,7 +110,7 @@ def _vsize(v):
     return n
 
 
-@njit(cache=True)
+@_inline
 def _varint(buf, j, v):
     while v >= 128:
         buf[j] = (v & 127) | 128
@@ -106,20 +120,20 @@ def _varint(buf, j, v):
     return j + 1
 
 
-@njit(cache=True)
+@_inline
 def _copy(buf, j, data):
     for k in range(data.shape[0]):
         buf[j + k] = data[k]
     return j + data.shape[0]
 
 
-@njit(cache=True)
+@_inline
 def _dsize(x):
     """Bytes of a double field holding x (left out when zero)."""
     return 0 if x == 0.0 else 9
 
 
-@njit(cache=True)
+@_inline
 def _double(buf, j, key, x, scratch):
     """A double field: key and the eight bytes of x (through ``scratch``, one float64);
     nothing for zero."""
@@ -133,14 +147,14 @@ def _double(buf, j, key, x, scratch):
     return j + 9
 
 
-@njit(cache=True)
+@_inline
 def _stamp_size(ns):
     """Bytes of foxglove.Timestamp's fields (sec, nsec) for ``ns`` nanoseconds."""
     sec, nsec = ns // 1000000000, ns % 1000000000
     return (0 if sec == 0 else 1 + _vsize(sec)) + (0 if nsec == 0 else 1 + _vsize(nsec))
 
 
-@njit(cache=True)
+@_inline
 def _stamp(buf, j, key, ns):
     """A foxglove.Timestamp field (a nested message, written even when empty)."""
     sec, nsec = ns // 1000000000, ns % 1000000000
@@ -155,14 +169,14 @@ def _stamp(buf, j, key, ns):
     return j
 
 
-@njit(cache=True)
+@_inline
 def _nested(buf, j, key, size):
     """The key and length of a nested message field of ``size`` bytes."""
     buf[j] = key
     return _varint(buf, j + 1, size)
 
 
-@njit(cache=True)
+@_inline
 def _field_size(size):
     """Bytes of a nested field of ``size`` bytes: key, length, content."""
     return 1 + _vsize(size) + size
@@ -176,7 +190,7 @@ def _starts(sizes, head):
     return starts
 
 
-@njit(cache=True)
+@_inline
 def _transform_size(ns, x, z, qy, qw, parent, child):
     """Bytes of one FrameTransform: timestamp, parent and child frame (constant
     string fields), translation (x, z) and rotation (y, w)."""
@@ -220,7 +234,7 @@ def frame_transforms(ns, pose, parent, children, child_at, head):
     return buf, starts
 
 
-@njit(cache=True)
+@_inline
 def _line_size(points, line_head, line_tail):
     size = line_head.shape[0] + line_tail.shape[0]
     for k in range(points.shape[0]):
@@ -228,7 +242,7 @@ def _line_size(points, line_head, line_tail):
     return size
 
 
-@njit(cache=True)
+@_inline
 def _entity_size(ns, points, ident, line_head, line_tail):
     return (_field_size(_stamp_size(ns)) + ident.shape[0]
             + _field_size(_line_size(points, line_head, line_tail)))

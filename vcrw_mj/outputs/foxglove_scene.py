@@ -85,6 +85,7 @@ class WalkerScene:
         self.terrain = None if terrain is None or terrain.flat else terrain
         self._origin = _pose()
         self._spring_colour = _colour(SPRING_COLOUR)
+        self._shapes = self._body_shapes()
 
     def static_transforms(self, t: float) -> FrameTransforms:
         """world -> slope: constant, so sent with the bodies, not with every pose."""
@@ -108,8 +109,17 @@ class WalkerScene:
     def bodies(self, t: float, x: float = 0.0) -> SceneUpdate:
         """Limbs with their feet, the upper body and the floor, each fixed to its frame
         (``x``: where the walker is, for a floor that follows it)."""
-        p, ts = self.p, stamp(t)
-        entities = []
+        ts = stamp(t)
+        entities = [SceneEntity(timestamp=ts, frame_id=name, id=name, frame_locked=True,
+                                **shapes) for name, shapes in self._shapes]
+        entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
+                                    frame_locked=True, **self._floor(x)))
+        return SceneUpdate(entities=entities)
+
+    def _body_shapes(self) -> list[tuple[str, dict]]:
+        """(frame, primitives) of the limbs and the upper body: the same in every
+        bodies message, so made once."""
+        p, shapes = self.p, []
         for i, name in enumerate(LIMB_FRAMES):
             colour = _colour(FRAME_COLOURS[i % 2])
             bar = CylinderPrimitive(pose=_pose(), color=colour,
@@ -118,20 +128,17 @@ class WalkerScene:
             feet = [SpherePrimitive(pose=_pose(z=s * p.L), color=_colour(FOOT_COLOUR),
                                     size=Vector3(x=FOOT_DIAMETER, y=FOOT_DIAMETER,
                                                  z=FOOT_DIAMETER)) for s in (-1.0, 1.0)]
-            entities.append(SceneEntity(timestamp=ts, frame_id=name, id=name, frame_locked=True,
-                                        cylinders=[bar], spheres=feet))
+            shapes.append((name, {"cylinders": [bar], "spheres": feet}))
         if self.model == "vcrw3":
-            link = CylinderPrimitive(pose=_pose(z=p.L5 / 2), color=_colour(UPPER_BODY_COLOUR),
+            link = CylinderPrimitive(pose=_pose(z=p.L5 / 2),
+                                     color=_colour(UPPER_BODY_COLOUR),
                                      size=Vector3(x=LIMB_DIAMETER, y=LIMB_DIAMETER, z=p.L5),
                                      bottom_scale=1.0, top_scale=1.0)
             mass = SpherePrimitive(pose=_pose(z=p.d5), color=_colour(UPPER_BODY_COLOUR),
                                    size=Vector3(x=2 * FOOT_DIAMETER, y=2 * FOOT_DIAMETER,
                                                 z=2 * FOOT_DIAMETER))
-            entities.append(SceneEntity(timestamp=ts, frame_id="upper_body", id="upper_body",
-                                        frame_locked=True, cylinders=[link], spheres=[mass]))
-        entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
-                                    frame_locked=True, **self._floor(x)))
-        return SceneUpdate(entities=entities)
+            shapes.append(("upper_body", {"cylinders": [link], "spheres": [mass]}))
+        return shapes
 
     def _floor(self, x: float) -> dict:
         """The floor's primitives (``x``: where the walker is): a slab for the flat

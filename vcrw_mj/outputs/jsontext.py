@@ -43,7 +43,7 @@ class Template:
         cols = np.arange(v.shape[1]) if cols is None else np.asarray(cols, np.int64)
         if len(cols) != len(self.slots):
             raise ValueError(f"{len(cols)} values for {len(self.slots)} slots")
-        return fill_template(v, cols, self.row, self.slots, head)
+        return fill_template(v, v.view(np.int64), cols, self.row, self.slots, head)
 
 
 def numbers(values: np.ndarray) -> np.ndarray:

@@ -242,6 +242,19 @@ def _strings(record: dict) -> dict[str, str]:
             for k, v in record.items()}
 
 
+def _log_lines():
+    """A function (t, event kind, text) -> the encoded foxglove.Log line of an event."""
+    from foxglove.messages import Log, LogLevel
+
+    from .foxglove_scene import stamp
+    levels = {"failure": LogLevel.Error, "flag": LogLevel.Warning}
+
+    def line(t: float, kind: str, text: str) -> bytes:
+        return Log(timestamp=stamp(t), level=levels.get(kind, LogLevel.Info), message=text,
+                   name="vcrw").encode()
+    return line
+
+
 def _ticks(t: np.ndarray, rate: float, last: int) -> tuple[np.ndarray, int]:
     """Indices of the first sample in each new 1/rate interval after tick ``last``."""
     k = np.floor(t * rate + 1e-9).astype(np.int64)
@@ -250,11 +263,12 @@ def _ticks(t: np.ndarray, rate: float, last: int) -> tuple[np.ndarray, int]:
     return idx, (int(k[idx[-1]]) if len(idx) else last)
 
 
-def encode_rows(rows: np.ndarray) -> bytes:
-    """SAMPLE_ENCODING of an (n, ncols) block: column by column, bytes transposed."""
-    cols = np.ascontiguousarray(rows.T, dtype="<f8")
+def encode_rows(rows: np.ndarray) -> np.ndarray:
+    """SAMPLE_ENCODING of an (n, ncols) block, as uint8: column by column, bytes
+    transposed (byte b of row i of column j at (j * 8 + b) * n + i)."""
     n, c = rows.shape
-    return np.ascontiguousarray(cols.view(np.uint8).reshape(c, n, 8).transpose(0, 2, 1)).tobytes()
+    raw = np.ascontiguousarray(rows, dtype="<f8").view(np.uint8).reshape(n, c, 8)
+    return np.ascontiguousarray(raw.transpose(1, 2, 0)).reshape(-1)
 
 
 def decode_rows(data, n: int, ncols: int) -> np.ndarray:
@@ -304,7 +318,9 @@ class LogWriter:
         self.nq = coordinate_count(model)
         self.with_u = (model == "vcrw3") if with_u is None else with_u
         self.layout = sample_layout(model, self.with_u)
-        self._layout_json = json.dumps(self.layout)
+        # fields 4 and 5 of every vcrw.SampleBlock: the layout and the encoding
+        self._block_layout = wire.message([(4, wire.STRING, json.dumps(self.layout)),
+                                           (5, wire.STRING, SAMPLE_ENCODING)])
         self._p = Params().with_values(**params)
         self._contact, self._metadata, self._floor_x = contact, metadata or {}, floor_x
         self._terrain = None if terrain is None or terrain.flat else terrain
@@ -349,6 +365,7 @@ class LogWriter:
                                 compression=self._compression, level=self._level,
                                 chunk_size=self._chunk_size)
         self._cid: dict[str, int] = {}
+        self._log_line = _log_lines()
         self._mcap.metadata("vcrw.run", {
             "model": self.model, "engine": self.engine, "version": __version__,
             "log_format": LOG_FORMAT, "nq": str(self.nq),
@@ -466,12 +483,11 @@ class LogWriter:
         self._pending = rows
 
     def _write_block(self, block: np.ndarray) -> None:
-        t0 = float(block[0, 0])
-        msg = wire.message([(1, wire.DOUBLE, t0), (2, wire.DOUBLE, float(block[-1, 0])),
-                            (3, wire.UINT32, len(block)), (4, wire.STRING, self._layout_json),
-                            (5, wire.STRING, SAMPLE_ENCODING),
-                            (6, wire.BYTES, encode_rows(block))])
-        self._mcap.message(self._channel(TOPIC_SAMPLES), msg, _ns(t0))
+        t0, data = float(block[0, 0]), encode_rows(block)
+        head = wire.message([(1, wire.DOUBLE, t0), (2, wire.DOUBLE, float(block[-1, 0])),
+                             (3, wire.UINT32, len(block))])
+        self._mcap.message(self._channel(TOPIC_SAMPLES), _ns(t0), head, self._block_layout,
+                           wire.length_prefix(6, data.nbytes), data)
         self.n_samples += len(block)
 
     def _write_plots(self, rows: np.ndarray) -> None:
@@ -502,9 +518,9 @@ class LogWriter:
         for i in new.tolist():
             self._mcap.messages(tf, ns, poses, done, i)
             done, at = i, int(ns[i])
-            self._mcap.message(bodies, self._scene.bodies(float(t[i]), float(q[i, 0])).encode(),
-                               at)
-            self._mcap.message(tf, self._scene.static_transforms(float(t[i])).encode(), at)
+            self._mcap.message(bodies, at,
+                               self._scene.bodies(float(t[i]), float(q[i, 0])).encode())
+            self._mcap.message(tf, at, self._scene.static_transforms(float(t[i])).encode())
         if len(new):
             self._bodies_tick = int(ticks[new[-1]])
         self._mcap.messages(tf, ns, poses, done)
@@ -514,29 +530,24 @@ class LogWriter:
         if self._mcap is None:
             self._early.append((self.event, ev))
             return
-        from foxglove.messages import Log, LogLevel
-
-        from .foxglove_scene import stamp
         ns = _ns(ev.t)
-        self._mcap.message(self._channel(TOPIC_EVENTS), _dumps(
-            {"t": ev.t, "kind": ev.kind, "spoke": ev.spoke, "detail": ev.detail}), ns)
-        level = {"failure": LogLevel.Error, "flag": LogLevel.Warning}.get(ev.kind, LogLevel.Info)
+        self._mcap.message(self._channel(TOPIC_EVENTS), ns, _dumps(
+            {"t": ev.t, "kind": ev.kind, "spoke": ev.spoke, "detail": ev.detail}))
         text = f"{ev.kind} {ev.spoke}".strip() + (f": {ev.detail}" if ev.detail else "")
-        self._mcap.message(self._channel(TOPIC_LOG), Log(
-            timestamp=stamp(ev.t), level=level, message=text, name="vcrw").encode(), ns)
+        self._mcap.message(self._channel(TOPIC_LOG), ns, self._log_line(ev.t, ev.kind, text))
 
     def step(self, st: Step) -> None:
         if self._mcap is None:
             self._early.append((self.step, st))
             return
-        self._mcap.message(self._channel(TOPIC_STEPS),
-                           _dumps({k: getattr(st, k) for k in _STEP_FIELDS}), _ns(st.t0 + st.T))
+        self._mcap.message(self._channel(TOPIC_STEPS), _ns(st.t0 + st.T),
+                           _dumps({k: getattr(st, k) for k in _STEP_FIELDS}))
 
     def failure(self, f: Failure) -> None:
         if self._mcap is None:
             self._early.append((self.failure, f))
             return
-        self._mcap.message(self._channel(TOPIC_FAILURE), _dumps(f.to_json()), _ns(f.t))
+        self._mcap.message(self._channel(TOPIC_FAILURE), _ns(f.t), _dumps(f.to_json()))
 
     def close(self, *, duration: float | None = None, wall_time_s: float | None = None,
               status: str | None = None) -> None:

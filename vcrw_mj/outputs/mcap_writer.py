@@ -18,6 +18,7 @@ mid-run leaves a file that reads up to its last complete chunk.
 """
 from __future__ import annotations
 
+import os
 import struct
 import zlib
 from pathlib import Path
@@ -85,7 +86,7 @@ class _Compressor:
             import lz4.frame
             self.compress = lz4.frame.compress
         elif kind is None:
-            self.compress = bytes
+            self.compress = lambda records: records
         else:
             raise ValueError(f"unknown compression {kind!r}; known: zstd, lz4")
 
@@ -101,7 +102,7 @@ class McapWriter:
         self._compressor = _Compressor(compression, level)
         self._chunk_size = chunk_size
         self._f = open(path, "wb", buffering=0)
-        self._pos, self._crc = 0, 0
+        self._pos = 0
         self._schemas: list[bytes] = []           # Schema records by id - 1
         self._schema_ids: dict[tuple, int] = {}
         self._schemas_written: set[int] = set()   # those already in a chunk
@@ -111,7 +112,7 @@ class McapWriter:
         self._chunk_index: list[bytes] = []
         self._start = self._end = None
         self._new_chunk()
-        self._write(MAGIC + _record(_HEADER, _str("") + _str(library)))
+        self._write([MAGIC, _record(_HEADER, _str("") + _str(library))])
 
     # -- registering ----------------------------------------------------------------
 
@@ -143,13 +144,16 @@ class McapWriter:
 
     # -- writing --------------------------------------------------------------------
 
-    def message(self, channel: int, data: bytes, log_time: int) -> None:
-        """One message on ``channel`` at ``log_time`` [ns]."""
-        self._counts[channel - 1] += 1
+    def message(self, channel: int, log_time: int, *parts) -> None:
+        """One message on ``channel`` at ``log_time`` [ns]: the bytes of ``parts``
+        (bytes-like objects) one after the other."""
+        size = sum(len(p) for p in parts)
+        seq = self._counts[channel - 1] = self._counts[channel - 1] + 1
         self._singles.setdefault(channel, []).append((log_time, self._size))
-        self._append(struct.pack("<BQHIQQ", _MESSAGE, HEAD - 9 + len(data), channel,
-                                 self._counts[channel - 1], log_time, log_time))
-        self._append(data)
+        self._pieces.append(struct.pack("<BQHIQQ", _MESSAGE, HEAD - 9 + size, channel, seq,
+                                        log_time, log_time))
+        self._pieces.extend(parts)
+        self._size += HEAD + size
         self._span(log_time, log_time)
 
     def messages(self, channel: int, log_time: np.ndarray, batch: Messages,
@@ -196,15 +200,15 @@ class McapWriter:
         data = _record(_METADATA, _str(name) + _map(record))
         self._metadata_index.append(_record(_METADATA_INDEX, struct.pack(
             "<QQ", self._pos, len(data)) + _str(name)))
-        self._write(data)
+        self._write([data])
 
     def close(self) -> None:
         """Write the open chunk, the summary and the footer, and close the file."""
         if self._f.closed:
             return
         self._flush()
-        self._write(_record(_DATA_END, struct.pack("<I", self._crc)))
-        summary_start, self._crc = self._pos, 0
+        self._write([_record(_DATA_END, struct.pack("<I", 0))])   # 0: no data CRC
+        summary_start = self._pos
         schema_ids = sorted(self._schemas_written)
         counts = b"".join(struct.pack("<HQ", c + 1, k) for c, k in enumerate(self._counts))
         stats = _record(_STATISTICS, struct.pack(
@@ -216,16 +220,17 @@ class McapWriter:
                   (_STATISTICS, stats),
                   (_METADATA_INDEX, b"".join(self._metadata_index)),
                   (_CHUNK_INDEX, b"".join(self._chunk_index))]
-        offsets = []
+        summary, offsets, at = [], [], summary_start
         for op, data in groups:
             if data:
-                offsets.append(_record(_SUMMARY_OFFSET, struct.pack("<BQQ", op, self._pos,
-                                                                    len(data))))
-                self._write(data)
-        offset_start = self._pos
-        self._write(b"".join(offsets))
-        footer = struct.pack("<BQQQ", _FOOTER, 8 + 8 + 4, summary_start, offset_start)
-        self._write(footer + struct.pack("<I", zlib.crc32(footer, self._crc)) + MAGIC)
+                offsets.append(_record(_SUMMARY_OFFSET, struct.pack("<BQQ", op, at, len(data))))
+                summary.append(data)
+                at += len(data)
+        summary += offsets
+        footer = struct.pack("<BQQQ", _FOOTER, 8 + 8 + 4, summary_start,
+                             at)                        # at: where the offsets start
+        crc = zlib.crc32(footer, zlib.crc32(b"".join(summary)))
+        self._write(summary + [footer, struct.pack("<I", crc), MAGIC])
         self._f.close()
 
     # -- chunks ---------------------------------------------------------------------
@@ -251,26 +256,24 @@ class McapWriter:
         data = self._compressor.compress(records)
         kind = self._compressor.kind
         start, end = self._chunk_start or 0, self._chunk_end or 0
-        chunk = _record(_CHUNK, struct.pack("<QQQI", start, end, len(records),
-                                            zlib.crc32(records)) + _str(kind)
-                        + struct.pack("<Q", len(data)) + data)
-        chunk_at = self._pos
-        index_at, indexes, offsets = chunk_at + len(chunk), [], []
+        head = struct.pack("<QQQI", start, end, len(records), zlib.crc32(records)) + \
+            _str(kind) + struct.pack("<Q", len(data))
+        chunk_at, chunk_size = self._pos, 9 + len(head) + len(data)
+        indexes, offsets, at = [], [], chunk_at + chunk_size
         for channel in sorted(self._singles.keys() | self._batches.keys()):
             entries = self._entries(channel)
-            rec = _record(_MESSAGE_INDEX, struct.pack("<HI", channel, entries.nbytes)
-                          + entries.tobytes())
-            offsets.append(struct.pack("<HQ", channel, index_at + sum(map(len, indexes))))
-            indexes.append(rec)
-        index_bytes = b"".join(indexes)
+            offsets.append(struct.pack("<HQ", channel, at))
+            indexes.append(_record(_MESSAGE_INDEX, struct.pack("<HI", channel, entries.nbytes)
+                                   + entries.tobytes()))
+            at += len(indexes[-1])
         offset_map = b"".join(offsets)
         self._chunk_index.append(_record(_CHUNK_INDEX, struct.pack(
-            "<QQQQ", start, end, chunk_at, len(chunk)) + struct.pack("<I", len(offset_map))
-            + offset_map + struct.pack("<Q", len(index_bytes)) + _str(kind)
+            "<QQQQ", start, end, chunk_at, chunk_size) + struct.pack("<I", len(offset_map))
+            + offset_map + struct.pack("<Q", at - chunk_at - chunk_size) + _str(kind)
             + struct.pack("<QQ", len(data), len(records))))
         self._start = start if self._start is None else min(self._start, start)
         self._end = end if self._end is None else max(self._end, end)
-        self._write(chunk + index_bytes)
+        self._write([struct.pack("<BQ", _CHUNK, len(head) + len(data)), head, data] + indexes)
         self._new_chunk()
 
     def _entries(self, channel: int) -> np.ndarray:
@@ -283,9 +286,13 @@ class McapWriter:
         return entries[np.argsort(entries["offset"], kind="stable")] if parts and \
             len(singles) else entries
 
-    def _write(self, data: bytes) -> None:
-        view = memoryview(data)
-        while view:                      # a raw file may write less than it is given
-            view = view[self._f.write(view):]
-        self._pos += len(data)
-        self._crc = zlib.crc32(data, self._crc)
+    def _write(self, parts: list) -> None:
+        """``parts`` at the end of the file, in one system call when the system takes
+        them whole (a chunk is on disk entirely, or not at all, unless the disk fills)."""
+        size = sum(len(p) for p in parts)
+        done = os.writev(self._f.fileno(), parts)
+        if done < size:                  # a short write: the rest, piece by piece
+            rest = memoryview(b"".join(parts))[done:]
+            while rest:
+                rest = rest[os.write(self._f.fileno(), rest):]
+        self._pos += size

@@ -40,7 +40,13 @@ def field(number: int, kind: int, value) -> bytes:
     if kind == UINT32:
         return _key(number, 0) + varint(int(value))
     data = value.encode() if isinstance(value, str) else bytes(value)
-    return _key(number, 2) + varint(len(data)) + data
+    return length_prefix(number, len(data)) + data
+
+
+def length_prefix(number: int, size: int) -> bytes:
+    """The key and length of a length-delimited field of ``size`` bytes (its content
+    follows)."""
+    return _key(number, 2) + varint(size)
 
 
 def message(fields: list[tuple[int, int, object]]) -> bytes:
