@@ -98,6 +98,73 @@ def fill_template(values, bits, cols, row, slots, head):
     return out
 
 
+# -- sample rows ----------------------------------------------------------------------
+
+@njit(cache=True)
+def pick(t, rates, last):
+    """Which streams take each sample: bit s of the result's entry i is set when
+    stream s takes sample i, the first one of each new 1/rates[s] interval after
+    interval ``last[s]`` (rates[s] < 0: every sample, 0: none); ``last`` is updated.
+    A sample at a non-finite time is taken by the every-sample streams only."""
+    n = t.shape[0]
+    flags = np.zeros(n, np.uint8)
+    for s in range(rates.shape[0]):
+        rate, bit = rates[s], 1 << s
+        if rate < 0:
+            for i in range(n):
+                flags[i] |= bit
+        elif rate > 0:
+            m = last[s]
+            for i in range(n):
+                x = t[i] * rate + 1e-9
+                if np.isfinite(x):
+                    k = int(np.floor(x))
+                    if k > m:
+                        flags[i] |= bit
+                        m = k
+            last[s] = m
+    return flags
+
+
+@_inline
+def _put(out, r, c, a, i):
+    for j in range(a.shape[1]):
+        out[r, c + j] = a[i, j]
+    return c + a.shape[1]
+
+
+@njit(cache=True)
+def gather(flags, finite, t, q, qd, ff, sl, sf, u):
+    """The rows each of three streams takes (bit s of ``flags``; stream s only where
+    the first ``finite[s]`` columns are finite), as three float64 tables in the
+    columns t, q, qd, ff, sl, sf, u (2-D, any strides; u may have no columns)."""
+    width = 1 + q.shape[1] + qd.shape[1] + ff.shape[1] + sl.shape[1] + sf.shape[1] + u.shape[1]
+    n = t.shape[0]
+    tables = []
+    for s in range(3):
+        bit = 1 << s
+        count = 0
+        for i in range(n):
+            count += (flags[i] & bit) != 0
+        out = np.empty((count, width))
+        r = 0
+        for i in range(n):
+            if flags[i] & bit:
+                out[r, 0] = t[i]
+                c = _put(out, r, 1, q, i)
+                c = _put(out, r, c, qd, i)
+                c = _put(out, r, c, ff, i)
+                c = _put(out, r, c, sl, i)
+                c = _put(out, r, c, sf, i)
+                _put(out, r, c, u, i)
+                ok = True
+                for j in range(finite[s]):
+                    ok = ok and np.isfinite(out[r, j])
+                r += ok
+        tables.append(out[:r])
+    return tables[0], tables[1], tables[2]
+
+
 # -- protobuf -------------------------------------------------------------------------
 
 @_inline
@@ -275,3 +342,29 @@ def line_updates(ns, points, ident, line_head, line_tail, head):
             j = _double(buf, j, 0x19, p[k, 1], scratch)
         j = _copy(buf, j, line_tail)
     return buf, starts
+
+
+# -- MCAP ----------------------------------------------------------------------------
+
+@njit(cache=True)
+def message_heads(buf, starts, lo, hi, channel, sequence, log_time):
+    """The Message record headers of messages ``lo`` to ``hi`` in ``buf`` (each in the
+    HEAD = 31 bytes before it, mcap_writer.Messages): opcode 5, record length, channel
+    id, sequence numbers from ``sequence`` on, log and publish time ``log_time[i]``
+    [ns], little-endian."""
+    for i in range(lo, hi):
+        at = starts[i]
+        buf[at] = 5
+        _le(buf, at + 1, starts[i + 1] - at - 9, 8)
+        _le(buf, at + 9, channel, 2)
+        _le(buf, at + 11, sequence + i - lo, 4)
+        _le(buf, at + 15, log_time[i], 8)
+        _le(buf, at + 23, log_time[i], 8)
+
+
+@_inline
+def _le(buf, at, value, size):
+    """``value`` >= 0 as ``size`` little-endian bytes."""
+    for k in range(size):
+        buf[at + k] = value & 255
+        value >>= 8

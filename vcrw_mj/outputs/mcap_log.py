@@ -255,14 +255,6 @@ def _log_lines():
     return line
 
 
-def _ticks(t: np.ndarray, rate: float, last: int) -> tuple[np.ndarray, int]:
-    """Indices of the first sample in each new 1/rate interval after tick ``last``."""
-    k = np.floor(t * rate + 1e-9).astype(np.int64)
-    prev = np.concatenate([[last], k[:-1]])
-    idx = np.nonzero(k > np.maximum.accumulate(prev))[0]
-    return idx, (int(k[idx[-1]]) if len(idx) else last)
-
-
 def encode_rows(rows: np.ndarray) -> np.ndarray:
     """SAMPLE_ENCODING of an (n, ncols) block, as uint8: column by column, bytes
     transposed (byte b of row i of column j at (j * 8 + b) * n + i)."""
@@ -330,7 +322,13 @@ class LogWriter:
         self._level = compression_level
         self._mcap = None
         self._early: list = []           # records given before the first samples
-        self._last_tick = {"block": -1, "plot": -1, "scene": -1}   # of each stream
+        # the rates of the blocks, the plots and the scene (-1: every sample, 0: none),
+        # the last interval each took a sample in, and the columns that must be finite
+        # for a row to be taken (the scene draws none that are not)
+        self._rates = np.array([-1.0 if r is None else float(r) for r in
+                                (sample_rate, plot_rate, scene_rate)])
+        self._last_tick = np.full(3, -1, np.int64)
+        self._finite = np.array([0, 0, 1 + self.nq], np.int64)
         self._bodies_tick = -1
         self._views: tuple[list, list] = ([], [])   # rows for the plots and the scene
         self._pending = np.zeros((0, sum(int(np.prod(s)) for s in self.layout.values())))
@@ -422,40 +420,26 @@ class LogWriter:
         if (u is not None) != self.with_u:
             raise ValueError(f"this log {'needs' if self.with_u else 'takes no'} control u")
         self.open()
-        block, plot, scene = (self._pick(t, rate, stream) for rate, stream in (
-            (self.sample_rate, "block"), (self._plot_rate, "plot"), (self._scene_rate, "scene")))
-        # the table of the rows some stream takes (a fraction of them at the default
-        # rates), in the columns of the layout
-        taken = np.zeros(n, bool)
-        taken[block] = taken[plot] = taken[scene] = True
-        rows = np.flatnonzero(taken)
-        take = slice(None) if len(rows) == n else rows
-        cols = [t[take, None], np.reshape(q, (n, self.nq))[take],
-                np.reshape(qd, (n, self.nq))[take], np.reshape(foot_force, (n, 16))[take],
-                np.reshape(spring_length, (n, 8))[take], np.reshape(spring_force, (n, 8))[take]]
-        if u is not None:
-            cols.append(np.reshape(u, (n, 1))[take])
-        table = np.hstack(cols).astype("<f8", copy=False)
-        self._queue_rows(table[np.searchsorted(rows, block)])
+        from .encoders import gather, pick
+        cols = [np.reshape(np.asarray(a, float), (n, -1)) for a in
+                (q, qd, foot_force, spring_length, spring_force)]
+        if [c.shape[1] for c in cols] != [self.nq, self.nq, 16, 8, 8]:
+            raise ValueError(f"sample columns of widths {[c.shape[1] for c in cols]}, "
+                             f"expected {[self.nq, self.nq, 16, 8, 8]}")
+        u = np.zeros((n, 0)) if u is None else np.reshape(np.asarray(u, float), (n, 1))
+        # which samples the blocks, the plots and the scene take (a fraction of them at
+        # the default rates), and those rows in the columns of the layout
+        block, plot, scene = gather(pick(t, self._rates, self._last_tick), self._finite, t,
+                                    *cols, u)
+        self._queue_rows(block)
         if len(plot):
-            self._views[0].append(table[np.searchsorted(rows, plot)])
+            self._views[0].append(plot)
         if len(scene):
-            picked = table[np.searchsorted(rows, scene)]
-            self._views[1].append(picked[np.isfinite(picked[:, :1 + self.nq]).all(axis=1)])
+            self._views[1].append(scene)
         if sum(len(r) for r in self._views[0]) >= VIEW_BATCH or \
                 sum(len(r) for r in self._views[1]) >= VIEW_BATCH:
             self._write_views()
         self.last_t = float(t[-1])
-
-    def _pick(self, t: np.ndarray, rate: float | None, stream: str) -> np.ndarray:
-        """Indices of the samples ``stream`` takes: the first of each new 1/rate
-        interval (None: every sample, 0: none)."""
-        if rate is None:
-            return np.arange(len(t))
-        if rate == 0:
-            return np.arange(0)
-        idx, self._last_tick[stream] = _ticks(t, rate, self._last_tick[stream])
-        return idx
 
     def _write_views(self) -> None:
         """The plot and scene messages of the rows gathered so far, in one batch each

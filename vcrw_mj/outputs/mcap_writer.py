@@ -32,8 +32,6 @@ _METADATA_INDEX, _SUMMARY_OFFSET, _DATA_END = 0x0D, 0x0E, 0x0F
 #: A Message record before its data: opcode, record length, channel id, sequence,
 #: log time, publish time.
 HEAD = 1 + 8 + 2 + 4 + 8 + 8
-_HEAD_DTYPE = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"),
-                        ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8")])
 _INDEX_DTYPE = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
 COMPRESSIONS = ("zstd", "lz4", None)
 
@@ -147,13 +145,18 @@ class McapWriter:
     def message(self, channel: int, log_time: int, *parts) -> None:
         """One message on ``channel`` at ``log_time`` [ns]: the bytes of ``parts``
         (bytes-like objects) one after the other."""
-        size = sum(len(p) for p in parts)
+        size = HEAD
+        for part in parts:
+            size += len(part)
         seq = self._counts[channel - 1] = self._counts[channel - 1] + 1
-        self._singles.setdefault(channel, []).append((log_time, self._size))
-        self._pieces.append(struct.pack("<BQHIQQ", _MESSAGE, HEAD - 9 + size, channel, seq,
+        singles = self._singles.get(channel)
+        if singles is None:
+            singles = self._singles[channel] = []
+        singles.append((log_time, self._size))
+        self._pieces.append(struct.pack("<BQHIQQ", _MESSAGE, size - 9, channel, seq,
                                         log_time, log_time))
         self._pieces.extend(parts)
-        self._size += HEAD + size
+        self._size += size
         self._span(log_time, log_time)
 
     def messages(self, channel: int, log_time: np.ndarray, batch: Messages,
@@ -165,16 +168,11 @@ class McapWriter:
         hi = len(batch) if hi is None else hi
         if hi <= lo:
             return
+        from .encoders import message_heads
         starts = batch.starts
-        n, seq = hi - lo, self._counts[channel - 1]
-        head = np.empty(n, _HEAD_DTYPE)
-        head["op"] = _MESSAGE
-        head["length"] = starts[lo + 1:hi + 1] - starts[lo:hi] - 9
-        head["channel"] = channel
-        head["sequence"] = np.arange(seq + 1, seq + n + 1)
-        head["log_time"] = head["publish_time"] = log_time[lo:hi]
-        batch.buf[starts[lo:hi, None] + np.arange(HEAD)] = head.view(np.uint8).reshape(n, HEAD)
-        self._counts[channel - 1] += n
+        message_heads(batch.buf, starts, lo, hi, channel, self._counts[channel - 1] + 1,
+                      log_time)
+        self._counts[channel - 1] += hi - lo
         while lo < hi:
             full = int(np.searchsorted(starts, starts[lo] + self._chunk_size - self._size))
             end = min(hi, max(full, lo + 1))
