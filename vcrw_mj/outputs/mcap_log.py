@@ -208,8 +208,12 @@ _JSON = json.JSONEncoder(allow_nan=False)
 
 
 def _dumps(d: dict) -> bytes:
-    try:                              # the usual case: every number finite
-        return _JSON.encode(d).encode()
+    """JSON of a record, non-finite numbers as null. The records' numbers are at the
+    top level, and replaced there first (a step's energy input is NaN but for VCRW3);
+    any deeper down are found by the encoder's error."""
+    top = {k: None if type(v) is float and not math.isfinite(v) else v for k, v in d.items()}
+    try:
+        return _JSON.encode(top).encode()
     except ValueError:
         return _JSON.encode(_jsonable(d)).encode()
 

@@ -32,7 +32,6 @@ _METADATA_INDEX, _SUMMARY_OFFSET, _DATA_END = 0x0D, 0x0E, 0x0F
 #: A Message record before its data: opcode, record length, channel id, sequence,
 #: log time, publish time.
 HEAD = 1 + 8 + 2 + 4 + 8 + 8
-_INDEX_DTYPE = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
 COMPRESSIONS = ("zstd", "lz4", None)
 
 
@@ -259,10 +258,10 @@ class McapWriter:
         chunk_at, chunk_size = self._pos, 9 + len(head) + len(data)
         indexes, offsets, at = [], [], chunk_at + chunk_size
         for channel in sorted(self._singles.keys() | self._batches.keys()):
-            entries = self._entries(channel)
+            entries = self._entries(channel).astype("<u8").tobytes()
             offsets.append(struct.pack("<HQ", channel, at))
-            indexes.append(_record(_MESSAGE_INDEX, struct.pack("<HI", channel, entries.nbytes)
-                                   + entries.tobytes()))
+            indexes.append(_record(_MESSAGE_INDEX, struct.pack("<HI", channel, len(entries))
+                                   + entries))
             at += len(indexes[-1])
         offset_map = b"".join(offsets)
         self._chunk_index.append(_record(_CHUNK_INDEX, struct.pack(
@@ -275,14 +274,15 @@ class McapWriter:
         self._new_chunk()
 
     def _entries(self, channel: int) -> np.ndarray:
-        """The open chunk's message index of ``channel``, in the order of the file."""
-        singles = np.array(self._singles.get(channel, []), np.int64).reshape(-1, 2)
-        parts = self._batches.get(channel, [])
-        entries = np.empty(len(singles) + sum(len(t) for t, _ in parts), _INDEX_DTYPE)
-        entries["log_time"] = np.concatenate([singles[:, 0]] + [t for t, _ in parts])
-        entries["offset"] = np.concatenate([singles[:, 1]] + [o for _, o in parts])
-        return entries[np.argsort(entries["offset"], kind="stable")] if parts and \
-            len(singles) else entries
+        """The open chunk's message index of ``channel``: (log time, offset) pairs in
+        the order of the file."""
+        singles, batches = self._singles.get(channel), self._batches.get(channel, [])
+        parts = [np.array(singles, np.int64)] if singles else []
+        parts += [np.column_stack((t, o)) for t, o in batches]
+        entries = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        if singles and batches:
+            entries = entries[np.argsort(entries[:, 1], kind="stable")]
+        return entries
 
     def _write(self, parts: list) -> None:
         """``parts`` at the end of the file, in one system call when the system takes
