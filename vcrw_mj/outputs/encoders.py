@@ -165,6 +165,27 @@ def gather(flags, finite, t, q, qd, ff, sl, sf, u):
     return tables[0], tables[1], tables[2]
 
 
+@njit(cache=True)
+def block_ends(t, size, span):
+    """Where the rows at times ``t`` are cut into blocks: a block ends before the first
+    row not less than ``span`` after its first (or not comparable with it), or after
+    ``size`` rows, and holds one row at least. The ends of the finished blocks; the
+    rows after the last may still grow into one."""
+    n, start = t.shape[0], 0
+    ends = []
+    while start < n:
+        rest, cut = n - start, min(size, n - start)
+        for i in range(cut):
+            if not abs(t[start + i] - t[start]) < span:
+                cut = i
+                break
+        if cut == rest and rest < size:
+            break
+        start += max(1, cut)
+        ends.append(start)
+    return np.array(ends, np.int64)
+
+
 # -- protobuf -------------------------------------------------------------------------
 
 @_inline
@@ -341,6 +362,43 @@ def line_updates(ns, points, ident, line_head, line_tail, head):
             j = _double(buf, j, 0x09, p[k, 0], scratch)
             j = _double(buf, j, 0x19, p[k, 1], scratch)
         j = _copy(buf, j, line_tail)
+    return buf, starts
+
+
+@njit(cache=True)
+def sample_blocks(rows, raw, ends, constant, head):
+    """vcrw.SampleBlock messages of the blocks ``rows[ends[b - 1]:ends[b]]`` (an
+    (n, columns) float64 table; ``raw`` the same as uint8, (n, 8 columns)): t_first,
+    t_last, n, the ``constant`` fields (the layout and the encoding), and the data:
+    the block's values column by column, the eight bytes of each transposed (byte k
+    of column j of row i at (8 j + k) n_block + i). Buffer and starts as for
+    ``frame_transforms``."""
+    blocks, width = ends.shape[0], raw.shape[1]
+    sizes = np.zeros(blocks, np.int64)
+    for b in range(blocks):
+        n = ends[b] - (ends[b - 1] if b else 0)
+        sizes[b] = 18 + 1 + _vsize(n) + constant.shape[0] + _field_size(n * width)
+    starts = _starts(sizes, head)
+    buf = np.empty(starts[blocks], np.uint8)
+    scratch = np.empty(1, np.float64)
+    for b in range(blocks):
+        a = ends[b - 1] if b else 0
+        n = ends[b] - a
+        j = starts[b] + head
+        for key, x in ((0x09, rows[a, 0]), (0x11, rows[ends[b] - 1, 0])):
+            scratch[0] = x            # written even when zero: a field of every block
+            buf[j] = key
+            for k in range(8):
+                buf[j + 1 + k] = scratch.view(np.uint8)[k]
+            j += 9
+        buf[j] = 0x18
+        j = _varint(buf, j + 1, n)
+        j = _copy(buf, j, constant)
+        j = _nested(buf, j, 0x32, n * width)
+        for k in range(width):
+            for i in range(n):
+                buf[j + i] = raw[a + i, k]
+            j += n
     return buf, starts
 
 

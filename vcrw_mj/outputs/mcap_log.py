@@ -259,16 +259,10 @@ def _log_lines():
     return line
 
 
-def encode_rows(rows: np.ndarray) -> np.ndarray:
-    """SAMPLE_ENCODING of an (n, ncols) block, as uint8: column by column, bytes
-    transposed (byte b of row i of column j at (j * 8 + b) * n + i)."""
-    n, c = rows.shape
-    raw = np.ascontiguousarray(rows, dtype="<f8").view(np.uint8).reshape(n, c, 8)
-    return np.ascontiguousarray(raw.transpose(1, 2, 0)).reshape(-1)
-
-
 def decode_rows(data, n: int, ncols: int) -> np.ndarray:
-    """The (n, ncols) float64 rows of ``encode_rows``."""
+    """The (n, ncols) float64 rows of a block's data (SAMPLE_ENCODING: column by
+    column, the eight bytes of each value transposed; encoders.sample_blocks writes
+    it)."""
     raw = np.frombuffer(data, dtype=np.uint8)
     if raw.size != 8 * n * ncols:
         raise LogError(f"sample block holds {raw.size} bytes, expected {n} x {ncols} "
@@ -315,8 +309,9 @@ class LogWriter:
         self.with_u = (model == "vcrw3") if with_u is None else with_u
         self.layout = sample_layout(model, self.with_u)
         # fields 4 and 5 of every vcrw.SampleBlock: the layout and the encoding
-        self._block_layout = wire.message([(4, wire.STRING, json.dumps(self.layout)),
-                                           (5, wire.STRING, SAMPLE_ENCODING)])
+        self._block_layout = np.frombuffer(wire.message(
+            [(4, wire.STRING, json.dumps(self.layout)), (5, wire.STRING, SAMPLE_ENCODING)]),
+            np.uint8)
         self._p = Params().with_values(**params)
         self._contact, self._metadata, self._floor_x = contact, metadata or {}, floor_x
         self._terrain = None if terrain is None or terrain.flat else terrain
@@ -456,27 +451,26 @@ class LogWriter:
         self._views = ([], [])
 
     def _queue_rows(self, rows: np.ndarray) -> None:
-        """Add rows to the block being filled; write each block once it is full:
+        """Add rows to the block being filled; write the blocks that are full:
         BLOCK_SAMPLES rows, or the next row BLOCK_SECONDS or more after its first."""
+        from .encoders import block_ends
         if len(self._pending):
             rows = np.concatenate([self._pending, rows])
-        while len(rows):
-            t = rows[:, 0]
-            over = np.flatnonzero(~(np.abs(t - t[0]) < BLOCK_SECONDS))
-            cut = min(BLOCK_SAMPLES, int(over[0]) if len(over) else len(rows))
-            if cut == len(rows) < BLOCK_SAMPLES:
-                break                     # the block may still grow
-            self._write_block(rows[:max(1, cut)])
-            rows = rows[max(1, cut):]
-        self._pending = rows
+        ends = block_ends(rows[:, 0], BLOCK_SAMPLES, BLOCK_SECONDS)
+        if len(ends):
+            self._write_blocks(rows, ends)
+        self._pending = rows[ends[-1] if len(ends) else 0:]
 
-    def _write_block(self, block: np.ndarray) -> None:
-        t0, data = float(block[0, 0]), encode_rows(block)
-        head = wire.message([(1, wire.DOUBLE, t0), (2, wire.DOUBLE, float(block[-1, 0])),
-                             (3, wire.UINT32, len(block))])
-        self._mcap.message(self._channel(TOPIC_SAMPLES), _ns(t0), head, self._block_layout,
-                           wire.length_prefix(6, data.nbytes), data)
-        self.n_samples += len(block)
+    def _write_blocks(self, rows: np.ndarray, ends: np.ndarray) -> None:
+        """The blocks rows[ends[b - 1]:ends[b]] as vcrw.SampleBlock messages."""
+        from .encoders import sample_blocks
+        from .mcap_writer import Messages, HEAD
+        rows = np.ascontiguousarray(rows, dtype="<f8")
+        batch = Messages(*sample_blocks(rows, rows.view(np.uint8), ends, self._block_layout,
+                                        HEAD))
+        self._mcap.messages(self._channel(TOPIC_SAMPLES),
+                            _ns_array(rows[np.r_[0, ends[:-1]], 0]), batch)
+        self.n_samples += int(ends[-1])
 
     def _write_plots(self, rows: np.ndarray) -> None:
         """One message per row on each plot channel."""
@@ -548,7 +542,7 @@ class LogWriter:
             return
         self._write_views()
         if len(self._pending):
-            self._write_block(self._pending)
+            self._write_blocks(self._pending, np.array([len(self._pending)]))
             self._pending = self._pending[:0]
         end = {"samples": str(self.n_samples),
                "duration": repr(float(duration if duration is not None
