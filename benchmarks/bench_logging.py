@@ -11,9 +11,9 @@ default), so both see the same machine load. Reported, as medians:
   run (the rollout it logs), in wall-clock and in process CPU time;
 * overhead_end_to_end_percent: the streamed run against the in-memory one;
 * mb_per_simulated_s: the log's size per simulated second; under ``sizes``, with
-  zstd at the writer's level and at level 3, with lz4 and with no compression, at
-  the default rate and with every sample (``--log-rate full``), and the writer's time
-  for each (the compression choice of docs/logs.md);
+  zstd at the writer's level (COMPRESSION_LEVEL) and at levels 1 and 3, with lz4 and
+  with no compression, at the default rate and with every sample (``--log-rate
+  full``), and the writer's time for each (the compression choice of docs/logs.md);
 * read_s: reading the whole log back (read_log).
 
 Prints one JSON object. ``python benchmarks/bench_logging.py [--duration S] [ENGINE ...]``.
@@ -64,9 +64,13 @@ class Timed:
 
 
 def streamed(mod, engine: str, path: str, *, sample_rate, compression, level=None) -> dict:
-    """One walk streamed into a log; wall and CPU times of the run and of the writer."""
+    """One walk streamed into a new log (the last one is removed first, untimed: the
+    file system's cost of truncating it is no logging cost); wall and CPU times of the
+    run and of the writer."""
     p = make_params(MODEL)
     contact = default_for(MODEL).as_dict() if engine == "mujoco" else None
+    if os.path.exists(path):
+        os.remove(path)
     t, c = time.perf_counter(), time.process_time()
     w = LogWriter(path, MODEL, engine, p.as_dict(MODEL), contact=contact,
                   sample_rate=sample_rate, compression=compression,
@@ -102,8 +106,9 @@ def bench(engine: str, folder: str) -> dict:
     read_s = time.perf_counter() - t
     sizes = {}
     for rate, label in ((LOG_RATE_HZ, f"{LOG_RATE_HZ:g}_hz"), (None, "full")):
-        for comp, level, name in (("zstd", None, "zstd"), ("zstd", 3, "zstd3"),
-                                  ("lz4", None, "lz4"), (None, None, "none")):
+        for comp, level, name in (("zstd", None, "zstd"), ("zstd", 1, "zstd1"),
+                                  ("zstd", 3, "zstd3"), ("lz4", None, "lz4"),
+                                  (None, None, "none")):
             r = [streamed(mod, engine, path, sample_rate=rate, compression=comp, level=level)
                  for _ in range(3)]
             sizes[f"{label}_{name}"] = {

@@ -90,7 +90,7 @@ BLOCK_SECONDS = 1.0
 SAMPLE_ENCODING = "f8-columns-byte-transposed"
 #: Chunk compression: "zstd" or "lz4", and zstd's level (docs/logs.md compares them).
 COMPRESSION = "zstd"
-COMPRESSION_LEVEL = 1
+COMPRESSION_LEVEL = -3
 #: Target chunk size before compression [bytes]: a killed writer loses at most the
 #: chunk being written and the block being filled.
 CHUNK_SIZE = 512 * 1024
