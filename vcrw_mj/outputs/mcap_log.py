@@ -28,9 +28,13 @@ Channels (topic: schema, encoding):
 - /vcrw/failure: vcrw.Failure (json): why the walk ended, if it failed
 - /vcrw/log: foxglove.Log: the events as text lines for the Log panel
 - /tf: foxglove.FrameTransforms; /vcrw/scene/bodies and /vcrw/scene/springs:
-  foxglove.SceneUpdate (protobuf, encoded by foxglove-sdk), at SCENE_RATE_HZ
+  foxglove.SceneUpdate (protobuf, foxglove-sdk's schemas), at SCENE_RATE_HZ
 
-Chunks are compressed (COMPRESSION; docs/logs.md has the measurements behind the
+The views are built a batch at a time by compiled loops (encoders: the JSON numbers
+and the per-sample scene messages, byte for byte what foxglove-sdk's message classes
+encode; the bodies and the Log lines are the SDK's own), and the file is written by
+mcap_writer, which takes a batch of messages in one call. Chunks are compressed
+(COMPRESSION, COMPRESSION_LEVEL; docs/logs.md has the measurements behind the
 choice). Metadata records: vcrw.run (model, engine, package version, log format,
 sample rate, block span, spoke and spring names), vcrw.params (every parameter, repr
 of the float), vcrw.contact (the engine's contact settings, when given), vcrw.terrain

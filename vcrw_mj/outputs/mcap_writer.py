@@ -3,15 +3,17 @@
 A log's views are thousands of small messages (some 150 per simulated second), and
 handing them to a writer one call each cost more than building them. Here a batch
 of messages of one channel, laid out in one buffer (``Messages``: each message
-preceded by room for its record header), becomes Message records with one numpy
-assignment for all the headers, and the buffer is appended to the open chunk as it
-is. What the file holds is what any MCAP writer writes for the same calls: the
+preceded by room for its record header), becomes Message records with one compiled
+loop for all the headers (encoders.message_heads), and the buffer is appended to the
+open chunk as it is. What the file holds is what any MCAP writer writes for the same calls: the
 schema and channel records in the chunk of the channel's first message (and again in
 the summary), sequence numbers from 1 on each channel, the publish time equal to the
 log time, chunks of about ``chunk_size`` bytes before compression each followed by
 its message indexes, metadata between chunks, and a summary (schemas, channels,
-statistics, metadata and chunk indexes, summary offsets) with CRCs throughout
-(https://mcap.dev/spec).
+statistics, metadata and chunk indexes, summary offsets; https://mcap.dev/spec).
+Every chunk carries the CRC-32 of its records and the summary is checked by the
+footer's; the data section's CRC is left 0 ("not computed", as the spec allows): it
+would cover the chunks a second time.
 
 Each chunk goes to the file in one write as soon as it is full, so a process killed
 mid-run leaves a file that reads up to its last complete chunk.
@@ -89,13 +91,14 @@ class _Compressor:
 
 
 class McapWriter:
-    """An MCAP file written as it goes (module docstring). Register ``schema`` and
-    ``channel`` once, each with its first message, then ``message`` (one) or
-    ``messages`` (a batch) on it, and ``metadata`` records at any point; ``close``
-    writes the summary and the footer."""
+    """An MCAP file written as it goes (module docstring): register a ``schema`` and a
+    ``channel`` (once, with the channel's first message), then write ``message`` (one)
+    or ``messages`` (a batch) on it, and ``metadata`` records at any point; ``close``
+    writes the summary and the footer. ``compression``: "zstd" (at ``level``), "lz4"
+    or None."""
 
-    def __init__(self, path: str | Path, *, library: str, compression: str | None = "zstd",
-                 level: int = 1, chunk_size: int = 512 * 1024):
+    def __init__(self, path: str | Path, *, library: str, compression: str | None,
+                 level: int, chunk_size: int):
         self._compressor = _Compressor(compression, level)
         self._chunk_size = chunk_size
         self._f = open(path, "wb", buffering=0)
