@@ -13,7 +13,8 @@ default), so both see the same machine load. Reported, as medians:
 * mb_per_simulated_s: the log's size per simulated second; under ``sizes``, with
   zstd at the writer's level (COMPRESSION_LEVEL) and at levels 1 and 3, with lz4 and
   with no compression, at the default rate and with every sample (``--log-rate
-  full``), and the writer's time for each (the compression choice of docs/logs.md);
+  full``), and for each the writer's time and its share of the rollout in CPU time,
+  medians of interleaved repeats (the compression choice of docs/logs.md);
 * read_s: reading the whole log back (read_log).
 
 Prints one JSON object. ``python benchmarks/bench_logging.py [--duration S] [ENGINE ...]``.
@@ -35,6 +36,8 @@ from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, LogWriter, read_log
 DURATION_S = 10.0
 MODEL = "vcrw1"
 REPEATS = {"mujoco": 5, "reference": 7}
+#: Repeats of each compression and rate under ``sizes`` (interleaved).
+SIZE_REPEATS = 5
 ENGINES = {"mujoco": "vcrw_mj.engine", "reference": "reference_solver.engine"}
 
 
@@ -105,15 +108,22 @@ def bench(engine: str, folder: str) -> dict:
     back = read_log(path)
     read_s = time.perf_counter() - t
     sizes = {}
-    for rate, label in ((LOG_RATE_HZ, f"{LOG_RATE_HZ:g}_hz"), (None, "full")):
-        for comp, level, name in (("zstd", None, "zstd"), ("zstd", 1, "zstd1"),
-                                  ("zstd", 3, "zstd3"), ("lz4", None, "lz4"),
-                                  (None, None, "none")):
-            r = [streamed(mod, engine, path, sample_rate=rate, compression=comp, level=level)
-                 for _ in range(3)]
-            sizes[f"{label}_{name}"] = {
-                "mb_per_simulated_s": round(r[0]["bytes"] / 1e6 / DURATION_S, 4),
-                "writer_ms_median": round(1e3 * statistics.median(x["writer"] for x in r), 1)}
+    variants = [(rate, f"{label}_{name}", comp, level)
+                for rate, label in ((LOG_RATE_HZ, f"{LOG_RATE_HZ:g}_hz"), (None, "full"))
+                for comp, level, name in (("zstd", None, "zstd"), ("zstd", 1, "zstd1"),
+                                          ("zstd", 3, "zstd3"), ("lz4", None, "lz4"),
+                                          (None, None, "none"))]
+    tried = {key: [] for _, key, _, _ in variants}
+    for _ in range(SIZE_REPEATS):               # interleaved, as the main comparison
+        for rate, key, comp, level in variants:
+            tried[key].append(streamed(mod, engine, path, sample_rate=rate,
+                                       compression=comp, level=level))
+    for key, r in tried.items():
+        sizes[key] = {
+            "mb_per_simulated_s": round(r[0]["bytes"] / 1e6 / DURATION_S, 4),
+            "writer_ms_median": round(1e3 * statistics.median(x["writer"] for x in r), 1),
+            "overhead_percent_cpu_time": round(100 * statistics.median(
+                x["writer_cpu"] / (x["total_cpu"] - x["writer_cpu"]) for x in r), 1)}
     return {"engine": engine, "model": MODEL, "simulated_s": DURATION_S,
             "log_rate_hz": LOG_RATE_HZ, "samples_logged": len(back.trajectory.t),
             "repeats": len(runs),
