@@ -104,6 +104,26 @@ def test_tables_and_plot(fake_engine, tmp_path):
     assert (tmp_path / "m.png").stat().st_size > 0 and (tmp_path / "m.pdf").exists()
 
 
+def test_plot_draws_one_curve_per_slope(monkeypatch, tmp_path):
+    # the same walker at two slopes (a speed-matched comparison) is two curves, each
+    # named by its slope and holding its own rows
+    from vcrw_mj.studies import mfpt_plot, sweep_plot
+    figs = []
+    monkeypatch.setattr(sweep_plot, "save", lambda fig, paths: figs.append(fig) or paths)
+
+    def rows(slope, scale):
+        return [dict(model="rw8", engine="reference", method="monte_carlo", slope=slope,
+                     corr=0.1, sigma=s, mfpt_steps=scale / s, ci_low=0.5 * scale / s,
+                     ci_high=2 * scale / s) for s in (0.004, 0.008)]
+    mfpt_plot.plot_mfpt([rows(0.1, 1.0), rows(0.0725, 0.1)], [str(tmp_path / "p.png")])
+    lines = {ln.get_label(): ln for ln in figs[0].axes[0].get_lines()
+             if not ln.get_label().startswith("_")}
+    assert sorted(lines) == ["rw8 reference (monte carlo), slope 0.0725",
+                             "rw8 reference (monte carlo), slope 0.1"]
+    assert list(lines["rw8 reference (monte carlo), slope 0.1"].get_ydata()) == [250, 125]
+    assert list(lines["rw8 reference (monte carlo), slope 0.0725"].get_ydata()) == [25, 12.5]
+
+
 def test_resume_repairs_a_torn_line_and_runs_only_what_is_missing(fake_engine, tmp_path):
     out = tmp_path / "m.csv"
     assert cli.main([*ARGS, "--jobs", "1", "--out", str(out)]) == 0

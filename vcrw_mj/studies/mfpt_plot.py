@@ -1,4 +1,4 @@
-"""MFPT against sigma: one curve per (model, engine, method), with its intervals.
+"""MFPT against sigma: one curve per (model, engine, method, slope), with its intervals.
 
 Reads summary tables of ``vcrw mfpt`` (one or several, e.g. one per model). The MFPT
 axis is logarithmic (robustness spans decades); an interval whose upper end is
@@ -27,15 +27,19 @@ def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> li
     curves: dict[tuple, list[dict]] = {}
     for rows in tables:
         for r in rows:
-            curves.setdefault((r["model"], r["engine"], r["method"]), []).append(r)
+            curves.setdefault((r["model"], r["engine"], r["method"], r["slope"]),
+                              []).append(r)
+    # the slope is named only where the tables differ in it (e.g. speed-matched walkers)
+    slopes = len({key[3] for key in curves}) > 1
     colours = {}
-    for (model, engine, method), rows in sorted(curves.items()):
+    for (model, engine, method, slope), rows in sorted(curves.items()):
         rows.sort(key=lambda r: r["sigma"])
-        colour = colours.setdefault((model, engine), f"C{len(colours) % 10}")
+        colour = colours.setdefault((model, engine, slope), f"C{len(colours) % 10}")
         x = [1e3 * r["sigma"] for r in rows]
         y = [r["mfpt_steps"] for r in rows]
         finite = [(xi, yi) for xi, yi in zip(x, y) if math.isfinite(yi)]
-        label = f"{model} {engine} ({method.replace('_', ' ')})"
+        label = (f"{model} {engine} ({method.replace('_', ' ')})"
+                 + (f", slope {slope:g}" if slopes else ""))
         if finite:
             ax.plot(*zip(*finite), LINES.get(method, "-"), marker=MARKERS.get(method, "o"),
                     color=colour, label=label, ms=5)
