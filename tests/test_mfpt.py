@@ -124,6 +124,23 @@ def test_plot_draws_one_curve_per_slope(monkeypatch, tmp_path):
     assert list(lines["rw8 reference (monte carlo), slope 0.0725"].get_ydata()) == [25, 12.5]
 
 
+def test_plot_shows_lower_bounds_inside_the_axes(monkeypatch, tmp_path):
+    # a sigma with no failure has only a lower bound: its marker and arrow must lie
+    # inside the axes even where no finite point is near (annotations do not autoscale)
+    from vcrw_mj.studies import mfpt_plot, sweep_plot
+    figs = []
+    monkeypatch.setattr(sweep_plot, "save", lambda fig, paths: figs.append(fig) or paths)
+    rows = [dict(model="vcrw1", engine="reference", method="monte_carlo", slope=0.1,
+                 corr=0.1, sigma=0.002, mfpt_steps=math.inf, ci_low=2710.0,
+                 ci_high=math.inf),
+            dict(model="vcrw1", engine="reference", method="monte_carlo", slope=0.1,
+                 corr=0.1, sigma=0.006, mfpt_steps=25.0, ci_low=20.0, ci_high=31.0)]
+    mfpt_plot.plot_mfpt([rows], [str(tmp_path / "p.png")])
+    ax = figs[0].axes[0]
+    assert ax.get_xlim()[0] < 2 < ax.get_xlim()[1]
+    assert ax.get_ylim()[1] >= 3 * 2710
+
+
 def test_resume_repairs_a_torn_line_and_runs_only_what_is_missing(fake_engine, tmp_path):
     out = tmp_path / "m.csv"
     assert cli.main([*ARGS, "--jobs", "1", "--out", str(out)]) == 0

@@ -47,13 +47,15 @@ def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> li
             lo, hi = r["ci_low"], r["ci_high"]
             if math.isfinite(hi):
                 ax.plot([xi, xi], [max(lo, 1e-1), hi], color=colour, lw=1, alpha=0.7)
-            else:   # no failure: a lower bound
-                ax.annotate("", xy=(xi, 3 * max(lo, 1e-1)), xytext=(xi, max(lo, 1e-1)),
+            else:   # no failure: a lower bound, a marker with an arrow up
+                lo = max(lo, 1e-1)
+                ax.annotate("", xy=(xi, 3 * lo), xytext=(xi, lo),
                             arrowprops=dict(arrowstyle="->", color=colour))
-                if not finite:
-                    ax.plot([xi], [max(lo, 1e-1)], marker="^", color=colour, ls="none",
-                            label=label if xi == x[0] else None)
+                ax.plot([xi], [lo], marker="^", color=colour, ls="none",
+                        label=label if not finite and xi == x[0] else None)
+                ax.update_datalim([(xi, 3 * lo)])   # annotations do not widen the axes
     ax.set_yscale("log")
+    ax.autoscale_view()
     ax.set_xlabel("terrain height std sigma [mm]")
     ax.set_ylabel("MFPT [steps]")
     corr = sorted({r["corr"] for rows in tables for r in rows})
