@@ -1,4 +1,4 @@
-"""MFPT against sigma: one curve per (model, engine, method), with its intervals.
+"""MFPT against sigma: one curve per (model, engine, method, slope), with its intervals.
 
 Reads summary tables of ``vcrw mfpt`` (one or several, e.g. one per model). The MFPT
 axis is logarithmic (robustness spans decades); an interval whose upper end is
@@ -27,15 +27,19 @@ def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> li
     curves: dict[tuple, list[dict]] = {}
     for rows in tables:
         for r in rows:
-            curves.setdefault((r["model"], r["engine"], r["method"]), []).append(r)
+            curves.setdefault((r["model"], r["engine"], r["method"], r["slope"]),
+                              []).append(r)
+    # the slope is named only where the tables differ in it (e.g. speed-matched walkers)
+    slopes = len({key[3] for key in curves}) > 1
     colours = {}
-    for (model, engine, method), rows in sorted(curves.items()):
+    for (model, engine, method, slope), rows in sorted(curves.items()):
         rows.sort(key=lambda r: r["sigma"])
-        colour = colours.setdefault((model, engine), f"C{len(colours) % 10}")
+        colour = colours.setdefault((model, engine, slope), f"C{len(colours) % 10}")
         x = [1e3 * r["sigma"] for r in rows]
         y = [r["mfpt_steps"] for r in rows]
         finite = [(xi, yi) for xi, yi in zip(x, y) if math.isfinite(yi)]
-        label = f"{model} {engine} ({method.replace('_', ' ')})"
+        label = (f"{model} {engine} ({method.replace('_', ' ')})"
+                 + (f", slope {slope:g}" if slopes else ""))
         if finite:
             ax.plot(*zip(*finite), LINES.get(method, "-"), marker=MARKERS.get(method, "o"),
                     color=colour, label=label, ms=5)
@@ -43,13 +47,15 @@ def plot_mfpt(tables: list[list[dict]], paths: list[str], title: str = "") -> li
             lo, hi = r["ci_low"], r["ci_high"]
             if math.isfinite(hi):
                 ax.plot([xi, xi], [max(lo, 1e-1), hi], color=colour, lw=1, alpha=0.7)
-            else:   # no failure: a lower bound
-                ax.annotate("", xy=(xi, 3 * max(lo, 1e-1)), xytext=(xi, max(lo, 1e-1)),
+            else:   # no failure: a lower bound, a marker with an arrow up
+                lo = max(lo, 1e-1)
+                ax.annotate("", xy=(xi, 3 * lo), xytext=(xi, lo),
                             arrowprops=dict(arrowstyle="->", color=colour))
-                if not finite:
-                    ax.plot([xi], [max(lo, 1e-1)], marker="^", color=colour, ls="none",
-                            label=label if xi == x[0] else None)
+                ax.plot([xi], [lo], marker="^", color=colour, ls="none",
+                        label=label if not finite and xi == x[0] else None)
+                ax.update_datalim([(xi, 3 * lo)])   # annotations do not widen the axes
     ax.set_yscale("log")
+    ax.autoscale_view()
     ax.set_xlabel("terrain height std sigma [mm]")
     ax.set_ylabel("MFPT [steps]")
     corr = sorted({r["corr"] for rows in tables for r in rows})
