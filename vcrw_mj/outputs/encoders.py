@@ -1,14 +1,16 @@
-"""Compiled loops (numba) that write a log's view messages many at a time.
+"""Compiled loops (numba) of the log writer: the rows each stream takes from the
+engine's arrays, the sample blocks, the view messages and the MCAP record headers,
+many at a time.
 
-The plot channels and the 3D scene are some 150 small messages per simulated second;
-built with numpy, field by field, they cost more than a fast rollout, because every
-array operation pays its call overhead per field and touches every byte several
-times. These loops write each message's bytes once, straight into the buffer the
-MCAP writer appends to its chunk (mcap_writer.Messages: ``head`` free bytes before
-each message for its record header). What they write is fixed by the tests: the JSON
-numbers read back as ``'%.8e'`` prints them, and the protobuf messages are byte for
-byte foxglove-sdk's encoding of the same fields (proto3: a number equal to zero is
-left out, lengths and integers are varints).
+A log's views are some 150 small messages per simulated second; built with numpy,
+field by field, they cost more than a fast rollout, because every array operation
+pays its call overhead per field and touches every byte several times. These loops
+write each message's bytes once, straight into the buffer the MCAP writer appends to
+its chunk (mcap_writer.Messages: ``head`` free bytes before each message for its
+record header). What they write is fixed by the tests: the JSON numbers read back as
+``'%.8e'`` prints them, the protobuf messages are byte for byte foxglove-sdk's
+encoding of the same fields (proto3: a number equal to zero is left out, lengths and
+integers are varints), and the sample blocks read back bit for bit.
 
 All the compiled functions live in this one module: numba's on-disk cache checks
 only the source file of the function it compiles, and a function compiled together
@@ -100,7 +102,14 @@ def fill_template(values, bits, cols, row, slots, head):
 
 # -- sample rows ----------------------------------------------------------------------
 
-@njit(cache=True)
+#: pick and gather take the engines' arrays as they come, in any strides: one
+#: signature each (any layout), so that a new layout does not compile them again.
+_PICK = "uint8[::1](float64[:], float64[::1], int64[::1])"
+_GATHER = ("UniTuple(float64[:, ::1], 3)(uint8[::1], int64[::1], float64[:], "
+           + ", ".join(["float64[:, :]"] * 6) + ")")
+
+
+@njit(_PICK, cache=True)
 def pick(t, rates, last):
     """Which streams take each sample: bit s of the result's entry i is set when
     stream s takes sample i, the first one of each new 1/rates[s] interval after
@@ -133,7 +142,7 @@ def _put(out, r, c, a, i):
     return c + a.shape[1]
 
 
-@njit(cache=True)
+@njit(_GATHER, cache=True)
 def gather(flags, finite, t, q, qd, ff, sl, sf, u):
     """The rows each of three streams takes (bit s of ``flags``; stream s only where
     the first ``finite[s]`` columns are finite), as three float64 tables in the
@@ -168,7 +177,7 @@ def gather(flags, finite, t, q, qd, ff, sl, sf, u):
 @njit(cache=True)
 def block_ends(t, size, span):
     """Where the rows at times ``t`` are cut into blocks: a block ends before the first
-    row not less than ``span`` after its first (or not comparable with it), or after
+    row not within ``span`` of its first (or not comparable with it: NaN), or after
     ``size`` rows, and holds one row at least. The ends of the finished blocks; the
     rows after the last may still grow into one."""
     n, start = t.shape[0], 0
