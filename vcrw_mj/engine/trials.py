@@ -9,6 +9,7 @@ run_many call advances them all on ``nthread`` threads (vcrw_mj.engine.rollout).
 """
 from __future__ import annotations
 
+import ctypes
 import time
 
 import numpy as np
@@ -58,6 +59,8 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
     run_many(model, models, params, states, [consumer(tr) for tr in trackers],
              t_max=(max_steps + 1) * STEP_TIMEOUT_S, contact=c, nthread=nthread,
              grounds=grounds)
+    del models, states
+    return_freed_memory()
     wall = (time.perf_counter() - wall) / max(1, n)
     out = []
     for p, g, tr in zip(params, grounds, trackers):
@@ -68,3 +71,15 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
                        steps[-1].t0 + steps[-1].T if steps else tr.t_end, wall,
                        contact=c.as_dict()))
     return out
+
+
+def return_freed_memory() -> None:
+    """Hand the C heap's free pages back to the system (glibc's ``malloc_trim``).
+    Every trial compiles its own model (its ground is a height field: about 24 MB with
+    its data), and glibc keeps what a finished batch frees: a study's worker grew batch
+    after batch (580, 782, 872, 915 MB over four batches of 16 trials) where, trimmed,
+    it stays at one batch's. Elsewhere than glibc this does nothing."""
+    try:
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
