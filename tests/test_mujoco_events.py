@@ -200,26 +200,3 @@ def test_a_mujoco_warning_ends_the_walk():
     b.warnings = ("mjWARN_BADQACC",)
     f = walk(b).failure
     assert f.reason == "numerical" and "mjWARN_BADQACC" in f.detail
-
-
-@pytest.mark.parametrize("n, n0, window", [(12, 0, E.PEAK_AVERAGE_S), (51, 11, E.PEAK_AVERAGE_S),
-                                            (400, 150, 0.1), (700, 0, 0.5)])
-def test_compiled_window_means_equal_the_numpy_formulation(n, n0, window):
-    """The tracker's averaged normal forces (compiled, _window_means) are those of the
-    numpy expression they replace, to the last bit: trapezoids summed as
-    np.add.reduceat sums them, over irregular steps, windows of 1 to 600 rows (numpy
-    sums more than 128 in halves)."""
-    rng = np.random.default_rng(n)
-    tt = np.cumsum(rng.choice([1e-5, 5e-4, 2e-3], n))
-    ff = rng.uniform(0.0, 50.0, (n, 8)) * (rng.random((n, 8)) < 0.8)
-    seg = np.vstack([0.5 * (ff[1:] + ff[:-1]) * np.diff(tt)[:, None], np.zeros((1, 8))])
-    idx = np.arange(n0, n)
-    start = np.searchsorted(tt, tt[idx] - window, side="left")
-    empty = start >= idx
-    bounds = np.column_stack([np.where(empty, idx, start), idx]).ravel()
-    area = np.add.reduceat(seg, np.minimum(bounds, n - 1), axis=0)[::2]
-    span = tt[idx] - tt[np.minimum(start, idx)]
-    expected = np.where(empty[:, None], ff[idx], area / np.where(empty, 1.0, span)[:, None])
-    mean, last = E._window_means(tt, ff, n0, window)
-    np.testing.assert_array_equal(mean, expected)
-    assert last == start[-1]

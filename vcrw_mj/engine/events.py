@@ -36,14 +36,16 @@ surface (tangential, normal), as in the exact solver.
 from __future__ import annotations
 
 import heapq
+import math
 
 import numpy as np
-from numba import njit
 
 from reference_solver.geometry import FREE_LIMB_MODELS, SPOKES
 from reference_solver.params import Params
 from reference_solver.records import Event, Failure, Step, friction_ratio_min_force
 from reference_solver.terrain import FLAT, Profile
+
+from . import event_scans as scan
 
 
 def mechanical_energy(p: Params, model: str, q: np.ndarray, qd: np.ndarray,
@@ -100,100 +102,6 @@ PEAK_AVERAGE_S = 5e-3
 def impact_window(contact) -> float:
     """The soft impact's length [s] for ContactSettings ``contact``."""
     return IMPACT_TIMECONSTS * contact.effective_timeconst
-
-
-#: The feet's indices, for gathers of one value per foot.
-_FEET = np.arange(8)
-
-
-@njit(cache=True, nogil=True)
-def _block_sum(a, lo, n, k):
-    """_pairwise_sum for n <= 128: eight running sums, combined pairwise."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i, k]
-        return res
-    r0, r1, r2, r3 = a[lo, k], a[lo + 1, k], a[lo + 2, k], a[lo + 3, k]
-    r4, r5, r6, r7 = a[lo + 4, k], a[lo + 5, k], a[lo + 6, k], a[lo + 7, k]
-    i = 8
-    while i < n - n % 8:
-        r0 += a[lo + i, k]
-        r1 += a[lo + i + 1, k]
-        r2 += a[lo + i + 2, k]
-        r3 += a[lo + i + 3, k]
-        r4 += a[lo + i + 4, k]
-        r5 += a[lo + i + 5, k]
-        r6 += a[lo + i + 6, k]
-        r7 += a[lo + i + 7, k]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i, k]
-        i += 1
-    return res
-
-
-@njit(cache=True, nogil=True)
-def _pairwise_sum(a, lo, n, k):
-    """a[lo:lo + n, k].sum() in numpy's own order (pairwise, blocks of 8), so that the
-    compiled sums equal numpy's to the last bit."""
-    if n <= 128:
-        return _block_sum(a, lo, n, k)
-    half = n // 2
-    half -= half % 8
-    return _pairwise_sum(a, lo, half, k) + _pairwise_sum(a, lo + half, n - half, k)
-
-
-@njit(cache=True, nogil=True)
-def _window_means(tt, ff, n0, window):
-    """Rows n0.. of ff (N, nf) averaged over the ``window`` s before each (times tt):
-    the trapezoids of the whole intervals inside it, summed as np.add.reduceat sums
-    them, over their span; the sample itself where no interval fits. Also the first
-    index of the last row's window. Compiled: the Gymnasium environment feeds
-    40-sample blocks, on which the same arithmetic in numpy costs tens of calls."""
-    n, nf = ff.shape
-    seg = np.empty((n, nf))
-    for r in range(n - 1):
-        h = tt[r + 1] - tt[r]
-        for k in range(nf):
-            seg[r, k] = 0.5 * (ff[r + 1, k] + ff[r, k]) * h
-    out = np.empty((n - n0, nf))
-    s = 0
-    for i in range(n0, n):
-        s = np.searchsorted(tt, tt[i] - window)
-        if s >= i:
-            out[i - n0] = ff[i]
-            continue
-        span = tt[i] - tt[s]
-        for k in range(nf):
-            out[i - n0, k] = (seg[s, k] + _pairwise_sum(seg, s + 1, i - s - 1, k)) / span
-    return out, s
-
-
-def _held_from(t: np.ndarray, cond: np.ndarray, since: float | None, hold: float):
-    """First index at which ``cond`` has held for ``hold`` seconds, and the start time
-    of the run still open at the end (None if cond is false there). ``since``: start of
-    a run open at the start of this block."""
-    if not cond.any():
-        return None, None
-    hit = None
-    # run starts: cond true where the previous sample was false
-    prev = np.concatenate(([since is not None], cond[:-1]))
-    starts = np.flatnonzero(cond & ~prev)
-    run_start = np.full(len(t), np.nan)
-    if since is not None:
-        run_start[0] = since
-    run_start[starts] = t[starts]
-    # forward-fill run starts over each run
-    idx = np.where(~np.isnan(run_start), np.arange(len(t)), 0)
-    np.maximum.accumulate(idx, out=idx)
-    filled = run_start[idx]
-    ok = cond & (t - filled >= hold)
-    if ok.any():
-        hit = int(np.argmax(ok))
-    start = float(filled[-1]) if cond[-1] else None
-    return hit, start
 
 
 def _past_vertical(tip: np.ndarray, stance: int, slope: float) -> bool:
@@ -277,33 +185,20 @@ class Tracker:
             self.prev_z, self.prev_t = z[0], float(t[0])
         self._t, self._z = t, z
         fn = force[..., 1]
-        raw = fn > CONTACT_FORCE_EPS
-        # where each foot's tip was at its last loaded sample (slide_distance)
-        loaded = raw.any(axis=0)
-        if loaded.any():
-            last = len(t) - 1 - np.argmax(raw[::-1], axis=0)
-            self.x_loaded = np.where(loaded, tip[last, _FEET, 0], self.x_loaded)
-        # contact transitions of every foot
-        was = np.concatenate((self.raw[None], raw[:-1]))
-        on, off = raw & ~was, ~raw & was
-        # samples clear of a soft impact: impact_window after any foot's force rose
-        # from zero (touchdowns, and the micro-bounces the debounce leaves out), and
+        # contact flags, their changes in time order, where each foot's tip was at its
+        # last loaded sample (slide_distance), and the samples clear of a soft impact:
+        # impact_window after any foot's force rose from zero (touchdowns, and the
+        # micro-bounces the debounce leaves out)
+        raw, changes, self.last_rose, self._clear = scan.contacts(
+            t, fn, tip[..., 0], self.raw, self.last_rose,
+            self.impact_window + PEAK_AVERAGE_S, CONTACT_FORCE_EPS, self.x_loaded)
         # the normal forces averaged over PEAK_AVERAGE_S (peak_normal_force)
-        rose = np.where(on.any(axis=1), t, -np.inf)
-        last_rose = np.maximum.accumulate(np.concatenate(([self.last_rose], rose)))[1:]
-        self._clear = t - last_rose >= self.impact_window + PEAK_AVERAGE_S
-        self.last_rose = float(last_rose[-1])
         self._fn_mean = self._averaged(t, fn)
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length, tip, fn,
                               getattr(b, "warnings", ()))
-        # the transitions in time order
-        on_i, on_k = np.nonzero(on)
-        off_i, off_k = np.nonzero(off)
-        heap: list[tuple[int, int, int, float]] = []   # (index, order, foot, dated time)
-        for i, k in zip(on_i, on_k):
-            heapq.heappush(heap, (int(i), 1, int(k), float(t[i])))
-        for i, k in zip(off_i, off_k):
-            heapq.heappush(heap, (int(i), 0, int(k), float(t[i])))
+        # the transitions in time order (already in heap order)
+        heap: list[tuple[int, int, int, float]] = [   # (index, order, foot, dated time)
+            (i, order, k, float(t[i])) for i, order, k in changes.tolist()]
         # zero runs carried over from the last block
         for k, since in list(self.pending.items()):
             self._schedule_liftoff(heap, k, since, 0, t, raw, tip)
@@ -378,12 +273,9 @@ class Tracker:
         """Push the confirmation of foot k's zero run (started at time ``since``) at the
         first index >= i0 where it has lasted LIFTOFF_HOLD_S or the tip has risen
         LIFTOFF_RISE_M, unless the force comes back first."""
-        back = np.flatnonzero(raw[i0 + 1:, k])
-        stop = len(t) if len(back) == 0 else i0 + 1 + int(back[0])
-        seg = slice(i0, stop)
-        ok = (t[seg] - since >= LIFTOFF_HOLD_S) | (self._z[seg, k] > LIFTOFF_RISE_M)
-        if ok.any():
-            heapq.heappush(heap, (i0 + int(np.argmax(ok)), 2, k, since))
+        i = scan.liftoff_at(t, self._z, raw, k, since, i0, LIFTOFF_HOLD_S, LIFTOFF_RISE_M)
+        if i >= 0:
+            heapq.heappush(heap, (i, 2, k, since))
 
     def _first_bad(self, t, finite, limb_rates, spring_length, tip, fn, warnings=()):
         """Earliest sample of numerical trouble, rolling back or a collapsed spring.
@@ -394,34 +286,28 @@ class Tracker:
         found = []
         if warnings:
             found.append((len(t) - 1, "numerical", f"MuJoCo warning {', '.join(warnings)}"))
-        reset = np.concatenate(([t[0] < self.t_end], np.diff(t) <= 0))
-        nb = ~finite | reset
-        if nb.any():
-            i = int(np.argmax(nb))
-            found.append((i, "numerical", "NaN in the state" if not finite[i]
-                          else "MuJoCo reset the state (bad acceleration)"))
         rate = limb_rates.mean(axis=1)
-        back = rate < -ROLLBACK_RATE
-        if back.any():
-            i = int(np.argmax(back))
-            turned = np.flatnonzero(rate[:i] >= 0)
-            j = int(turned[-1]) if len(turned) else 0     # the sample it turned back at
+        nb, back, j, hit, since, short = scan.trouble(
+            t, self.t_end, finite, rate, spring_length, ROLLBACK_RATE, STOP_RATE,
+            STOP_HOLD_S, math.nan if self.stop_since is None else self.stop_since,
+            SPRING_COLLAPSE_M)
+        self.stop_since = None if math.isnan(since) else since
+        if nb >= 0:
+            found.append((nb, "numerical", "NaN in the state" if not finite[nb]
+                          else "MuJoCo reset the state (bad acceleration)"))
+        if back >= 0:             # j: the sample it turned back at
             if _past_vertical(tip[j], int(np.argmax(fn[j])), self.p.slope):
-                found.append((i, "rolled_back", f"mean limb rate {rate[i]:.3f} rad/s < "
-                              f"-{ROLLBACK_RATE} rad/s"))
+                found.append((back, "rolled_back", f"mean limb rate {rate[back]:.3f} "
+                              f"rad/s < -{ROLLBACK_RATE} rad/s"))
             else:
-                found.append((i, "stopped", f"the stance limb turned back before the "
-                              f"vertical over its foot (mean limb rate {rate[i]:.3f} "
+                found.append((back, "stopped", f"the stance limb turned back before the "
+                              f"vertical over its foot (mean limb rate {rate[back]:.3f} "
                               f"rad/s)"))
-        hit, self.stop_since = _held_from(t, np.abs(rate) < STOP_RATE, self.stop_since,
-                                          STOP_HOLD_S)
-        if hit is not None:
+        if hit >= 0:
             found.append((hit, "stopped", f"|mean limb rate| < {STOP_RATE} rad/s for "
                           f"{STOP_HOLD_S} s"))
-        short = (spring_length < SPRING_COLLAPSE_M).any(axis=1)
-        if short.any():
-            i = int(np.argmax(short))
-            found.append((i, "spring_collapse", f"a spring is shorter than "
+        if short >= 0:
+            found.append((short, "spring_collapse", f"a spring is shorter than "
                           f"{SPRING_COLLAPSE_M} m"))
         return min(found) if found else None
 
@@ -429,15 +315,13 @@ class Tracker:
         """Checks on samples [a, b), over which the debounced contact state is fixed."""
         if b <= a:
             return False
-        seg = slice(a, b)
-        down = np.flatnonzero(self.down)
         # only while loaded: a released foot moves freely until its lift-off is
         # confirmed (VCRW3's torque swings it fast within LIFTOFF_HOLD_S)
-        slid = ((np.abs(tip[seg, down, 0] - self.td_x[down]) > SLIP_DISTANCE_M)
-                & (fn[seg, down] > CONTACT_FORCE_EPS))
-        if slid.any():                       # the first foot in ring order that slid
-            j = int(np.argmax(slid.any(axis=0)))
-            k, i = int(down[j]), a + int(np.argmax(slid[:, j]))
+        open_step = self.step_t0 is not None
+        k, i, peak, ratio = scan.stretch(
+            a, b, tip[..., 0], fn, force[..., 0], self.down, self.td_x, SLIP_DISTANCE_M,
+            CONTACT_FORCE_EPS, open_step, self._fn_mean, self._clear, self.ratio_min_force)
+        if k >= 0:                           # the first foot in ring order that slid
             self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
                        f"{abs(tip[i, k, 0] - self.td_x[k]) * 1e3:.1f} mm > "
                        f"{SLIP_DISTANCE_M * 1e3:g} mm")
@@ -450,15 +334,9 @@ class Tracker:
             self._fail("timeout", self.last_new_step + STEP_TIMEOUT_S,
                        f"no new step within {STEP_TIMEOUT_S} s")
             return True
-        if self.step_t0 is not None:
-            f = fn[seg]
-            clear = self._clear[seg]
-            if clear.any():
-                self.peak_fn = max(self.peak_fn, float(self._fn_mean[seg][clear].max()))
-            checked = f > self.ratio_min_force
-            if checked.any():
-                r = np.abs(force[seg, :, 0][checked]) / f[checked]
-                self.peak_ratio = max(self.peak_ratio, float(r.max()))
+        if open_step:        # the peaks of the stretch: -inf where there is none
+            self.peak_fn = max(self.peak_fn, peak)
+            self.peak_ratio = max(self.peak_ratio, ratio)
         return False
 
     def _event(self, t: float, kind: str, spoke: str = "", detail: str = "") -> None:
@@ -515,7 +393,7 @@ class Tracker:
         else:
             tt = np.concatenate((self.fn_tail[0], t))
             ff = np.concatenate((self.fn_tail[1], fn))
-        mean, start = _window_means(tt, ff, len(tt) - len(t), PEAK_AVERAGE_S)
+        mean, start = scan.window_means(tt, ff, len(tt) - len(t), PEAK_AVERAGE_S)
         keep = max(int(start) - 1, 0)      # the window of the last sample, less one
         self.fn_tail = (tt[keep:], ff[keep:])
         return mean
