@@ -286,7 +286,7 @@ class Tracker:
         found = []
         if warnings:
             found.append((len(t) - 1, "numerical", f"MuJoCo warning {', '.join(warnings)}"))
-        rate = limb_rates.mean(axis=1)
+        rate = np.add.reduce(limb_rates, axis=1) / limb_rates.shape[1]   # mean, cheaper
         nb, back, j, hit, since, short = scan.trouble(
             t, self.t_end, finite, rate, spring_length, ROLLBACK_RATE, STOP_RATE,
             STOP_HOLD_S, math.nan if self.stop_since is None else self.stop_since,

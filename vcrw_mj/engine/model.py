@@ -311,9 +311,10 @@ def limb_rates(model: str, qvel: np.ndarray) -> np.ndarray:
     if model == "vcrw1":
         w2 = qvel[..., 5]
         return np.stack([w1, w2, w1, w2], axis=-1)
-    f2 = _FRAME2_QPOS[model]
-    w2 = qvel[..., f2 + 2]
-    return np.stack([w1, w2, w1 + qvel[..., 3], w2 + qvel[..., f2 + 3]], axis=-1)
+    f2 = _FRAME2_QPOS[model]      # limbs 3, 4: their frames' rates plus their hinges'
+    rates = qvel[..., [2, f2 + 2, 2, f2 + 2]]
+    rates[..., 2:] += qvel[..., [3, f2 + 3]]
+    return rates
 
 
 def paper_from_state(model: str, m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:

@@ -39,6 +39,7 @@ class Block:
                  state: np.ndarray, sensordata: np.ndarray):
         self.model, self.layout, self.d5 = model, layout, d5
         self.t = state[:, 0]
+        self._joints = state[:, 1:1 + nq + nv]
         self.qpos, self.qvel = state[:, 1:1 + nq], state[:, 1 + nq:1 + nq + nv]
         self.sensordata = sensordata
         #: MuJoCo warnings raised during this chunk.
@@ -67,7 +68,7 @@ class Block:
 
     @cached_property
     def finite(self) -> np.ndarray:
-        return np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        return np.isfinite(self._joints).all(axis=1)
 
     @cached_property
     def force(self) -> np.ndarray:

@@ -37,6 +37,7 @@ import numpy as np
 import numba.experimental.function_type  # noqa: F401  (registers the typing of _CFunction)
 from numba import njit
 from numba.core import types as nbtypes
+from numba.extending import typeof_impl
 
 from reference_solver.terrain import FLAT, Profile, height_slope
 
@@ -54,12 +55,21 @@ class _CFunction(nbtypes.WrapperAddressProtocol):
     def __init__(self, name: str, signature):
         self._address = ctypes.cast(getattr(_library(), name), ctypes.c_void_p).value
         self._signature = signature
+        self.numba_type = nbtypes.FunctionType(signature)
 
     def __wrapper_address__(self) -> int:
         return self._address
 
     def signature(self):
         return self._signature
+
+
+@typeof_impl.register(_CFunction)
+def _typeof_cfunction(val, c):
+    """Its numba type, made once: numba's own typeof for function addresses builds it
+    anew at every call of the loop, half the call's cost (about 6 of 13 us), which
+    Uniform pays once per Gymnasium step."""
+    return val.numba_type
 
 
 @lru_cache(maxsize=None)

@@ -78,6 +78,7 @@ class Controller:
         self.site = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, names.foot_site(s))
                      for s in SPOKES]
         self.body = [int(m.site_bodyid[i]) for i in self.site]
+        self._site_at = np.array(self.site)
         self._feet = [int(g) for g in layout.foot]
         self.e = _unit_torque(m, self.a)
         self.u = 0.0
@@ -86,6 +87,7 @@ class Controller:
         self._M = np.zeros((m.nv, m.nv))
         self._jac = np.zeros((3, m.nv))
         self._jacdot = np.zeros((3, m.nv))
+        self._systems: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def theta5(self, d: mujoco.MjData) -> tuple[float, float]:
         """(theta5, theta5') from the root and hinge joints."""
@@ -95,9 +97,10 @@ class Controller:
     def sense(self, d: mujoco.MjData) -> list[int]:
         """Update the phase (the feet held) from the contacts MuJoCo's position stage
         found: the state alone, so any loop that has run that stage can call it."""
-        geoms = set(d.contact.geom[:d.ncon].ravel().tolist()) if d.ncon else set()
+        n = d.ncon
+        geoms = set(d.contact.geom[:n].ravel().tolist()) if n else set()
         touching = [k for k, g in enumerate(self._feet) if g in geoms]
-        heights = d.site_xpos[self.site, 2].tolist()
+        heights = d.site_xpos[self._site_at, 2].tolist()
         held = self.update(float(d.time), touching, heights)
         if self.liftoff == "consistent_release" and len(held) == 2:
             self.held = [k for k in held if not self._lifts(d, [j for j in held if j != k], k)]
@@ -119,32 +122,37 @@ class Controller:
         self.held = held
         return held
 
-    def _rows(self, d: mujoco.MjData, feet: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """(J, J' qd) of the held feet's tips along x and z (2 rows per foot)."""
-        J, Jdqd = [], []
-        for k in feet:
+    def _rows(self, d: mujoco.MjData, feet: list[int], J: np.ndarray, Jdqd: np.ndarray) -> None:
+        """J (2 per foot, nv) and J' qd of the feet's tips along x and z, written in
+        place (phase_accel writes J straight into its linear system)."""
+        for i, k in enumerate(feet):
             mujoco.mj_jacSite(self.m, d, self._jac, None, self.site[k])
             mujoco.mj_jacDot(self.m, d, self._jacdot, None, d.site_xpos[self.site[k]],
                              self.body[k])
-            J.append(self._jac[_XZ])            # a gather: a copy
-            Jdqd.append(self._jacdot[_XZ] @ d.qvel)
-        if not J:
-            return np.zeros((0, self.m.nv)), np.zeros(0)
-        return np.concatenate(J), np.concatenate(Jdqd)
+            J[2 * i:2 * i + 2] = self._jac[::2]               # rows x, z
+            Jdqd[2 * i:2 * i + 2] = self._jacdot[_XZ] @ d.qvel
+
+    def _system(self, nc: int) -> tuple[np.ndarray, np.ndarray]:
+        """The linear system of phase_accel for nc foot rows, [[M, J^T], [J, 0]] and its
+        right-hand sides, kept per nc: what is not rewritten at each call (the zero
+        block, the unit torque's column) stays as it was made."""
+        if nc not in self._systems:
+            nv = self.m.nv
+            rhs = np.zeros((nv + nc, 2))
+            rhs[:nv, 1] = self.e
+            self._systems[nc] = (np.zeros((nv + nc, nv + nc)), rhs, np.empty(nc))
+        return self._systems[nc]
 
     def phase_accel(self, d: mujoco.MjData, feet: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """(qacc with u = 0, qacc per unit u) with the feet ``feet`` held rigidly."""
+        nv = self.m.nv
+        K, rhs, Jdqd = self._system(2 * len(feet))
         mujoco.mj_fullM(self.m, d, self._M)
-        f = d.qfrc_passive - d.qfrc_bias
-        J, Jdqd = self._rows(d, feet)
-        nv, nc = self.m.nv, len(Jdqd)
-        K = np.zeros((nv + nc, nv + nc))
         K[:nv, :nv] = self._M
-        K[:nv, nv:] = J.T
-        K[nv:, :nv] = J
-        rhs = np.zeros((nv + nc, 2))
-        rhs[:nv, 0], rhs[nv:, 0] = f, -Jdqd
-        rhs[:nv, 1] = self.e
+        self._rows(d, feet, K[nv:, :nv], Jdqd)
+        K[:nv, nv:] = K[nv:, :nv].T
+        np.subtract(d.qfrc_passive, d.qfrc_bias, out=rhs[:nv, 0])
+        np.negative(Jdqd, out=rhs[nv:, 0])
         sol = np.linalg.solve(K, rhs)
         return sol[:nv, 0], sol[:nv, 1]
 
@@ -154,24 +162,29 @@ class Controller:
         return (float(per_u[self.i1] + per_u[self.i5]),
                 -float(qdd0[self.i1] + qdd0[self.i5]))
 
-    def law(self, d: mujoco.MjData, feet: list[int]) -> tuple[float, np.ndarray]:
-        """(u, qacc) of the closed loop with ``feet`` held."""
-        qdd0, per_u = self.phase_accel(d, feet)
+    def _u(self, d: mujoco.MjData, qdd0: np.ndarray, per_u: np.ndarray) -> float:
+        """The law's torque from phase_accel's accelerations."""
         A = per_u[self.i1] + per_u[self.i5]
         B = -(qdd0[self.i1] + qdd0[self.i5])
         th5, w5 = self.theta5(d)
-        u = (self.p.KP * (self.p.theta5d - th5) - self.p.KD * w5 + B) / A
-        return float(u), qdd0 + u * per_u
+        return float((self.p.KP * (self.p.theta5d - th5) - self.p.KD * w5 + B) / A)
+
+    def law(self, d: mujoco.MjData, feet: list[int]) -> tuple[float, np.ndarray]:
+        """(u, qacc) of the closed loop with ``feet`` held."""
+        qdd0, per_u = self.phase_accel(d, feet)
+        u = self._u(d, qdd0, per_u)
+        return u, qdd0 + u * per_u
 
     def _lifts(self, d: mujoco.MjData, others: list[int], k: int) -> bool:
         """Whether foot k, released from the phase, would accelerate off the floor."""
         _, qdd = self.law(d, others)
-        J, Jdqd = self._rows(d, [k])
+        J, Jdqd = np.empty((2, self.m.nv)), np.empty(2)
+        self._rows(d, [k], J, Jdqd)
         return float(J[1] @ qdd + Jdqd[1]) > 0.0
 
     def __call__(self, d: mujoco.MjData) -> float:
         """u for the sensed phase, written to ctrl."""
-        self.u, _ = self.law(d, self.sense(d))
+        self.u = self._u(d, *self.phase_accel(d, self.sense(d)))
         d.ctrl[self.a] = self.u
         return self.u
 

@@ -47,6 +47,7 @@ _BOUND = np.array([POSITION_BOUND_M, math.pi, POSITION_BOUND_M, POSITION_BOUND_M
                   + [math.pi] * 4
                   + [SPEED_BOUND_M_S, SPEED_BOUND_M_S, RATE_BOUND_RAD_S,
                      SPEED_BOUND_M_S, SPEED_BOUND_M_S] + [RATE_BOUND_RAD_S] * 4)
+_LOW = -_BOUND     # the lower bounds, made once for the clip
 #: Where the angles are in the observation (wrapped to [-pi, pi)).
 _ANGLES = (1, 4, 5, 6, 7)
 _ANGLES_AT = list(_ANGLES)
@@ -219,7 +220,7 @@ class VCRW3Env(gymnasium.Env):
         x[:self.model.nq], x[self.model.nq:] = d.qpos, d.qvel
         obs = self._obs_map @ x + self._obs_offset
         obs[_ANGLES_AT] = wrap(obs[_ANGLES_AT])
-        return np.minimum(np.maximum(obs, -_BOUND, out=obs), _BOUND, out=obs)   # clip
+        return np.minimum(np.maximum(obs, _LOW, out=obs), _BOUND, out=obs)   # clip
 
     def _info(self, u: float, energy: float) -> dict:
         tr = self.tracker
