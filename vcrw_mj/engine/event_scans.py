@@ -170,7 +170,7 @@ def stretch(a, b, x, fn, fx, down, x_down, slip_m, eps, peaks, fn_mean, clear, m
     return -1, -1, peak, ratio
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _block_sum(a, lo, n, k):
     """_pairwise_sum for n <= 128: eight running sums, combined pairwise."""
     if n < 8:
@@ -229,6 +229,8 @@ def window_means(tt, ff, n0, window):
             out[i - n0] = ff[i]
             continue
         span = tt[i] - tt[s]
-        for k in range(nf):
-            out[i - n0, k] = (seg[s, k] + _pairwise_sum(seg, s + 1, i - s - 1, k)) / span
+        m = i - s - 1
+        for k in range(nf):     # short windows: the sum's base case, inlined
+            rest = _block_sum(seg, s + 1, m, k) if m <= 128 else _pairwise_sum(seg, s + 1, m, k)
+            out[i - n0, k] = (seg[s, k] + rest) / span
     return out, s
