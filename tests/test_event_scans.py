@@ -234,3 +234,29 @@ def test_window_means_equal_the_numpy_formulation(n, n0, window):
     mean, last = S.window_means(tt, ff, n0, window)
     np.testing.assert_array_equal(mean, expected)
     assert last == start[-1]
+
+
+def test_averaged_blocks_carry_their_tail_as_the_concatenation_did():
+    """Block after block, each block's means and the tail it leaves equal the numpy
+    formulation's: the tail concatenated before the block, cut before the last row's
+    window (blocks of 1 to 50 samples, windows that reach back over several)."""
+    rng = np.random.default_rng(7)
+    t_all = _times(rng, 400)
+    f_all = _forces(rng, 400)
+    tail = (np.zeros(0), np.zeros((0, 8)))
+    ref_tail = None
+    lo = 0
+    while lo < len(t_all):
+        hi = min(len(t_all), lo + int(rng.integers(1, 50)))
+        t, fn = t_all[lo:hi], f_all[lo:hi]
+        if ref_tail is None:
+            tt, ff = np.ascontiguousarray(t), np.ascontiguousarray(fn)
+        else:
+            tt, ff = np.concatenate((ref_tail[0], t)), np.concatenate((ref_tail[1], fn))
+        want, start = S.window_means(tt, ff, len(tt) - len(t), 5e-3)
+        keep = max(int(start) - 1, 0)
+        ref_tail = (tt[keep:], ff[keep:])
+        mean, *tail = S.averaged(*tail, t, fn, 5e-3)
+        assert _bits_equal(mean, want)
+        assert _bits_equal(tail[0], ref_tail[0]) and _bits_equal(tail[1], ref_tail[1])
+        lo = hi

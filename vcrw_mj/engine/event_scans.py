@@ -234,3 +234,20 @@ def window_means(tt, ff, n0, window):
             rest = _block_sum(seg, s + 1, m, k) if m <= 128 else _pairwise_sum(seg, s + 1, m, k)
             out[i - n0, k] = (seg[s, k] + rest) / span
     return out, s
+
+
+@njit(cache=True, nogil=True)
+def averaged(tail_t, tail_f, t, fn, window):
+    """window_means of a block's rows (t, fn) after the tail of the samples before it
+    (tail_t, tail_f; empty for the first block): the means (N, nf), and the new tail,
+    from the sample before the last row's window on (what the next block's windows
+    can reach)."""
+    nt, n = tail_t.shape[0], t.shape[0]
+    tt = np.empty(nt + n)
+    ff = np.empty((nt + n, fn.shape[1]))
+    tt[:nt], tt[nt:] = tail_t, t
+    ff[:nt], ff[nt:] = tail_f, fn
+    mean, start = window_means(tt, ff, nt, window)
+    keep = max(start - 1, 0)
+    return mean, tt[keep:], ff[keep:]
+

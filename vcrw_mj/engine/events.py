@@ -132,7 +132,7 @@ class Tracker:
         self.last_sample: tuple | None = None   # (t, energy, damper power) of the last
         self.slide = 0.0
         self.x_loaded = np.zeros(8)           # tip x at each foot's last loaded sample
-        self.fn_tail: tuple | None = None     # the last PEAK_AVERAGE_S of samples
+        self.fn_tail = [np.zeros(0), np.zeros((0, 8))]   # the last PEAK_AVERAGE_S of samples
         self.ratio_min_force = friction_ratio_min_force(p, model)
         self.out_of_turn = "fold" if model in FREE_LIMB_MODELS else "wrong_tip"
         k0 = SPOKES.index(stance)
@@ -388,14 +388,7 @@ class Tracker:
         PEAK_AVERAGE_S before each sample: MuJoCo's soft contact force flickers from
         step to step, most where the step size changes (the contact's stiffness
         follows it); the exact model's does not. The same for blocks of any length."""
-        if self.fn_tail is None:
-            tt, ff = np.ascontiguousarray(t), np.ascontiguousarray(fn)
-        else:
-            tt = np.concatenate((self.fn_tail[0], t))
-            ff = np.concatenate((self.fn_tail[1], fn))
-        mean, start = scan.window_means(tt, ff, len(tt) - len(t), PEAK_AVERAGE_S)
-        keep = max(int(start) - 1, 0)      # the window of the last sample, less one
-        self.fn_tail = (tt[keep:], ff[keep:])
+        mean, *self.fn_tail = scan.averaged(*self.fn_tail, t, fn, PEAK_AVERAGE_S)
         return mean
 
     def _liftoff(self, k: int, date: float) -> None:
