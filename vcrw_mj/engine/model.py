@@ -300,21 +300,21 @@ def paper_from_qvel(model: str, qpos: np.ndarray, qvel: np.ndarray, d5: float = 
     return np.stack(cols, axis=-1)
 
 
-def limb_rates(model: str, qvel: np.ndarray) -> np.ndarray:
-    """(..., 4) angular velocities of limbs 1..4 from qvel [rad/s]."""
-    qvel = np.asarray(qvel, dtype=float)
+def limb_rate_columns(model: str) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b), (4,) each: limb i's angular velocity [rad/s] is qvel[a[i]], plus
+    qvel[b[i]] where b[i] >= 0 (limbs 3 and 4 of VCRW2/VCRW3: their frame's rate plus
+    their hinge's); rollout.Block reads them off a block's samples."""
+    check_model(model)
+    none = [-1] * 4
     if model == "tw4":
-        return qvel[..., 2::3].copy()
-    w1 = qvel[..., 2]
+        return np.array([2, 5, 8, 11]), np.array(none)
     if model == "rw8":
-        return np.stack([w1] * 4, axis=-1)
+        return np.array([2] * 4), np.array(none)
+    f2 = _FRAME2_QPOS[model]
+    a = np.array([2, f2 + 2, 2, f2 + 2])
     if model == "vcrw1":
-        w2 = qvel[..., 5]
-        return np.stack([w1, w2, w1, w2], axis=-1)
-    f2 = _FRAME2_QPOS[model]      # limbs 3, 4: their frames' rates plus their hinges'
-    rates = qvel[..., [2, f2 + 2, 2, f2 + 2]]
-    rates[..., 2:] += qvel[..., [3, f2 + 3]]
-    return rates
+        return a, np.array(none)
+    return a, np.array([-1, -1, 3, f2 + 3])
 
 
 def paper_from_state(model: str, m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:

@@ -135,14 +135,14 @@ class Layout:
         )
 
     # -- accessors on sensordata (work on one sample (nsens,) or many (..., nsens)) ----
-    # (8, 2) sensordata addresses, so that each accessor is one gather (the event
-    # tracker reads them once per block, and the Gymnasium environment's blocks are short)
+    # (8, 2) sensordata addresses of each foot's force and tip (x, z): one gather per
+    # accessor, and what rollout.Block's compiled unpacking of a block reads
     @cached_property
-    def _force_at(self) -> np.ndarray:
+    def force_at(self) -> np.ndarray:
         return np.column_stack([self.contact + 1, self.contact + 3])
 
     @cached_property
-    def _tip_at(self) -> np.ndarray:
+    def tip_at(self) -> np.ndarray:
         return np.column_stack([self.tip, self.tip + 2])
 
     def foot_forces(self, sensordata: np.ndarray) -> np.ndarray:
@@ -152,7 +152,7 @@ class Layout:
         world coordinates with the foot-on-floor sign; the floor's force on the foot is
         its negative. The world frame is the slope frame, so x / z are along / normal.
         """
-        return -sensordata[..., self._force_at]
+        return -sensordata[..., self.force_at]
 
     def foot_force(self, d: mujoco.MjData, spoke: str) -> np.ndarray:
         """(tangential, normal) floor force on one foot [N]."""
@@ -160,7 +160,7 @@ class Layout:
 
     def tips(self, sensordata: np.ndarray) -> np.ndarray:
         """(..., 8, 2) tip positions (x along, z normal to the slope) in ring order."""
-        return sensordata[..., self._tip_at]
+        return sensordata[..., self.tip_at]
 
     def in_contact(self, sensordata: np.ndarray) -> np.ndarray:
         """(..., 8) bool: MuJoCo found a contact for each foot."""

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from reference_solver.params import Params
 from reference_solver.terrain import FLAT, Profile
@@ -62,30 +63,78 @@ class Block:
         return vm.paper_from_qvel(self.model, self.qpos, self.qvel, self.d5)
 
     @cached_property
+    def _unpacked(self) -> tuple[np.ndarray, ...]:
+        """finite, limb_rates, force, tips, spring_length, spring_rate in one compiled
+        pass over the samples (the event tracker asks for most of them at every block,
+        and the Gymnasium environment's blocks are 40 samples long)."""
+        lay = self.layout
+        a, b = _rate_columns(self.model)
+        return _unpack(self._joints, self.qpos.shape[1], self.sensordata, a, b,
+                       lay.force_at, lay.tip_at, lay.length, lay.rate)
+
+    @cached_property
     def limb_rates(self) -> np.ndarray:
-        """(N, 4) angular velocities of limbs 1..4 [rad/s]."""
-        return vm.limb_rates(self.model, self.qvel)
+        """(N, 4) angular velocities of limbs 1..4 [rad/s] (vm.limb_rate_columns)."""
+        return self._unpacked[1]
 
     @cached_property
     def finite(self) -> np.ndarray:
-        return np.isfinite(self._joints).all(axis=1)
+        return self._unpacked[0]
 
     @cached_property
     def force(self) -> np.ndarray:
-        """(N, 8, 2) floor force on the feet: tangential, normal [N]."""
-        return self.layout.foot_forces(self.sensordata)
+        """(N, 8, 2) floor force on the feet: tangential, normal [N] (Layout.foot_forces)."""
+        return self._unpacked[2]
 
     @cached_property
     def tips(self) -> np.ndarray:
-        return self.layout.tips(self.sensordata)
+        """(N, 8, 2) tip positions (Layout.tips)."""
+        return self._unpacked[3]
 
     @cached_property
     def spring_length(self) -> np.ndarray:
-        return self.layout.spring_lengths(self.sensordata)
+        return self._unpacked[4]
 
     @cached_property
     def spring_rate(self) -> np.ndarray:
-        return self.layout.spring_rates(self.sensordata)
+        return self._unpacked[5]
+
+
+@lru_cache(maxsize=None)
+def _rate_columns(model: str) -> tuple[np.ndarray, np.ndarray]:
+    return vm.limb_rate_columns(model)
+
+
+@njit(cache=True, nogil=True)
+def _unpack(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at, rate_at):
+    """Block's per-sample arrays from joints (N, nq + nv) and sens (N, nsens): each
+    sample's joints all finite; limb rates qvel[a] (+ qvel[b] where b >= 0); the
+    sensors at the addresses of Layout's accessors, the feet's forces negated as
+    Layout.foot_forces does. Laid out in memory as numpy's gathers lay them out
+    (sums over their rows then add in the same order as on the accessors' arrays)."""
+    n = sens.shape[0]
+    finite = np.empty(n, np.bool_)
+    rates = np.empty((n, rate_a.shape[0]))
+    force = np.empty((8, 2, n)).transpose((2, 0, 1))
+    tips = np.empty((8, 2, n)).transpose((2, 0, 1))
+    length, rate = np.empty((8, n)).T, np.empty((8, n)).T
+    for i in range(n):
+        ok = True
+        for j in range(joints.shape[1]):
+            ok = ok and np.isfinite(joints[i, j])
+        finite[i] = ok
+        for limb in range(rate_a.shape[0]):
+            r = joints[i, nq + rate_a[limb]]
+            if rate_b[limb] >= 0:
+                r = r + joints[i, nq + rate_b[limb]]
+            rates[i, limb] = r
+        for k in range(8):
+            for c in range(2):
+                force[i, k, c] = -sens[i, force_at[k, c]]
+                tips[i, k, c] = sens[i, tip_at[k, c]]
+            length[i, k] = sens[i, length_at[k]]
+            rate[i, k] = sens[i, rate_at[k]]
+    return finite, rates, force, tips, length, rate
 
 
 Consumer = Callable[[Block], bool]     # returns True when the run is done
