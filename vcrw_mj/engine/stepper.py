@@ -34,10 +34,10 @@ from functools import lru_cache
 
 import mujoco
 import numpy as np
-import numba.experimental.function_type  # noqa: F401  (registers the typing of _CFunction)
+from llvmlite import ir
 from numba import njit
 from numba.core import types as nbtypes
-from numba.extending import typeof_impl
+from numba.extending import intrinsic
 
 from reference_solver.terrain import FLAT, Profile, height_slope
 
@@ -49,27 +49,20 @@ from .names import Layout
 _SLACK = 1e-9
 
 
-class _CFunction(nbtypes.WrapperAddressProtocol):
-    """A function of MuJoCo's C library that compiled code can call (and cache)."""
+@intrinsic
+def _call(typingctx, address, m, d):
+    """Call the C function ``void f(const mjModel*, mjData*)`` at ``address``, the
+    pointers as integers of the same width. The address comes in at run time (the
+    compiled loop stays cacheable), as a plain integer: numba's first-class function
+    objects cost some twenty thousand instructions of Python to unbox at every call."""
+    sig = nbtypes.void(nbtypes.intp, nbtypes.intp, nbtypes.intp)
 
-    def __init__(self, name: str, signature):
-        self._address = ctypes.cast(getattr(_library(), name), ctypes.c_void_p).value
-        self._signature = signature
-        self.numba_type = nbtypes.FunctionType(signature)
-
-    def __wrapper_address__(self) -> int:
-        return self._address
-
-    def signature(self):
-        return self._signature
-
-
-@typeof_impl.register(_CFunction)
-def _typeof_cfunction(val, c):
-    """Its numba type, made once: numba's own typeof for function addresses builds it
-    anew at every call of the loop, half the call's cost (about 6 of 13 us), which
-    Uniform pays once per Gymnasium step."""
-    return val.numba_type
+    def codegen(context, builder, signature, args):
+        word = context.get_value_type(nbtypes.intp)
+        fn = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [word, word]).as_pointer())
+        builder.call(fn, args[1:])
+        return context.get_dummy_value()
+    return sig, codegen
 
 
 @lru_cache(maxsize=None)
@@ -85,9 +78,9 @@ def _library() -> ctypes.CDLL:
 
 
 @lru_cache(maxsize=None)
-def _mj_step() -> _CFunction:
-    # mj_step(const mjModel*, mjData*): the pointers go as integers of the same width
-    return _CFunction("mj_step", nbtypes.void(nbtypes.intp, nbtypes.intp))
+def _mj_step() -> int:
+    """The address of mj_step(const mjModel*, mjData*) in that library."""
+    return ctypes.cast(_library().mj_step, ctypes.c_void_p).value
 
 
 class Ladder:
@@ -155,10 +148,12 @@ def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, ix, ifx, t, t_
              hist_t, hist_z, hist_f, marks, fraction, hold, out, out_sens, tx, tz, tdz):
     """Step from time t until t_stop (or the buffer is full, or qacc is not finite).
     Row i of ``out`` holds (t, qpos, qvel) before step i, ``out_sens`` the sensors at
-    that state; returns (rows, t). ``ix``, ``ifx``: each tip's x sensor (z two after
-    it) and each foot's contact force along x (z two after it); ``tx, tz, tdz``: the
-    ground's knots (none: flat)."""
+    that state; returns (rows, t). ``step``: mj_step's address (_mj_step), called
+    on the models at ``addresses`` and the data at ``daddr``. ``ix``, ``ifx``: each
+    tip's x sensor (z two after it) and each foot's contact force along x (z two
+    after it); ``tx, tz, tdz``: the ground's knots (none: flat)."""
     flat = tx.shape[0] == 0
+    predict = dts.shape[0] > 1          # one rung: nothing to predict, no memory kept
     nq, nv = qpos.shape[0], qvel.shape[0]
     n = 0
     while n < out.shape[0] and t < t_stop - _SLACK * dts[0]:
@@ -168,30 +163,30 @@ def _advance(step, addresses, dts, daddr, qpos, qvel, qacc, sens, ix, ifx, t, t_
         out[n, 0] = t
         out[n, 1:1 + nq] = qpos
         out[n, 1 + nq:1 + nq + nv] = qvel
-        step(addresses[j], daddr)
+        _call(step, addresses[j], daddr)
         out_sens[n] = sens
-        # the sensors just read describe the state at time t
-        hist_t[1] = hist_t[0]
-        hist_t[0] = t
-        for k in range(8):
-            f = -sens[ifx[k] + 2]        # floor force on the foot (Layout.foot_forces)
-            z = sens[ix[k] + 2]
-            if not flat:                 # above, and normal to, the profile under the tip
-                h, sl = height_slope(tx, tz, tdz, sens[ix[k]])
-                z -= h
-                f = (f + sl * sens[ifx[k]]) / np.sqrt(1.0 + sl * sl)
-            was = hist_f[0, k] > CONTACT_FORCE_EPS
-            now = f > CONTACT_FORCE_EPS
-            if now and not was:
-                marks[0] = t
-            elif was and not now:
-                marks[1] = t
-            hist_f[1, k] = hist_f[0, k]
-            hist_f[0, k] = f
-            hist_z[1, k] = hist_z[0, k]
-            hist_z[0, k] = z
-        marks[2] = j
-        marks[3] = min(marks[3] + 1, 2)
+        if predict:   # the predictor's memory: the sensors just read are of time t
+            hist_t[1] = hist_t[0]
+            hist_t[0] = t
+            for k in range(8):
+                f = -sens[ifx[k] + 2]        # floor force on the foot (Layout.foot_forces)
+                z = sens[ix[k] + 2]
+                if not flat:                 # above, and normal to, the profile under the tip
+                    h, sl = height_slope(tx, tz, tdz, sens[ix[k]])
+                    z -= h
+                    f = (f + sl * sens[ifx[k]]) / np.sqrt(1.0 + sl * sl)
+                was = hist_f[0, k] > CONTACT_FORCE_EPS
+                now = f > CONTACT_FORCE_EPS
+                if now and not was:
+                    marks[0] = t
+                elif was and not now:
+                    marks[1] = t
+                hist_f[1, k] = hist_f[0, k]
+                hist_f[0, k] = f
+                hist_z[1, k] = hist_z[0, k]
+                hist_z[0, k] = z
+            marks[2] = j
+            marks[3] = min(marks[3] + 1, 2)
         t = t + dts[j]
         n += 1
         bad = False
@@ -227,6 +222,9 @@ class Uniform:
     def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, layout: Layout):
         self.m, self.d = m, d
         self.addresses = np.array([m._address], np.int64)
+        self.dts = np.array([m.opt.timestep])
+        # d's arrays, fetched once (views of its memory, which stays where it is)
+        self._arrays = (d.qpos, d.qvel, d.qacc, d.sensordata)
         self.ix, self.ifx = layout.tip, layout.contact + 1
         self.floor = tuple(np.ascontiguousarray(a, float) for a in FLAT.arrays())
         # the predictor's memory, which one rung never reads
@@ -237,12 +235,13 @@ class Uniform:
         """``len(out)`` steps: row i of ``out`` holds (t, qpos, qvel) before step i,
         ``out_sens`` the sensors at that state (what mj_step computes them at)."""
         d = self.d
-        dts = np.array([self.m.opt.timestep])
+        self.dts[0] = self.m.opt.timestep
         n = 0
         while n < len(out):      # the loop stops early after a non-finite qacc: go on
-            k, t = _advance(_mj_step(), self.addresses, dts, d._address, d.qpos, d.qvel,
-                            d.qacc, d.sensordata, self.ix, self.ifx, float(d.time), np.inf,
+            k, t = _advance(_mj_step(), self.addresses, self.dts, d._address, *self._arrays,
+                            self.ix, self.ifx, float(d.time), np.inf,
                             self.hist_t, self.hist_z, self.hist_f, self.marks, 0.0, 0.0,
-                            out[n:], out_sens[n:], *self.floor)
+                            out[n:] if n else out, out_sens[n:] if n else out_sens,
+                            *self.floor)
             d.time = t           # the same sums as MuJoCo's own
             n += int(k)

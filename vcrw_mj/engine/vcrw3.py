@@ -55,7 +55,7 @@ RELEASE_HOLD_S = 2e-3
 #: ... or at once when its tip is this far above the floor [m].
 RELEASE_RISE_M = 20e-6
 #: The rows of a Jacobian along the slope and normal to it (x, z).
-_XZ = [0, 2]
+_XZ = np.array([0, 2])
 
 
 class Controller:

@@ -50,7 +50,7 @@ _BOUND = np.array([POSITION_BOUND_M, math.pi, POSITION_BOUND_M, POSITION_BOUND_M
 _LOW = -_BOUND     # the lower bounds, made once for the clip
 #: Where the angles are in the observation (wrapped to [-pi, pi)).
 _ANGLES = (1, 4, 5, 6, 7)
-_ANGLES_AT = list(_ANGLES)
+_ANGLES_AT = np.array(_ANGLES)
 
 
 def wrap(angle: np.ndarray) -> np.ndarray:
@@ -146,8 +146,11 @@ class VCRW3Env(gymnasium.Env):
         self._hinge = self.layout.qvel["th5"]       # its rate is theta5' - theta1'
         self._key = self.model.key(START_KEY).id
         self._obs_map, self._obs_offset = observation_map(self.model)
-        m = self.model
+        m, d = self.model, self.data
         self._joints = np.empty(m.nq + m.nv)      # [qpos; qvel], the observation's input
+        # what every step reads, fetched once (d's arrays are views of its memory)
+        self._nq, self._nv, self._timestep = m.nq, m.nv, m.opt.timestep
+        self._qpos, self._qvel, self._ctrl, self._com = d.qpos, d.qvel, d.ctrl, d.subtree_com
         from vcrw_mj.engine.stepper import Uniform     # numba: only once an env is made
         self._stepper = Uniform(m, self.data, self.layout)
         self._buf_state = np.empty((self.frame_skip, 1 + m.nq + m.nv))
@@ -176,21 +179,22 @@ class VCRW3Env(gymnasium.Env):
     def step(self, action):
         if self.tracker is None:
             raise RuntimeError("call reset() before step()")
-        m, d = self.model, self.data
+        d, nq, dt = self.data, self._nq, self._timestep
         a = float(np.asarray(action, dtype=float).reshape(-1)[0])
         u = min(max(a, -1.0), 1.0) * self.u_max         # NaN stays NaN, as with np.clip
         x_before = self._com_x()
-        d.ctrl[self.layout.motor] = u
+        self._ctrl[self.layout.motor] = u
         state, sens = self._buf_state, self._buf_sens
         self._stepper.record(state, sens)    # each row: the state before a step
         # the motor's work, rectangle rule on the timestep grid as in vcrw3._with_energy
-        energy = float(np.abs(u * state[:, 1 + m.nq + self._hinge]).sum()) * m.opt.timestep
-        block = Block(MODEL, self.layout, self.params.d5, m.nq, m.nv, state.copy(), sens.copy())
+        energy = float(np.abs(u * state[:, 1 + nq + self._hinge]).sum()) * dt
+        block = Block(MODEL, self.layout, self.params.d5, nq, self._nv, state.copy(),
+                      sens.copy())
         block.warnings = take_warnings([d])
         terminated = self.tracker.feed(block)
         progress = self._com_x() - x_before
         reward = progress - self.energy_weight * energy / self._weight
-        truncated = not terminated and d.time >= self.duration - 0.5 * m.opt.timestep
+        truncated = not terminated and d.time >= self.duration - 0.5 * dt
         if self.render_mode == "human":
             self.render()
         return (self._observation(), float(reward), bool(terminated), bool(truncated),
@@ -213,11 +217,11 @@ class VCRW3Env(gymnasium.Env):
 
     # -- internals ----------------------------------------------------------------------
     def _com_x(self) -> float:
-        return float(self.data.subtree_com[0][0])
+        return float(self._com[0, 0])
 
     def _observation(self) -> np.ndarray:
-        d, x = self.data, self._joints
-        x[:self.model.nq], x[self.model.nq:] = d.qpos, d.qvel
+        x, nq = self._joints, self._nq
+        x[:nq], x[nq:] = self._qpos, self._qvel
         obs = self._obs_map @ x + self._obs_offset
         obs[_ANGLES_AT] = wrap(obs[_ANGLES_AT])
         return np.minimum(np.maximum(obs, _LOW, out=obs), _BOUND, out=obs)   # clip

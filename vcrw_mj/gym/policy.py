@@ -23,6 +23,7 @@ class PaperPolicy:
         e = env.unwrapped
         self.model, self.dt, self.u_max = e.model, e.dt, e.u_max
         self.data = mujoco.MjData(self.model)
+        self._nq, self._qpos, self._qvel = self.model.nq, self.data.qpos, self.data.qvel
         self.control = PaperControl(self.model, e.params)
         self._map, self._offset = state_map(self.model)
         self.reset()
@@ -32,9 +33,9 @@ class PaperPolicy:
         self.control.reset()
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
-        m, d = self.model, self.data
+        m, d, nq = self.model, self.data, self._nq
         x = self._map @ np.asarray(observation, dtype=float) + self._offset
-        d.qpos[:], d.qvel[:] = x[:m.nq], x[m.nq:]
+        self._qpos[:], self._qvel[:] = x[:nq], x[nq:]
         d.time = self._t
         mujoco.mj_fwdPosition(m, d)
         mujoco.mj_fwdVelocity(m, d)
