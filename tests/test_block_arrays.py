@@ -64,7 +64,6 @@ def test_block_arrays_equal_the_numpy_accessors(model, n):
     assert _same(b.force, lay.foot_forces(s))
     assert _same(b.tips, lay.tips(s))
     assert _same(b.spring_length, lay.spring_lengths(s))
-    assert _same(b.spring_rate, lay.spring_rates(s))
     assert _same(b.limb_rates, _limb_rates_numpy(model, b.qvel))
     assert _same(b.finite, np.isfinite(b.qpos).all(axis=1) & np.isfinite(b.qvel).all(axis=1))
     if n > 3:

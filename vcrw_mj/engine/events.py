@@ -184,13 +184,13 @@ class Tracker:
             self.td_x[:] = tip[0, :, 0]
             self.prev_z, self.prev_t = z[0], float(t[0])
         self._t, self._z = t, z
-        fn = force[..., 1]
+        x, fx, fn = tip[..., 0], force[..., 0], force[..., 1]
         # contact flags, their changes in time order, where each foot's tip was at its
         # last loaded sample (slide_distance), and the samples clear of a soft impact:
         # impact_window after any foot's force rose from zero (touchdowns, and the
         # micro-bounces the debounce leaves out)
         raw, changes, self.last_rose, self._clear = scan.contacts(
-            t, fn, tip[..., 0], self.raw, self.last_rose,
+            t, fn, x, self.raw, self.last_rose,
             self.impact_window + PEAK_AVERAGE_S, CONTACT_FORCE_EPS, self.x_loaded)
         # the normal forces averaged over PEAK_AVERAGE_S (peak_normal_force)
         self._fn_mean = self._averaged(t, fn)
@@ -212,7 +212,7 @@ class Tracker:
                     self.pending.pop(k, None)    # chatter: still down
                     continue
                 # the debounced state changes here: check the samples before it
-                if self._advance(cursor, i, t, tip, fn, force):
+                if self._advance(cursor, i, t, x, fn, fx):
                     return True
                 cursor = i
                 self._touchdown(k, self._touch_time(i, k), tip[i])
@@ -224,7 +224,7 @@ class Tracker:
             else:                                # confirmed lift-off
                 if not (self.down[k] and self.pending.get(k) == date):
                     continue
-                if self._advance(cursor, i, t, tip, fn, force):
+                if self._advance(cursor, i, t, x, fn, fx):
                     return True
                 cursor = i
                 del self.pending[k]
@@ -232,7 +232,7 @@ class Tracker:
             if self.failure is not None:
                 return True
         end = len(t) if bad is None else bad[0]
-        if self._advance(cursor, end, t, tip, fn, force):
+        if self._advance(cursor, end, t, x, fn, fx):
             return True
         if bad is not None:
             self._fail(bad[1], float(t[bad[0]]), bad[2])
@@ -311,19 +311,20 @@ class Tracker:
                           f"{SPRING_COLLAPSE_M} m"))
         return min(found) if found else None
 
-    def _advance(self, a: int, b: int, t, tip, fn, force) -> bool:
-        """Checks on samples [a, b), over which the debounced contact state is fixed."""
+    def _advance(self, a: int, b: int, t, x, fn, fx) -> bool:
+        """Checks on samples [a, b), over which the debounced contact state is fixed
+        (x, fn, fx: the tips along the floor, the normal and tangential forces)."""
         if b <= a:
             return False
         # only while loaded: a released foot moves freely until its lift-off is
         # confirmed (VCRW3's torque swings it fast within LIFTOFF_HOLD_S)
         open_step = self.step_t0 is not None
         k, i, peak, ratio = scan.stretch(
-            a, b, tip[..., 0], fn, force[..., 0], self.down, self.td_x, SLIP_DISTANCE_M,
-            CONTACT_FORCE_EPS, open_step, self._fn_mean, self._clear, self.ratio_min_force)
+            a, b, x, fn, fx, self.down, self.td_x, SLIP_DISTANCE_M, CONTACT_FORCE_EPS,
+            open_step, self._fn_mean, self._clear, self.ratio_min_force)
         if k >= 0:                           # the first foot in ring order that slid
             self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
-                       f"{abs(tip[i, k, 0] - self.td_x[k]) * 1e3:.1f} mm > "
+                       f"{abs(x[i, k] - self.td_x[k]) * 1e3:.1f} mm > "
                        f"{SLIP_DISTANCE_M * 1e3:g} mm")
             return True
         if self.flight_since is not None and t[b - 1] - self.flight_since > FLIGHT_MAX_S:

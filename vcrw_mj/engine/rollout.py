@@ -64,13 +64,13 @@ class Block:
 
     @cached_property
     def _unpacked(self) -> tuple[np.ndarray, ...]:
-        """finite, limb_rates, force, tips, spring_length, spring_rate in one compiled
-        pass over the samples (the event tracker asks for most of them at every block,
-        and the Gymnasium environment's blocks are 40 samples long)."""
+        """finite, limb_rates, force, tips, spring_length in one compiled pass over the
+        samples (the event tracker asks for all of them at every block, and the
+        Gymnasium environment's blocks are 40 samples long)."""
         lay = self.layout
         a, b = _rate_columns(self.model)
         return _unpack(self._joints, self.qpos.shape[1], self.sensordata, a, b,
-                       lay.force_at, lay.tip_at, lay.length, lay.rate)
+                       lay.force_at, lay.tip_at, lay.length)
 
     @cached_property
     def limb_rates(self) -> np.ndarray:
@@ -97,7 +97,7 @@ class Block:
 
     @cached_property
     def spring_rate(self) -> np.ndarray:
-        return self._unpacked[5]
+        return self.layout.spring_rates(self.sensordata)
 
 
 @lru_cache(maxsize=None)
@@ -106,7 +106,7 @@ def _rate_columns(model: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, nogil=True)
-def _unpack(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at, rate_at):
+def _unpack(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at):
     """Block's per-sample arrays from joints (N, nq + nv) and sens (N, nsens): each
     sample's joints all finite; limb rates qvel[a] (+ qvel[b] where b >= 0); the
     sensors at the addresses of Layout's accessors, the feet's forces negated as
@@ -117,7 +117,7 @@ def _unpack(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at, rate_
     rates = np.empty((n, rate_a.shape[0]))
     force = np.empty((8, 2, n)).transpose((2, 0, 1))
     tips = np.empty((8, 2, n)).transpose((2, 0, 1))
-    length, rate = np.empty((8, n)).T, np.empty((8, n)).T
+    length = np.empty((8, n)).T
     for i in range(n):
         ok = True
         for j in range(joints.shape[1]):
@@ -133,8 +133,7 @@ def _unpack(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at, rate_
                 force[i, k, c] = -sens[i, force_at[k, c]]
                 tips[i, k, c] = sens[i, tip_at[k, c]]
             length[i, k] = sens[i, length_at[k]]
-            rate[i, k] = sens[i, rate_at[k]]
-    return finite, rates, force, tips, length, rate
+    return finite, rates, force, tips, length
 
 
 Consumer = Callable[[Block], bool]     # returns True when the run is done

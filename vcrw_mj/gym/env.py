@@ -188,8 +188,8 @@ class VCRW3Env(gymnasium.Env):
         self._stepper.record(state, sens)    # each row: the state before a step
         # the motor's work, rectangle rule on the timestep grid as in vcrw3._with_energy
         energy = float(np.abs(u * state[:, 1 + nq + self._hinge]).sum()) * dt
-        block = Block(MODEL, self.layout, self.params.d5, nq, self._nv, state.copy(),
-                      sens.copy())
+        # the tracker keeps values, never the block's arrays: the buffers serve again
+        block = Block(MODEL, self.layout, self.params.d5, nq, self._nv, state, sens)
         block.warnings = take_warnings([d])
         terminated = self.tracker.feed(block)
         progress = self._com_x() - x_before
