@@ -38,10 +38,9 @@ class Block:
 
     def __init__(self, model: str, layout: Layout, d5: float, nq: int, nv: int,
                  state: np.ndarray, sensordata: np.ndarray):
-        self.model, self.layout, self.d5 = model, layout, d5
+        self.model, self.layout, self.d5, self._nq = model, layout, d5, nq
         self.t = state[:, 0]
         self._joints = state[:, 1:1 + nq + nv]
-        self.qpos, self.qvel = state[:, 1:1 + nq], state[:, 1 + nq:1 + nq + nv]
         self.sensordata = sensordata
         #: MuJoCo warnings raised during this chunk.
         self.warnings: tuple[str, ...] = ()
@@ -55,6 +54,14 @@ class Block:
                      self.qvel.shape[1], state, self.sensordata[keep])
 
     @cached_property
+    def qpos(self) -> np.ndarray:
+        return self._joints[:, :self._nq]
+
+    @cached_property
+    def qvel(self) -> np.ndarray:
+        return self._joints[:, self._nq:]
+
+    @cached_property
     def q(self) -> np.ndarray:
         return vm.paper_from_qpos(self.model, self.qpos, self.d5)
 
@@ -62,38 +69,44 @@ class Block:
     def qd(self) -> np.ndarray:
         return vm.paper_from_qvel(self.model, self.qpos, self.qvel, self.d5)
 
-    @cached_property
-    def _unpacked(self) -> tuple[np.ndarray, ...]:
-        """finite, limb_rates, force, tips, spring_length in one compiled pass over the
-        samples (the event tracker asks for all of them at every block, and the
-        Gymnasium environment's blocks are 40 samples long)."""
+    def _unpack(self) -> None:
+        """Sets finite, limb_rates, force, tips and spring_length at once, in one
+        compiled pass over the samples (the event tracker asks for all of them at every
+        block, and the Gymnasium environment's blocks are 40 samples long); each of
+        them then reads as a plain attribute."""
         lay = self.layout
         a, b = _rate_columns(self.model)
-        return _unpack(self._joints, self.qpos.shape[1], self.sensordata, a, b,
-                       lay.force_at, lay.tip_at, lay.length)
+        (self.finite, self.limb_rates, self.force, self.tips,
+         self.spring_length) = _unpack_samples(self._joints, self._nq, self.sensordata,
+                                               a, b, lay.force_at, lay.tip_at, lay.length)
 
     @cached_property
     def limb_rates(self) -> np.ndarray:
         """(N, 4) angular velocities of limbs 1..4 [rad/s] (vm.limb_rate_columns)."""
-        return self._unpacked[1]
+        self._unpack()
+        return self.limb_rates
 
     @cached_property
     def finite(self) -> np.ndarray:
-        return self._unpacked[0]
+        self._unpack()
+        return self.finite
 
     @cached_property
     def force(self) -> np.ndarray:
         """(N, 8, 2) floor force on the feet: tangential, normal [N] (Layout.foot_forces)."""
-        return self._unpacked[2]
+        self._unpack()
+        return self.force
 
     @cached_property
     def tips(self) -> np.ndarray:
         """(N, 8, 2) tip positions (Layout.tips)."""
-        return self._unpacked[3]
+        self._unpack()
+        return self.tips
 
     @cached_property
     def spring_length(self) -> np.ndarray:
-        return self._unpacked[4]
+        self._unpack()
+        return self.spring_length
 
     @cached_property
     def spring_rate(self) -> np.ndarray:
@@ -106,7 +119,7 @@ def _rate_columns(model: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, nogil=True)
-def _unpack(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at):
+def _unpack_samples(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at):
     """Block's per-sample arrays from joints (N, nq + nv) and sens (N, nsens): each
     sample's joints all finite; limb rates qvel[a] (+ qvel[b] where b >= 0); the
     sensors at the addresses of Layout's accessors, the feet's forces negated as

@@ -100,16 +100,18 @@ class Controller:
         n = d.ncon
         geoms = set(d.contact.geom[:n].ravel().tolist()) if n else set()
         touching = [k for k, g in enumerate(self._feet) if g in geoms]
-        heights = d.site_xpos[self._site_at, 2].tolist()
+        released = any(k not in touching for k in self.held)   # heights only then
+        heights = d.site_xpos[self._site_at, 2].tolist() if released else None
         held = self.update(float(d.time), touching, heights)
         if self.liftoff == "consistent_release" and len(held) == 2:
             self.held = [k for k in held if not self._lifts(d, [j for j in held if j != k], k)]
         return self.held
 
-    def update(self, t: float, touching: list[int], heights: list[float]) -> list[int]:
+    def update(self, t: float, touching: list[int], heights: list[float] | None) -> list[int]:
         """The hysteresis of the phase: a foot touching the floor at time t is held; a
         held foot that stopped touching stays held until it has been off for
-        RELEASE_HOLD_S or its tip is RELEASE_RISE_M up."""
+        RELEASE_HOLD_S or its tip is RELEASE_RISE_M up (``heights``: the tips' heights,
+        read only for such a foot)."""
         held = []
         for k in range(8):
             if k in touching:
@@ -132,28 +134,30 @@ class Controller:
             J[2 * i:2 * i + 2] = self._jac[::2]               # rows x, z
             Jdqd[2 * i:2 * i + 2] = self._jacdot[_XZ] @ d.qvel
 
-    def _system(self, nc: int) -> tuple[np.ndarray, np.ndarray]:
+    def _system(self, nc: int) -> tuple[np.ndarray, ...]:
         """The linear system of phase_accel for nc foot rows, [[M, J^T], [J, 0]] and its
-        right-hand sides, kept per nc: what is not rewritten at each call (the zero
-        block, the unit torque's column) stays as it was made."""
+        right-hand sides, kept per nc with views of its blocks (K, rhs, M, J, J^T, the
+        free column's upper and lower parts, a J' qd buffer): what is not rewritten at
+        each call (the zero block, the unit torque's column) stays as it was made."""
         if nc not in self._systems:
             nv = self.m.nv
-            rhs = np.zeros((nv + nc, 2))
+            K, rhs = np.zeros((nv + nc, nv + nc)), np.zeros((nv + nc, 2))
             rhs[:nv, 1] = self.e
-            self._systems[nc] = (np.zeros((nv + nc, nv + nc)), rhs, np.empty(nc))
+            self._systems[nc] = (K, rhs, K[:nv, :nv], K[nv:, :nv], K[:nv, nv:],
+                                 rhs[:nv, 0], rhs[nv:, 0], np.empty(nc))
         return self._systems[nc]
 
     def phase_accel(self, d: mujoco.MjData, feet: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """(qacc with u = 0, qacc per unit u) with the feet ``feet`` held rigidly."""
-        nv = self.m.nv
-        K, rhs, Jdqd = self._system(2 * len(feet))
+        K, rhs, M, J, JT, f, f_feet, Jdqd = self._system(2 * len(feet))
         mujoco.mj_fullM(self.m, d, self._M)
-        K[:nv, :nv] = self._M
-        self._rows(d, feet, K[nv:, :nv], Jdqd)
-        K[:nv, nv:] = K[nv:, :nv].T
-        np.subtract(d.qfrc_passive, d.qfrc_bias, out=rhs[:nv, 0])
-        np.negative(Jdqd, out=rhs[nv:, 0])
+        M[:] = self._M
+        self._rows(d, feet, J, Jdqd)
+        JT[:] = J.T
+        np.subtract(d.qfrc_passive, d.qfrc_bias, out=f)
+        np.negative(Jdqd, out=f_feet)
         sol = np.linalg.solve(K, rhs)
+        nv = self.m.nv
         return sol[:nv, 0], sol[:nv, 1]
 
     def coefficients(self, d: mujoco.MjData, feet: list[int] | None = None) -> tuple[float, float]:
