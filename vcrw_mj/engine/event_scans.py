@@ -231,7 +231,8 @@ def window_means(tt, ff, n0, window):
         span = tt[i] - tt[s]
         m = i - s - 1
         for k in range(nf):     # short windows: the sum's base case, inlined
-            rest = _block_sum(seg, s + 1, m, k) if m <= 128 else _pairwise_sum(seg, s + 1, m, k)
+            rest = (_block_sum(seg, s + 1, m, k) if m <= 128
+                    else _pairwise_sum(seg, s + 1, m, k))
             out[i - n0, k] = (seg[s, k] + rest) / span
     return out, s
 

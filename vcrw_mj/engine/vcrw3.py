@@ -87,7 +87,7 @@ class Controller:
         self._M = np.zeros((m.nv, m.nv))
         self._jac = np.zeros((3, m.nv))
         self._jacdot = np.zeros((3, m.nv))
-        self._systems: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._systems: dict[int, tuple[np.ndarray, ...]] = {}   # by foot rows
 
     def theta5(self, d: mujoco.MjData) -> tuple[float, float]:
         """(theta5, theta5') from the root and hinge joints."""
@@ -132,6 +132,7 @@ class Controller:
             mujoco.mj_jacDot(self.m, d, self._jacdot, None, d.site_xpos[self.site[k]],
                              self.body[k])
             J[2 * i:2 * i + 2] = self._jac[::2]               # rows x, z
+            # a contiguous copy of the rows: the product is the BLAS call it always was
             Jdqd[2 * i:2 * i + 2] = self._jacdot[_XZ] @ d.qvel
 
     def _system(self, nc: int) -> tuple[np.ndarray, ...]:
