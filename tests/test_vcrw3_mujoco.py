@@ -60,6 +60,42 @@ def test_A_and_B_match_the_exact_phase(p, feet):
     assert B == pytest.approx(B_ref, rel=1e-9, abs=1e-9)
 
 
+def _phase_accel_as_written(m, d, ctl, feet):
+    """The held-feet system [[M, J^T], [J, 0]] [qacc; f] = [qfrc_passive - qfrc_bias,
+    u's column; -J' qd, 0] assembled afresh in numpy and solved."""
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    J, Jdqd = [], []
+    jac, jacdot = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for k in feet:
+        mujoco.mj_jacSite(m, d, jac, None, ctl.site[k])
+        mujoco.mj_jacDot(m, d, jacdot, None, d.site_xpos[ctl.site[k]], ctl.body[k])
+        J.append(jac[[0, 2]])
+        Jdqd.append(jacdot[[0, 2]] @ d.qvel)
+    J = np.concatenate(J) if J else np.zeros((0, m.nv))
+    Jdqd = np.concatenate(Jdqd) if Jdqd else np.zeros(0)
+    nv, nc = m.nv, len(Jdqd)
+    K = np.zeros((nv + nc, nv + nc))
+    K[:nv, :nv], K[:nv, nv:], K[nv:, :nv] = M, J.T, J
+    rhs = np.zeros((nv + nc, 2))
+    rhs[:nv, 0], rhs[nv:, 0], rhs[:nv, 1] = d.qfrc_passive - d.qfrc_bias, -Jdqd, ctl.e
+    sol = np.linalg.solve(K, rhs)
+    return sol[:nv, 0], sol[:nv, 1]
+
+
+def test_phase_accel_is_the_held_feet_system_bit_for_bit(p):
+    """The controller keeps one linear system per number of held feet and rewrites
+    only its changing blocks: its accelerations equal the system assembled afresh, to
+    the last bit, whatever phases came before (single, double and no support)."""
+    m, d, lay, ctl = _loaded(p)
+    mujoco.mj_step1(m, d)
+    for feet in ([0], [0, 1], [], [7, 0], [0], [1, 2], [0, 1]):
+        got = ctl.phase_accel(d, feet)
+        want = _phase_accel_as_written(m, d, ctl, feet)
+        for g, w in zip(got, want):
+            assert g.tobytes() == w.tobytes(), feet
+
+
 def test_a_one_step_dropout_keeps_the_phase(p):
     """Hysteresis: a held foot off the floor for one step stays in the phase; after
     RELEASE_HOLD_S off it leaves, and at once if its tip rises RELEASE_RISE_M."""
