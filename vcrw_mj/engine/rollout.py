@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from reference_solver.params import Params
 from reference_solver.terrain import FLAT, Profile
@@ -37,9 +38,9 @@ class Block:
 
     def __init__(self, model: str, layout: Layout, d5: float, nq: int, nv: int,
                  state: np.ndarray, sensordata: np.ndarray):
-        self.model, self.layout, self.d5 = model, layout, d5
+        self.model, self.layout, self.d5, self._nq = model, layout, d5, nq
         self.t = state[:, 0]
-        self.qpos, self.qvel = state[:, 1:1 + nq], state[:, 1 + nq:1 + nq + nv]
+        self._joints = state[:, 1:1 + nq + nv]
         self.sensordata = sensordata
         #: MuJoCo warnings raised during this chunk.
         self.warnings: tuple[str, ...] = ()
@@ -53,6 +54,14 @@ class Block:
                      self.qvel.shape[1], state, self.sensordata[keep])
 
     @cached_property
+    def qpos(self) -> np.ndarray:
+        return self._joints[:, :self._nq]
+
+    @cached_property
+    def qvel(self) -> np.ndarray:
+        return self._joints[:, self._nq:]
+
+    @cached_property
     def q(self) -> np.ndarray:
         return vm.paper_from_qpos(self.model, self.qpos, self.d5)
 
@@ -60,31 +69,84 @@ class Block:
     def qd(self) -> np.ndarray:
         return vm.paper_from_qvel(self.model, self.qpos, self.qvel, self.d5)
 
+    def _unpack(self) -> None:
+        """Sets finite, limb_rates, force, tips and spring_length at once, in one
+        compiled pass over the samples (the event tracker asks for all of them at every
+        block, and the Gymnasium environment's blocks are 40 samples long); each of
+        them then reads as a plain attribute."""
+        lay = self.layout
+        a, b = _rate_columns(self.model)
+        (self.finite, self.limb_rates, self.force, self.tips,
+         self.spring_length) = _unpack_samples(self._joints, self._nq, self.sensordata,
+                                               a, b, lay.force_at, lay.tip_at, lay.length)
+
     @cached_property
     def limb_rates(self) -> np.ndarray:
-        """(N, 4) angular velocities of limbs 1..4 [rad/s]."""
-        return vm.limb_rates(self.model, self.qvel)
+        """(N, 4) angular velocities of limbs 1..4 [rad/s] (vm.limb_rate_columns)."""
+        self._unpack()
+        return self.limb_rates
 
     @cached_property
     def finite(self) -> np.ndarray:
-        return np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        self._unpack()
+        return self.finite
 
     @cached_property
     def force(self) -> np.ndarray:
-        """(N, 8, 2) floor force on the feet: tangential, normal [N]."""
-        return self.layout.foot_forces(self.sensordata)
+        """(N, 8, 2) floor force on the feet: tangential, normal [N] (Layout.foot_forces)."""
+        self._unpack()
+        return self.force
 
     @cached_property
     def tips(self) -> np.ndarray:
-        return self.layout.tips(self.sensordata)
+        """(N, 8, 2) tip positions (Layout.tips)."""
+        self._unpack()
+        return self.tips
 
     @cached_property
     def spring_length(self) -> np.ndarray:
-        return self.layout.spring_lengths(self.sensordata)
+        self._unpack()
+        return self.spring_length
 
     @cached_property
     def spring_rate(self) -> np.ndarray:
         return self.layout.spring_rates(self.sensordata)
+
+
+@lru_cache(maxsize=None)
+def _rate_columns(model: str) -> tuple[np.ndarray, np.ndarray]:
+    return vm.limb_rate_columns(model)
+
+
+@njit(cache=True, nogil=True)
+def _unpack_samples(joints, nq, sens, rate_a, rate_b, force_at, tip_at, length_at):
+    """Block's per-sample arrays from joints (N, nq + nv) and sens (N, nsens): each
+    sample's joints all finite; limb rates qvel[a] (+ qvel[b] where b >= 0); the
+    sensors at the addresses of Layout's accessors, the feet's forces negated as
+    Layout.foot_forces does. Laid out in memory as numpy's gathers lay them out
+    (sums over their rows then add in the same order as on the accessors' arrays)."""
+    n = sens.shape[0]
+    finite = np.empty(n, np.bool_)
+    rates = np.empty((n, rate_a.shape[0]))
+    force = np.empty((8, 2, n)).transpose((2, 0, 1))
+    tips = np.empty((8, 2, n)).transpose((2, 0, 1))
+    length = np.empty((8, n)).T
+    for i in range(n):
+        ok = True
+        for j in range(joints.shape[1]):
+            ok = ok and np.isfinite(joints[i, j])
+        finite[i] = ok
+        for limb in range(rate_a.shape[0]):
+            r = joints[i, nq + rate_a[limb]]
+            if rate_b[limb] >= 0:
+                r = r + joints[i, nq + rate_b[limb]]
+            rates[i, limb] = r
+        for k in range(8):
+            for c in range(2):
+                force[i, k, c] = -sens[i, force_at[k, c]]
+                tips[i, k, c] = sens[i, tip_at[k, c]]
+            length[i, k] = sens[i, length_at[k]]
+    return finite, rates, force, tips, length
 
 
 Consumer = Callable[[Block], bool]     # returns True when the run is done
