@@ -85,6 +85,7 @@ class WalkerScene:
         self.terrain = None if terrain is None or terrain.flat else terrain
         self._origin = _pose()
         self._spring_colour = _colour(SPRING_COLOUR)
+        self._shapes = self._body_shapes()
 
     def static_transforms(self, t: float) -> FrameTransforms:
         """world -> slope: constant, so sent with the bodies, not with every pose."""
@@ -108,8 +109,17 @@ class WalkerScene:
     def bodies(self, t: float, x: float = 0.0) -> SceneUpdate:
         """Limbs with their feet, the upper body and the floor, each fixed to its frame
         (``x``: where the walker is, for a floor that follows it)."""
-        p, ts = self.p, stamp(t)
-        entities = []
+        ts = stamp(t)
+        entities = [SceneEntity(timestamp=ts, frame_id=name, id=name, frame_locked=True,
+                                **shapes) for name, shapes in self._shapes]
+        entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
+                                    frame_locked=True, **self._floor(x)))
+        return SceneUpdate(entities=entities)
+
+    def _body_shapes(self) -> list[tuple[str, dict]]:
+        """(frame, primitives) of the limbs and the upper body: the same in every
+        bodies message, so made once."""
+        p, shapes = self.p, []
         for i, name in enumerate(LIMB_FRAMES):
             colour = _colour(FRAME_COLOURS[i % 2])
             bar = CylinderPrimitive(pose=_pose(), color=colour,
@@ -118,20 +128,17 @@ class WalkerScene:
             feet = [SpherePrimitive(pose=_pose(z=s * p.L), color=_colour(FOOT_COLOUR),
                                     size=Vector3(x=FOOT_DIAMETER, y=FOOT_DIAMETER,
                                                  z=FOOT_DIAMETER)) for s in (-1.0, 1.0)]
-            entities.append(SceneEntity(timestamp=ts, frame_id=name, id=name, frame_locked=True,
-                                        cylinders=[bar], spheres=feet))
+            shapes.append((name, {"cylinders": [bar], "spheres": feet}))
         if self.model == "vcrw3":
-            link = CylinderPrimitive(pose=_pose(z=p.L5 / 2), color=_colour(UPPER_BODY_COLOUR),
+            link = CylinderPrimitive(pose=_pose(z=p.L5 / 2),
+                                     color=_colour(UPPER_BODY_COLOUR),
                                      size=Vector3(x=LIMB_DIAMETER, y=LIMB_DIAMETER, z=p.L5),
                                      bottom_scale=1.0, top_scale=1.0)
             mass = SpherePrimitive(pose=_pose(z=p.d5), color=_colour(UPPER_BODY_COLOUR),
                                    size=Vector3(x=2 * FOOT_DIAMETER, y=2 * FOOT_DIAMETER,
                                                 z=2 * FOOT_DIAMETER))
-            entities.append(SceneEntity(timestamp=ts, frame_id="upper_body", id="upper_body",
-                                        frame_locked=True, cylinders=[link], spheres=[mass]))
-        entities.append(SceneEntity(timestamp=ts, frame_id="slope", id="floor",
-                                    frame_locked=True, **self._floor(x)))
-        return SceneUpdate(entities=entities)
+            shapes.append(("upper_body", {"cylinders": [link], "spheres": [mass]}))
+        return shapes
 
     def _floor(self, x: float) -> dict:
         """The floor's primitives (``x``: where the walker is): a slab for the flat
@@ -172,50 +179,50 @@ class WalkerScene:
                                                  id="springs", lines=[line])])
 
 
-def stamps(t: np.ndarray) -> wire.Batch:
-    """foxglove.Timestamp of each time, as ``stamp`` makes it."""
-    ns = np.rint(np.asarray(t, float) * 1e9).astype(np.int64)
-    return wire.Batch(len(ns)).uint(1, ns // 1_000_000_000).uint(2, ns % 1_000_000_000)
+def nanoseconds(t: np.ndarray) -> np.ndarray:
+    """Times [s] as whole nanoseconds, rounded as ``stamp`` rounds them."""
+    return np.rint(np.asarray(t, float) * 1e9).astype(np.int64)
 
 
 class SceneBatch:
-    """The per-sample scene messages of many samples at once, encoded with numpy:
-    byte for byte what foxglove-sdk writes for ``WalkerScene.transforms`` and
-    ``WalkerScene.springs`` (tests/test_mcap_log.py checks it), at a fraction of the
-    cost of building the message objects one by one."""
+    """The per-sample scene messages of many samples at once, written by compiled
+    loops (encoders): byte for byte what foxglove-sdk writes for
+    ``WalkerScene.transforms`` and ``WalkerScene.springs`` (tests/test_mcap_log.py
+    checks it), at a fraction of the cost of building the message objects one by
+    one. They come as mcap_writer.Messages, ready for the log's MCAP writer."""
 
     def __init__(self, scene: WalkerScene):
         self.model = scene.model
-        # the springs' constant fields, as the SDK encodes them
-        line = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=scene._origin,
-                             thickness=SPRING_WIDTH, points=[]).encode()
-        self._line_head = line
-        self._line_tail = LinePrimitive(color=scene._spring_colour).encode()
-
-    def transforms(self, t: np.ndarray, q: np.ndarray) -> list[bytes]:
-        """Encoded ``WalkerScene.transforms(t[i], q[i])`` for every row."""
-        n = len(t)
-        ts = stamps(t)
-        frames = [(name, q[:, 3 * i], q[:, 3 * i + 1], q[:, 3 * i + 2])
-                  for i, name in enumerate(LIMB_FRAMES)]
+        frames = [(name, 3 * i, 3 * i + 1, 3 * i + 2) for i, name in enumerate(LIMB_FRAMES)]
         if self.model == "vcrw3":
-            frames.append(("upper_body", q[:, 0], q[:, 1], q[:, 14]))
-        out = wire.Batch(n)
-        for name, x, z, angle in frames:
-            out.message(1, wire.Batch(n).message(1, ts).string(2, "slope").string(3, name)
-                        .message(4, wire.Batch(n).double(1, x).double(3, z))
-                        .message(5, wire.Batch(n).double(2, np.sin(angle / 2))
-                                 .double(4, np.cos(angle / 2))))
-        return out.messages()
+            frames.append(("upper_body", 0, 1, 14))
+        self._pose_cols = np.array([f[1:] for f in frames])          # x, z, angle
+        children = [wire.field(3, wire.STRING, f[0]) for f in frames]
+        self._children = np.frombuffer(b"".join(children), np.uint8)
+        self._child_at = np.cumsum([0] + [len(c) for c in children])
+        self._parent = np.frombuffer(wire.field(2, wire.STRING, "slope"), np.uint8)
+        self._ident = np.frombuffer(wire.field(2, wire.STRING, "slope")
+                                    + wire.field(3, wire.STRING, "springs"), np.uint8)
+        # the springs' constant fields, as the SDK encodes them
+        self._line_head = np.frombuffer(LinePrimitive(
+            type=LinePrimitiveLineType.LineLoop, pose=scene._origin,
+            thickness=SPRING_WIDTH, points=[]).encode(), np.uint8)
+        self._line_tail = np.frombuffer(LinePrimitive(color=scene._spring_colour).encode(),
+                                        np.uint8)
 
-    def springs(self, t: np.ndarray, ends: np.ndarray) -> list[bytes]:
+    def transforms(self, t: np.ndarray, q: np.ndarray):
+        """Encoded ``WalkerScene.transforms(t[i], q[i])`` for every row."""
+        from .encoders import frame_transforms
+        from .mcap_writer import HEAD, Messages
+        pose = np.ascontiguousarray(np.asarray(q, float)[:, self._pose_cols])
+        return Messages(*frame_transforms(nanoseconds(t), pose, self._parent,
+                                          self._children, self._child_at, HEAD))
+
+    def springs(self, t: np.ndarray, ends: np.ndarray):
         """Encoded ``WalkerScene.springs(t[i], ends[i])`` for every row (ends: n x 8 x
         [x, z])."""
-        n = len(t)
-        line = wire.Batch(n).raw(self._line_head)
-        for k in range(ends.shape[1]):
-            line.message(5, wire.Batch(n).double(1, ends[:, k, 0]).double(3, ends[:, k, 1]))
-        line.raw(self._line_tail)
-        entity = (wire.Batch(n).message(1, stamps(t)).string(2, "slope")
-                  .string(3, "springs").message(11, line))
-        return wire.Batch(n).message(2, entity).messages()
+        from .encoders import line_updates
+        from .mcap_writer import HEAD, Messages
+        points = np.ascontiguousarray(ends, dtype=float)
+        return Messages(*line_updates(nanoseconds(t), points, self._ident, self._line_head,
+                                      self._line_tail, HEAD))
