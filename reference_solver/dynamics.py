@@ -175,7 +175,7 @@ def build_system(model: str, p: Params) -> System:
 # --------------------------------------------------------------------------------------
 # compiled core
 # --------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _springs(q, qd, sn, cs, sysa, h, lengths, tensions):
     """Add dP_e/dq + dR/dqdot of every spring-damper to h; fill lengths, tensions.
     sn, cs: sin and cos of every body's angle.
@@ -227,7 +227,7 @@ def generalized_forces(q, qd, sysa, h, lengths, tensions):
     _forces(q, qd, sn, cs, sysa, h, lengths, tensions)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _forces(q, qd, sn, cs, sysa, h, lengths, tensions):
     mass, grav, tau = sysa[1], sysa[2], sysa[8]
     for i in range(h.shape[0]):

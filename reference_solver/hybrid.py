@@ -86,8 +86,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import integrator as ig
-from .dynamics import (FREE, HELD, System, foot_motion, painleve_values, project_state,
-                       solve_accel, unilateral_impact)
+from .dynamics import (FREE, HELD, System, accel, foot_motion, n_rows, painleve_values,
+                       project_state, solve_accel, unilateral_impact)
 from .errors import InputError
 from .geometry import FREE_LIMB_MODELS, SPOKES
 from .params import FRICTION_LAWS, Params, check_friction
@@ -269,6 +269,7 @@ class _Walker:
         self.gpar = opts.phase_params(p, sys.model)   # the ground's slots are per phase
         self.terrain = terrain
         self.terr = terrain.arrays()
+        self.con_key, self.con, self.con_slopes = None, None, None   # phase_constraints
         self.off_profile = None
         self.nq = sys.nq
         self.events: list[Event] = []
@@ -316,18 +317,33 @@ class _Walker:
 
     def phase_constraints(self, x_ref):
         """``con`` of the current contacts (their floor points on the ground), and the
-        phase's entries of gpar: its x shift, the surface slopes at the contacts."""
-        local = self.local_contacts(x_ref)
-        if self.terrain.flat:
-            return self.sys.constraints(local, self.p.mu)
-        h, s = self.terrain.evaluate([c[1] for c in self.contacts])
-        self.gpar[ig.P_SHIFT] = x_ref
-        self.gpar[ig.P_SLOPE:ig.P_SLOPE + len(s)] = s
-        return self.sys.constraints(local, self.p.mu, heights=h)
+        phase's entries of gpar: its x shift, the surface slopes at the contacts. The
+        last contact set's are kept: the impact, the contact resolution and the phase
+        that follows a touchdown all use the same."""
+        key = (x_ref, tuple(self.contacts))
+        if key != self.con_key:
+            local = self.local_contacts(x_ref)
+            if self.terrain.flat:
+                con, slopes = self.sys.constraints(local, self.p.mu), None
+            else:
+                h, slopes = self.terrain.evaluate([c[1] for c in self.contacts])
+                con = self.sys.constraints(local, self.p.mu, heights=h)
+            self.con_key, self.con, self.con_slopes = key, con, slopes
+        if self.con_slopes is not None:
+            self.gpar[ig.P_SHIFT] = x_ref
+            self.gpar[ig.P_SLOPE:ig.P_SLOPE + len(self.con_slopes)] = self.con_slopes
+        return self.con
 
     def forces_now(self, contacts=None, with_painleve=False):
         """lambda in the current contact set (or ``contacts``) at the current state;
         with_painleve: (qdd, lambda, painleve values)."""
+        if contacts is None and not with_painleve and self.contacts:
+            x_ref = self.contacts[0][1]
+            con = self.phase_constraints(x_ref)
+            qdd, lam = np.empty(self.nq), np.empty(n_rows(con))
+            if not accel(_shift(self.q, -x_ref), self.qd, self.sys.sysa, con, qdd, lam):
+                raise FloatingPointError("singular constraint matrix J M^-1 J^T")
+            return lam
         contacts = self.contacts if contacts is None else contacts
         x_ref = contacts[0][1] if contacts else 0.0
         args = (self.sys, _shift(self.q, -x_ref), self.qd,

@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 from .jit import njit
 
-from .dynamics import accel_ws, project, workspace
+from .dynamics import workspace
+from .reduced import phase_accel, phase_project, reduction
 from .release import released_lift, wants_release
 from .terrain import height_slope
 
@@ -90,15 +91,15 @@ STATUS_TEXT = ("reached the end time", "event", "step size underflow",
                "sample buffer full")
 
 
-@njit(cache=True)
-def _rhs(y, nq, sysa, con, f, lam, ws):
+@njit(cache=True, inline="always")
+def _rhs(y, nq, sysa, con, red, f, lam, ws):
     for k in range(nq):
         f[k] = y[nq + k]
-    return accel_ws(y[:nq], y[nq:], sysa, con, f[nq:], lam, ws)
+    return phase_accel(y[:nq], y[nq:], sysa, con, red, f[nq:], lam, ws)
 
 
 @njit(cache=True)
-def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws):
+def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, red, lam_tmp, ws):
     """Runge-Kutta stages first..stop-1 of the DOP853 tableau into the rows of K
     (the 12 of a step, or the 3 extra ones its dense output needs)."""
     n = y.shape[0]
@@ -108,7 +109,7 @@ def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws):
             for j in range(s):
                 acc += _A[s, j] * K[j, k]
             ytmp[k] = y[k] + h * acc
-        _rhs(ytmp, nq, sysa, con, K[s], lam_tmp, ws)
+        _rhs(ytmp, nq, sysa, con, red, K[s], lam_tmp, ws)
 
 
 @njit(cache=True)
@@ -125,14 +126,18 @@ def contact_force(lam, i, gpar, terr):
 
 @njit(cache=True)
 def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, terr, g,
-            pv):
+            ws):
     """Fill g (see G_*). gpar (see P_*) = (mu, slip check min normal force [N], spring
     min length [m], released-foot dip limit [m], arming height [m], 1 for Coulomb
     friction (else no slip), sliding speed offset [m/s], painleve margin, the phase's
     x shift [m], surface slopes at contacts 0 and 1); terr: the profile's knots (see
-    the module docstring). lam and the painleve values pv come from the last ``_rhs``
-    at this state."""
+    the module docstring). lam and the painleve values (ws[10]) come from the last
+    ``_rhs`` at this state; ws[3], ws[4] take the sines and cosines of the angles."""
     mu, fmin, lmin = gpar[P_MU], gpar[P_FMIN], gpar[P_LMIN]
+    pv, sn, cn = ws[10], ws[3], ws[4]
+    for b in range(sn.shape[0]):
+        sn[b] = math.sin(y[3 * b + 2])
+        cn[b] = math.cos(y[3 * b + 2])
     coulomb = gpar[P_COULOMB] > 0.0
     cs, cb, cr = con[5], con[0], con[1]
     rough = terr[0].shape[0] > 0
@@ -145,9 +150,9 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
                 inc = True
         if not inc:
             b = foot_body[k]
-            g[G_FOOT + k] = y[3 * b + 1] - foot_r[k] * math.cos(y[3 * b + 2])
+            g[G_FOOT + k] = y[3 * b + 1] - foot_r[k] * cn[b]
             if rough:   # height above the ground under the foot
-                xf = y[3 * b] - foot_r[k] * math.sin(y[3 * b + 2]) + gpar[P_SHIFT]
+                xf = y[3 * b] - foot_r[k] * sn[b] + gpar[P_SHIFT]
                 g[G_FOOT + k] -= height_slope(terr[0], terr[1], terr[2], xf)[0]
     for i in range(2):
         g[G_NORMAL + i] = 1.0
@@ -165,7 +170,7 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
             g[G_SLIP + i] = mu * lz - abs(lx)
         else:
             b, r = cb[i, 0], cr[i, 0]
-            vx = y[nq + 3 * b] - r * math.cos(y[3 * b + 2]) * y[nq + 3 * b + 2]
+            vx = y[nq + 3 * b] - r * cn[b] * y[nq + 3 * b + 2]
             g[G_SLIP + i] = cs[i, 0] * vx + gpar[P_SLIDE_EPS]
             g[G_PAINLEVE + i] = pv[i] - gpar[P_PAINLEVE]
     if nc == 2 and wants_release(sysa, nq):   # hook: VCRW3's reading (release.py)
@@ -176,15 +181,14 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
     for j in range(sp_body.shape[0]):
         a, b = sp_body[j, 0], sp_body[j, 1]
         ra, rb = sp_r[j, 0], sp_r[j, 1]
-        dx = y[3 * a] - ra * math.sin(y[3 * a + 2]) - y[3 * b] + rb * math.sin(y[3 * b + 2])
-        dz = (y[3 * a + 1] - ra * math.cos(y[3 * a + 2]) - y[3 * b + 1]
-              + rb * math.cos(y[3 * b + 2]))
+        dx = y[3 * a] - ra * sn[a] - y[3 * b] + rb * sn[b]
+        dz = y[3 * a + 1] - ra * cn[a] - y[3 * b + 1] + rb * cn[b]
         g[G_SPRING + j] = math.sqrt(dx * dx + dz * dz) - lmin
 
 
 @njit(cache=True)
-def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, foot_r,
-            lead_body, gpar, terr, ytmp, fscr, lam_tmp, g_tmp, ws):
+def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, red, nc, cspk, foot_body,
+            foot_r, lead_body, gpar, terr, ytmp, fscr, lam_tmp, g_tmp, ws):
     """Bracket the zero of guard gi in [a, b] (ga > 0 >= gb) on the dense output of the
     step from (t, y) (Illinois regula falsi); returns (a, b, rhs calls), b on the <= 0
     side."""
@@ -198,10 +202,10 @@ def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, nc, cspk, foot_body, fo
             c = 0.5 * (a + b)
         _dense(F, y, t, h, c, ytmp)
         if gi >= G_NORMAL:
-            _rhs(ytmp, nq, sysa, con, fscr, lam_tmp, ws)
+            _rhs(ytmp, nq, sysa, con, red, fscr, lam_tmp, ws)
             nf += 1
         _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, terr, g_tmp, ws[10])
+                gpar, terr, g_tmp, ws)
         fc = g_tmp[gi]
         if fc > 0.0:
             if side == -1:
@@ -277,6 +281,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     lam_new = np.zeros(ncon)
     lam_tmp = np.zeros(ncon)
     ws = workspace(nq, sysa[3].shape[0], ncon)
+    red = reduction(sysa, con)
     g_old = np.empty(ng)
     g_new = np.empty(ng)
     g_tmp = np.empty(ng)
@@ -293,13 +298,13 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     sampling = sample_dt > 0.0
     cap = s_t.shape[0]
 
-    ok = _rhs(y, nq, sysa, con, f, lam, ws)
+    ok = _rhs(y, nq, sysa, con, red, f, lam, ws)
     n_fev += 1
     if not ok:
         return (ST_NONFINITE, -1, t0, y, h0, k_sample, s_idx, peak_n, peak_r,
                 n_acc, n_rej, n_fev, drift, dip)
     _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar, terr,
-            g_old, ws[10])
+            g_old, ws)
     for i in range(nc):
         lx, lz = contact_force(lam, i, gpar, terr)
         peak_n = max(peak_n, lz)
@@ -338,13 +343,13 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
             h = t_new - t
             for k in range(n):
                 K[0, k] = f[k]
-            _stages(1, _NS, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws)
+            _stages(1, _NS, y, h, K, ytmp, nq, sysa, con, red, lam_tmp, ws)
             for k in range(n):
                 acc = 0.0
                 for j in range(_NS):
                     acc += _B[j] * K[j, k]
                 y_new[k] = y[k] + h * acc
-            okn = _rhs(y_new, nq, sysa, con, f_new, lam_new, ws)
+            okn = _rhs(y_new, nq, sysa, con, red, f_new, lam_new, ws)
             n_fev += _NS
             for k in range(n):
                 K[_NS, k] = f_new[k]
@@ -391,14 +396,14 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         n_acc += 1
 
         _guards(y_new, nq, lam_new, sysa, con, nc, cspk, foot_body, foot_r, lead_body,
-                gpar, terr, g_new, ws[10])
+                gpar, terr, g_new, ws)
         fired = False
         for gi in range(ng):
             if armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0:
                 fired = True
         need_dense = fired or (sampling and k_sample * sample_dt <= t_new)
         if need_dense:
-            _stages(_NS + 1, 16, y, h, K, ytmp, nq, sysa, con, lam_tmp, ws)
+            _stages(_NS + 1, 16, y, h, K, ytmp, nq, sysa, con, red, lam_tmp, ws)
             n_fev += 3
             for k in range(n):
                 dy = y_new[k] - y[k]
@@ -419,7 +424,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 if not (armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0):
                     continue
                 a, b, nf = _locate(gi, t, t, t_new, g_old[gi], g_new[gi], F, y, h, nq, sysa,
-                                   con, nc, cspk, foot_body, foot_r, lead_body, gpar,
+                                   con, red, nc, cspk, foot_body, foot_r, lead_body, gpar,
                                    terr, ytmp, y_ev, lam_tmp, g_tmp, ws)
                 n_fev += nf
                 if gi != G_CHECK and gi != G_CHECK + 1:
@@ -431,9 +436,9 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 # ratio there is the largest inside the checked region
                 i = gi - G_CHECK
                 _dense(F, y, t, h, a, ytmp)
-                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp, ws)
+                _rhs(ytmp, nq, sysa, con, red, y_ev, lam_tmp, ws)
                 _guards(ytmp, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
-                        lead_body, gpar, terr, g_tmp, ws[10])
+                        lead_body, gpar, terr, g_tmp, ws)
                 n_fev += 1
                 lt, ln = contact_force(lam_tmp, i, gpar, terr)
                 if a >= t_ev or ln <= 0.0:
@@ -446,7 +451,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                 elif g_old[gs] > 0.0 and g_tmp[gs] <= 0.0:
                     # the slip margin crossed zero inside this step: locate it
                     a2, b2, nf = _locate(gs, t, t, a, g_old[gs], g_tmp[gs], F, y, h, nq, sysa,
-                                         con, nc, cspk, foot_body, foot_r, lead_body,
+                                         con, red, nc, cspk, foot_body, foot_r, lead_body,
                                          gpar, terr, ytmp, y_ev, lam_tmp, g_tmp, ws)
                     n_fev += nf
                     if b2 < t_ev:
@@ -464,7 +469,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
                     return (ST_BUFFER, -1, t, y, h_abs, k_sample, s_idx, peak_n, peak_r,
                             n_acc, n_rej, n_fev, drift, dip)
                 _dense(F, y, t, h, ts, ytmp)
-                _rhs(ytmp, nq, sysa, con, y_ev, lam_tmp, ws)
+                _rhs(ytmp, nq, sysa, con, red, y_ev, lam_tmp, ws)
                 n_fev += 1
                 s_t[s_idx] = ts
                 for k in range(n):
@@ -477,7 +482,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
             peak_r = max(peak_r, pend_r)
         if g_ev >= 0:
             _dense(F, y, t, h, t_ev, y_ev)
-            project(y_ev[:nq], y_ev[nq:], con, minv)
+            phase_project(y_ev[:nq], y_ev[nq:], con, red, minv, ws)
             return (ST_EVENT, g_ev, t_ev, y_ev, h_next, k_sample, s_idx, peak_n, peak_r,
                     n_acc, n_rej, n_fev, drift, dip)
         for i in range(nc):
@@ -505,7 +510,7 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         for gi in range(G_CHECK, G_CHECK + 2):
             if g_new[gi] > 0.0:
                 armed[gi] = True
-        drift = max(drift, project(y_new[:nq], y_new[nq:], con, minv))
+        drift = max(drift, phase_project(y_new[:nq], y_new[nq:], con, red, minv, ws))
         t = t_new
         for k in range(n):
             y[k] = y_new[k]
