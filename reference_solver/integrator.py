@@ -33,8 +33,9 @@ from pathlib import Path
 import numpy as np
 from .jit import njit
 
-from .dynamics import workspace
-from .reduced import phase_accel, phase_project, reduction
+from .dynamics import accel_ws, workspace
+from . import reduced
+from .reduced import applies, phase_project, reduction, stage_state
 from .release import released_lift, wants_release
 from .terrain import height_slope
 
@@ -58,7 +59,6 @@ def _dop853_tableau():
 _dop = _dop853_tableau()
 _NS = _dop.N_STAGES                 # 12 stages (+1 FSAL)
 _A = np.ascontiguousarray(_dop.A)   # (16, 16), rows 13..15 for the dense output
-_B = np.ascontiguousarray(_dop.B)
 _C = np.ascontiguousarray(_dop.C)
 _E3 = np.ascontiguousarray(_dop.E3)
 _E5 = np.ascontiguousarray(_dop.E5)
@@ -93,23 +93,29 @@ STATUS_TEXT = ("reached the end time", "event", "step size underflow",
 
 @njit(cache=True, inline="always")
 def _rhs(y, nq, sysa, con, red, f, lam, ws):
+    """f = y' at y (accel_ws, or reduced.evaluate where its reduction applies)."""
+    if applies(red):
+        return reduced.evaluate(y, f, lam, sysa, red, ws)
     for k in range(nq):
         f[k] = y[nq + k]
-    return phase_accel(y[:nq], y[nq:], sysa, con, red, f[nq:], lam, ws)
+    return accel_ws(y[:nq], y[nq:], sysa, con, f[nq:], lam, ws)
 
 
 @njit(cache=True)
 def _stages(first, stop, y, h, K, ytmp, nq, sysa, con, red, lam_tmp, ws):
-    """Runge-Kutta stages first..stop-1 of the DOP853 tableau into the rows of K
-    (the 12 of a step, or the 3 extra ones its dense output needs)."""
-    n = y.shape[0]
+    """Runge-Kutta stages first..stop-1 of the DOP853 tableau into the rows of K:
+    the 11 of a step and its end point (stage 12: y + h sum_j B_j K_j, B = A[12]), or
+    the 3 extra ones its dense output needs. ytmp and lam_tmp are left at the last
+    stage; returns its ok (accel_ws)."""
+    if applies(red):
+        return reduced.stages(first, stop, y, h, _A, K, ytmp, lam_tmp, sysa, red, ws)
+    ok = True
     for s in range(first, stop):
-        for k in range(n):
-            acc = 0.0
-            for j in range(s):
-                acc += _A[s, j] * K[j, k]
-            ytmp[k] = y[k] + h * acc
-        _rhs(ytmp, nq, sysa, con, red, K[s], lam_tmp, ws)
+        stage_state(s, y, h, _A, K, ytmp)
+        for k in range(nq):
+            K[s, k] = ytmp[nq + k]
+        ok = accel_ws(ytmp[:nq], ytmp[nq:], sysa, con, K[s, nq:], lam_tmp, ws)
+    return ok
 
 
 @njit(cache=True)
@@ -343,16 +349,12 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
             h = t_new - t
             for k in range(n):
                 K[0, k] = f[k]
-            _stages(1, _NS, y, h, K, ytmp, nq, sysa, con, red, lam_tmp, ws)
-            for k in range(n):
-                acc = 0.0
-                for j in range(_NS):
-                    acc += _B[j] * K[j, k]
-                y_new[k] = y[k] + h * acc
-            okn = _rhs(y_new, nq, sysa, con, red, f_new, lam_new, ws)
+            # stages 1..11, then y_new = y + h sum_j B_j K_j (B = A[12]) and its
+            # derivative, the first stage of the next step (first-same-as-last)
+            okn = _stages(1, _NS + 1, y, h, K, y_new, nq, sysa, con, red, lam_new, ws)
             n_fev += _NS
             for k in range(n):
-                K[_NS, k] = f_new[k]
+                f_new[k] = K[_NS, k]
             e5 = 0.0
             e3 = 0.0
             finite = okn

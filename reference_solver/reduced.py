@@ -11,14 +11,19 @@ diagonal, those constraints are eliminated exactly by grouping the bodies:
 
 M stays diagonal in these coordinates, the pins' and locks' Jdot qdot vanish (their
 rows are linear), and only the feet's rows are left: a 2 x 2 system in single
-support, 4 x 4 in double support. ``phase_accel`` gives the accelerations and the
+support, 4 x 4 in double support. ``stages`` gives the accelerations and the
 feet's forces of ``accel_ws``, and ``phase_project`` the projection of ``project``, in
 exact arithmetic (the same equations in other coordinates; they agree to roundoff,
 about 1e-15 relative); the pins' and locks' multipliers are not computed (the
 integrator reads only the feet's).
 
-Phases outside that case take ``accel_ws`` and ``project``: sliding feet (Coulomb
-friction), a pin off a body's centre (VCRW3's hinge), VCRW3's feedback torque.
+Phases outside that case (``applies`` is false) take ``accel_ws`` and ``project``:
+sliding feet (Coulomb friction), a pin off a body's centre (VCRW3's hinge), VCRW3's
+feedback torque. The integrator makes that choice once per loop of evaluations
+(``stages``), whose right-hand side is written out in the loop with the arrays
+taken out of their tuples before it: numba counts the references to every array it
+takes out of a tuple or passes to a function, with atomic operations, and per
+evaluation those cost as much as the arithmetic of the right-hand side itself.
 """
 from __future__ import annotations
 
@@ -45,28 +50,39 @@ def _merge(label, a, b):
 @njit(cache=True)
 def reduction(sysa, con):
     """The groups of a phase (see the module docstring) and scratch arrays, as the
-    tuple ``red`` of ``phase_accel`` and ``phase_project``: the translation and the
-    rotation group of each body (labels), each body's angle offset in its rotation
-    group (theta_b + offset_b is the group's angle), the inverse mass (x, z, theta)
-    of each group by its label, the size (translation, rotation) of each group by its
-    label; scratch: a vector per group, the feet's bodies and lever arms, a matrix and
-    two vectors of the feet's rows. Both label arrays are empty when the phase is
-    outside the fast path's case."""
+    tuple ``red`` of ``stages`` and ``phase_project`` (indices ``R_*``): the
+    translation and the rotation group of each body (labels), each body's angle offset
+    in its rotation group (theta_b + offset_b is the group's angle), the inverse mass
+    (x, z, theta) of each group by its label, the size (translation, rotation) of each
+    group by its label, the feet's bodies and lever arms r (the point constraints on
+    the floor, in order); scratch: a vector per group, the feet's lever arms on the
+    rotation, a matrix and two vectors of the feet's rows. Both label arrays are empty
+    when the phase is outside the fast path's case."""
     minv = sysa[0]
     nq = minv.shape[0]
     nb = nq // 3
     cb, cr, lb, lo = con[0], con[1], con[3], con[4]
     npt = cb.shape[0]
+    nf = 0
+    for i in range(npt):
+        nf += cb[i, 1] == GROUND
     tg = np.arange(nb)
     rg = np.arange(nb)
     off = np.zeros(nb)
     w = np.zeros((nb, 3))
     size = np.zeros((nb, 2), np.int64)
-    scratch = (np.empty((nb, 3)), np.empty(npt, np.int64), np.empty((npt, 2)),
-               np.empty((2 * npt, 2 * npt)), np.empty(2 * npt), np.empty(2 * npt))
+    fb = np.empty(nf, np.int64)
+    fr = np.empty(nf)
+    scratch = (np.empty((nb, 3)), np.empty((nf, 2)), np.empty((2 * nf, 2 * nf)),
+               np.empty(2 * nf), np.empty(2 * nf))
     eligible = sysa[8].shape[0] == nq and sliding_count(con) == 0
+    k = 0
     for i in range(npt):
         if cb[i, 1] == GROUND:
+            eligible = eligible and k == i         # the feet first (their lambda rows)
+            fb[k] = cb[i, 0]
+            fr[k] = cr[i, 0]
+            k += 1
             continue
         if cr[i, 0] != 0.0 or cr[i, 1] != 0.0:
             eligible = False
@@ -74,7 +90,7 @@ def reduction(sysa, con):
     for m in range(lb.shape[0]):
         _merge(rg, lb[m, 0], lb[m, 1])
     if not eligible:
-        return (np.empty(0, np.int64), np.empty(0, np.int64), off, w, size) + scratch
+        return (np.empty(0, np.int64), np.empty(0, np.int64), off, w, size, fb, fr) + scratch
     known = rg == np.arange(nb)           # a group's label body has offset 0
     for _ in range(nb):
         for m in range(lb.shape[0]):      # theta_a - theta_b = lo[m]
@@ -92,38 +108,41 @@ def reduction(sysa, con):
         w[tg[b], 1] += 1.0 / minv[3 * b + 1]
         w[rg[b], 2] += 1.0 / minv[3 * b + 2]
     for g in range(nb):
-        for k in range(3):
-            if w[g, k] > 0.0:
-                w[g, k] = 1.0 / w[g, k]
-    return (tg, rg, off, w, size) + scratch
+        for c in range(3):
+            if w[g, c] > 0.0:
+                w[g, c] = 1.0 / w[g, c]
+    return (tg, rg, off, w, size, fb, fr) + scratch
+
+
+#: Indices into ``red`` (``reduction``).
+R_TG, R_RG, R_OFF, R_W, R_SIZE, R_FB, R_FR, R_HR, R_ARM, R_A, R_V, R_U = range(12)
 
 
 @njit(cache=True, inline="always")
-def _feet(con, red, sn, cs):
-    """The feet's bodies and lever arms on their rotation (x row: -r cos theta, z row:
-    r sin theta; dynamics._rows) into red; their lower-triangle Gram matrix
-    J W J^T in reduced coordinates into red's matrix. Returns the number of feet."""
-    tg, rg, w, fb, arm, A = red[0], red[1], red[3], red[6], red[7], red[8]
-    cb, cr = con[0], con[1]
-    n = 0
-    for i in range(cb.shape[0]):
-        if cb[i, 1] != GROUND:
-            continue
-        b = cb[i, 0]
-        fb[n] = b
-        arm[n, 0] = -cr[i, 0] * cs[b]
-        arm[n, 1] = cr[i, 0] * sn[b]
-        n += 1
+def applies(red):
+    """Whether the phase of ``red`` takes the fast path."""
+    return red[R_TG].shape[0] > 0
+
+
+@njit(cache=True, inline="always")
+def _feet_rows(tg, rg, w, fb, fr, arm, A, sn, cs):
+    """The feet's lever arms on their rotation (x row: -r cos theta, z row: r sin
+    theta; dynamics._rows) and the lower triangle of their Gram matrix J W J^T in
+    reduced coordinates."""
+    n = fb.shape[0]
+    for i in range(n):
+        arm[i, 0] = -fr[i] * cs[fb[i]]
+        arm[i, 1] = fr[i] * sn[fb[i]]
     for i in range(n):
         ti, oi = tg[fb[i]], rg[fb[i]]
         for j in range(i + 1):
-            same_t = tg[fb[j]] == ti
+            wt = w[ti, 0] if tg[fb[j]] == ti else 0.0
+            wz = w[ti, 1] if tg[fb[j]] == ti else 0.0
             wo = w[oi, 2] if rg[fb[j]] == oi else 0.0
-            A[2 * i, 2 * j] = (w[ti, 0] if same_t else 0.0) + arm[i, 0] * arm[j, 0] * wo
+            A[2 * i, 2 * j] = wt + arm[i, 0] * arm[j, 0] * wo
             A[2 * i, 2 * j + 1] = arm[i, 0] * arm[j, 1] * wo
             A[2 * i + 1, 2 * j] = arm[i, 1] * arm[j, 0] * wo
-            A[2 * i + 1, 2 * j + 1] = (w[ti, 1] if same_t else 0.0) + arm[i, 1] * arm[j, 1] * wo
-    return n
+            A[2 * i + 1, 2 * j + 1] = wz + arm[i, 1] * arm[j, 1] * wo
 
 
 @njit(cache=True, inline="always")
@@ -157,10 +176,9 @@ def _solve_spd(A, rhs, out, n):
 
 
 @njit(cache=True, inline="always")
-def _feet_to_groups(red, n, f):
-    """Add J^T f (the feet's rows, forces f) to red's group vector."""
-    tg, rg, hr, fb, arm = red[0], red[1], red[5], red[6], red[7]
-    for i in range(n):
+def _add_feet(tg, rg, fb, arm, hr, f):
+    """hr += J^T f: the feet's rows (forces f, two a foot) onto their groups."""
+    for i in range(fb.shape[0]):
         t, o = tg[fb[i]], rg[fb[i]]
         hr[t, 0] += f[2 * i]
         hr[t, 1] += f[2 * i + 1]
@@ -168,53 +186,87 @@ def _feet_to_groups(red, n, f):
 
 
 @njit(cache=True, inline="always")
-def phase_accel(q, qd, sysa, con, red, qdd, lam, ws):
-    """``accel_ws`` of a phase with its ``reduction`` ``red``: in reduced coordinates
-    where the reduction applies (then lam holds the feet's rows only), else
-    ``accel_ws`` itself. The feet are the point constraints on the floor, which come
-    first (dynamics.System.constraints), so lam's rows are those of ``accel_ws``."""
-    tg, rg, w, hr, A, rhs = red[0], red[1], red[3], red[5], red[8], red[9]
-    if tg.shape[0] == 0:
-        return accel_ws(q, qd, sysa, con, qdd, lam, ws)
+def stage_state(s, y, h, coef, K, ytmp):
+    """ytmp = y + h sum_j coef[s, j] K[j] (j < s): where a Runge-Kutta stage s is
+    evaluated."""
+    for k in range(y.shape[0]):
+        acc = 0.0
+        for j in range(s):
+            acc += coef[s, j] * K[j, k]
+        ytmp[k] = y[k] + h * acc
+
+
+@njit(cache=True)
+def stages(first, stop, y, h, coef, K, ytmp, lam, sysa, red, ws):
+    """Runge-Kutta stages of a phase where its reduction applies (``applies``): for s
+    in first..stop-1, K[s] = y' at ``stage_state``, with the feet's multipliers into
+    lam's first rows (those of ``accel_ws``); ws: dynamics.workspace's scratch. One
+    loop around the right-hand side, with the arrays taken out of their tuples once
+    (see the module docstring). False when the feet's rows are singular (at the
+    last stage)."""
+    tg, rg, w, fb, fr = red[R_TG], red[R_RG], red[R_W], red[R_FB], red[R_FR]
+    hr, arm, A, rhs = red[R_HR], red[R_ARM], red[R_A], red[R_V]
+    hq, ln, tn, sn, cs = ws[0], ws[1], ws[2], ws[3], ws[4]
+    nq = y.shape[0] // 2
     nb = tg.shape[0]
-    h, sn, cs = ws[0], ws[3], ws[4]
-    for b in range(nb):
-        sn[b] = math.sin(q[3 * b + 2])
-        cs[b] = math.cos(q[3 * b + 2])
-    _forces(q, qd, sn, cs, sysa, h, ws[1], ws[2])
-    hr[:, :] = 0.0
-    for b in range(nb):
-        hr[tg[b], 0] -= h[3 * b]
-        hr[tg[b], 1] -= h[3 * b + 1]
-        hr[rg[b], 2] -= h[3 * b + 2]
-    n = _feet(con, red, sn, cs)
-    # lambda = (J W J^T)^-1 (J W h - Jdot qdot); hr holds -h per group
-    fb, arm = red[6], red[7]
-    for i in range(n):
-        b = fb[i]
-        t, o = tg[b], rg[b]
-        wb = qd[3 * b + 2] * qd[3 * b + 2]     # Jdot qdot: (r sin, r cos) theta'^2
-        rot = w[o, 2] * hr[o, 2]
-        rhs[2 * i] = -w[t, 0] * hr[t, 0] - arm[i, 0] * rot - arm[i, 1] * wb
-        rhs[2 * i + 1] = -w[t, 1] * hr[t, 1] - arm[i, 1] * rot + arm[i, 0] * wb
-    ok = _solve_spd(A, rhs, lam, 2 * n)
-    # the groups' accelerations W (J^T lambda - h), then each body's
-    _feet_to_groups(red, n, lam)
-    for b in range(nb):
-        qdd[3 * b] = w[tg[b], 0] * hr[tg[b], 0]
-        qdd[3 * b + 1] = w[tg[b], 1] * hr[tg[b], 1]
-        qdd[3 * b + 2] = w[rg[b], 2] * hr[rg[b], 2]
+    n = fb.shape[0]
+    ok = True
+    for s in range(first, stop):
+        stage_state(s, y, h, coef, K, ytmp)
+        f = K[s]
+        for k in range(nq):
+            f[k] = ytmp[nq + k]
+        for b in range(nb):
+            sn[b] = math.sin(ytmp[3 * b + 2])
+            cs[b] = math.cos(ytmp[3 * b + 2])
+        _forces(ytmp[:nq], ytmp[nq:], sn, cs, sysa, hq, ln, tn)
+        for g in range(nb):
+            hr[g, 0] = 0.0
+            hr[g, 1] = 0.0
+            hr[g, 2] = 0.0
+        for b in range(nb):               # -h, group by group
+            hr[tg[b], 0] -= hq[3 * b]
+            hr[tg[b], 1] -= hq[3 * b + 1]
+            hr[rg[b], 2] -= hq[3 * b + 2]
+        _feet_rows(tg, rg, w, fb, fr, arm, A, sn, cs)
+        # lambda = (J W J^T)^-1 (J W h - Jdot qdot), Jdot qdot = r (sin, cos) theta'^2
+        for i in range(n):
+            t, o = tg[fb[i]], rg[fb[i]]
+            om2 = ytmp[nq + 3 * fb[i] + 2] * ytmp[nq + 3 * fb[i] + 2]
+            rot = w[o, 2] * hr[o, 2]
+            rhs[2 * i] = -w[t, 0] * hr[t, 0] - arm[i, 0] * rot - arm[i, 1] * om2
+            rhs[2 * i + 1] = -w[t, 1] * hr[t, 1] - arm[i, 1] * rot + arm[i, 0] * om2
+        ok = _solve_spd(A, rhs, lam, 2 * n)
+        _add_feet(tg, rg, fb, arm, hr, lam)   # the groups' W (J^T lambda - h), each body's
+        for b in range(nb):
+            f[nq + 3 * b] = w[tg[b], 0] * hr[tg[b], 0]
+            f[nq + 3 * b + 1] = w[tg[b], 1] * hr[tg[b], 1]
+            f[nq + 3 * b + 2] = w[rg[b], 2] * hr[rg[b], 2]
     return ok
 
 
+#: The Runge-Kutta coefficients of a single evaluation (``evaluate``): none.
+_ONE = np.zeros((1, 1))
+
+
+@njit(cache=True)
+def evaluate(y, f, lam, sysa, red, ws):
+    """f = y' at y = [q, qd] of a phase where its reduction applies, with the feet's
+    multipliers into lam (``stages`` with one stage at y itself)."""
+    return stages(0, 1, y, 0.0, _ONE, f.reshape((1, f.shape[0])), np.empty_like(y), lam,
+                  sysa, red, ws)
+
+
 @njit(cache=True, inline="always")
-def _group_means(v, red, minv, angles):
+def _group_means(v, tg, rg, off, w, size, hr, minv, angles):
     """Set each group's bodies to their M-weighted mean (positions when ``angles``:
     the angles with their group offsets; else velocities): the M-orthogonal
     projection onto the pins and locks, which are linear. Singletons stay as they are."""
-    tg, rg, off, w, size, hr = red[0], red[1], red[2], red[3], red[4], red[5]
     nb = tg.shape[0]
-    hr[:, :] = 0.0
+    for g in range(nb):
+        hr[g, 0] = 0.0
+        hr[g, 1] = 0.0
+        hr[g, 2] = 0.0
     for b in range(nb):
         shift = off[b] if angles else 0.0
         hr[tg[b], 0] += v[3 * b] / minv[3 * b]
@@ -245,11 +297,13 @@ def _joint_residual(v, con, angles):
 
 
 @njit(cache=True, inline="always")
-def _correct(v, red, n, u):
+def _correct(v, tg, rg, w, fb, arm, hr, u):
     """v -= W J^T u over the feet's rows (u per row), group by group."""
-    tg, rg, w, hr = red[0], red[1], red[3], red[5]
-    hr[:, :] = 0.0
-    _feet_to_groups(red, n, u)
+    for g in range(tg.shape[0]):
+        hr[g, 0] = 0.0
+        hr[g, 1] = 0.0
+        hr[g, 2] = 0.0
+    _add_feet(tg, rg, fb, arm, hr, u)
     for b in range(tg.shape[0]):
         v[3 * b] -= w[tg[b], 0] * hr[tg[b], 0]
         v[3 * b + 1] -= w[tg[b], 1] * hr[tg[b], 1]
@@ -257,11 +311,10 @@ def _correct(v, red, n, u):
 
 
 @njit(cache=True, inline="always")
-def _feet_velocity(qd, red, n, out):
-    """J qd of the feet's rows."""
-    fb, arm = red[6], red[7]
+def _feet_velocity(qd, fb, arm, out):
+    """J qd of the feet's rows into out; returns its largest |entry|."""
     r = 0.0
-    for i in range(n):
+    for i in range(fb.shape[0]):
         b = fb[i]
         out[2 * i] = qd[3 * b] + arm[i, 0] * qd[3 * b + 2]
         out[2 * i + 1] = qd[3 * b + 1] + arm[i, 1] * qd[3 * b + 2]
@@ -276,45 +329,41 @@ def phase_project(q, qd, con, red, minv, ws):
     means), then the feet's rows by the same Gauss-Newton steps in reduced
     coordinates, then the velocities likewise. Returns the largest residual found
     before projecting (of the feet's positions: once the groups are averaged)."""
-    tg = red[0]
-    if tg.shape[0] == 0:
+    if not applies(red):
         return project(q, qd, con, minv)
-    cb, cr, cx = con[0], con[1], con[2]
-    npt = cb.shape[0]
+    tg, rg, off, w, size = red[R_TG], red[R_RG], red[R_OFF], red[R_W], red[R_SIZE]
+    fb, fr, hr, arm = red[R_FB], red[R_FR], red[R_HR], red[R_ARM]
+    A, phi, u = red[R_A], red[R_V], red[R_U]
+    cx = con[2]
+    npt = con[0].shape[0]
+    n = fb.shape[0]
     sn, cs = ws[3], ws[4]
-    A, phi, u = red[8], red[9], red[10]
-    fb = red[6]
     before = _joint_residual(q, con, True)
-    _group_means(q, red, minv, True)
-    n = 0
+    _group_means(q, tg, rg, off, w, size, hr, minv, True)
     for it in range(5):
         for b in range(tg.shape[0]):
             sn[b] = math.sin(q[3 * b + 2])
             cs[b] = math.cos(q[3 * b + 2])
-        n = _feet(con, red, sn, cs)
+        _feet_rows(tg, rg, w, fb, fr, arm, A, sn, cs)
         if it == 4:                 # dynamics.project's four steps are done
             break
         err = 0.0
-        k = 0
-        for i in range(npt):
-            if cb[i, 1] != GROUND:
-                continue
-            b, r = fb[k], cr[i, 0]
+        for i in range(n):          # foot i is point constraint i, on (cx[i], its z)
+            b = fb[i]
             z0 = cx[npt + i] if cx.shape[0] > npt else 0.0
-            phi[2 * k] = q[3 * b] - r * sn[b] - cx[i]
-            phi[2 * k + 1] = q[3 * b + 1] - r * cs[b] - z0
-            err = max(err, abs(phi[2 * k]), abs(phi[2 * k + 1]))
-            k += 1
+            phi[2 * i] = q[3 * b] - fr[i] * sn[b] - cx[i]
+            phi[2 * i + 1] = q[3 * b + 1] - fr[i] * cs[b] - z0
+            err = max(err, abs(phi[2 * i]), abs(phi[2 * i + 1]))
         if it == 0:
             before = max(before, err)
         if err < 1e-15:
             break
         if not _solve_spd(A, phi, u, 2 * n):
             return before
-        _correct(q, red, n, u)
-    before = max(before, _joint_residual(qd, con, False), _feet_velocity(qd, red, n, phi))
-    _group_means(qd, red, minv, False)
-    _feet_velocity(qd, red, n, phi)
+        _correct(q, tg, rg, w, fb, arm, hr, u)
+    before = max(before, _joint_residual(qd, con, False), _feet_velocity(qd, fb, arm, phi))
+    _group_means(qd, tg, rg, off, w, size, hr, minv, False)
+    _feet_velocity(qd, fb, arm, phi)
     if _solve_spd(A, phi, u, 2 * n):
-        _correct(qd, red, n, u)
+        _correct(qd, tg, rg, w, fb, arm, hr, u)
     return before
