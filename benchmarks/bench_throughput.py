@@ -12,15 +12,19 @@ machine read the ratios, which are taken in one run.
   the ratio of the trials' figures.
 * where_time_goes: the exact solver's step, taken apart: the share of its time in the
   compiled phase integrator (the rest is Python between phases), integration steps
-  and right-hand-side evaluations per walking step, and the cost of one right-hand
-  side and of its parts (forces, constraint rows, Gram matrix J M^-1 J^T, Cholesky).
+  and right-hand-side evaluations per walking step (in ``walk``), and the cost of one
+  right-hand side as the integrator evaluates it (reduced coordinates,
+  reference_solver/reduced.py), of the full multiplier solve it replaces and of the
+  latter's parts (forces, constraint rows, Gram matrix J M^-1 J^T, Cholesky), and of
+  the projection after each step, reduced and full.
 * mfpt: ``vcrw mfpt`` points (VCRW2, sigma = SIGMA, corr 0.1, max 200 steps, --jobs 2)
   as the command runs them: trials per wall second in each engine, and for the
   reference a point of TRIALS_BIG trials against TRIALS_SMALL: wall time and the peak
   memory (resident set of the command and its workers, sampled every 0.1 s).
 
-Usage: .venv/bin/python benchmarks/bench_throughput.py [--quick]
-  (--quick: fewer repeats, 2000 trials for the big point)
+Usage: .venv/bin/python benchmarks/bench_throughput.py [--quick] [--exact-only]
+  (--quick: fewer repeats, 2000 trials for the big point; --exact-only: the exact
+  solver's walk and where_time_goes only, no MuJoCo and no MFPT points)
 """
 from __future__ import annotations
 
@@ -88,55 +92,80 @@ def reference_walk(model: str, n: int, opts=None):
 
 
 def rhs_parts(model: str, loops: int = 200_000) -> dict:
-    """The cost of one right-hand side in double support and of its parts [us]."""
+    """The cost of one right-hand side in double support and of its parts [us]: as the
+    integrator evaluates it (``rhs``: reduced coordinates, per stage of a step's
+    stage loop), the full multiplier solve it replaces (``rhs_full``: dynamics.accel_ws,
+    still taken by VCRW3 and sliding feet) and the parts of the latter (forces,
+    constraint rows, Gram matrix, Cholesky); the projection after a step, reduced and
+    full."""
     from numba import njit
 
+    from reference_solver import integrator as ig
     from reference_solver.dynamics import (_forces, _gram, _rows, accel_ws, build_system,
-                                           n_rows, workspace)
+                                           n_rows, project, workspace)
     from reference_solver.geometry import default_start
     from reference_solver.linalg import cholesky_solve
     from reference_solver.params import make_params
+    from reference_solver.reduced import phase_project, reduction
     p = make_params(model)
     s = build_system(model, p)
     q, qd = default_start(model, p)
     con = s.constraints([(0, 0.0), (1, 0.23)])
     n = n_rows(con)
     ws = workspace(s.nq, len(s.sysa[3]), n)
+    red = reduction(s.sysa, con)
 
     @njit
-    def part(N, which, q, qd, sysa, con, ws):
+    def part(N, which, q, qd, sysa, con, red, ws):
         minv = sysa[0]
         h, ln, tn, sn, cs = ws[0], ws[1], ws[2], ws[3], ws[4]
         m = n_rows(con)
         J, jd, ph, rhs, A = ws[5][:m], ws[6][:m], ws[7][:m], ws[8][:m], ws[9][:m, :m]
-        qdd = np.empty(q.shape[0])
+        nq = q.shape[0]
+        qdd = np.empty(nq)
         lam = np.zeros(m)
+        y = np.concatenate((q, qd))
+        K = np.zeros((16, 2 * nq))
+        ytmp = np.empty(2 * nq)
+        qp, qdp = q.copy(), qd.copy()
         for b in range(sn.shape[0]):
             sn[b] = math.sin(q[3 * b + 2])
             cs[b] = math.cos(q[3 * b + 2])
         _rows(q, qd, sn, cs, con, J, jd, ph)
         _gram(J, minv, A)
+        ig._rhs(y, nq, sysa, con, red, K[0], lam, ws)
         for i in range(N):
             if which == 0:
-                accel_ws(q, qd, sysa, con, qdd, lam, ws)
+                ig._stages(1, 12, y, 1e-4, K, ytmp, nq, sysa, con, red, lam, ws)
             elif which == 1:
-                _forces(q, qd, sn, cs, sysa, h, ln, tn)
+                accel_ws(q, qd, sysa, con, qdd, lam, ws)
             elif which == 2:
-                _rows(q, qd, sn, cs, con, J, jd, ph)
+                _forces(q, qd, sn, cs, sysa, h, ln, tn)
             elif which == 3:
+                _rows(q, qd, sn, cs, con, J, jd, ph)
+            elif which == 4:
                 _gram(J, minv, A)
-            else:
+            elif which == 5:
                 for k in range(m):
                     rhs[k] = 1.0
                 cholesky_solve(A, rhs, lam)
+            elif which == 6:
+                qp[0] = q[0] + 1e-12 * (i % 7)
+                phase_project(qp, qdp, con, red, minv, ws)
+            else:
+                qp[0] = q[0] + 1e-12 * (i % 7)
+                project(qp, qdp, con, minv)
         return 0
 
     out = {}
-    for w, name in enumerate(("rhs", "forces", "rows", "gram", "cholesky")):
-        part(10, w, q, qd, s.sysa, con, ws)
+    names = ("rhs", "rhs_full", "forces", "rows", "gram", "cholesky", "project",
+             "project_full")
+    for w, name in enumerate(names):
+        per = 11 if name == "rhs" else 1          # a step's stage loop: 11 evaluations
+        part(10, w, q, qd, s.sysa, con, red, ws)
         t0 = time.process_time()
-        part(loops, w, q, qd, s.sysa, con, ws)
-        out[f"{name}_us"] = (time.process_time() - t0) / loops * 1e6
+        part(loops // per, w, q, qd, s.sysa, con, red, ws)
+        out[f"{name}_us"] = (time.process_time() - t0) / (loops // per) / per * 1e6
     return out
 
 
@@ -189,6 +218,8 @@ def mfpt_point(engine: str, trials: int, folder: str) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--exact-only", action="store_true",
+                    help="the exact solver's walk and where_time_goes sections only")
     args = ap.parse_args()
     n = 1 if args.quick else REPEAT
     big = 2000 if args.quick else TRIALS_BIG
@@ -197,11 +228,15 @@ def main() -> None:
     for model in ("vcrw1", "vcrw2"):
         ref = reference_walk(model, n)
         trial = reference_walk(model, n, TRIAL_OPTIONS)
-        mj = mujoco_walk(model, n)
-        res[model] = {"reference": ref, "reference_trials": trial, "mujoco": mj,
-                      "reference_over_mujoco": trial["steps_per_core_s"]
-                      / mj["steps_per_core_s"]}
+        res[model] = {"reference": ref, "reference_trials": trial}
+        if not args.exact_only:
+            mj = mujoco_walk(model, n)
+            res[model].update(mujoco=mj, reference_over_mujoco=trial["steps_per_core_s"]
+                              / mj["steps_per_core_s"])
     res["where_time_goes"] = {m: rhs_parts(m) for m in ("vcrw1", "vcrw2")}
+    if args.exact_only:
+        print(json.dumps(res, indent=1))
+        return
     with tempfile.TemporaryDirectory() as folder:
         res["mfpt"] = {
             "sigma": SIGMA,

@@ -328,7 +328,7 @@ def phase_project(q, qd, con, red, minv, ws):
     scratch for the angles' sines and cosines): the pins and locks exactly (group
     means), then the feet's rows by the same Gauss-Newton steps in reduced
     coordinates, then the velocities likewise. Returns the largest residual found
-    before projecting (of the feet's positions: once the groups are averaged)."""
+    before projecting, as ``project`` does."""
     if not applies(red):
         return project(q, qd, con, minv)
     tg, rg, off, w, size = red[R_TG], red[R_RG], red[R_OFF], red[R_W], red[R_SIZE]
@@ -339,13 +339,12 @@ def phase_project(q, qd, con, red, minv, ws):
     n = fb.shape[0]
     sn, cs = ws[3], ws[4]
     before = _joint_residual(q, con, True)
-    _group_means(q, tg, rg, off, w, size, hr, minv, True)
-    for it in range(5):
+    for it in range(6):
         for b in range(tg.shape[0]):
             sn[b] = math.sin(q[3 * b + 2])
             cs[b] = math.cos(q[3 * b + 2])
         _feet_rows(tg, rg, w, fb, fr, arm, A, sn, cs)
-        if it == 4:                 # dynamics.project's four steps are done
+        if it == 5:                 # dynamics.project's four steps are done
             break
         err = 0.0
         for i in range(n):          # foot i is point constraint i, on (cx[i], its z)
@@ -354,8 +353,10 @@ def phase_project(q, qd, con, red, minv, ws):
             phi[2 * i] = q[3 * b] - fr[i] * sn[b] - cx[i]
             phi[2 * i + 1] = q[3 * b + 1] - fr[i] * cs[b] - z0
             err = max(err, abs(phi[2 * i]), abs(phi[2 * i + 1]))
-        if it == 0:
+        if it == 0:                 # the residual as found; then the groups' means
             before = max(before, err)
+            _group_means(q, tg, rg, off, w, size, hr, minv, True)
+            continue
         if err < 1e-15:
             break
         if not _solve_spd(A, phi, u, 2 * n):
