@@ -86,7 +86,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import integrator as ig
-from .dynamics import (FREE, HELD, System, accel, foot_motion, n_rows, painleve_values,
+from .dynamics import (FREE, HELD, System, accel, foot_motion, painleve_values,
                        project_state, solve_accel, unilateral_impact)
 from .errors import InputError
 from .geometry import FREE_LIMB_MODELS, SPOKES
@@ -217,9 +217,19 @@ class _OpenStep:
             self.flags.append(name)
 
 
+#: integrator.contact_force run as Python (the same arithmetic, so the same numbers):
+#: from Python, calling the compiled function costs more than the formula.
+_contact_force = ig.contact_force.py_func
+
+
 def _foot_x(sys: System, q, k):
     b = sys.foot_body[k]
     return q[3 * b] - sys.foot_r[k] * math.sin(q[3 * b + 2])
+
+
+def _front(sys: System, q) -> float:
+    """x of the limb centre farthest ahead [m] (terrain_ahead's argument)."""
+    return float(q[3 * sys.foot_body].max())
 
 
 def _shift(q, dx):
@@ -231,7 +241,7 @@ def _shift(q, dx):
 def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
          stop_after=None, count_from=-math.inf, opts: Options | None = None,
          record=False, open_step=False, on_samples=None,
-         terrain: Profile = FLAT) -> WalkResult:
+         terrain: Profile = FLAT, terrain_ahead=None) -> WalkResult:
     """Follow the hybrid dynamics from (t0, q, qd).
 
     contacts: list of (spoke, floor x) held at the start, rear first, or (spoke, floor x,
@@ -246,7 +256,9 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
     time order, as the walk goes, with the events and steps so far (then memory does
     not grow with t_end: the sample buffer holds the longest possible phase plus one
     chunk). ``terrain``: the ground (see the module docstring; held feet only, no
-    Coulomb friction on it); the feet of ``contacts`` stand on it.
+    Coulomb friction on it); the feet of ``contacts`` stand on it. ``terrain_ahead``:
+    the ground as the walk goes, asked for before every phase with the x of the limb
+    centre farthest ahead (terrain.GroundAhead.reach), in place of ``terrain``.
     """
     opts = opts or Options()
     if not opts.coulomb and any(len(c) > 2 and c[2] != HELD for c in contacts):
@@ -254,22 +266,24 @@ def walk(sys: System, p: Params, q, qd, *, contacts, lead, t_end, t0=0.0,
     if opts.coulomb and not terrain.flat:
         raise InputError("uneven ground is modelled with the feet held (friction "
                          "'no_slip'), not with Coulomb friction")
-    w = _Walker(sys, p, opts, record, t_end, t0, on_samples, terrain)
-    return w.run(t0, np.array(q, float), np.array(qd, float), contacts, lead,
-                 stop_after, open_step, count_from)
+    q = np.array(q, float)
+    if terrain_ahead is not None:
+        terrain = terrain_ahead(_front(sys, q))
+    w = _Walker(sys, p, opts, record, t_end, t0, on_samples, terrain, terrain_ahead)
+    return w.run(t0, q, np.array(qd, float), contacts, lead, stop_after, open_step,
+                 count_from)
 
 
 class _Walker:
     def __init__(self, sys, p, opts, record, t_end, t0=0.0, on_samples=None,
-                 terrain=FLAT):
+                 terrain=FLAT, terrain_ahead=None):
         self.sys, self.p, self.opts, self.t_end = sys, p, opts, t_end
         self.keep, self.on_samples = record, on_samples
         self.record = record or on_samples is not None     # sampling on
         self.coulomb = opts.coulomb
         self.gpar = opts.phase_params(p, sys.model)   # the ground's slots are per phase
-        self.terrain = terrain
-        self.terr = terrain.arrays()
-        self.con_key, self.con, self.con_slopes = None, None, None   # phase_constraints
+        self.ahead = terrain_ahead
+        self.set_terrain(terrain)
         self.off_profile = None
         self.nq = sys.nq
         self.events: list[Event] = []
@@ -302,6 +316,11 @@ class _Walker:
         self.kept: list[tuple] = []       # chunks (t, [q, qd], foot forces, modes)
 
     # -- helpers ----------------------------------------------------------------------
+    def set_terrain(self, terrain):
+        self.terrain = terrain
+        self.terr = terrain.arrays()
+        self.con_key, self.con, self.con_slopes = None, None, None   # phase_constraints
+
     def names(self):
         return tuple(SPOKES[c[0]] for c in self.contacts)
 
@@ -340,7 +359,7 @@ class _Walker:
         if contacts is None and not with_painleve and self.contacts:
             x_ref = self.contacts[0][1]
             con = self.phase_constraints(x_ref)
-            qdd, lam = np.empty(self.nq), np.empty(n_rows(con))
+            qdd, lam = np.empty(self.nq), np.empty(2 * len(con[0]) + len(con[3]))
             if not accel(_shift(self.q, -x_ref), self.qd, self.sys.sysa, con, qdd, lam):
                 raise FloatingPointError("singular constraint matrix J M^-1 J^T")
             return lam
@@ -357,7 +376,7 @@ class _Walker:
         if self.terrain.flat:
             return [lam[2 * i + 1] for i in range(len(self.contacts))]
         self.phase_constraints(self.contacts[0][1])
-        return [ig.contact_force(lam, i, self.gpar, self.terr)[1]
+        return [_contact_force(lam, i, self.gpar, self.terr)[1]
                 for i in range(len(self.contacts))]
 
     def add_event_sample(self):
@@ -522,6 +541,10 @@ class _Walker:
         self.add_event_sample()
         stop = self.resolve() if open_step else self.indeterminate_slide()
         while not stop:
+            if self.ahead is not None:
+                floor = self.ahead(_front(sys, self.q))
+                if floor is not self.terrain:
+                    self.set_terrain(floor)
             nc = len(self.contacts)
             x_ref = self.contacts[0][1] if nc else self.last_x
             if not nc:

@@ -284,23 +284,36 @@ def _bump_sum(x, w, j0, dw, s, reach):
     """Sum of the bumps w_j exp(-(x - j dw)^2 / (2 s^2)) within ``reach`` bumps of each
     point, and its derivative. Along a point's bumps the exponentials follow
     exp(-(d0 - m dw)^2 / 2s^2) = exp(-d0^2 / 2s^2) B^m C_m with B = exp(d0 dw / s^2) and
-    C_m = exp(-(m dw)^2 / 2s^2): two exponentials a point instead of one a bump."""
+    C_m = exp(-(m dw)^2 / 2s^2): two exponentials a point instead of one a bump. The
+    points nearest the same bump share its range of bumps and are summed together,
+    bump by bump (each point's sum in the same order as alone, so the same numbers;
+    the inner loop runs across points, which the compiler vectorises)."""
     z, dz = np.zeros_like(x), np.zeros_like(x)
     c = np.exp(-0.5 * (np.arange(2 * reach + 2) * dw / s) ** 2)
     inv_s2 = 1.0 / (s * s)
     last = j0 + w.shape[0] - 1
-    for i in range(x.shape[0]):
-        near = int(math.floor(x[i] / dw))
+    n = x.shape[0]
+    d0, a, b, bm = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    i0 = 0
+    while i0 < n:
+        near = int(math.floor(x[i0] / dw))
+        i1 = i0 + 1
+        while i1 < n and int(math.floor(x[i1] / dw)) == near:
+            i1 += 1
         lo, hi = max(near - reach, j0), min(near + reach + 1, last)
-        d0 = x[i] - lo * dw
-        a = math.exp(-0.5 * d0 * d0 * inv_s2)
-        b = math.exp(d0 * dw * inv_s2)
-        bm = 1.0
+        for i in range(i0, i1):
+            d0[i] = x[i] - lo * dw
+            a[i] = math.exp(-0.5 * d0[i] * d0[i] * inv_s2)
+            b[i] = math.exp(d0[i] * dw * inv_s2)
+            bm[i] = 1.0
         for m in range(hi - lo + 1):
-            g = w[lo + m - j0] * a * bm * c[m]
-            z[i] += g
-            dz[i] -= g * (d0 - m * dw) * inv_s2
-            bm *= b
+            wm, cm, mdw = w[lo + m - j0], c[m], m * dw
+            for i in range(i0, i1):
+                g = wm * a[i] * bm[i] * cm
+                z[i] += g
+                dz[i] -= g * (d0[i] - mdw) * inv_s2
+                bm[i] *= b[i]
+        i0 = i1
     return z, dz
 
 
@@ -462,6 +475,11 @@ def ground(spec: "TerrainSpec | Profile | None", L: float, duration: float | Non
         return FLAT
     if isinstance(spec, FileSpec):
         return spec.profile()
+    return spec.profile(*_walk_extent(L, duration, steps))
+
+
+def _walk_extent(L: float, duration: float | None, steps: int | None) -> tuple:
+    """(lo, hi) [m] of ``ground``'s rough profile."""
     reach = []
     if duration is not None:
         reach.append(WALK_SPEED_BOUND * duration)
@@ -469,7 +487,42 @@ def ground(spec: "TerrainSpec | Profile | None", L: float, duration: float | Non
         reach.append(STEP_BOUND_L * L * (steps + 1))
     if not reach:
         raise ValueError("ground() needs a duration or a number of steps")
-    return spec.profile(-2 * L - WALK_MARGIN, min(reach) + 2 * L + WALK_MARGIN)
+    return -2 * L - WALK_MARGIN, min(reach) + 2 * L + WALK_MARGIN
+
+
+class GroundAhead:
+    """``ground(spec, L, steps=steps)`` of a rough spec, built only as far ahead as the
+    walk on it has come (``reach``, asked by hybrid.walk before every phase): an MFPT
+    trial's ground is built for its longest walk, and most trials fail within a few
+    metres of the start.
+
+    The profile always starts where ``ground``'s does and is rebuilt longer (at least
+    twice as long) when the walker's furthest limb centre comes within ``margin`` of
+    its end: four limb lengths L (no foot is farther than 3 L ahead of a limb centre
+    during a phase), ``WALK_MARGIN`` (a flight) and the bump reach (the knots near a
+    profile's end, whose bumps are cut off there). So every height the walk reads is
+    one of ``ground``'s own knots, the same numbers, and the walk is the same walk; the
+    last extension is ``ground``'s whole profile, so a walk that leaves it ends as
+    there (``WalkResult.off_profile``)."""
+
+    def __init__(self, spec: RoughSpec, L: float, steps: int):
+        self.spec = spec
+        self.lo, self.hi = _walk_extent(L, None, steps)
+        self.margin = 2 * STEP_BOUND_L * L + WALK_MARGIN + BUMP_REACH * spec.corr
+        hi = min(self.hi, 2 * self.margin)
+        self.profile = spec.profile(self.lo, hi)
+        self.whole = hi >= self.hi
+
+    def reach(self, x: float) -> Profile:
+        """The profile, built on if the limb centre farthest ahead, at x [m], is within
+        ``margin`` of its end."""
+        end = float(self.profile.x[-1])
+        if self.whole or x + self.margin <= end:
+            return self.profile
+        hi = min(self.hi, max(x + 2 * self.margin, self.lo + 2 * (end - self.lo)))
+        self.profile = self.spec.profile(self.lo, hi)
+        self.whole = hi >= self.hi
+        return self.profile
 
 
 def check_walked(profile: Profile, off: tuple | None) -> None:

@@ -6,7 +6,9 @@ A trial walks from a start (the default start unless given) on its own ground un
 fails or completes ``max_steps`` steps, and returns a records.Run with its steps and
 failure only (None: still walking after ``max_steps`` steps, a censored trial): no
 samples and no profile, so that thousands of them stay small. The trials of one call
-run one after another in this process; studies spread calls over processes.
+run one after another in this process; studies spread calls over processes. A rough
+ground is built as the walk goes (terrain.GroundAhead: the same knots, so the same
+walk, as on the profile built for ``max_steps`` steps at once).
 
 Section states (``SectionState``): the walker just after a landing that advanced the
 ring, both feet held, relabelled so that the rear foot is 1A and the landed one 2A
@@ -29,7 +31,7 @@ from .geometry import default_start, feet
 from .hybrid import STEP_TIMEOUT, Options, walk
 from .params import Params
 from .records import Failure, Run
-from .terrain import Profile, TerrainSpec, ground, lift_onto
+from .terrain import GroundAhead, Profile, RoughSpec, TerrainSpec, ground, lift_onto
 
 #: Integrator tolerance of trials and of the chain's steps (relative; the walks of
 #: ``engine`` use hybrid.RTOL, 1e-10). A trial needs each step's outcome, not its
@@ -116,12 +118,17 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
         wall = time.perf_counter()
         q, qd = default_start(model, p) if starts is None else starts[i]
         q, qd = np.asarray(q, float), np.asarray(qd, float)
-        floor = ground(spec, p.L, steps=max_steps)
+        # rough ground is built as the walk goes (most trials end a few metres out)
+        rough = isinstance(spec, RoughSpec) and not spec.flat
+        ahead = GroundAhead(spec, p.L, max_steps) if rough else None
+        floor = ahead.profile if rough else ground(spec, p.L, steps=max_steps)
         q = lift_onto(floor, q, feet(q, p))
         x0 = float(feet(q, p)[0, 0])
         r = walk(build_system(model, p), p, q, qd, contacts=[(0, x0)], lead=0,
                  t_end=(max_steps + 2) * STEP_TIMEOUT, stop_after=max_steps + 1,
-                 opts=opts, terrain=floor)
+                 opts=opts, terrain=floor, terrain_ahead=ahead.reach if rough else None)
+        if rough:
+            floor = ahead.profile          # as far as the walk went
         check_on_profile(r, floor)
         if sections is not None:
             sections.append([section_state(td, floor) for td in r.touchdowns])

@@ -73,3 +73,16 @@ def test_an_edit_of_dynamics_recompiles_its_callers(tmp_path):
     edited = _probe(pkg, cache)
     assert edited["table_i"] == pytest.approx(cold["stiffer"], rel=1e-12, abs=1e-12)
     assert edited["hits"] == 0                                 # recompiled, not loaded
+
+
+def test_the_integrators_fast_path_is_in_the_cache_key(tmp_path):
+    """reduced.py's right-hand side is inlined into integrator.run_phase's cached
+    library: an edit of it must change the digest that stamps every cached function."""
+    from reference_solver.jit import SOURCE_DIGEST, source_digest
+    pkg = tmp_path / "reference_solver"
+    shutil.copytree(Path(reference_solver.__file__).parent, pkg,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    assert source_digest(pkg) == SOURCE_DIGEST
+    reduced = pkg / "reduced.py"
+    reduced.write_text(reduced.read_text() + "\n# an edit\n")
+    assert source_digest(pkg) != SOURCE_DIGEST
