@@ -90,6 +90,47 @@ def test_sigma_zero_is_the_flat_slope_bit_for_bit():
     assert [s.to_json() for s in flat.steps] == [s.to_json() for s in zero.steps]
 
 
+def test_ground_built_as_the_walk_goes_is_the_whole_ground_bit_for_bit():
+    """MFPT trials build their rough ground as they walk (terrain.GroundAhead): the
+    same knots as the profile built for all their steps at once, so the same walks
+    to the last bit, whether a trial fails early or walks past several extensions."""
+    from reference_solver.dynamics import build_system
+    from reference_solver.geometry import default_start
+    from reference_solver.hybrid import STEP_TIMEOUT, walk
+    from reference_solver.terrain import GroundAhead, ground, lift_onto
+    from reference_solver.trials import TRIAL_OPTIONS, trials
+    p = make_params("vcrw2")
+    max_steps = 80
+    specs = [RoughSpec(0.006, 0.1, seed) for seed in (2, 3, 6)]
+    runs = trials("vcrw2", [p] * len(specs), specs, max_steps)
+    assert max(len(r.steps) for r in runs) >= 50      # past several extensions
+    for spec, run in zip(specs, runs):
+        whole = ground(spec, p.L, steps=max_steps)
+        q, qd = default_start("vcrw2", p)
+        q = lift_onto(whole, q, feet(q, p))
+        r = walk(build_system("vcrw2", p), p, q, qd, contacts=[(0, float(feet(q, p)[0, 0]))],
+                 lead=0, t_end=(max_steps + 2) * STEP_TIMEOUT, stop_after=max_steps + 1,
+                 opts=TRIAL_OPTIONS, terrain=whole)
+        assert [s.to_json() for s in run.steps] == [s.to_json() for s in r.steps[:max_steps]]
+        assert (run.failure is None) == (len(r.steps) >= max_steps)
+        if run.failure is not None:
+            assert run.failure.to_json() == r.failure.to_json()
+    # the profile grows from the start, knot for knot the whole one's, up to all of it
+    spec = specs[0]
+    whole = ground(spec, p.L, steps=max_steps)
+    ahead = GroundAhead(spec, p.L, max_steps)
+    first = ahead.profile
+    assert first.x[0] == whole.x[0] and first.x[-1] < whole.x[-1] / 4
+    grown = ahead.reach(first.x[-1] - ahead.margin + 0.5)
+    assert grown.x[-1] > first.x[-1] and ahead.reach(grown.x[-1] - ahead.margin - 0.01) is grown
+    # knots farther than the bump reach from a profile's end are the whole one's
+    inner = first.x < first.x[-1] - 8 * spec.corr
+    assert np.array_equal(first.z[inner], whole.z[:len(first.x)][inner])
+    assert np.array_equal(first.dz[inner], whole.dz[:len(first.x)][inner])
+    full = ahead.reach(1e9)
+    assert np.array_equal(full.x, whole.x) and np.array_equal(full.z, whole.z)
+
+
 def test_both_engines_agree_on_seeded_profiles():
     """vcrw validate's rough-ground rows, on three profiles: the same outcome and step
     periods within 2 % over the first ten steps."""
