@@ -273,16 +273,23 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
     pool = runner.start(executor, jobs, scheduler)   # before any file is touched
     rows = list(existing)
     summary = monte_carlo_rows(plan, rows) if plan.monte_carlo else []
+    # trials still to come per sigma: its summary row is written when none is left
+    # (counted, not found by reading all rows after every task)
+    left = {s: sum((s, plan.seed + i) not in done for i in range(plan.trials))
+            for s in plan.sigmas}
 
     def write(res) -> int:
+        complete = False
         for row in res["rows"]:
-            if _key(row) not in done:
+            key = _key(row)
+            if key not in done:
                 trials_t.append(row)
-                done.add(_key(row))
+                done.add(key)
                 rows.append(row)
-        fresh = monte_carlo_rows(plan, rows)
-        if len(fresh) > len(summary):        # a sigma is complete: its row now
-            summary[:] = fresh
+                left[key[0]] -= 1
+                complete = complete or left[key[0]] == 0
+        if complete:                         # a sigma is complete: its row now
+            summary[:] = monte_carlo_rows(plan, rows)
             _rewrite(summary_t, summary, chain)
         return len(res["rows"])
 
