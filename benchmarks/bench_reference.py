@@ -7,11 +7,11 @@ Wall times (``*_s``) and, because the machine may be shared, process CPU times
   sampled every 2 ms, after a warm-up call (numba compiled/cached);
 * cycle_s: wall time of ``cycle.find_cycle`` (warm-up walk, Newton, central-difference
   Floquet multipliers) from the default start;
-* scipy: the same compiled right-hand side (``dynamics.accel``) integrated by
-  ``scipy.integrate.solve_ivp`` (DOP853, same tolerances, a touchdown event, dense
-  output for the same 2 ms samples) over the first single-support phase, repeated,
-  scaled up to 100 s, against our integrator over the same phase in the same run
-  (CPU times, best of N);
+* scipy: the same compiled right-hand side as our integrator's (``reduced.evaluate``,
+  the phase's reduced coordinates) integrated by ``scipy.integrate.solve_ivp``
+  (DOP853, same tolerances, a touchdown event, dense output for the same 2 ms samples)
+  over the first single-support phase, repeated, scaled up to 100 s, against our
+  integrator over the same phase in the same run (CPU times, best of N);
 * coulomb: the same 100 s walk and cycle under Coulomb friction (mu = 2), and their
   ratios to the no-slip ones measured in the same run.
 
@@ -30,10 +30,11 @@ from scipy.integrate import solve_ivp
 
 from reference_solver import engine
 from reference_solver.cycle import find_cycle
-from reference_solver.dynamics import accel, build_system
+from reference_solver.dynamics import build_system, n_rows, workspace
 from reference_solver.geometry import default_start
 from reference_solver.hybrid import ATOL, RTOL, SAMPLE_DT, walk
 from reference_solver.params import make_params
+from reference_solver.reduced import evaluate, reduction
 
 
 def best_of(fn, n, clock=time.perf_counter):
@@ -52,13 +53,13 @@ def scipy_phase(model, p, t_phase):
     con = sys.constraints([(0, 0.0)])
     q, qd = default_start(model, p)
     nq = sys.nq
-    n = 2 * len(con[0]) + len(con[3])
+    n = n_rows(con)
     lam = np.empty(n)
+    red, ws = reduction(sys.sysa, con), workspace(nq, len(sys.sysa[3]), n)
 
     def rhs(t, y):
         f = np.empty(2 * nq)
-        f[:nq] = y[nq:]
-        accel(y[:nq], y[nq:], sys.sysa, con, f[nq:], lam)
+        evaluate(y, f, lam, sys.sysa, red, ws)
         return f
 
     def touchdown(t, y):       # foot 2A reaches the floor
