@@ -596,13 +596,13 @@ def test_killed_long_log_reads_by_window_without_its_summary(long_log, tmp_path)
 
 def test_scene_batches_are_the_sdk_encoding(tmp_path):
     """The per-sample 3D messages are encoded in batches: byte for byte what
-    foxglove-sdk's own messages encode to (zeros and the upper body included), on
-    channels with the SDK's schemas."""
+    foxglove-sdk's own messages encode to (zeros, the upper body and rw8's empty
+    spring entity included), on channels with the SDK's schemas."""
     from foxglove.messages import FrameTransforms, SceneUpdate
     from vcrw_mj.outputs import mcap_log
     from vcrw_mj.outputs.foxglove_scene import SceneBatch, WalkerScene
     rng = np.random.default_rng(3)
-    for model in ("vcrw1", "vcrw3"):
+    for model in ("vcrw1", "vcrw3", "rw8"):
         scene = WalkerScene(model, make_params(model), None)
         batch = SceneBatch(scene)
         n = 300

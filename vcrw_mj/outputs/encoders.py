@@ -340,30 +340,36 @@ def _line_size(points, line_head, line_tail):
 
 
 @_inline
-def _entity_size(ns, points, ident, line_head, line_tail):
-    return (_field_size(_stamp_size(ns)) + ident.shape[0]
-            + _field_size(_line_size(points, line_head, line_tail)))
+def _entity_size(ns, points, ident, line_head, line_tail, with_line):
+    size = _field_size(_stamp_size(ns)) + ident.shape[0]
+    if with_line:
+        size += _field_size(_line_size(points, line_head, line_tail))
+    return size
 
 
 @njit(cache=True)
-def line_updates(ns, points, ident, line_head, line_tail, head):
+def line_updates(ns, points, ident, line_head, line_tail, head, with_line=True):
     """foxglove.SceneUpdate, one per row: one entity at ``ns[i]`` (``ident``: its
     encoded frame_id and id fields) holding one line: ``line_head`` (its fields
     before the points), the points ``points[i]`` (x, z), ``line_tail`` (the fields
-    after). Buffer and starts as for ``frame_transforms``."""
+    after); without ``with_line`` the entity is empty (a walker without springs).
+    Buffer and starts as for ``frame_transforms``."""
     n = points.shape[0]
     sizes = np.zeros(n, np.int64)
     for i in range(n):
-        sizes[i] = _field_size(_entity_size(ns[i], points[i], ident, line_head, line_tail))
+        sizes[i] = _field_size(_entity_size(ns[i], points[i], ident, line_head, line_tail,
+                                            with_line))
     starts = _starts(sizes, head)
     buf = np.empty(starts[n], np.uint8)
     scratch = np.empty(1, np.float64)
     for i in range(n):
         p = points[i]
         j = _nested(buf, starts[i] + head, 0x12,
-                    _entity_size(ns[i], p, ident, line_head, line_tail))
+                    _entity_size(ns[i], p, ident, line_head, line_tail, with_line))
         j = _stamp(buf, j, 0x0A, ns[i])
         j = _copy(buf, j, ident)
+        if not with_line:
+            continue
         j = _nested(buf, j, 0x5A, _line_size(p, line_head, line_tail))
         j = _copy(buf, j, line_head)
         for k in range(p.shape[0]):

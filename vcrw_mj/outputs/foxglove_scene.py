@@ -225,4 +225,5 @@ class SceneBatch:
         from .mcap_writer import HEAD, Messages
         points = np.ascontiguousarray(ends, dtype=float)
         return Messages(*line_updates(nanoseconds(t), points, self._ident, self._line_head,
-                                      self._line_tail, HEAD))
+                                      self._line_tail, HEAD,
+                                      self.model not in SPRINGLESS_MODELS))
