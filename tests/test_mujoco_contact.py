@@ -21,6 +21,11 @@ def test_from_values_starts_from_the_named_version():
     assert c.version.startswith("mj-contact-2+")
     assert c.integrator == "rk4" and c.timestep == 5e-4
     assert C.from_values({}) is C.DEFAULT
+    # a walker's own default is the base: VCRW3's closed loop keeps its split step
+    v3 = C.from_values({"timestep": 2.5e-4}, "vcrw3")
+    assert v3.version.startswith(C.CLOSED_LOOP_DEFAULT.version + "+")
+    assert v3.integrator == C.CLOSED_LOOP_DEFAULT.integrator
+    assert C.from_values({}, "vcrw2") is C.DEFAULT
     assert C.parse_setting("version=mj-contact-1") == ("version", "mj-contact-1")
     assert C.is_setting("version=mj-contact-1")
 

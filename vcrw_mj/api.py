@@ -50,16 +50,17 @@ def params(model: str, preset: str | None = None, slope: float | None = None,
     return make_params(model, preset=preset, slope=slope, **values)
 
 
-def _contact(engine: str, contact) -> dict:
+def _contact(engine: str, contact, model: str) -> dict:
     """Engine keywords for MuJoCo contact settings: a ContactSettings, or a mapping of
-    setting names (``{"timestep": 5e-4}``) applied to the default settings."""
+    setting names (``{"timestep": 5e-4}``) applied to the walker's default settings
+    (VCRW3's closed loop has its own, contact.default_for)."""
     if contact is None:
         return {}
     if engine != "mujoco":
         raise InputError("contact settings apply only to engine 'mujoco'")
     if isinstance(contact, Mapping):
         from .engine.contact import from_values
-        contact = from_values(contact)
+        contact = from_values(contact, model)
     return {"contact": contact}
 
 
@@ -126,7 +127,7 @@ def gait(model: str, engine: str = "reference", method: str | None = None,
     if ground and method == "cycle":
         raise InputError("--terrain needs --method simulate: on uneven ground no two "
                          "steps are alike, so there is no limit cycle to find")
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+    opts = {**_contact(engine, contact, model), **_liftoff(model, engine, liftoff),
             **_friction(engine, friction), **ground}
     return engine_module(engine).gait(model, p, method, **opts)
 
@@ -164,7 +165,7 @@ def simulate(model: str, duration: float = 10.0, engine: str = "reference",
     check_duration(duration)
     check_rate(log_rate, "log_rate")
     p = params(model, preset, slope, **values)
-    opts = {**_contact(engine, contact), **_liftoff(model, engine, liftoff),
+    opts = {**_contact(engine, contact, model), **_liftoff(model, engine, liftoff),
             **_friction(engine, friction)}
     mod = engine_module(engine)
     spec = terrain_spec(terrain)
@@ -310,7 +311,7 @@ def drop(model: str, height: float, engine: str = "reference", spin: float = 0.0
     values.pop("slope", None)
     p = params(model, preset, 0.0, **values)
     return engine_module(engine).drop(model, p, float(height), float(spin),
-                                      **_contact(engine, contact))
+                                      **_contact(engine, contact, model))
 
 
 def drop_study(out: str, models: Sequence[str] | None = None,

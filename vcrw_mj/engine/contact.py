@@ -212,11 +212,15 @@ def is_setting(assignment: str) -> bool:
     return name in {f.name for f in fields(ContactSettings)}
 
 
-def from_values(values: Mapping) -> ContactSettings:
+def from_values(values: Mapping, model: str | None = None) -> ContactSettings:
     """Settings from names and values (``{"timestep": 5e-4}``): the version named by
-    ``version`` (default: DEFAULT), changed by the other values."""
+    ``version`` (default: the walker's own, default_for(model), or DEFAULT), changed by
+    the other values."""
     values = dict(values)
-    base = by_name(values.pop("version")) if "version" in values else DEFAULT
+    if "version" in values:
+        base = by_name(values.pop("version"))
+    else:
+        base = DEFAULT if model is None else default_for(model)
     return base.with_values(**values)
 
 
