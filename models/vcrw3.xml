@@ -25,7 +25,9 @@
   <compiler angle="degree" autolimits="true"/>
   <!-- Level ground (phi = 0): gravity (g sin phi, 0, -g cos phi), g = 9.81 m/s^2.
        Contact and solver settings: VCRW3's, vcrw_mj.engine.contact.CLOSED_LOOP_DEFAULT
-       (implicitfast at 0.5 ms: the controller acts between the two halves of a step). -->
+       (implicitfast at 0.5 ms: the controller acts between the two halves of a step;
+       the feet's impedance rises from 0.1 at zero penetration to 0.95 at 10 um, so an
+       unloading foot's force fades out instead of flickering, docs/vcrw3.md). -->
   <option timestep="0.0005" gravity="0 0 -9.81" cone="elliptic" integrator="implicitfast"
           iterations="100" tolerance="1e-10"/>
 
@@ -41,7 +43,7 @@
            makes its friction and solver values the contact's, whatever the floor's. -->
       <default class="foot">
         <geom type="sphere" size="0.000005" contype="0" conaffinity="1" condim="3"
-              priority="1" friction="2 0 0" solref="0.001 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="2 0 0" solref="0.001 1" solimp="0.1 0.95 0.00001 0.5 2"
               group="3" mass="0"/>
       </default>
       <!-- A visible ball at each tip, for rendering only. -->

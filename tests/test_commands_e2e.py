@@ -253,7 +253,7 @@ def test_demo_gait_table_holds_the_reference_gaits(demo_out):
             refv, mjv, rel = rows[model, quantity]
             assert refv == pytest.approx(value, rel=1e-4)           # printed to 5 digits
             assert rel == pytest.approx(100 * (mjv / refv - 1), abs=0.01 + 100 * 2e-4)
-    assert ("vcrw3", "SR [-]") in rows and ("vcrw3*", "T [s]") in rows
+    assert ("vcrw3", "SR [-]") in rows
 
 
 # -- vcrw figures -------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """VCRW3 in MuJoCo: the motor's sign, the controller's A and B against the exact model,
-its sensed contact phase, theta5 tracking, energy per step, the lift-off that MuJoCo's
-contact takes, and the cross-validation rows of docs/vcrw3.md."""
+its sensed contact phase, theta5 tracking, energy per step, where MuJoCo's contact
+releases the rear foot, and the cross-validation rows of docs/vcrw3.md."""
 import mujoco
 import numpy as np
 import pytest
@@ -10,6 +10,7 @@ from reference_solver.geometry import default_start
 from reference_solver.params import make_params
 from vcrw_mj.engine import model as vm
 from vcrw_mj.engine import vcrw3 as m3
+from vcrw_mj.engine.contact import CONTACT_V1
 from vcrw_mj.engine.names import Layout
 
 
@@ -141,18 +142,18 @@ def test_energy_filled_per_step(gaits):
 
 
 def test_cross_validation_within_3_percent(gaits):
-    """MuJoCo against the exact model under the lift-off reading whose lift-off its
-    contact realises (consistent_release, docs/vcrw3.md): T, S, V, SR within 3 %;
-    against docs/model.md's normal_force reading T is 6.6 % longer (docs/vcrw3.md)."""
+    """MuJoCo against docs/model.md's normal_force reading (the rear foot held until
+    its normal force reaches zero): T, S, V, SR within 3 %; the consistent_release
+    reading, whose rear foot leaves 30 ms earlier, is 7 % shorter (docs/vcrw3.md)."""
     mj, ref = gaits
-    g = ref["consistent_release"]
+    g = ref["normal_force"]
     assert g.failure is None and mj.failure is None
     assert mj.step_period == pytest.approx(g.step_period, rel=0.03)
     assert mj.step_length == pytest.approx(g.step_length, rel=0.03)
     assert mj.speed == pytest.approx(g.speed, rel=0.03)
     assert mj.sr == pytest.approx(g.sr, rel=0.03)
-    held = ref["normal_force"]
-    assert 0.05 < mj.step_period / held.step_period - 1 < 0.08
+    early = ref["consistent_release"]
+    assert 0.05 < early.step_period / mj.step_period - 1 < 0.09
 
 
 def test_no_torque_impulse_at_impacts(p):
@@ -166,17 +167,9 @@ def test_no_torque_impulse_at_impacts(p):
     assert np.max(np.abs(held.trajectory.u)) == pytest.approx(np.max(np.abs(u_ref)), rel=0.10)
 
 
-def test_mujoco_releases_the_rear_foot_where_releasing_becomes_consistent(p):
-    """The evidence of docs/vcrw3.md: with the exact model's torque u(t) (reading
-    normal_force) replayed open loop, MuJoCo's rear foot 1A still leaves within 10 ms
-    of the consistent_release lift-off, more than 20 ms before the normal force of
-    the held foot reaches zero. The release is the contact's, not the controller's."""
-    r, _, u = r3.run_walk(p, 0.3)                       # normal_force
-    held_lift = [e.t for e in r.events if e.kind == "liftoff"][0]
-    rel = r3.run_walk(p, 0.3, reading="consistent_release")[0]
-    consistent_lift = [e.t for e in rel.events if e.kind == "liftoff"][0]
-    t_ref = r.samples["t"]
-
+def _replayed_liftoff(p, contact, t_ref, u):
+    """With the exact model's torque u(t) replayed open loop (no feedback), when
+    MuJoCo's rear foot 1A starts its first 10 ms without force, after 2A lands."""
     class Replay(m3.Controller):
         def __call__(self, d):
             self.u = float(np.interp(d.time, t_ref, u))
@@ -184,15 +177,13 @@ def test_mujoco_releases_the_rear_foot_where_releasing_becomes_consistent(p):
             return self.u
         torque = __call__
 
-    m = vm.build("vcrw3", p, m3.CONTACT)
+    m = vm.build("vcrw3", p, contact)
     d = mujoco.MjData(m)
     lay = Layout.of("vcrw3", m)
     vm.set_paper_state("vcrw3", m, d, *default_start("vcrw3", p))
     ctl = Replay(m, lay, p)
-    lifted = None                        # start of 1A's first 10 ms without force
-    zero_since = None
-    landed = False
-    while d.time < 0.3 and lifted is None:
+    zero_since, landed = None, False
+    while d.time < 0.3:
         mujoco.mj_step1(m, d)
         ctl(d)
         mujoco.mj_step2(m, d)
@@ -201,8 +192,26 @@ def test_mujoco_releases_the_rear_foot_where_releasing_becomes_consistent(p):
         if landed and fz[0] <= 0:
             zero_since = d.time if zero_since is None else zero_since
             if d.time - zero_since >= 0.01:
-                lifted = zero_since
+                return zero_since
         else:
             zero_since = None
+    return None
+
+
+def test_the_rear_foot_is_held_until_its_normal_force_vanishes(p):
+    """The evidence of docs/vcrw3.md, with the exact model's torque (reading
+    normal_force) replayed open loop: at VCRW3's settings MuJoCo's rear foot 1A
+    leaves within 5 ms of the exact lift-off (its normal force reaching zero); at
+    MuJoCo's default impedance (0.9 at zero penetration, mj-contact-1) its force
+    flickers out and it leaves near the consistent_release lift-off, more than
+    20 ms early. The release is the contact's impedance, not the controller."""
+    r, _, u = r3.run_walk(p, 0.3)                       # normal_force
+    held_lift = [e.t for e in r.events if e.kind == "liftoff"][0]
+    rel = r3.run_walk(p, 0.3, reading="consistent_release")[0]
+    consistent_lift = [e.t for e in rel.events if e.kind == "liftoff"][0]
+    t_ref = r.samples["t"]
     assert held_lift - consistent_lift > 0.02
-    assert lifted is not None and abs(lifted - consistent_lift) < 0.01, (lifted, consistent_lift)
+    held = _replayed_liftoff(p, m3.CONTACT, t_ref, u)
+    assert held is not None and abs(held - held_lift) < 0.005, (held, held_lift)
+    stiff = _replayed_liftoff(p, CONTACT_V1, t_ref, u)
+    assert stiff is not None and abs(stiff - consistent_lift) < 0.01, (stiff, consistent_lift)

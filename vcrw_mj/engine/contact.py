@@ -162,8 +162,19 @@ DEFAULT = ContactSettings(version="mj-contact-3", timestep=2.5e-4, timeconst=5e-
                           dampratio=2.0, timestep_max=2e-3, event_hold=8e-3)
 
 #: For closed loops stepping with mj_step1 / mj_step2 (VCRW3's controller): MuJoCo's
-#: split step cannot run RK4 (it falls back to Euler), so they keep mj-contact-1.
-CLOSED_LOOP_DEFAULT = CONTACT_V1
+#: split step cannot run RK4 (it falls back to Euler), so mj-contact-1's integration,
+#: implicitfast at 0.5 ms, with a contact impedance (solimp) that rises from 0.1 at
+#: zero penetration to 0.95 at 10 um. A foot unloading at MuJoCo's default impedance
+#: (0.9 at zero penetration) sits a fraction of a micrometre deep while it still
+#: carries tens of newtons, and its force jumps to zero each time the foot rises out
+#: of the floor: VCRW3's rear foot then flickers out and leaves 25 ms early, where
+#: the exact model holds it until its normal force reaches zero (docs/vcrw3.md).
+#: With 0.1 at zero penetration the force fades to zero with the penetration; a
+#: loaded foot, some micrometres deep, gets 0.95 as before.
+CLOSED_LOOP_DEFAULT = ContactSettings(version="mj-contact-4", timestep=5e-4,
+                                      timeconst=1e-3, integrator="implicitfast",
+                                      timestep_max=5e-4,
+                                      solimp=(0.1, 0.95, 1e-5, 0.5, 2.0))
 
 #: MuJoCo's own defaults on the same model, for comparison tables.
 MUJOCO_DEFAULT = ContactSettings(version="mujoco-default", timestep=2e-3, timeconst=0.02,
@@ -173,7 +184,8 @@ MUJOCO_DEFAULT = ContactSettings(version="mujoco-default", timestep=2e-3, timeco
 
 #: Every published version by name (``--set version=mj-contact-2``), so that numbers
 #: measured with an older default stay reproducible.
-VERSIONS = {c.version: c for c in (CONTACT_V1, CONTACT_V2, DEFAULT, MUJOCO_DEFAULT)}
+VERSIONS = {c.version: c for c in (CONTACT_V1, CONTACT_V2, DEFAULT, CLOSED_LOOP_DEFAULT,
+                                    MUJOCO_DEFAULT)}
 
 
 def by_name(version: str) -> ContactSettings:

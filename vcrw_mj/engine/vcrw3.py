@@ -44,8 +44,9 @@ BLOCK = 4000
 #: ``gait`` walks this long from the default start, then averages the next steps [s]
 #: (the paper's Figs. 3-4 procedure, docs/cli.md).
 SETTLE_S = 100.0
-#: VCRW3's contact settings unless told otherwise: mj-contact-1 (implicitfast at
-#: 0.5 ms, which splits a step around the controller, mj_step1/2).
+#: VCRW3's contact settings unless told otherwise: mj-contact-4 (implicitfast at
+#: 0.5 ms, which splits a step around the controller, mj_step1/2; an impedance that
+#: lets an unloading foot's force fade out, contact.CLOSED_LOOP_DEFAULT).
 CONTACT = CLOSED_LOOP_DEFAULT
 #: Steps averaged by ``gait`` after SETTLE_S: five whole 4-step cycles.
 AVERAGED_STEPS = 20

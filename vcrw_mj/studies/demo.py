@@ -20,22 +20,15 @@ VIDEO_SECONDS = 10.0
 
 
 def gait_rows(models=MODELS) -> list[dict]:
-    """Steady gait per model and engine, each engine by its own default method.
-
-    VCRW3 gets a second row with the reference's ``consistent_release`` lift-off
-    reading, the one a compliant contact follows (docs/vcrw3.md)."""
+    """Steady gait per model and engine, each engine by its own default method."""
     from reference_solver.engine import gait as reference_gait
 
     from vcrw_mj.engine import gait as mujoco_gait
     rows = []
     for model in models:
         p = make_params(model)
-        mj = mujoco_gait(model, p, "simulate")
         rows.append({"model": model, "reference": reference_gait(model, p, "cycle"),
-                     "mujoco": mj})
-        if model == "vcrw3":
-            rows.append({"model": "vcrw3*", "mujoco": mj, "reference":
-                         reference_gait(model, p, "cycle", liftoff="consistent_release")})
+                     "mujoco": mujoco_gait(model, p, "simulate")})
     return rows
 
 
@@ -93,7 +86,6 @@ def run(out: str = "out/demo") -> list[str]:
         f.write(summary + "\n")
     print("Steady gaits, exact rigid impact (reference) against MuJoCo soft contact:")
     print(summary)
-    print("vcrw3*: the reference with lift-off reading consistent_release (docs/vcrw3.md)")
     print(f"\nWrote {len(written) + 1} files in {time.perf_counter() - t0:.0f} s:")
     print(f"  logs (open in Foxglove): {out}/*.mcap")
     print(f"  videos:                  {out}/*.mp4")

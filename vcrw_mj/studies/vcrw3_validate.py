@@ -5,8 +5,9 @@
 MuJoCo walks vcrw3.SETTLE_S from the default start and averages the next 20 steps
 (five 4-step cycles); the reference gives its 4-step limit cycle under each lift-off
 reading (reference_solver.vcrw3.READINGS). A row passes when MuJoCo is within TOL of
-the reference under ``consistent_release``, the reading a compliant contact realises
-(docs/vcrw3.md); the docs/model.md reading's errors are printed beside it.
+the reference under docs/model.md's ``normal_force`` reading (the rear foot held until
+its normal force reaches zero), the one MuJoCo's contact realises at VCRW3's settings
+(docs/vcrw3.md); the ``consistent_release`` reading's errors are printed beside it.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ TOL = 0.03
 #: The presets compared: the default and the other COM reading's SR match.
 PRESETS = ("paper_sr", "paper_sr_d5_half")
 #: The reading the verdict uses.
-VERDICT_READING = "consistent_release"
+VERDICT_READING = "normal_force"
 QUANTITIES = (("T", "step_period"), ("S", "step_length"), ("V", "speed"), ("SR", "sr"))
 
 
