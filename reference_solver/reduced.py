@@ -33,6 +33,7 @@ import numpy as np
 
 from .dynamics import GROUND, _forces, accel_ws, project, sliding_count
 from .jit import njit
+from .linalg import cholesky_factor, substitute
 
 
 @njit(cache=True)
@@ -149,29 +150,9 @@ def _feet_rows(tg, rg, w, fb, fr, arm, A, sn, cs):
 def _solve_spd(A, rhs, out, n):
     """Solve the leading n x n block of A (its lower triangle; overwritten by its
     Cholesky factor) against rhs into out. False when a pivot is not positive."""
-    for j in range(n):
-        d = A[j, j]
-        for k in range(j):
-            d -= A[j, k] * A[j, k]
-        if not d > 0.0:
-            return False
-        d = math.sqrt(d)
-        A[j, j] = d
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / d
-    for i in range(n):
-        s = rhs[i]
-        for k in range(i):
-            s -= A[i, k] * out[k]
-        out[i] = s / A[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= A[k, i] * out[k]
-        out[i] = s / A[i, i]
+    if not cholesky_factor(A, n):
+        return False
+    substitute(A, rhs, out, n)
     return True
 
 
