@@ -284,36 +284,23 @@ def _bump_sum(x, w, j0, dw, s, reach):
     """Sum of the bumps w_j exp(-(x - j dw)^2 / (2 s^2)) within ``reach`` bumps of each
     point, and its derivative. Along a point's bumps the exponentials follow
     exp(-(d0 - m dw)^2 / 2s^2) = exp(-d0^2 / 2s^2) B^m C_m with B = exp(d0 dw / s^2) and
-    C_m = exp(-(m dw)^2 / 2s^2): two exponentials a point instead of one a bump. The
-    points nearest the same bump share its range of bumps and are summed together,
-    bump by bump (each point's sum in the same order as alone, so the same numbers;
-    the inner loop runs across points, which the compiler vectorises)."""
+    C_m = exp(-(m dw)^2 / 2s^2): two exponentials a point instead of one a bump."""
     z, dz = np.zeros_like(x), np.zeros_like(x)
     c = np.exp(-0.5 * (np.arange(2 * reach + 2) * dw / s) ** 2)
     inv_s2 = 1.0 / (s * s)
     last = j0 + w.shape[0] - 1
-    n = x.shape[0]
-    d0, a, b, bm = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    i0 = 0
-    while i0 < n:
-        near = int(math.floor(x[i0] / dw))
-        i1 = i0 + 1
-        while i1 < n and int(math.floor(x[i1] / dw)) == near:
-            i1 += 1
+    for i in range(x.shape[0]):
+        near = int(math.floor(x[i] / dw))
         lo, hi = max(near - reach, j0), min(near + reach + 1, last)
-        for i in range(i0, i1):
-            d0[i] = x[i] - lo * dw
-            a[i] = math.exp(-0.5 * d0[i] * d0[i] * inv_s2)
-            b[i] = math.exp(d0[i] * dw * inv_s2)
-            bm[i] = 1.0
+        d0 = x[i] - lo * dw
+        a = math.exp(-0.5 * d0 * d0 * inv_s2)
+        b = math.exp(d0 * dw * inv_s2)
+        bm = 1.0
         for m in range(hi - lo + 1):
-            wm, cm, mdw = w[lo + m - j0], c[m], m * dw
-            for i in range(i0, i1):
-                g = wm * a[i] * bm[i] * cm
-                z[i] += g
-                dz[i] -= g * (d0[i] - mdw) * inv_s2
-                bm[i] *= b[i]
-        i0 = i1
+            g = w[lo + m - j0] * a * bm * c[m]
+            z[i] += g
+            dz[i] -= g * (d0 - m * dw) * inv_s2
+            bm *= b
     return z, dz
 
 
