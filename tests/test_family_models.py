@@ -151,6 +151,20 @@ def test_rw8_mujoco_within_one_percent_of_the_closed_form():
         assert g.speed == pytest.approx(c.speed, rel=0.01)
 
 
+def test_rw8_mujoco_floquet_multiplier_is_the_closed_form_one():
+    """MuJoCo's return map of rw8 (vcrw_mj.engine.floquet; its section the wheel's rate
+    and centre velocity as a foot lands): the dominant multiplier within 0.05 of the
+    closed form's (docs/rw8.md), as the validation rows claim; the centre velocity's
+    two, which the impact removes, near zero."""
+    from vcrw_mj.engine import floquet
+    ps = [make_params("rw8", slope=s) for s in (0.1, 0.2)]
+    for p, g in zip(ps, gait_batch("rw8", ps, nthread=1, warmup=WARMUP_S,
+                                   multipliers=True)):
+        assert g.failure is None and g.floquet_method == floquet.METHOD
+        assert g.floquet_max == pytest.approx(fixed_point(p).floquet, abs=0.05)
+        assert len(g.multipliers) == 3 and sorted(abs(m) for m in g.multipliers)[1] < 0.1
+
+
 # -- tw4 ------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def tw4_cycle():

@@ -6,6 +6,8 @@ the documentation claims written here (README "How close is MuJoCo?"), not taken
 the code under test; and a check that a 1 % error in k, c or m in one engine only is
 caught. MuJoCo walks WARMUP_S rather than 100 s: with Floquet multipliers near 0.6 the
 start has decayed to 1e-4 of itself after 20 steps."""
+import math
+
 import pytest
 
 from reference_solver import engine as ref
@@ -68,7 +70,8 @@ def test_the_whole_table_meets_the_claims(rows):
 @pytest.mark.slow
 def test_the_family_rows_meet_their_claims(rows):
     """rw8 and tw4 (docs/family.md): both engines walk every row, T, S and V within
-    FAMILY_TV of the exact model, the energy an impact takes within IMPACT_ENERGY_FAMILY."""
+    FAMILY_TV of the exact model, the energy an impact takes within IMPACT_ENERGY_FAMILY,
+    and rw8's |Floquet| max within FLOQUET (tw4's is not estimated in MuJoCo)."""
     family = [r for r in rows if r.point.where == "family"]
     assert {r.point.model for r in family} == {"rw8", "tw4"}
     bad = []
@@ -81,6 +84,8 @@ def test_the_family_rows_meet_their_claims(rows):
                 if abs(e[k]) > tv]
         if abs(e["impact loss"]) > IMPACT_ENERGY_FAMILY:
             bad.append((r.point.model, r.point.p.slope, "impact energy", e["impact loss"]))
+        if r.point.model == "rw8" and not abs(e.get("Floquet", math.inf)) <= FLOQUET:
+            bad.append((r.point.model, r.point.p.slope, "Floquet", e.get("Floquet")))
     assert not bad, bad
 
 

@@ -4,7 +4,8 @@ MuJoCo has no Poincare map to differentiate, so the map is sampled: the section 
 instant a foot touches the floor (the state just before MuJoCo's soft impact begins),
 relabelled as in reference_solver.cycle so that the rear foot is 1A and the landing
 foot 2A. Its reduced coordinates are the exact section's (VCRW2: theta1..4, the foot
-separation d, theta1'..4'; VCRW1: theta1, theta2, d, theta1', theta2') plus the
+separation d, theta1'..4'; VCRW1: theta1, theta2, d, theta1', theta2'; rw8: theta1',
+its geometry fixing the rest) plus the
 landing frame's centre velocity (x2', z2'), which the exact section need not carry
 because its impact has already stopped the landing foot. The map P takes a reduced
 state through MuJoCo's impact and one step to the next touchdown. Its Jacobian near
@@ -21,6 +22,7 @@ import math
 
 import numpy as np
 
+from reference_solver import cycle
 from reference_solver.cycle import reduce, relabel
 from reference_solver.params import Params
 
@@ -31,13 +33,18 @@ from .rollout import Block, initial_state, run_many
 
 #: ``GaitResult.floquet_method`` of the MuJoCo engine.
 METHOD = "mujoco_return_map_least_squares"
-#: The walkers whose section state section_state can rebuild (rw8's single rigid body
-#: and tw4's free limbs have sections of their own in the exact solver, not here).
-MODELS = ("vcrw1", "vcrw2")
+#: The walkers whose section state section_state can rebuild (tw4's free limbs have a
+#: section of their own in the exact solver, not here).
+MODELS = ("vcrw1", "vcrw2", "rw8")
 #: Perturbation of each reduced coordinate: rad, m, rad/s, m/s alike. MuJoCo's own
 #: gait scatters at the section by up to about 6e-4 (the stance foot's soft contact
 #: is never quite at rest), so the perturbation is well above that.
 PERTURBATION = 1e-2
+#: rw8's section is its rate alone (about 1.7 rad/s) and its map is smooth (a closed
+#: form, docs/rw8.md): at 0.01 its estimate scattered by up to 0.07 with the length of
+#: the walk before it, at 0.05 by 0.015 (0.577-0.601 against the exact 0.586 on its
+#: four validation slopes, warm-up 20-100 s).
+PERTURBATIONS = {"rw8": 5e-2}
 #: Steps walked from each perturbed start; every touchdown is a sample of the map.
 STEPS = 6
 #: Next to the edge of the walking band a perturbed walk can stop; the perturbation
@@ -50,7 +57,7 @@ FIRST_CROSSING_S = 0.05
 
 
 def reduced_size(model: str) -> int:
-    return 7 if model == "vcrw1" else 11
+    return {"vcrw1": 7, "rw8": 3}.get(model, 11)
 
 
 def section_reduced(model: str, p: Params, q: np.ndarray, qd: np.ndarray,
@@ -63,6 +70,12 @@ def section_reduced(model: str, p: Params, q: np.ndarray, qd: np.ndarray,
 def section_state(model: str, p: Params, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The paper-coordinate state of reduced coordinates z: foot 1A held at x = 0,
     foot 2A touching the floor at x = d, frame 2's centre moving at (z[-2], z[-1])."""
+    if model == "rw8":        # one body: its limbs share the centre and its rates
+        q, _ = cycle.section_state(model, p, z[:1])
+        qd = np.zeros(12)
+        for limb in range(4):
+            qd[3 * limb:3 * limb + 3] = (z[1], z[2], z[0])
+        return q, qd
     if model == "vcrw1":
         th = np.array([z[0], z[1], z[0] - math.pi / 2, z[1] - math.pi / 2])
         w = np.array([z[3], z[4], z[3], z[4]])
@@ -145,7 +158,7 @@ def multipliers(model: str, p: Params, contact: ContactSettings, z_star: np.ndar
     fitted by least squares over the touchdowns of walks started at z_star +-
     PERTURBATION along each coordinate (module docstring)."""
     n = len(z_star)
-    for size in PERTURBATION * np.array(SHRINK):
+    for size in PERTURBATIONS.get(model, PERTURBATION) * np.array(SHRINK):
         eye = np.eye(n) * size
         starts = [z_star + e for e in eye] + [z_star - e for e in eye]
         walks = walk_sections(model, p, contact, starts, STEPS, nthread)

@@ -203,7 +203,7 @@ def _multipliers(res: GaitResult, model: str, p: Params, c: ContactSettings,
         return
     if model not in floquet.MODELS:
         res.notes.append(f"Floquet multipliers not estimated: MuJoCo's return map is "
-                         f"sampled for {' and '.join(floquet.MODELS)} only")
+                         f"sampled for {', '.join(floquet.MODELS)} only")
         return
     if res.period != 1:
         res.notes.append(f"Floquet multipliers not estimated: the gait repeats after "
