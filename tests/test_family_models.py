@@ -212,8 +212,11 @@ def test_tw4_folds_when_its_springs_are_soft():
 
 
 def test_tw4_mujoco_within_two_percent_of_the_exact_cycle(tw4_cycle):
+    """T, S, V within 2 % and MuJoCo's |Floquet| max (its own return map, the free
+    limbs' states in its section) within 0.05 of the exact cycle's."""
     p, c = tw4_cycle
-    g = gait_batch("tw4", [p], nthread=1, warmup=WARMUP_S)[0]
+    g = gait_batch("tw4", [p], nthread=1, warmup=WARMUP_S, multipliers=True)[0]
+    assert g.floquet_max == pytest.approx(c.floquet_max, abs=0.05)
     assert g.failure is None, g.failure
     st = c.steps[0]
     assert g.step_period == pytest.approx(st.T, rel=0.02)

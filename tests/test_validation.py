@@ -71,7 +71,7 @@ def test_the_whole_table_meets_the_claims(rows):
 def test_the_family_rows_meet_their_claims(rows):
     """rw8 and tw4 (docs/family.md): both engines walk every row, T, S and V within
     FAMILY_TV of the exact model, the energy an impact takes within IMPACT_ENERGY_FAMILY,
-    and rw8's |Floquet| max within FLOQUET (tw4's is not estimated in MuJoCo)."""
+    |Floquet| max within FLOQUET."""
     family = [r for r in rows if r.point.where == "family"]
     assert {r.point.model for r in family} == {"rw8", "tw4"}
     bad = []
@@ -84,7 +84,7 @@ def test_the_family_rows_meet_their_claims(rows):
                 if abs(e[k]) > tv]
         if abs(e["impact loss"]) > IMPACT_ENERGY_FAMILY:
             bad.append((r.point.model, r.point.p.slope, "impact energy", e["impact loss"]))
-        if r.point.model == "rw8" and not abs(e.get("Floquet", math.inf)) <= FLOQUET:
+        if not abs(e.get("Floquet", math.inf)) <= FLOQUET:
             bad.append((r.point.model, r.point.p.slope, "Floquet", e.get("Floquet")))
     assert not bad, bad
 

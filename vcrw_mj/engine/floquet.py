@@ -5,7 +5,7 @@ instant a foot touches the floor (the state just before MuJoCo's soft impact beg
 relabelled as in reference_solver.cycle so that the rear foot is 1A and the landing
 foot 2A. Its reduced coordinates are the exact section's (VCRW2: theta1..4, the foot
 separation d, theta1'..4'; VCRW1: theta1, theta2, d, theta1', theta2'; rw8: theta1',
-its geometry fixing the rest) plus the
+its geometry fixing the rest; tw4: the free limbs' states too) plus the
 landing frame's centre velocity (x2', z2'), which the exact section need not carry
 because its impact has already stopped the landing foot. The map P takes a reduced
 state through MuJoCo's impact and one step to the next touchdown. Its Jacobian near
@@ -17,8 +17,6 @@ each walk add samples along the slow modes. The eigenvalues of J are the
 multipliers; the two extra coordinates add two near zero (the impact removes them).
 """
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -33,9 +31,9 @@ from .rollout import Block, initial_state, run_many
 
 #: ``GaitResult.floquet_method`` of the MuJoCo engine.
 METHOD = "mujoco_return_map_least_squares"
-#: The walkers whose section state section_state can rebuild (tw4's free limbs have a
-#: section of their own in the exact solver, not here).
-MODELS = ("vcrw1", "vcrw2", "rw8")
+#: The walkers whose one-step map is sampled: all but VCRW3, whose gait repeats after
+#: four steps and whose map MuJoCo's scatter hides (docs/vcrw3.md).
+MODELS = ("vcrw1", "vcrw2", "rw8", "tw4")
 #: Perturbation of each reduced coordinate: rad, m, rad/s, m/s alike. MuJoCo's own
 #: gait scatters at the section by up to about 6e-4 (the stance foot's soft contact
 #: is never quite at rest), so the perturbation is well above that.
@@ -56,10 +54,6 @@ STEP_LIMIT_S = 5.0
 FIRST_CROSSING_S = 0.05
 
 
-def reduced_size(model: str) -> int:
-    return {"vcrw1": 7, "rw8": 3}.get(model, 11)
-
-
 def section_reduced(model: str, p: Params, q: np.ndarray, qd: np.ndarray,
                     rear: int) -> np.ndarray:
     """Reduced coordinates of a state at a touchdown whose rear foot is spoke ``rear``."""
@@ -67,32 +61,20 @@ def section_reduced(model: str, p: Params, q: np.ndarray, qd: np.ndarray,
     return np.concatenate([reduce(model, p, q1, qd1), qd1[3:5]])
 
 
+#: The limbs that move with the landing foot (frame 2's limbs 2 and 4; rw8's one body;
+#: tw4's limb 2): the section's last two coordinates are their centre's velocity.
+LANDING_LIMBS = {"rw8": (0, 1, 2, 3), "tw4": (1,)}
+
+
 def section_state(model: str, p: Params, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The paper-coordinate state of reduced coordinates z: foot 1A held at x = 0,
-    foot 2A touching the floor at x = d, frame 2's centre moving at (z[-2], z[-1])."""
-    if model == "rw8":        # one body: its limbs share the centre and its rates
-        q, _ = cycle.section_state(model, p, z[:1])
-        qd = np.zeros(12)
-        for limb in range(4):
-            qd[3 * limb:3 * limb + 3] = (z[1], z[2], z[0])
-        return q, qd
-    if model == "vcrw1":
-        th = np.array([z[0], z[1], z[0] - math.pi / 2, z[1] - math.pi / 2])
-        w = np.array([z[3], z[4], z[3], z[4]])
-        d = z[2]
-    else:
-        th, d, w = np.asarray(z[0:4]), z[4], np.asarray(z[5:9])
-    L = p.L
-    q, qd = np.zeros(12), np.zeros(12)
-    for limb, frame in ((0, 0), (1, 1), (2, 0), (3, 1)):
-        foot_x = 0.0 if frame == 0 else d
-        q[3 * limb:3 * limb + 3] = (foot_x + L * math.sin(th[frame]), L * math.cos(th[frame]),
-                                    th[limb])
-        if frame == 0:     # frame 1 turns about the held foot
-            qd[3 * limb:3 * limb + 2] = (L * math.cos(th[0]) * w[0], -L * math.sin(th[0]) * w[0])
-        else:
-            qd[3 * limb:3 * limb + 2] = z[-2:]
-        qd[3 * limb + 2] = w[limb]
+    """The paper-coordinate state of reduced coordinates z: the exact section's state
+    (reference_solver.cycle.section_state: foot 1A held at x = 0, foot 2A touching the
+    floor at x = d), with the landing limbs' centre moving at (z[-2], z[-1]) instead of
+    about 2A."""
+    z = np.asarray(z, float)
+    q, qd = cycle.section_state(model, p, z[:-2])
+    for limb in LANDING_LIMBS.get(model, (1, 3)):
+        qd[3 * limb:3 * limb + 2] = z[-2:]
     return q, qd
 
 
