@@ -1,16 +1,16 @@
 """VCRW3's alternative lift-off reading: release a foot as soon as releasing it is
 consistent (docs/vcrw3.md, "Which foot lifts when").
 
-With the input-output linearising torque, the torque depends on the contact phase,
-so a loaded foot in double support can have two consistent continuations: held
-(lambda_z > 0, docs/model.md's reading: held until lambda_z falls through zero) and
-released (under the other phase's torque the free foot accelerates upward). A rigid
-contact may take either; a compliant contact that sticks stays on the held branch,
-while one whose force jumps at zero penetration (MuJoCo's at its default impedance)
-flickers off it where the released one becomes consistent. Under the reading "consistent_release" (control.encode(..., release=1))
-the lift-off guard of each foot in double support is min(lambda_z, -M z''_free),
-z''_free the foot's vertical acceleration in the phase without it (controlled), M the
-walker's mass: it fires at whichever comes first.
+A rigid contact that releases a foot in both directions at once (the no-slip reading)
+lets a loaded foot in double support have two consistent continuations, with or
+without the controller (docs/vcrw3.md): held (lambda_z > 0, docs/model.md's reading:
+held until lambda_z falls through zero) and released (the free foot accelerates
+upward). A compliant contact that sticks stays on the held branch, while one whose
+force jumps at zero penetration (MuJoCo's at its default impedance) flickers off it
+where the released one becomes consistent. Under the reading "consistent_release"
+(control.encode(..., release=1)) the lift-off guard of each foot in double support is
+min(lambda_z, -M z''_free), z''_free the foot's vertical acceleration in the phase
+without it (controlled), M the walker's mass: it fires at whichever comes first.
 """
 from __future__ import annotations
 
