@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 
 from reference_solver import cycle
-from reference_solver.cycle import reduce, relabel
 from reference_solver.params import Params
 
 from . import model as vm
@@ -57,8 +56,8 @@ FIRST_CROSSING_S = 0.05
 def section_reduced(model: str, p: Params, q: np.ndarray, qd: np.ndarray,
                     rear: int) -> np.ndarray:
     """Reduced coordinates of a state at a touchdown whose rear foot is spoke ``rear``."""
-    q1, qd1 = relabel(q, qd, rear)
-    return np.concatenate([reduce(model, p, q1, qd1), qd1[3:5]])
+    q1, qd1 = cycle.relabel(q, qd, rear)
+    return np.concatenate([cycle.reduce(model, p, q1, qd1), qd1[3:5]])
 
 
 #: The limbs that move with the landing foot (frame 2's limbs 2 and 4; rw8's one body;
@@ -138,7 +137,8 @@ def multipliers(model: str, p: Params, contact: ContactSettings, z_star: np.ndar
     """(The Floquet multipliers near the gait's section state z_star, largest first,
     the perturbation used), or None if a perturbed walk failed at every size in SHRINK: z_{k+1} = c + J z_k
     fitted by least squares over the touchdowns of walks started at z_star +-
-    PERTURBATION along each coordinate (module docstring)."""
+    PERTURBATION (PERTURBATIONS for the walkers it names) along each coordinate
+    (module docstring)."""
     n = len(z_star)
     for size in PERTURBATIONS.get(model, PERTURBATION) * np.array(SHRINK):
         eye = np.eye(n) * size

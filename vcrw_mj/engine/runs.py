@@ -125,8 +125,8 @@ def gait(model: str, p: Params, method: str = "simulate",
          contact: ContactSettings | None = None, liftoff: str | None = None,
          terrain: TerrainSpec | None = None) -> GaitResult:
     """The steady gait: GAIT_STEPS steps after GAIT_WARMUP_S of walking, with the
-    Floquet multipliers of MuJoCo's return map (VCRW1, VCRW2: floquet.MODELS; flat
-    ground)."""
+    Floquet multipliers of MuJoCo's return map (every walker but VCRW3:
+    floquet.MODELS; flat ground)."""
     if method != "simulate":
         raise ParameterError(f"method {method!r} is not supported by the MuJoCo engine "
                              "(it has no Poincare map); use 'simulate'")
@@ -200,10 +200,6 @@ def _multipliers(res: GaitResult, model: str, p: Params, c: ContactSettings,
     """Fill res.multipliers from MuJoCo's return map about the averaged steps'
     section states (a period-1 gait only: the map is one step)."""
     if res.failure is not None:
-        return
-    if model not in floquet.MODELS:
-        res.notes.append(f"Floquet multipliers not estimated: MuJoCo's return map is "
-                         f"sampled for {', '.join(floquet.MODELS)} only")
         return
     if res.period != 1:
         res.notes.append(f"Floquet multipliers not estimated: the gait repeats after "

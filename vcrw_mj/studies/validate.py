@@ -10,10 +10,10 @@ the model family's rows (rw8, tw4) with their own tolerances (family_validate).
 The verdict of a row compares the step period T, step length S, speed V and the
 energy each impact takes (relative tolerance TABLE_I_TOL at Table I, GRID_TOL
 elsewhere), and the largest Floquet multiplier (absolute FLOQUET_TOL; MuJoCo's from
-its own return map, vcrw_mj.engine.floquet, for VCRW1, VCRW2 and rw8). T and V are
-what the springs and dampers move most (about 0.53 % per % of k or c), the impact's energy what the masses move
-(0.6 % per % of m); S moves by 0.02 % or less. A point where one engine walks and the
-other does not fails and says so; a point where neither walks passes as agreement
+its own return map, vcrw_mj.engine.floquet, for every walker of floquet.MODELS). T
+and V are what the springs and dampers move most (about 0.53 % per % of k or c), the
+impact's energy what the masses move (0.6 % per % of m); S moves by 0.02 % or less.
+A point where one engine walks and the other does not fails and says so; a point where neither walks passes as agreement
 and says that too. The other phase-level descriptors (double-support duration, peak
 normal force, slide distance) are printed beside, MuJoCo against exact, for reading
 where an error comes from; the soft contact defines them differently enough
