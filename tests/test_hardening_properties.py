@@ -27,7 +27,7 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import energy_terms
@@ -44,10 +44,17 @@ from reference_solver.records import FAILURE_REASONS
 from vcrw_mj import engine as mj
 #: Wall-clock limit for one draw [s]: far above the slowest draw seen (about 3 s).
 ALARM_S = 60
-#: Sample interval for the energy balance [s] (damper_integral: Simpson's rule).
-ENERGY_SAMPLE_DT = 1e-4
+#: Sample interval for the energy balance [s] (damper_integral: Simpson's rule): at most
+#: ENERGY_SAMPLE_DT and an eighth of a limb's damping time m a^2 / (c b^2). A light limb
+#: on strong dampers relaxes in tens of microseconds (m = 0.125 kg, a = 0.031 m,
+#: c = 8 N s/m, b = 0.5 m: 61 us), where 1e-4 s left 1e-4 of the turnover to the
+#: quadrature and an eighth of it 2e-6. Draws that would need less than
+#: ENERGY_SAMPLE_MIN are not judged: a quadrature limit, not the model's.
+ENERGY_SAMPLE_DT, ENERGY_SAMPLE_MIN = 1e-4, 4e-6
 #: Relative tolerance of the energy balance per step, of the energy turned over
-#: (dissipation + impact loss), plus ENERGY_ATOL [J] for steps with almost none.
+#: (dissipation + impact loss), plus ENERGY_ATOL of the walker's mechanical energy
+#: (1 J added) for steps with almost none: the integrator's own drift at rtol 1e-10
+#: (seen: 1.04e-9 J for a 2 kg walker at g = 6.5 m/s^2 without dampers or impacts).
 #: Seen: about 1e-6 at Table I; up to 2e-5 for stiff, light draws with many impacts.
 ENERGY_RTOL, ENERGY_ATOL = 1e-4, 1e-9
 
@@ -303,10 +310,18 @@ def test_vcrw3_gait_or_classified_failure(model, theta5d, KP, d5, slope):
 
 
 # -- energy balance of the exact model -------------------------------------------------
+def energy_sample_dt(p: Params) -> float:
+    """The energy balance's sample interval for p [s] (ENERGY_SAMPLE_DT)."""
+    if p.c <= 0.0:
+        return ENERGY_SAMPLE_DT
+    return min(ENERGY_SAMPLE_DT, p.m * p.a ** 2 / (p.c * p.b ** 2) / 8)
+
+
 def energy_balance(model: str, p: Params, duration: float):
     """(run, per completed step, whole walk up to its end or failure): each a
-    (residual, turnover, impact loss) [J] of the energy balance."""
-    run = ref.simulate(model, p, duration, opts=Options(sample_dt=ENERGY_SAMPLE_DT))
+    (residual, turnover, impact loss) [J] of the energy balance; and the largest
+    |mechanical energy| along the walk [J], the scale of its absolute tolerance."""
+    run = ref.simulate(model, p, duration, opts=Options(sample_dt=energy_sample_dt(p)))
     tr = run.trajectory
     sys = build_system(model, p)
     E, diss, loss = energy_terms.terms(sys, p, tr.t, tr.q, tr.qd, [e.t for e in tr.events])
@@ -323,16 +338,17 @@ def energy_balance(model: str, p: Params, duration: float):
         resid = (E[i1] - E[i0]) + turnover
         out.append((resid, turnover, loss[i1] - loss[i0]))
     whole = ((E[-1] - E[0]) + diss[-1] + loss[-1], diss[-1] + loss[-1], loss[-1])
-    return run, out, whole
+    return run, out, whole, float(np.max(np.abs(E)))
 
 
 def test_energy_balance_at_table_i():
     """The balance itself, and that both terms matter at Table I (so the check bites)."""
     for model in ("vcrw1", "vcrw2"):
-        _, steps, _ = energy_balance(model, make_params(model), 2.0)
+        _, steps, _, scale = energy_balance(model, make_params(model), 2.0)
         assert len(steps) >= 3
         for resid, turnover, impact in steps:
-            assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL, (resid, turnover)
+            assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL * (1 + scale), \
+                (resid, turnover)
             assert 0.05 * turnover < impact < 0.95 * turnover
 
 
@@ -341,8 +357,9 @@ def test_energy_balance_at_table_i():
 @given(values=st.one_of(near_table1(), wide_params()))
 def test_energy_balance_over_every_step(model, values):
     p = make_params(model, **values)
+    assume(energy_sample_dt(p) >= ENERGY_SAMPLE_MIN)
     with alarm(ALARM_S):
-        run, steps, whole = energy_balance(model, p, 1.5)
+        run, steps, whole, scale = energy_balance(model, p, 1.5)
     # also failing walks, up to their failure; not up to a spring collapse: as a
     # length nears zero its rate dl/dt swings fast and the damper integral converges
     # only slowly with the sample interval (a quadrature limit, not the model's)
@@ -350,4 +367,5 @@ def test_energy_balance_over_every_step(model, values):
         steps.append(whole)
     for resid, turnover, impact in steps:
         assert impact >= 0.0
-        assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL, (resid, turnover, p)
+        assert abs(resid) <= ENERGY_RTOL * turnover + ENERGY_ATOL * (1 + scale), \
+            (resid, turnover, p)
