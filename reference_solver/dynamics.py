@@ -378,8 +378,9 @@ def accel_ws(q, qd, sysa, con, qdd, lam, ws):
     ws[10] (``_accel_sliding``)."""
     if sliding_count(con) > 0:
         return _accel_sliding(q, qd, sysa, con, qdd, lam, ws)
-    # the no-slip inner loop, written out (not _assemble/_accelerations): calling those
-    # helpers made a Table I phase about 20 % slower
+    # the no-slip inner loop, written out (not _assemble/_accelerations): phases that
+    # reduced.py cannot take (VCRW3's) spend their time here, and calling those helpers,
+    # inlined by numba or not, made VCRW3's 10 s walk 8-10 % slower
     minv = sysa[0]
     nq = q.shape[0]
     n = n_rows(con)
