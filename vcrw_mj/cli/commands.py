@@ -59,7 +59,7 @@ def _log_rate(args) -> float | None:
     if text is None:
         from vcrw_mj.outputs.rates import LOG_RATE_HZ
         return LOG_RATE_HZ
-    if not args.log:
+    if args.log is None:
         raise InputError("--log-rate applies only with --log")
     if text.strip().lower() == "full":
         return None
@@ -195,8 +195,8 @@ def cmd_render(args) -> int:
     with _reporting(PartialLogWarning):
         stats = render_log(args.log, args.output, start=args.start, end=args.end)
     print(f"wrote {args.output}: {stats.frames} frames, {stats.width}x{stats.height} at "
-          f"{stats.fps:g} fps ({stats.t_last - stats.t_first:.3g} s of walking from "
-          f"t = {stats.t_first:.3g} s); rendered at {stats.render_fps:.0f} frames/s, "
+          f"{stats.fps:g} fps ({stats.t_last - stats.t_first:.6g} s of walking from "
+          f"t = {stats.t_first:.6g} s); rendered at {stats.render_fps:.0f} frames/s, "
           f"{stats.total_s:.2f} s in all")
     return EXIT_OK
 

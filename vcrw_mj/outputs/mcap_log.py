@@ -66,6 +66,7 @@ from reference_solver.records import Event, Failure, Run, Step, Trajectory
 from . import jsontext, wire
 from .rates import LOG_RATE_HZ, PLOT_RATE_HZ, SCENE_RATE_HZ, check_rate
 from .mcap_reader import LogError, LogReader
+from .paths import Staged
 
 TOPIC_SAMPLES = "/vcrw/samples"
 TOPIC_STATE = "/vcrw/state"
@@ -225,8 +226,23 @@ def _dumps(d: dict) -> bytes:
 _STEP_FIELDS = tuple(f.name for f in fields(Step))
 
 
+#: The latest log time [ns]: MCAP's times are 64-bit, and numpy's int64 holds them.
+_NS_MAX = 2**63 - 1
+
+
 def _ns(t: float) -> int:
-    return max(0, int(round(t * 1e9))) if math.isfinite(t) else 0
+    """A time [s] as a log time [ns]: at least 0, at most _NS_MAX (+inf), NaN as 0."""
+    if math.isnan(t):
+        return 0
+    return _NS_MAX if t >= _NS_MAX / 1e9 else max(0, int(round(t * 1e9)))
+
+
+def check_window(start, end) -> None:
+    """A read's window: each end a number of seconds (None: open), not NaN."""
+    for name, v in (("start", start), ("end", end)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.number))
+                              or math.isnan(v)):
+            raise ValueError(f"the window's {name} must be a time in seconds, got {v!r}")
 
 
 def _ns_array(t: np.ndarray) -> np.ndarray:
@@ -309,6 +325,7 @@ class LogWriter:
         if compression not in ("zstd", "lz4", None):
             raise ValueError(f"unknown compression {compression!r}; known: zstd, lz4")
         self.path, self.model, self.engine = str(path), model, engine
+        self._staged = Staged(self.path)
         self.nq = coordinate_count(model)
         self.with_u = (model == "vcrw3") if with_u is None else with_u
         self.layout = sample_layout(model, self.with_u)
@@ -362,7 +379,7 @@ class LogWriter:
         self._scene = WalkerScene(self.model, self._p, self._floor_x, self._terrain)
         self._batch = SceneBatch(self._scene)
         self._plots = self._plot_templates()
-        self._mcap = McapWriter(self.path, library=f"vcrw/{__version__}",
+        self._mcap = McapWriter(self._staged.write_path, library=f"vcrw/{__version__}",
                                 compression=self._compression, level=self._level,
                                 chunk_size=self._chunk_size)
         self._cid: dict[str, int] = {}
@@ -557,6 +574,16 @@ class LogWriter:
             end["status"] = status
         self._mcap.metadata("vcrw.end", end)
         self._mcap.close()
+        self._staged.commit()
+
+    def discard(self) -> None:
+        """Close and remove the file, instead of ``close``, after bad input found
+        during the run: a file that was at the path before stays as it was."""
+        if not self._closed:
+            self._closed = True
+            if self._mcap is not None:
+                self._mcap.close()
+        self._staged.discard()
 
 
 #: Samples handed to the writer at a time by write_run (events go in between).
@@ -728,10 +755,11 @@ class LogFile:
             yield rows
 
     def check_end(self, n: int, t_last: float | None, whole: bool,
-                  allow_partial: bool = True, stacklevel: int = 3) -> None:
-        """After reading ``n`` samples up to ``t_last``: a log cut short is a
-        PartialLogWarning (a LogError if not ``allow_partial``, or if a ``whole`` read
-        found no samples at all)."""
+                  allow_partial: bool = True, stacklevel: int = 3,
+                  records_end: float | None = None) -> None:
+        """After reading ``n`` samples up to ``t_last`` (and events and steps up to
+        ``records_end``, if read): a log cut short is a PartialLogWarning (a LogError
+        if not ``allow_partial``, or if a ``whole`` read found no samples at all)."""
         if not self.cut_short:
             return
         if n == 0 and whole:
@@ -740,7 +768,10 @@ class LogFile:
         if not allow_partial:
             raise LogError(f"{self.path} is truncated (its writer was interrupted after "
                            f"{n} samples)")
-        upto = f" up to t = {t_last:.4g} s" if n else ""
+        upto = f" up to t = {t_last:.6g} s" if n else ""
+        if records_end is not None and n and records_end < t_last:
+            # an engine hands over its events and steps after the samples they are in
+            upto += f", its events and steps up to t = {records_end:.6g} s"
         warnings.warn(PartialLogWarning(
             f"{self.path} ends early (its writer was interrupted): read {n} samples"
             f"{upto}"), stacklevel=stacklevel + 1)
@@ -771,6 +802,7 @@ def read_log(path: str | Path, *, start: float | None = None, end: float | None 
     last complete chunk, with a PartialLogWarning (``allow_partial=False`` makes that
     a LogError); anything that is not a readable VCRW log raises LogError.
     """
+    check_window(start, end)
     topics = set(RECORD_TOPICS if channels is None else channels)
     unknown = topics - set(RECORD_TOPICS)
     if unknown:
@@ -817,8 +849,9 @@ def read_log(path: str | Path, *, start: float | None = None, end: float | None 
         except (KeyError, TypeError, ValueError, IndexError, wire.WireError) as e:
             raise LogError(f"{path} has a record that does not match its schema: "
                            f"{e!r}") from None
+        ends = [e.t for e in traj.events] + [st.t0 + st.T for st in step_list]
         log.check_end(n, traj.t[-1] if n else None, whole and TOPIC_SAMPLES in topics,
-                      allow_partial)
+                      allow_partial, records_end=max(ends) if ends else None)
     return Run(model=log.model, engine=log.engine, params=params, trajectory=traj,
                steps=step_list, failure=failure, duration=duration, wall_time_s=wall,
                terrain=terrain)

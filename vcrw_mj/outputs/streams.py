@@ -10,8 +10,10 @@ the frames drawn so far.
 """
 from __future__ import annotations
 
+import os
 import warnings
 
+from reference_solver.errors import InputError
 from reference_solver.params import Params
 from reference_solver.records import Run
 from reference_solver.stream import Tee
@@ -55,14 +57,17 @@ class Outputs:
         from .mcap_log import LogWriter
         from .video import VideoWriter
         for path in (log, video):
-            if path:
+            if path is not None:
                 check_writable(path)
+        if log is not None and video is not None and \
+                os.path.realpath(log) == os.path.realpath(video):
+            raise InputError(f"the log and the video cannot be one file ({log})")
         values = p.as_dict(model)
         self.log = (LogWriter(log, model, engine, values, contact=contact,
-                              sample_rate=log_rate, terrain=terrain) if log else None)
+                              sample_rate=log_rate, terrain=terrain)
+                    if log is not None else None)
         self.video = (VideoWriter(video, model, values, engine, terrain=terrain)
-                      if video else None)
-        self.paths = [path for path in (log, video) if path]
+                      if video is not None else None)
         self._bar = _Bar(duration)
         self.sink = Tee(self.log, self.video, self._bar)
 
@@ -86,13 +91,13 @@ class Outputs:
             warnings.warn(OutputWarning(problem), stacklevel=3)
 
     def discard(self) -> None:
-        """Close and remove the files after bad input found during the run (a terrain
-        profile too short for the walk): bad input writes nothing."""
-        import os
-        self.abort()
-        for path in self.paths:
-            if os.path.exists(path):
-                os.remove(path)
+        """Remove the files after bad input found during the run (a terrain profile too
+        short for the walk): bad input writes nothing, and files that were at the
+        paths before stay as they were."""
+        self._bar.bar.close()
+        for out in (self.log, self.video):
+            if out is not None:
+                out.discard()
 
     def abort(self) -> None:
         """Finish the files after an error or an interruption, with what they hold."""

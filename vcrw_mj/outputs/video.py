@@ -28,6 +28,8 @@ from reference_solver.errors import InputError
 from reference_solver.params import Params
 from reference_solver.records import Run
 
+from .paths import Staged
+
 #: Default output: frame size [px] and rate [1/s].
 WIDTH, HEIGHT, FPS = 640, 480, 30
 #: Camera: distance from the walker's centre [m], elevation (negative looks down so the
@@ -195,6 +197,7 @@ class VideoWriter:
             raise VideoError(f"bad video format {width}x{height} at {fps:g} fps "
                              "(even sizes of at least 16 px, positive rate)")
         self.path, self.model = str(path), model
+        self._staged = Staged(self.path)
         self.p = Params().with_values(**params)
         self.fps, self.width, self.height, self.overlay = fps, width, height, overlay
         self.label = f"{model}  {engine}  slope {self.p.slope:g} rad"
@@ -275,7 +278,7 @@ class VideoWriter:
         self._bar = progress(total=self._hint, desc="rendering", unit="frame")
         self._renderer = Renderer(self.model, self.p, self.width, self.height, self.terrain)
         self._encoder = imageio_ffmpeg.write_frames(
-            self.path, (self.width, self.height), fps=self.fps, codec="libx264",
+            self._staged.write_path, (self.width, self.height), fps=self.fps, codec="libx264",
             pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=None, macro_block_size=1,
             ffmpeg_log_level="error",
             output_params=["-vf", "vflip", "-preset", X264_PRESET, "-crf", str(X264_CRF),
@@ -298,11 +301,9 @@ class VideoWriter:
                     n = int(math.floor((t_last - self._t0) * self.fps + 1e-9)) + 1
                     self._settle(np.array([t_last]), q_last[None], n)
             finally:
+                self._finish()
                 if self._encoder is not None:
-                    self._encoder.close()
-                if self._renderer is not None:
-                    self._renderer.close()
-                    self._bar.close()
+                    self._staged.commit()
         if self._t0 is None:
             raise VideoError("the run has no samples to render")
         if self._pose is None:
@@ -312,12 +313,27 @@ class VideoWriter:
                            total_s=time.perf_counter() - self._start,
                            t_first=self._t0, t_last=self._last[0])
 
+    def _finish(self) -> None:
+        if self._encoder is not None:
+            self._encoder.close()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._bar.close()
+
     def abort(self) -> None:
         """Finish the file with the frames drawn so far, after an error elsewhere."""
         try:
             self.close()
         except VideoError:
             pass
+
+    def discard(self) -> None:
+        """Stop and remove the file, instead of ``close``, after bad input: a file that
+        was at the path before stays as it was."""
+        if not self._closed:
+            self._closed = True
+            self._finish()
+        self._staged.discard()
 
 
 def render_run(run: Run, path: str | Path, *, fps: float = FPS, width: int = WIDTH,
@@ -344,7 +360,8 @@ def render_log(log: str | Path, path: str | Path, *, start: float | None = None,
     """Render a log, or its samples with start <= t <= end [s], to an MP4, reading it
     block by block: a video of a long log holds one block of samples at a time. A log
     whose writer was interrupted renders what it holds, with a PartialLogWarning."""
-    from .mcap_log import LogFile, _terrain
+    from .mcap_log import LogFile, _terrain, check_window
+    check_window(start, end)
     with LogFile(log) as f:
         params = {k: float(v) for k, v in f.metadata.get("vcrw.params", {}).items()}
         duration = f.metadata.get("vcrw.end", {}).get("duration")
@@ -361,11 +378,14 @@ def render_log(log: str | Path, path: str | Path, *, start: float | None = None,
             for table in f.sample_tables(start, end):
                 w.samples(table[:, 0], table[:, 1:1 + nq])
                 n, t_last = n + len(table), float(table[-1, 0])
+        except InputError:        # a bad log: an old video at the path stays
+            w.discard()
+            raise
         except BaseException:
             w.abort()
             raise
         if n == 0:
-            w.abort()
+            w.discard()
         f.check_end(n, t_last, whole=start is None and end is None, stacklevel=3)
         if n == 0:
             raise VideoError(f"{log} has no samples between t = {start or 0.0:g} s and "
