@@ -9,6 +9,7 @@ a few go through the installed ``.venv/bin/vcrw`` to check the shell entry point
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import warnings
@@ -264,6 +265,22 @@ def test_sweep_bad_dask_scheduler_writes_nothing(address, env, tmp_path, capsys,
     if address is not None:
         argv += ["--scheduler", address]
     _bad(argv, capsys, "Dask scheduler")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("command", [
+    ["sweep", "vcrw2", "--b", "0.2", "--slope", "0.1"],
+    ["mfpt", "vcrw2", "--sigma", "0.006", "--trials", "5", "--max-steps", "20"]])
+def test_a_port_that_accepts_but_does_not_answer_is_refused(command, tmp_path, capsys):
+    """A web server's port, or the dashboard's, accepts the connection and then says
+    nothing; Dask's own Client waits there for ever (dask/distributed#8071). A socket
+    that listens and never answers is such a port (the kernel accepts for it)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(4)
+        address = f"tcp://127.0.0.1:{s.getsockname()[1]}"
+        _bad([*command, "--executor", "dask", "--scheduler", address,
+              "--out", str(tmp_path / "t.csv")], capsys, "does not answer")
     assert os.listdir(tmp_path) == []
 
 

@@ -47,6 +47,37 @@ def check_scheduler_address(address: str) -> str:
     return full
 
 
+def check_scheduler_answers(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise ExecutorError unless a Dask scheduler at ``address`` answers Dask's
+    handshake within ``timeout`` seconds. Dask's Client waits for ever on a port
+    that accepts the connection and then says nothing (a web server, the dashboard's
+    port: dask/distributed#8071), whatever its own timeout. The probe runs on a
+    thread of its own, so that it works where an event loop already runs (Jupyter)."""
+    import asyncio
+    from distributed.comm import connect
+
+    async def probe():
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        await comm.close()
+    failure: list[BaseException] = []
+
+    def run():
+        try:
+            asyncio.run(probe())
+        except BaseException as e:  # noqa: BLE001 - reported below, whatever it is
+            failure.append(e)
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(timeout + 5)
+    if thread.is_alive() or failure:
+        why = (f"{type(failure[0]).__name__}: {failure[0]}".rstrip(": ") if failure
+               else "no answer")
+        if failure and isinstance(failure[0], asyncio.TimeoutError):
+            why = "it accepts connections but does not answer as a Dask scheduler"
+        raise ExecutorError(f"no Dask scheduler answers at {address} within {timeout:g} s "
+                            f"({why})")
+
+
 def available_cores() -> int:
     return len(os.sched_getaffinity(0))
 
@@ -106,6 +137,8 @@ class DaskExecutor:
         address = address or os.environ.get(SCHEDULER_ENV) or None
         if address:
             address = check_scheduler_address(address)
+            if not address.startswith("inproc://"):
+                check_scheduler_answers(address)
         try:
             if address:
                 self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
