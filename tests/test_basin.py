@@ -71,6 +71,20 @@ def test_bad_input(tmp_path, capsys, argv, words):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("model, argv, words", [
+    ("vcrw3", ["--x", "0", "--y", "1.5", "--steps", "3"], "does not take vcrw3"),
+    ("rw8", ["--plane", "springs", "--steps", "3"], "rw8 has no springs"),
+])
+@pytest.mark.parametrize("engine", ["reference", "mujoco"])
+def test_studies_a_walker_cannot_take_are_refused(tmp_path, capsys, model, argv, words,
+                                                  engine):
+    assert cli.main(["basin", model, "--engine", engine, *argv,
+                     "--out", str(tmp_path / "b.csv")]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_every_outcome_has_its_own_colour_on_the_map():
     """The map's colour scale has one colour per outcome: with fewer colours than
     failure reasons, matplotlib stretches the scale and a cell and its legend entry

@@ -176,6 +176,27 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, argv, wo
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("engine", ["reference", "mujoco"])
+def test_vcrw3_is_refused_before_any_file(tmp_path, capsys, engine):
+    """The batched trials walk the passive walkers only: one line, no header-only
+    tables left to block the next study at the same path."""
+    assert cli.main(["mfpt", "vcrw3", "--engine", engine, "--sigma", "0.006",
+                     "--trials", "3", "--out", str(tmp_path / "m.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "does not take vcrw3" in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_csv_that_is_not_this_study_is_left_alone(tmp_path, capsys):
+    out = tmp_path / "m.csv"
+    out.write_text("name,score\nalice,1\n")
+    assert cli.main(["mfpt", "vcrw2", "--sigma", "0.006", "--trials", "3",
+                     "--max-steps", "10", "--jobs", "1", "--out", str(out)]) == 2
+    assert "other columns" in capsys.readouterr().err
+    assert out.read_text() == "name,score\nalice,1\n"
+    assert list(tmp_path.iterdir()) == [out]
+
+
 def test_too_large_studies_are_refused_at_once(tmp_path):
     t0 = time.perf_counter()
     for argv in (["sweep", "vcrw2", "--slope", "0.1:0.2:100000000"],

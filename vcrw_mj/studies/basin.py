@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 from reference_solver.errors import InputError
 from reference_solver.geometry import default_start
-from reference_solver.params import SPECS, Params
+from reference_solver.params import SPECS, SPRINGLESS_MODELS, Params
 
 from . import runner
 from . import sweep_store as store
@@ -98,8 +98,12 @@ def build_plan(model: str, engine: str, p: Params, plane: str = "start", x=None,
                steps: int = DEFAULT_STEPS, jobs: int | None = None) -> Plan:
     """The plane of starts, checked before any work."""
     from .sweep import _count, _values
+    runner.check_trial_model("vcrw basin", model)
     if plane not in PLANES:
         raise InputError(f"unknown --plane {plane!r}; known: {', '.join(PLANES)}")
+    if plane == "springs" and model in SPRINGLESS_MODELS:
+        raise InputError(f"{model} has no springs: its limbs form one rigid wheel, so "
+                         "there is no frame 2 to turn against frame 1 (--plane start)")
     if not (isinstance(steps, int) and steps >= 2):
         raise InputError(f"--steps must be an integer of at least 2, got {steps!r}")
     xn, yn = PLANES[plane]

@@ -88,6 +88,7 @@ def build_plan(model: str, engine: str, p: Params, sigmas, corr: float | None = 
                jobs: int | None = None) -> Plan:
     """The study, checked before any work (sizes, sigmas, method against engine)."""
     from .sweep import _count, _values
+    runner.check_trial_model("vcrw mfpt", model)
     if method not in METHODS:
         raise InputError(f"unknown --method {method!r}; known: {', '.join(METHODS)}")
     if method != "monte_carlo" and engine != "reference":
@@ -259,7 +260,8 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
     trials_t, summary_t = _tables(plan, paths)
     try:
         existing = trials_t.read()
-    except store.StoreError as e:
+        summary_t.read()      # rewritten from the trials, but a file of another kind
+    except store.StoreError as e:   # at --out is someone's: refused, as sweep does
         raise InputError(str(e)) from None
     _check_file(trials_t, existing, plan)
     chain = None

@@ -74,6 +74,16 @@ def check_size(what: str, count: int, seconds_each: float, cores: int,
                          "ask for fewer")
 
 
+def check_trial_model(command: str, model: str) -> None:
+    """The studies of many short walks (mfpt, basin) batch the passive walkers'
+    trials (reference_solver.trials, vcrw_mj.engine.trials); VCRW3 walks under its
+    controller, which neither batch runs."""
+    if model == "vcrw3":
+        raise InputError(f"{command} does not take vcrw3: its batched trials walk the "
+                         "passive walkers, and VCRW3 needs its controller's own stepping "
+                         "loop (vcrw simulate vcrw3 walks it)")
+
+
 def cores_for(executor: str, jobs: int | None) -> int:
     """The cores a study counts on: --jobs, else this machine's (also for Dask, whose
     cluster size is not known before it is reached)."""
