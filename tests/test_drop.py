@@ -98,6 +98,23 @@ def test_drop_json_and_table(tmp_path):
     rows = list(csv.DictReader(out.open()))
     assert [float(x["height"]) for x in rows] == [0.1, 0.2]
     assert (tmp_path / "drops.png").stat().st_size > 0
+    r = _vcrw("drop", "vcrw2", "--height", "0.1,0.2", "--engine", "reference",
+              "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert [x["height"] for x in d["drops"]] == [0.1, 0.2] and str(out) in d["paths"]
+
+
+@pytest.mark.parametrize("height", ["-1", "0"])
+def test_family_checks_the_drop_heights_before_writing(tmp_path, height):
+    """A bad --height is found before the comparison runs: the folder's old table
+    stays, and nothing is added."""
+    (tmp_path / "family.csv").write_text("old\n")
+    r = _vcrw("family", "--out", str(tmp_path), "--slope", "0.1", "--height", height)
+    assert r.returncode == 2 and "--height must be positive" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["family.csv"]
+    assert (tmp_path / "family.csv").read_text() == "old\n"
 
 
 def test_family_writes_its_tables_and_figures_with_every_model(tmp_path):

@@ -248,7 +248,11 @@ def cmd_drop(args) -> int:
         study = api.drop_study(args.out, models=[args.model],
                                heights=parse_list(args.height, "--height"),
                                engines=engines, spin=args.spin)
-        print(f"vcrw drop: {len(study.results)} drops -> {', '.join(study.paths)}")
+        if args.json:
+            print(json.dumps({"drops": [r.to_json() for r in study.results],
+                              "paths": list(study.paths)}))
+        else:
+            print(f"vcrw drop: {len(study.results)} drops -> {', '.join(study.paths)}")
         return EXIT_OK
     r = api.drop(args.model, parse_number(args.height, "--height"),
                  engine=args.engine or "reference",

@@ -175,6 +175,10 @@ def run(out_dir: str, slopes=DEFAULT_SLOPES, heights=None, preset: str | None = 
     for v in values:
         for model in FAMILY:
             make_params(model, preset, slope=v)       # every point valid before work
+    if drop:
+        for model in FAMILY:
+            for h in drop_study.DEFAULT_HEIGHTS if heights is None else heights:
+                drop_study.check_drop(model, h, 0.0)   # the drops' heights too
     bar = progress(total=len(FAMILY), desc="family", unit="model")
     rows, edges = compare(sorted(values), preset=preset, progress=lambda m: bar.update(1))
     bar.close()
