@@ -174,6 +174,21 @@ def test_refuses_file_of_other_sweep(fake_engines, tmp_path, capsys):
     assert "other columns" in capsys.readouterr().err
 
 
+def test_refuses_a_table_of_another_grid(fake_engines, tmp_path, capsys):
+    """Another grid at the same --out is another sweep (it was merged into the table,
+    its plot and its Parquet); the table stays as it was."""
+    out = tmp_path / "s.csv"
+    base = ["sweep", "vcrw2", "--b", "0.2", "--jobs", "1", "--out", str(out)]
+    assert cli.main([*base, "--slope", "0.1,0.12"]) == 0
+    before = out.read_bytes()
+    capsys.readouterr()
+    for slope in ("0.15", "0.1"):         # a disjoint grid, and a part of the old one
+        assert cli.main([*base, "--slope", slope]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "holds another sweep" in err[0] and "slope=0.1" in err[0]
+        assert out.read_bytes() == before
+
+
 @pytest.mark.parametrize("argv, word", [
     (["--grid", "bogus=1,2"], "unknown parameter 'bogus'"),
     (["--grid", "k"], "malformed --grid"),

@@ -373,6 +373,12 @@ def run(plan: Plan, out: str, jobs: int | None = None, executor: str = "local",
 
     points = plan.points()
     planned = {plan.key(p) for p in points}
+    stray = next((r for r in existing
+                  if store.point_key(plan.model, plan.engine, r) not in planned), None)
+    if stray is not None:      # resuming is the same grid; another one is another sweep
+        where = ", ".join(f"{n}={stray[n]:g}" for n in plan.axes)
+        raise InputError(f"{paths.csv} holds another sweep (its point {where} is not on "
+                         "this grid): use another --out, or its own grid to resume it")
     status = {store.point_key(plan.model, plan.engine, r): r["status"] for r in existing}
     done = set(status)
     failed = sum(1 for k, s in status.items() if k in planned and s != "walking")
