@@ -159,10 +159,29 @@ def test_reset_is_seeded_and_noise_is_optional():
 @pytest.mark.parametrize("kwargs, message", [({"render_mode": "video"}, "render_mode"),
                                              ({"frame_skip": 0}, "frame_skip"),
                                              ({"duration": -1.0}, "duration"),
-                                             ({"theta5d": 9.0}, "theta5d")])
+                                             ({"theta5d": 9.0}, "theta5d"),
+                                             ({"energy_weight": float("nan")},
+                                              "energy_weight"),
+                                             ({"energy_weight": -1.0}, "energy_weight"),
+                                             ({"reset_noise_scale": -1.0},
+                                              "reset_noise_scale"),
+                                             ({"reset_noise_scale": float("nan")},
+                                              "reset_noise_scale"),
+                                             ({"width": 0}, "width"),
+                                             ({"height": 10_000}, "height"),
+                                             ({"width": 64.5}, "width")])
 def test_bad_arguments_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         vg.VCRW3Env(**kwargs)
+
+
+def test_a_window_without_a_display_is_a_value_error(monkeypatch):
+    """MuJoCo's window, without a display, ends the whole process; the environment
+    refuses first, with an error a caller can catch."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(ValueError, match="needs a display"):
+        vg.VCRW3Env(render_mode="human")
 
 
 def test_rgb_array_shows_the_walker_on_the_sky():

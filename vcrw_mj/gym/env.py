@@ -127,11 +127,23 @@ class VCRW3Env(gymnasium.Env):
                              f"got {render_mode!r}")
         if not (int(frame_skip) == frame_skip and frame_skip >= 1):
             raise ValueError(f"frame_skip must be a positive integer, got {frame_skip!r}")
-        if not duration > 0:
+        if not 0 < duration < math.inf:
             raise ValueError(f"duration must be positive, got {duration!r}")
+        for name, v in (("energy_weight", energy_weight),
+                        ("reset_noise_scale", reset_noise_scale)):
+            if not 0 <= v < math.inf:          # NaN fails too: every reward would be NaN
+                raise ValueError(f"{name} must be a finite number of at least 0, got {v!r}")
         self.params = make_params(MODEL, preset, slope, **params)
         self.contact = default_for(MODEL)
         self.model = vm.build(MODEL, self.params, self.contact)
+        most = self.model.vis.global_.offwidth, self.model.vis.global_.offheight
+        for name, v, top in (("width", width, most[0]), ("height", height, most[1])):
+            if not (isinstance(v, (int, np.integer)) and 16 <= v <= top):   # its buffer
+                raise ValueError(f"{name} must be a whole number of pixels in [16, {top}], "
+                                 f"got {v!r}")
+        if render_mode == "human":     # MuJoCo's window ends the process without one
+            from vcrw_mj.outputs.viewer import check_display
+            check_display("python ...")
         self.data = mujoco.MjData(self.model)
         self.layout = Layout.of(MODEL, self.model)
         self.frame_skip, self.duration = int(frame_skip), float(duration)

@@ -38,12 +38,13 @@ CLOSE_TIMEOUT_S = 5.0
 KEY_SPACE, KEY_BACKSPACE = 32, 259
 
 
-def check_display() -> None:
-    """A window needs a display: refuse at once, in one line, where there is none."""
+def check_display(command: str = "vcrw view ...") -> None:
+    """A window needs a display: refuse at once, in one line, where there is none
+    (MuJoCo's viewer would end the process). ``command``: what to run under Xvfb."""
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                                  or os.environ.get("WAYLAND_DISPLAY")):
         raise InputError("the viewer needs a display and DISPLAY is not set (on a "
-                         "server, run it under Xvfb: xvfb-run vcrw view ...)")
+                         f"server, run it under Xvfb: xvfb-run {command})")
 
 
 def track_camera(viewer, m) -> None:
