@@ -34,6 +34,7 @@ import numpy as np
 from .jit import njit
 
 from . import control
+from .errors import InputError
 from .cycle import MapValue, map_jacobian, off_section_slide
 from .dynamics import FREE, HELD, System, accel, spring_series
 from .geometry import FRAMES, SPRINGS, coordinate_count, default_start, spoke_limb, spoke_sign
@@ -71,7 +72,7 @@ DEFAULT_READING = READINGS[0]
 def build_system(p: Params, reading: str = "normal_force") -> System:
     """The VCRW3 walker with its controller for the shared core."""
     if reading not in READINGS:
-        raise ValueError(f"unknown lift-off reading {reading!r}; known: {', '.join(READINGS)}")
+        raise InputError(f"unknown lift-off reading {reading!r}; known: {', '.join(READINGS)}")
     nq = coordinate_count(MODEL)
     mass = np.array([p.m] * 4 + [p.m5])
     minv = np.empty(nq)

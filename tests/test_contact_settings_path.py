@@ -110,3 +110,17 @@ def test_api_contact_settings_object_reaches_the_model(built):
     (m,) = built
     _check_model(m)
     assert run.contact == c.as_dict()
+
+
+@pytest.mark.parametrize("contact", ["timestep=1e-3", 5e-4, ["timestep", 5e-4]])
+def test_api_contact_of_another_kind_is_bad_input(contact):
+    import vcrw_mj
+    with pytest.raises(vcrw_mj.InputError, match="mapping of setting names"):
+        vcrw_mj.gait("vcrw2", engine="mujoco", contact=contact)
+
+
+@pytest.mark.parametrize("engine", ["reference", "mujoco"])
+def test_api_unknown_liftoff_reading_is_bad_input(engine):
+    import vcrw_mj
+    with pytest.raises(vcrw_mj.InputError, match="unknown lift-off reading"):
+        vcrw_mj.gait("vcrw3", engine=engine, liftoff="bogus")

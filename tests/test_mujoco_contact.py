@@ -39,7 +39,9 @@ def test_a_uniform_version_stays_uniform_when_its_timestep_changes():
 
 @pytest.mark.parametrize("values", [dict(timestep_max=3e-3), dict(timestep_max=1e-4),
                                     dict(event_fraction=0.0), dict(event_hold=-1e-3),
-                                    dict(smooth_dampratio=0.0)])
+                                    dict(smooth_dampratio=0.0), dict(iterations=2.5),
+                                    dict(iterations=0), dict(iterations=True),
+                                    dict(noslip_iterations=-1)])
 def test_bad_stepping_settings_are_refused(values):
     with pytest.raises(ParameterError):
         C.DEFAULT.with_values(**values)

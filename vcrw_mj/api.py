@@ -58,9 +58,12 @@ def _contact(engine: str, contact, model: str) -> dict:
         return {}
     if engine != "mujoco":
         raise InputError("contact settings apply only to engine 'mujoco'")
+    from .engine.contact import ContactSettings, from_values
     if isinstance(contact, Mapping):
-        from .engine.contact import from_values
         contact = from_values(contact, model)
+    elif not isinstance(contact, ContactSettings):
+        raise InputError("contact must be a ContactSettings or a mapping of setting names "
+                         f"to values ({{'timestep': 5e-4}}), got {contact!r}")
     return {"contact": contact}
 
 

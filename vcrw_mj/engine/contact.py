@@ -9,6 +9,7 @@ How each setting moves the error is measured in docs/contact_settings.md.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 
@@ -86,6 +87,11 @@ class ContactSettings:
                      "hfield_dx"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"contact setting {name} must be positive, got {getattr(self, name)!r}")
+        for name, least in (("iterations", 1), ("noslip_iterations", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < least:
+                raise ParameterError(f"contact setting {name} must be a whole number of at "
+                                     f"least {least}, got {v!r}")
         if not self.event_hold >= 0:
             raise ParameterError(f"contact setting event_hold must be zero or positive, "
                                  f"got {self.event_hold!r}")

@@ -25,6 +25,7 @@ import time
 import mujoco
 import numpy as np
 
+from reference_solver.errors import InputError
 from reference_solver.geometry import SPOKES, default_start
 from reference_solver.params import Params
 from reference_solver.records import GaitResult, Run, Step
@@ -70,7 +71,7 @@ class Controller:
     def __init__(self, m: mujoco.MjModel, layout: Layout, p: Params,
                  liftoff: str = DEFAULT_READING):
         if liftoff not in READINGS:
-            raise ValueError(f"unknown lift-off reading {liftoff!r}; known: {', '.join(READINGS)}")
+            raise InputError(f"unknown lift-off reading {liftoff!r}; known: {', '.join(READINGS)}")
         self.m, self.p, self.layout, self.liftoff = m, p, layout, liftoff
         self.i1 = layout.qvel["th1"]
         self.i5 = layout.qvel["th5"]
