@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cycle import reduce, relabel
-from .dynamics import build_system
+from .cycle import reduce, relabel, section_modes
+from .dynamics import FREE, build_system
 from .engine import ENGINE, check_on_profile
 from .geometry import default_start, feet
 from .hybrid import STEP_TIMEOUT, Options, walk
@@ -91,9 +91,14 @@ def step_from(model: str, p: Params, state: SectionState, floor: Profile,
               opts: Options = TRIAL_OPTIONS):
     """One step from ``state`` on ``floor`` (which must pass through its feet): the
     next SectionState, or None with the failure (a records.Failure; a landing from a
-    flight, off the section, is reported as reason "flight")."""
+    flight, off the section, is reported as reason "flight"). The feet held at the
+    start are the section's (cycle.section_modes): rw8's rear foot is released at its
+    impact, and holding both feet of its one rigid body makes the constraints
+    singular."""
+    held = [(1, state.fore_x)] if section_modes(model)[0] == FREE else \
+        [(0, 0.0), (1, state.fore_x)]
     r = walk(build_system(model, p), p, state.q, state.qd,
-             contacts=[(0, 0.0), (1, state.fore_x)], lead=1, t_end=2 * STEP_TIMEOUT,
+             contacts=held, lead=1, t_end=2 * STEP_TIMEOUT,
              stop_after=1, open_step=True, opts=opts, terrain=floor)
     check_on_profile(r, floor)
     if r.failure is not None:

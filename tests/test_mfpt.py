@@ -236,3 +236,45 @@ def test_markov_chain_agrees_with_monte_carlo(tmp_path, monkeypatch):
     assert float(mc["ci_low"]) <= float(mk["mfpt_steps"]) <= float(mc["ci_high"])
     assert float(mk["ci_low"]) <= float(mc["mfpt_steps"]) <= float(mk["ci_high"])
     assert "eigenvalue" in mk["detail"]
+
+
+# -- the Markov chain's parts ------------------------------------------------------------
+def test_rw8_steps_from_its_section():
+    # rw8's rear foot is released at its impact: a transition holding both feet of its
+    # one rigid body had singular constraints (a FloatingPointError, the study's end).
+    # From a real walk's landings, on new ground, it steps on.
+    from reference_solver.params import make_params
+    from reference_solver.terrain import RoughSpec
+    from reference_solver.trials import step_from, trials
+    p = make_params("rw8")
+    sections = []
+    trials("rw8", [p] * 4, [RoughSpec(0.01, 0.1, i) for i in range(4)], 4,
+           sections=sections)
+    states = [s for walk in sections for s in walk if s is not None]
+    assert len(states) >= 3
+    outcomes = []
+    for k, s in enumerate(states[:3]):
+        floor = RoughSpec(0.01, 0.1, 100 + k).conditioned(-1.0, s.fore_x + 2.0, s.feet())
+        nxt, failure = step_from("rw8", p, s, floor)
+        outcomes.append(failure.reason if failure else "next")
+        if nxt is not None:       # the next landing: the fore foot a step ahead
+            assert 0.5 * s.fore_x < nxt.fore_x < 1.5 * s.fore_x
+    assert "next" in outcomes and "numerical" not in outcomes
+
+
+def test_a_numerical_breakdown_is_a_failed_transition(monkeypatch):
+    from reference_solver import trials as rs_trials
+    from reference_solver.params import make_params
+    from reference_solver.terrain import RoughSpec
+    from vcrw_mj.studies import markov
+    p = make_params("vcrw1")
+    sections = []
+    rs_trials.trials("vcrw1", [p], [RoughSpec(0.01, 0.1, 0)], 2, sections=sections)
+    state = next(s for s in sections[0] if s is not None)
+
+    def singular(*args, **kwargs):
+        raise FloatingPointError("singular constraint matrix J M^-1 J^T")
+    monkeypatch.setattr(rs_trials, "step_from", singular)
+    task = markov.StepTask("vcrw1", p, 0.01, 0.1, ((0, 0, 0, 7, state.to_list()),))
+    (row,) = markov.execute(task)["rows"]
+    assert (row["status"], row["failure_reason"], row["states"]) == ("failed", "numerical", None)

@@ -110,7 +110,7 @@ def _row(task, **values) -> dict:
 
 
 def execute(task) -> dict:
-    from reference_solver.trials import step_from, trials
+    from reference_solver.trials import trials
     cpu0 = time.process_time()
     rows = []
     if isinstance(task, PilotTask):
@@ -131,13 +131,25 @@ def execute(task) -> dict:
             state = SectionState.from_list(vec)
             floor = RoughSpec(task.sigma, task.corr, seed).conditioned(
                 -BEHIND, state.fore_x + AHEAD, state.feet())
-            nxt, failure = step_from(task.model, task.p, state, floor)
+            nxt, failure = _step(task, state, floor)
             rows.append(_row(task, kind="step", seed=seed, bin=b, sample=sample,
                              source=source,
                              status="failed" if failure else "next",
                              failure_reason=failure.reason if failure else None,
                              states=None if nxt is None else json.dumps(nxt.to_list())))
     return {"rows": rows, "cpu_s": time.process_time() - cpu0}
+
+
+def _step(task: StepTask, state, floor):
+    """reference_solver.trials.step_from, a numerical breakdown of the walk (singular
+    constraints, say) being a failed transition of reason "numerical", as in the
+    engine's walks, not the end of the study."""
+    from reference_solver.records import Failure
+    from reference_solver.trials import step_from
+    try:
+        return step_from(task.model, task.p, state, floor)
+    except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
+        return None, Failure("numerical", 0.0, 0, (), f"{type(e).__name__}: {e}")
 
 
 # -- the chain ------------------------------------------------------------------------
