@@ -239,6 +239,66 @@ def test_markov_chain_agrees_with_monte_carlo(tmp_path, monkeypatch):
 
 
 # -- the Markov chain's parts ------------------------------------------------------------
+def test_bins_are_the_occupied_cells():
+    # states on a V (P2 = |P1|): the 3 x 3 grid of quantiles leaves cells empty, and
+    # each bin must hold pilot states (an empty one got no transitions, so the chain
+    # was never complete and never estimated)
+    from vcrw_mj.studies.markov import Bins
+    t = np.linspace(-1, 1, 301)
+    F = np.column_stack([t, np.abs(t)])
+    bins = Bins.from_features(F, 9, 2)
+    assert bins.count < 9
+    assert sorted(set(bins.of(F).tolist())) == list(range(bins.count))
+
+
+SMALL_CHAIN = ["mfpt", "vcrw1", "--sigma", "0.01", "--method", "markov", "--trials", "1",
+               "--max-steps", "5", "--jobs", "1"]
+
+
+@pytest.fixture(scope="module")
+def small_chain(tmp_path_factory):
+    """A whole chain at reduced sizes (24 pilot walks of 5 steps, 9 bins x 6): its
+    summary and its transitions' file."""
+    from vcrw_mj.studies import markov
+    out = tmp_path_factory.mktemp("chain") / "c.csv"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("VCRW_PROGRESS", "0")
+        mp.setattr(markov, "PILOT_TRIALS", 24)
+        mp.setattr(markov, "BINS", 9)
+        mp.setattr(markov, "SAMPLES_PER_BIN", 6)
+        assert cli.main([*SMALL_CHAIN, "--out", str(out)]) == 0
+    return out
+
+
+def _chain_rows(path):
+    from vcrw_mj.studies import markov, sweep_store
+    return sweep_store.Table(str(path), markov._columns("vcrw1"), text_cols=markov.TEXT).read()
+
+
+def test_a_chain_file_that_does_not_match_is_refused(small_chain, tmp_path, monkeypatch,
+                                                    capsys):
+    # a transition of no bin (a file of another version): one line, exit 2, not an
+    # estimate from the wrong counts, nor none at all
+    import shutil
+    from vcrw_mj.studies import markov
+    (summary,) = _rows(small_chain)
+    bins, steps = (int(w) for w in summary["detail"].split(" transitions")[0].split(" bins, "))
+    assert summary["method"] == "markov" and steps == 6 * bins
+    out = tmp_path / "c.csv"
+    shutil.copy(small_chain.with_suffix(".markov.csv"), tmp_path / "c.markov.csv")
+    lines = (tmp_path / "c.markov.csv").read_text().splitlines(keepends=True)
+    fields = next(ln for ln in lines[1:] if ",step," in ln).split(",")
+    fields[markov.COLUMNS.index("bin")] = "99"
+    (tmp_path / "c.markov.csv").write_text("".join(lines) + ",".join(fields))
+    monkeypatch.setenv("VCRW_PROGRESS", "0")
+    monkeypatch.setattr(markov, "PILOT_TRIALS", 24)
+    monkeypatch.setattr(markov, "BINS", 9)
+    monkeypatch.setattr(markov, "SAMPLES_PER_BIN", 6)
+    assert cli.main([*SMALL_CHAIN, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "1 of no bin" in err
+
+
 def test_rw8_steps_from_its_section():
     # rw8's rear foot is released at its impact: a transition holding both feet of its
     # one rigid body had singular constraints (a FloatingPointError, the study's end).

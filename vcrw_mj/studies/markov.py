@@ -157,13 +157,15 @@ def _step(task: StepTask, state, floor):
 class Bins:
     """The projection of states on their principal directions and the bin edges (a
     grid of quantiles of each direction); a cell of the grid that no pilot state falls
-    in is merged with its nearest occupied neighbour."""
+    in is merged with its nearest occupied neighbour, so the bins are the occupied
+    cells, numbered in grid order, and every bin holds pilot states to start its
+    transitions from."""
 
     mean: np.ndarray
     scale: np.ndarray
     axes: np.ndarray       # (COMPONENTS, n features)
     edges: list            # per component: inner edges
-    remap: np.ndarray      # grid cell -> bin (an occupied cell)
+    remap: np.ndarray      # grid cell -> bin (the index of an occupied cell)
 
     @classmethod
     def from_features(cls, F: np.ndarray, bins: int, components: int) -> "Bins":
@@ -182,12 +184,13 @@ class Bins:
         cells = np.array(np.unravel_index(np.arange(per ** components),
                                           (per,) * components)).T
         near = np.abs(cells[:, None, :] - cells[occupied][None, :, :]).sum(axis=2)
-        grid.remap = occupied[np.argmin(near, axis=1)]
+        grid.remap = np.argmin(near, axis=1)
         return grid
 
     @property
     def count(self) -> int:
-        return int(np.prod([len(e) + 1 for e in self.edges]))
+        """The number of bins (occupied cells; at most BINS)."""
+        return int(self.remap.max()) + 1
 
     def of(self, F: np.ndarray) -> np.ndarray:
         """Bin index of each row of features F (states beyond the pilot's range go to
@@ -212,11 +215,23 @@ class ChainEstimate:
 
 
 def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
-    """(MFPT from the start, largest eigenvalue of Q) of a chain (see the docstring)."""
-    n = len(Q)
-    m = np.linalg.solve(np.eye(n) - Q, np.ones(n)) - 1.0
-    lam = float(np.max(np.abs(np.linalg.eigvals(Q)))) if n else 0.0
-    return float((1 - f0) * pi1 @ m), lam
+    """(MFPT from the start, largest eigenvalue of Q) of a chain (see the docstring).
+    Bins that the start cannot reach are left out; among those it can, bins whose
+    transitions (a bootstrap's draw of few) never fail make I - Q singular: the
+    walker stays in them for good, an infinite MFPT."""
+    lam = float(np.max(np.abs(np.linalg.eigvals(Q)))) if len(Q) else 0.0
+    reach = pi1 > 0
+    while True:
+        more = reach | (Q[reach] > 0).any(axis=0)
+        if (more == reach).all():
+            break
+        reach = more
+    Qr = Q[np.ix_(reach, reach)]
+    try:
+        m = np.linalg.solve(np.eye(len(Qr)) - Qr, np.ones(len(Qr))) - 1.0
+    except np.linalg.LinAlgError:
+        return math.inf, lam
+    return float((1 - f0) * pi1[reach] @ m), lam
 
 
 def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Params,
@@ -392,12 +407,29 @@ class Chain:
         return wall, cpu
 
     def _estimate(self, rows) -> None:
+        """The estimate of each sigma, once its tasks have all run: a transition still
+        missing then (or one of no bin) means the file does not match this chain."""
         for sigma in self.plan.sigmas:
             pilot = [r for r in rows if r["kind"] == "pilot" and r["sigma"] == sigma]
             steps = [r for r in rows if r["kind"] == "step" and r["sigma"] == sigma]
-            if len(pilot) >= PILOT_TRIALS and len(steps) >= BINS * SAMPLES_PER_BIN:
-                self.estimates[sigma] = estimate(pilot, steps, self.plan.model,
-                                                 self.plan.p, CONFIDENCE)
+            if len(pilot) < PILOT_TRIALS:
+                continue
+            bins, _, _ = pilot_bins(pilot, self.plan.model, self.plan.p)
+            self._check_transitions(sigma, bins.count, steps)
+            self.estimates[sigma] = estimate(pilot, steps, self.plan.model, self.plan.p,
+                                             CONFIDENCE)
+
+    def _check_transitions(self, sigma: float, count: int, steps: list[dict]) -> None:
+        want = {(b, k) for b in range(count) for k in range(SAMPLES_PER_BIN)}
+        have = [(int(r["bin"]), int(r["sample"])) for r in steps]
+        if set(have) == want and len(have) == len(want):
+            return
+        raise InputError(
+            f"{self.path}: sigma {sigma:g} has {len(want & set(have))} of the chain's "
+            f"{len(want)} transitions ({count} bins x {SAMPLES_PER_BIN}), "
+            f"{len(set(have) - want)} of no bin and {len(have) - len(set(have))} "
+            "repeated: it was not written by this version of the chain; remove it and "
+            "run again")
 
     def summary_rows(self) -> list[dict]:
         out = []
