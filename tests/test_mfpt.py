@@ -275,6 +275,21 @@ def _chain_rows(path):
     return sweep_store.Table(str(path), markov._columns("vcrw1"), text_cols=markov.TEXT).read()
 
 
+def test_the_interval_does_not_depend_on_the_transitions_order(small_chain):
+    # rows arrive in the order tasks finish (--jobs, resumes): the same rows in
+    # another order must give the same estimate and interval, to the bit
+    from reference_solver.params import make_params
+    from vcrw_mj.studies import markov
+    rows = _chain_rows(small_chain.with_suffix(".markov.csv"))
+    pilot = [r for r in rows if r["kind"] == "pilot"]
+    steps = [r for r in rows if r["kind"] == "step"]
+    assert len(steps) > 20 and any(r["status"] == "failed" for r in steps)
+    p = make_params("vcrw1")
+    a = markov.estimate(pilot, steps, "vcrw1", p, 0.95)
+    b = markov.estimate(pilot, steps[::-1], "vcrw1", p, 0.95)
+    assert (a.mfpt, a.low, a.high) == (b.mfpt, b.low, b.high)
+
+
 def test_a_chain_file_that_does_not_match_is_refused(small_chain, tmp_path, monkeypatch,
                                                     capsys):
     # a transition of no bin (a file of another version): one line, exit 2, not an

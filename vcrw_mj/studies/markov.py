@@ -236,10 +236,13 @@ def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
 
 def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Params,
              confidence: float, seed: int = 0) -> ChainEstimate:
-    """The chain's MFPT from complete pilot and transition rows of one sigma."""
+    """The chain's MFPT from complete pilot and transition rows of one sigma. The
+    transitions are taken in (bin, sample) order, so the bootstrap's resamplings, and
+    the interval, do not depend on the order the rows were written in (jobs, resumes)."""
     from reference_solver.trials import SectionState
     bins, firsts, f0 = pilot_bins(pilot_rows, model, p)
     K = bins.count
+    step_rows = sorted(step_rows, key=lambda r: (int(r["bin"]), int(r["sample"])))
     counts = np.zeros((K, K + 1))          # last column: failure
     outcomes: list[list[int]] = [[] for _ in range(K)]
     nxt = [r for r in step_rows if r["status"] == "next"]
