@@ -17,7 +17,8 @@ The chain is made finite in three parts, each its own tasks:
    visits, the share of walks that fail before their first landing, and the states
    of their first landing;
 2. the states are standardised and projected on their first ``COMPONENTS``
-   principal directions, and cut into ``BINS`` bins of equal pilot counts;
+   principal directions, and cut into a grid of ``BINS`` cells of equal pilot counts,
+   whose occupied cells are the bins;
 3. transitions: from ``SAMPLES_PER_BIN`` pilot states of each bin (drawn with a seeded
    generator), one step each on new ground (the same sigma and corr, conditioned to
    pass through the state's feet, terrain.RoughSpec.conditioned), to a bin or to
@@ -71,6 +72,16 @@ BOOTSTRAP = 400
 PILOT_BATCH, STEP_BATCH = 16, 50
 #: Ground around a transition's feet [m]: behind the rear foot, ahead of the fore foot.
 BEHIND, AHEAD = 1.0, 2.0
+
+#: Walkers the chain does not hold for, and why (docs/robustness.md, the measurement):
+#: ``vcrw mfpt --method markov|both`` refuses them.
+INVALID = {
+    "tw4": "tw4's trailing foot 4B hangs just above the ground behind its rear foot, "
+           "which the chain's state leaves out (it holds the ground under the two held "
+           "feet only), so a transition's new ground there sinks the foot into it "
+           "(16 of 985 transitions fail 'slip' within 1 ms, none on the walks' own "
+           "ground); use --method monte_carlo",
+}
 
 COLUMNS = ("model", "engine", "friction", "sigma", "corr", "kind", "seed", "bin", "sample", "source",
            "steps", "status", "failure_reason", "states")
@@ -212,6 +223,7 @@ class ChainEstimate:
     bins: int
     transitions: int
     failed: int            # transitions that ended in a failure
+    reasons: dict = field(default_factory=dict)    # failure reason -> transitions
 
 
 def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
@@ -284,8 +296,12 @@ def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Param
         boots.append(solve(chain(c), f0_b, pi1_b)[0])
     a = (1 - confidence) / 2
     lo, hi = (float(v) for v in np.quantile(boots, [a, 1 - a]))
+    reasons: dict[str, int] = {}
+    for r in step_rows:
+        if r["status"] != "next":
+            reasons[r["failure_reason"]] = reasons.get(r["failure_reason"], 0) + 1
     return ChainEstimate(mfpt, lo, hi, lam / (1 - lam) if lam < 1 else math.inf, lam, K,
-                         len(step_rows), int(counts[:, K].sum()))
+                         len(step_rows), int(counts[:, K].sum()), reasons)
 
 
 def pilot_bins(pilot_rows: list[dict], model: str, p: Params):
@@ -442,5 +458,6 @@ class Chain:
             out.append(summary_row(
                 self.plan, sigma, "markov", est,
                 f"{e.bins} bins, {e.transitions} transitions; largest eigenvalue "
-                f"{e.eigenvalue:.6g}, metastable MFPT {e.metastable:.4g} steps"))
+                f"{e.eigenvalue:.6g}, metastable MFPT {e.metastable:.4g} steps; failures: "
+                + (", ".join(f"{k} {v}" for k, v in sorted(e.reasons.items())) or "none")))
         return out
