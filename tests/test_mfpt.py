@@ -257,3 +257,137 @@ def test_markov_chain_agrees_with_monte_carlo(tmp_path, monkeypatch):
     assert float(mc["ci_low"]) <= float(mk["mfpt_steps"]) <= float(mc["ci_high"])
     assert float(mk["ci_low"]) <= float(mc["mfpt_steps"]) <= float(mk["ci_high"])
     assert "eigenvalue" in mk["detail"]
+
+
+# -- the Markov chain's parts ------------------------------------------------------------
+def test_bins_are_the_occupied_cells():
+    # states on a V (P2 = |P1|): the 3 x 3 grid of quantiles leaves cells empty, and
+    # each bin must hold pilot states (an empty one got no transitions, so the chain
+    # was never complete and never estimated)
+    from vcrw_mj.studies.markov import Bins
+    t = np.linspace(-1, 1, 301)
+    F = np.column_stack([t, np.abs(t)])
+    bins = Bins.from_features(F, 9, 2)
+    assert bins.count < 9
+    assert sorted(set(bins.of(F).tolist())) == list(range(bins.count))
+
+
+SMALL_CHAIN = ["mfpt", "vcrw1", "--sigma", "0.01", "--method", "markov", "--trials", "1",
+               "--max-steps", "5", "--jobs", "1"]
+
+
+@pytest.fixture(scope="module")
+def small_chain(tmp_path_factory):
+    """A whole chain at reduced sizes (24 pilot walks of 5 steps, 9 bins x 6): its
+    summary and its transitions' file."""
+    from vcrw_mj.studies import markov
+    out = tmp_path_factory.mktemp("chain") / "c.csv"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("VCRW_PROGRESS", "0")
+        mp.setattr(markov, "PILOT_TRIALS", 24)
+        mp.setattr(markov, "BINS", 9)
+        mp.setattr(markov, "SAMPLES_PER_BIN", 6)
+        assert cli.main([*SMALL_CHAIN, "--out", str(out)]) == 0
+    return out
+
+
+def _chain_rows(path):
+    from vcrw_mj.studies import markov, sweep_store
+    return sweep_store.Table(str(path), markov._columns("vcrw1"), text_cols=markov.TEXT).read()
+
+
+def test_the_interval_does_not_depend_on_the_transitions_order(small_chain):
+    # rows arrive in the order tasks finish (--jobs, resumes): the same rows in
+    # another order must give the same estimate and interval, to the bit
+    from reference_solver.params import make_params
+    from vcrw_mj.studies import markov
+    rows = _chain_rows(small_chain.with_suffix(".markov.csv"))
+    pilot = [r for r in rows if r["kind"] == "pilot"]
+    steps = [r for r in rows if r["kind"] == "step"]
+    assert len(steps) > 20 and any(r["status"] == "failed" for r in steps)
+    p = make_params("vcrw1")
+    a = markov.estimate(pilot, steps, "vcrw1", p, 0.95)
+    b = markov.estimate(pilot, steps[::-1], "vcrw1", p, 0.95)
+    assert (a.mfpt, a.low, a.high) == (b.mfpt, b.low, b.high)
+
+
+def test_a_chain_file_that_does_not_match_is_refused(small_chain, tmp_path, monkeypatch,
+                                                    capsys):
+    # a transition of no bin (a file of another version): one line, exit 2, not an
+    # estimate from the wrong counts, nor none at all
+    import shutil
+    from vcrw_mj.studies import markov
+    (summary,) = _rows(small_chain)
+    bins, steps = (int(w) for w in summary["detail"].split(" transitions")[0].split(" bins, "))
+    assert summary["method"] == "markov" and steps == 6 * bins
+    out = tmp_path / "c.csv"
+    shutil.copy(small_chain.with_suffix(".markov.csv"), tmp_path / "c.markov.csv")
+    lines = (tmp_path / "c.markov.csv").read_text().splitlines(keepends=True)
+    fields = next(ln for ln in lines[1:] if ",step," in ln).split(",")
+    fields[markov.COLUMNS.index("bin")] = "99"
+    (tmp_path / "c.markov.csv").write_text("".join(lines) + ",".join(fields))
+    monkeypatch.setenv("VCRW_PROGRESS", "0")
+    monkeypatch.setattr(markov, "PILOT_TRIALS", 24)
+    monkeypatch.setattr(markov, "BINS", 9)
+    monkeypatch.setattr(markov, "SAMPLES_PER_BIN", 6)
+    assert cli.main([*SMALL_CHAIN, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "1 of no bin" in err
+
+
+def test_rw8_steps_from_its_section():
+    # rw8's rear foot is released at its impact: a transition holding both feet of its
+    # one rigid body had singular constraints (a FloatingPointError, the study's end).
+    # From a real walk's landings, on new ground, it steps on.
+    from reference_solver.params import make_params
+    from reference_solver.terrain import RoughSpec
+    from reference_solver.trials import step_from, trials
+    p = make_params("rw8")
+    sections = []
+    trials("rw8", [p] * 4, [RoughSpec(0.01, 0.1, i) for i in range(4)], 4,
+           sections=sections)
+    states = [s for walk in sections for s in walk if s is not None]
+    assert len(states) >= 3
+    outcomes = []
+    for k, s in enumerate(states[:3]):
+        floor = RoughSpec(0.01, 0.1, 100 + k).conditioned(-1.0, s.fore_x + 2.0, s.feet())
+        nxt, failure = step_from("rw8", p, s, floor)
+        outcomes.append(failure.reason if failure else "next")
+        if nxt is not None:       # the next landing: the fore foot a step ahead
+            assert 0.5 * s.fore_x < nxt.fore_x < 1.5 * s.fore_x
+    assert "next" in outcomes and "numerical" not in outcomes
+
+
+def test_a_numerical_breakdown_is_a_failed_transition(monkeypatch):
+    from reference_solver import trials as rs_trials
+    from reference_solver.params import make_params
+    from reference_solver.terrain import RoughSpec
+    from vcrw_mj.studies import markov
+    p = make_params("vcrw1")
+    sections = []
+    rs_trials.trials("vcrw1", [p], [RoughSpec(0.01, 0.1, 0)], 2, sections=sections)
+    state = next(s for s in sections[0] if s is not None)
+
+    def singular(*args, **kwargs):
+        raise FloatingPointError("singular constraint matrix J M^-1 J^T")
+    monkeypatch.setattr(rs_trials, "step_from", singular)
+    task = markov.StepTask("vcrw1", p, 0.01, 0.1, ((0, 0, 0, 7, state.to_list()),))
+    (row,) = markov.execute(task)["rows"]
+    assert (row["status"], row["failure_reason"], row["states"]) == ("failed", "numerical", None)
+
+
+def test_markov_is_refused_where_the_chain_does_not_hold(tmp_path, capsys, monkeypatch):
+    # tw4: the chain's new ground sinks its trailing foot (docs/robustness.md); sizes
+    # reduced so that a run that is not refused ends quickly too
+    from vcrw_mj.studies import markov
+    monkeypatch.setenv("VCRW_PROGRESS", "0")
+    monkeypatch.setattr(markov, "PILOT_TRIALS", 4)
+    monkeypatch.setattr(markov, "BINS", 1)
+    monkeypatch.setattr(markov, "SAMPLES_PER_BIN", 2)
+    for method in ("markov", "both"):
+        assert cli.main(["mfpt", "tw4", "--sigma", "0.01", "--method", method, "--trials",
+                         "1", "--max-steps", "2", "--jobs", "1",
+                         "--out", str(tmp_path / "t.csv")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "not valid for tw4" in err
+        assert list(tmp_path.iterdir()) == []

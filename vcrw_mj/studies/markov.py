@@ -17,7 +17,8 @@ The chain is made finite in three parts, each its own tasks:
    visits, the share of walks that fail before their first landing, and the states
    of their first landing;
 2. the states are standardised and projected on their first ``COMPONENTS``
-   principal directions, and cut into ``BINS`` bins of equal pilot counts;
+   principal directions, and cut into a grid of ``BINS`` cells of equal pilot counts,
+   whose occupied cells are the bins;
 3. transitions: from ``SAMPLES_PER_BIN`` pilot states of each bin (drawn with a seeded
    generator), one step each on new ground (the same sigma and corr, conditioned to
    pass through the state's feet, terrain.RoughSpec.conditioned), to a bin or to
@@ -72,6 +73,16 @@ PILOT_BATCH, STEP_BATCH = 16, 50
 #: Ground around a transition's feet [m]: behind the rear foot, ahead of the fore foot.
 BEHIND, AHEAD = 1.0, 2.0
 
+#: Walkers the chain does not hold for, and why (docs/robustness.md, the measurement):
+#: ``vcrw mfpt --method markov|both`` refuses them.
+INVALID = {
+    "tw4": "tw4's trailing foot 4B hangs just above the ground behind its rear foot, "
+           "which the chain's state leaves out (it holds the ground under the two held "
+           "feet only), so a transition's new ground there sinks the foot into it "
+           "(16 of 985 transitions fail 'slip' within 1 ms, none on the walks' own "
+           "ground); use --method monte_carlo",
+}
+
 COLUMNS = ("model", "engine", "friction", "sigma", "corr", "kind", "seed", "bin", "sample", "source",
            "steps", "status", "failure_reason", "states")
 TEXT = ("model", "engine", "friction", "kind", "status", "failure_reason", "states")
@@ -110,7 +121,7 @@ def _row(task, **values) -> dict:
 
 
 def execute(task) -> dict:
-    from reference_solver.trials import step_from, trials
+    from reference_solver.trials import trials
     cpu0 = time.process_time()
     rows = []
     if isinstance(task, PilotTask):
@@ -131,7 +142,7 @@ def execute(task) -> dict:
             state = SectionState.from_list(vec)
             floor = RoughSpec(task.sigma, task.corr, seed).conditioned(
                 -BEHIND, state.fore_x + AHEAD, state.feet())
-            nxt, failure = step_from(task.model, task.p, state, floor)
+            nxt, failure = _step(task, state, floor)
             rows.append(_row(task, kind="step", seed=seed, bin=b, sample=sample,
                              source=source,
                              status="failed" if failure else "next",
@@ -140,18 +151,32 @@ def execute(task) -> dict:
     return {"rows": rows, "cpu_s": time.process_time() - cpu0}
 
 
+def _step(task: StepTask, state, floor):
+    """reference_solver.trials.step_from, a numerical breakdown of the walk (singular
+    constraints, say) being a failed transition of reason "numerical", as in the
+    engine's walks, not the end of the study."""
+    from reference_solver.records import Failure
+    from reference_solver.trials import step_from
+    try:
+        return step_from(task.model, task.p, state, floor)
+    except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
+        return None, Failure("numerical", 0.0, 0, (), f"{type(e).__name__}: {e}")
+
+
 # -- the chain ------------------------------------------------------------------------
 @dataclass
 class Bins:
     """The projection of states on their principal directions and the bin edges (a
     grid of quantiles of each direction); a cell of the grid that no pilot state falls
-    in is merged with its nearest occupied neighbour."""
+    in is merged with its nearest occupied neighbour, so the bins are the occupied
+    cells, numbered in grid order, and every bin holds pilot states to start its
+    transitions from."""
 
     mean: np.ndarray
     scale: np.ndarray
     axes: np.ndarray       # (COMPONENTS, n features)
     edges: list            # per component: inner edges
-    remap: np.ndarray      # grid cell -> bin (an occupied cell)
+    remap: np.ndarray      # grid cell -> bin (the index of an occupied cell)
 
     @classmethod
     def from_features(cls, F: np.ndarray, bins: int, components: int) -> "Bins":
@@ -170,12 +195,13 @@ class Bins:
         cells = np.array(np.unravel_index(np.arange(per ** components),
                                           (per,) * components)).T
         near = np.abs(cells[:, None, :] - cells[occupied][None, :, :]).sum(axis=2)
-        grid.remap = occupied[np.argmin(near, axis=1)]
+        grid.remap = np.argmin(near, axis=1)
         return grid
 
     @property
     def count(self) -> int:
-        return int(np.prod([len(e) + 1 for e in self.edges]))
+        """The number of bins (occupied cells; at most BINS)."""
+        return int(self.remap.max()) + 1
 
     def of(self, F: np.ndarray) -> np.ndarray:
         """Bin index of each row of features F (states beyond the pilot's range go to
@@ -197,22 +223,38 @@ class ChainEstimate:
     bins: int
     transitions: int
     failed: int            # transitions that ended in a failure
+    reasons: dict = field(default_factory=dict)    # failure reason -> transitions
 
 
 def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
-    """(MFPT from the start, largest eigenvalue of Q) of a chain (see the docstring)."""
-    n = len(Q)
-    m = np.linalg.solve(np.eye(n) - Q, np.ones(n)) - 1.0
-    lam = float(np.max(np.abs(np.linalg.eigvals(Q)))) if n else 0.0
-    return float((1 - f0) * pi1 @ m), lam
+    """(MFPT from the start, largest eigenvalue of Q) of a chain (see the docstring).
+    Bins that the start cannot reach are left out; among those it can, bins whose
+    transitions (a bootstrap's draw of few) never fail make I - Q singular: the
+    walker stays in them for good, an infinite MFPT."""
+    lam = float(np.max(np.abs(np.linalg.eigvals(Q)))) if len(Q) else 0.0
+    reach = pi1 > 0
+    while True:
+        more = reach | (Q[reach] > 0).any(axis=0)
+        if (more == reach).all():
+            break
+        reach = more
+    Qr = Q[np.ix_(reach, reach)]
+    try:
+        m = np.linalg.solve(np.eye(len(Qr)) - Qr, np.ones(len(Qr))) - 1.0
+    except np.linalg.LinAlgError:
+        return math.inf, lam
+    return float((1 - f0) * pi1[reach] @ m), lam
 
 
 def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Params,
              confidence: float, seed: int = 0) -> ChainEstimate:
-    """The chain's MFPT from complete pilot and transition rows of one sigma."""
+    """The chain's MFPT from complete pilot and transition rows of one sigma. The
+    transitions are taken in (bin, sample) order, so the bootstrap's resamplings, and
+    the interval, do not depend on the order the rows were written in (jobs, resumes)."""
     from reference_solver.trials import SectionState
     bins, firsts, f0 = pilot_bins(pilot_rows, model, p)
     K = bins.count
+    step_rows = sorted(step_rows, key=lambda r: (int(r["bin"]), int(r["sample"])))
     counts = np.zeros((K, K + 1))          # last column: failure
     outcomes: list[list[int]] = [[] for _ in range(K)]
     nxt = [r for r in step_rows if r["status"] == "next"]
@@ -254,8 +296,12 @@ def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Param
         boots.append(solve(chain(c), f0_b, pi1_b)[0])
     a = (1 - confidence) / 2
     lo, hi = (float(v) for v in np.quantile(boots, [a, 1 - a]))
+    reasons: dict[str, int] = {}
+    for r in step_rows:
+        if r["status"] != "next":
+            reasons[r["failure_reason"]] = reasons.get(r["failure_reason"], 0) + 1
     return ChainEstimate(mfpt, lo, hi, lam / (1 - lam) if lam < 1 else math.inf, lam, K,
-                         len(step_rows), int(counts[:, K].sum()))
+                         len(step_rows), int(counts[:, K].sum()), reasons)
 
 
 def pilot_bins(pilot_rows: list[dict], model: str, p: Params):
@@ -380,12 +426,29 @@ class Chain:
         return wall, cpu
 
     def _estimate(self, rows) -> None:
+        """The estimate of each sigma, once its tasks have all run: a transition still
+        missing then (or one of no bin) means the file does not match this chain."""
         for sigma in self.plan.sigmas:
             pilot = [r for r in rows if r["kind"] == "pilot" and r["sigma"] == sigma]
             steps = [r for r in rows if r["kind"] == "step" and r["sigma"] == sigma]
-            if len(pilot) >= PILOT_TRIALS and len(steps) >= BINS * SAMPLES_PER_BIN:
-                self.estimates[sigma] = estimate(pilot, steps, self.plan.model,
-                                                 self.plan.p, CONFIDENCE)
+            if len(pilot) < PILOT_TRIALS:
+                continue
+            bins, _, _ = pilot_bins(pilot, self.plan.model, self.plan.p)
+            self._check_transitions(sigma, bins.count, steps)
+            self.estimates[sigma] = estimate(pilot, steps, self.plan.model, self.plan.p,
+                                             CONFIDENCE)
+
+    def _check_transitions(self, sigma: float, count: int, steps: list[dict]) -> None:
+        want = {(b, k) for b in range(count) for k in range(SAMPLES_PER_BIN)}
+        have = [(int(r["bin"]), int(r["sample"])) for r in steps]
+        if set(have) == want and len(have) == len(want):
+            return
+        raise InputError(
+            f"{self.path}: sigma {sigma:g} has {len(want & set(have))} of the chain's "
+            f"{len(want)} transitions ({count} bins x {SAMPLES_PER_BIN}), "
+            f"{len(set(have) - want)} of no bin and {len(have) - len(set(have))} "
+            "repeated: it was not written by this version of the chain; remove it and "
+            "run again")
 
     def summary_rows(self) -> list[dict]:
         out = []
@@ -395,5 +458,6 @@ class Chain:
             out.append(summary_row(
                 self.plan, sigma, "markov", est,
                 f"{e.bins} bins, {e.transitions} transitions; largest eigenvalue "
-                f"{e.eigenvalue:.6g}, metastable MFPT {e.metastable:.4g} steps"))
+                f"{e.eigenvalue:.6g}, metastable MFPT {e.metastable:.4g} steps; failures: "
+                + (", ".join(f"{k} {v}" for k, v in sorted(e.reasons.items())) or "none")))
         return out
