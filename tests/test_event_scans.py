@@ -37,13 +37,8 @@ def _bits_equal(a, b) -> bool:
 
 
 # -- the numpy formulations (the tracker's code before it was compiled) ----------------
-def contacts_numpy(t, fn, x, was, last_rose, clear_after, eps, x_loaded):
+def contacts_numpy(t, fn, was, last_rose, clear_after, eps):
     raw = fn > eps
-    loaded = raw.any(axis=0)
-    x_loaded = x_loaded.copy()
-    if loaded.any():
-        last = len(t) - 1 - np.argmax(raw[::-1], axis=0)
-        x_loaded = np.where(loaded, x[last, np.arange(fn.shape[1])], x_loaded)
     prev = np.concatenate((was[None], raw[:-1]))
     on, off = raw & ~prev, ~raw & prev
     rose = np.where(on.any(axis=1), t, -np.inf)
@@ -51,7 +46,7 @@ def contacts_numpy(t, fn, x, was, last_rose, clear_after, eps, x_loaded):
     clear = t - lr >= clear_after
     changes = sorted([(int(i), 1, int(k)) for i, k in zip(*np.nonzero(on))]
                      + [(int(i), 0, int(k)) for i, k in zip(*np.nonzero(off))])
-    return raw, changes, float(lr[-1]), clear, x_loaded
+    return raw, changes, float(lr[-1]), clear
 
 
 def held_from_numpy(t, cond, since, hold):
@@ -119,35 +114,27 @@ def test_contacts_equal_the_numpy_formulation(seed):
     rng = np.random.default_rng(seed)
     n = int(rng.choice([1, 2, 40, 333]))
     t, fn = _times(rng, n), _forces(rng, n)
-    x = rng.normal(0.0, 1.0, (n, 8))
     was = rng.random(8) < 0.5
     last_rose = float(rng.choice([-np.inf, t[0] - 0.01]))
     window = float(rng.choice([0.0, 5e-3, 0.02]))
-    x0 = rng.normal(0.0, 1.0, 8)
-    want = contacts_numpy(t, fn, x, was, last_rose, window, EPS, x0)
-    x_loaded = x0.copy()
-    raw, changes, lr, clear = S.contacts(t, fn, x, was, last_rose, window, EPS, x_loaded)
+    want = contacts_numpy(t, fn, was, last_rose, window, EPS)
+    raw, changes, lr, clear = S.contacts(t, fn, was, last_rose, window, EPS)
     np.testing.assert_array_equal(raw, want[0])
     assert [tuple(c) for c in changes.tolist()] == want[1]
     assert _bits_equal(lr, want[2])
     np.testing.assert_array_equal(clear, want[3])
-    assert _bits_equal(x_loaded, want[4])
 
 
 def test_contacts_on_strided_views_of_a_block():
-    """The tracker passes views (force[..., 1], tips[..., 0]) of (N, 8, 2) arrays."""
+    """The tracker passes a view (force[..., 1]) of an (N, 8, 2) array."""
     rng = np.random.default_rng(99)
     force = np.stack([rng.normal(0, 5, (40, 8)), _forces(rng, 40)], axis=-1)
-    tips = rng.normal(0, 1, (40, 8, 2))
     t = _times(rng, 40)
     was = np.zeros(8, bool)
-    x_loaded = np.zeros(8)
-    got = S.contacts(t, force[..., 1], tips[..., 0], was, -np.inf, 5e-3, EPS, x_loaded)
-    want = contacts_numpy(t, force[..., 1], tips[..., 0], was, -np.inf, 5e-3, EPS,
-                          np.zeros(8))
+    got = S.contacts(t, force[..., 1], was, -np.inf, 5e-3, EPS)
+    want = contacts_numpy(t, force[..., 1], was, -np.inf, 5e-3, EPS)
     np.testing.assert_array_equal(got[0], want[0])
     assert [tuple(c) for c in got[1].tolist()] == want[1]
-    assert _bits_equal(x_loaded, want[4])
 
 
 @pytest.mark.parametrize("seed", SEEDS)

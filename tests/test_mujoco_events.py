@@ -115,6 +115,28 @@ def test_blocks_of_any_length_give_the_same_answer(parts):
         [(e.t, e.kind, e.spoke) for e in whole.events]
 
 
+@pytest.mark.parametrize("parts", [1, 4])
+def test_slide_is_measured_within_the_stance(parts):
+    """A foot's slide runs from its touchdown to its lift-off, not to where it is loaded
+    again a turn later in the same block (steep slopes walk a turn in under a second:
+    MuJoCo's steps reported 1.87 m, one turn, where the feet slid 0.2 mm)."""
+    T, S, landings = 0.1, 0.23, 9             # 1A stands at the start and lands again
+    b = blank(landings * T)
+    b.tips[:, 0, 1] = 0.2
+    b.force[:, 0, 1] = 0.0
+    for j in range(landings):                  # 20 ms of double support
+        k, on = j % 8, (b.t >= j * T - 0.02 - 1e-12) & (b.t < (j + 1) * T - 1e-12)
+        b.tips[on, k, 1] = 0.0
+        b.tips[on, k, 0] = j * S
+        b.force[on, k, 1] = W
+    first = b.t < T - 1e-12
+    b.tips[first, 0, 0] = 1e-3 * b.t[first] / T          # 1A slides 1 mm in its stance
+    tr = walk(b, parts)
+    assert tr.failure is None and len(tr.steps) == landings - 2
+    assert tr.steps[0].slide_distance == pytest.approx(1e-3, rel=0.01)
+    assert [s.slide_distance for s in tr.steps[1:]] == [0.0] * (landings - 3)
+
+
 def test_wrong_tip():
     b = blank(0.6)
     land(b, 2, 0.30, None)          # 3A lands while 2A is the next in the ring

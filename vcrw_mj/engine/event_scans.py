@@ -19,16 +19,15 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def contacts(t, fn, x, was, last_rose, clear_after, eps, x_loaded):
+def contacts(t, fn, was, last_rose, clear_after, eps):
     """Contact flags of a block (N samples, nf feet) and their changes.
 
-    ``fn`` (N, nf) normal forces, ``x`` (N, nf) tip positions along the floor, ``was``
-    (nf,) the flags before the block, ``last_rose`` the latest time a force rose from
-    zero before it. Returns (raw, changes, last_rose, clear): raw = fn > eps; changes
-    (M, 3) rows (sample, 0 for a fall to zero | 1 for a rise, foot), by sample, falls
-    before rises, feet in order (the tracker's heap order); the latest rise; clear (N,)
-    whether a sample is ``clear_after`` s or more past the latest rise. ``x_loaded``
-    (nf,) is updated in place to each foot's x at its last loaded sample."""
+    ``fn`` (N, nf) normal forces, ``was`` (nf,) the flags before the block,
+    ``last_rose`` the latest time a force rose from zero before it. Returns (raw,
+    changes, last_rose, clear): raw = fn > eps; changes (M, 3) rows (sample, 0 for a
+    fall to zero | 1 for a rise, foot), by sample, falls before rises, feet in order
+    (the tracker's heap order); the latest rise; clear (N,) whether a sample is
+    ``clear_after`` s or more past the latest rise."""
     n, nf = fn.shape
     raw = np.empty((n, nf), np.bool_)
     clear = np.empty(n, np.bool_)
@@ -42,8 +41,6 @@ def contacts(t, fn, x, was, last_rose, clear_after, eps, x_loaded):
             if r != before:
                 count += 1
                 rose = rose or r
-            if r:
-                x_loaded[k] = x[i, k]
         # last_rose = np.maximum(last_rose, t[i]), which keeps a NaN of either
         if rose and last_rose == last_rose and (t[i] > last_rose or t[i] != t[i]):
             last_rose = t[i]

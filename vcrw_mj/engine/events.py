@@ -131,7 +131,8 @@ class Tracker:
         self.impacts: list[dict] = []    # soft impacts whose energy is still open
         self.last_sample: tuple | None = None   # (t, energy, damper power) of the last
         self.slide = 0.0
-        self.x_loaded = np.zeros(8)           # tip x at each foot's last loaded sample
+        # tip x at each foot's last loaded sample before its latest fall to zero
+        self.x_loaded = np.zeros(8)
         self.fn_tail = [np.zeros(0), np.zeros((0, 8))]   # the last PEAK_AVERAGE_S of samples
         self.ratio_min_force = friction_ratio_min_force(p, model)
         self.out_of_turn = "fold" if model in FREE_LIMB_MODELS else "wrong_tip"
@@ -162,6 +163,7 @@ class Tracker:
         self.t_end = t0
         self.prev_t = t0
         self.prev_z: np.ndarray | None = None   # tip heights at the last sample seen
+        self.prev_x: np.ndarray | None = None   # tip x along the floor there
         self.off_profile: tuple[float, float] | None = None   # (t, x) a tip left the ground
 
     # -- public -----------------------------------------------------------------------
@@ -182,16 +184,15 @@ class Tracker:
                               (force[..., 1] - s * force[..., 0]) * c], axis=-1)
         if self.prev_z is None:
             self.td_x[:] = tip[0, :, 0]
-            self.prev_z, self.prev_t = z[0], float(t[0])
+            self.prev_z, self.prev_t, self.prev_x = z[0], float(t[0]), tip[0, :, 0]
         self._t, self._z = t, z
         x, fx, fn = tip[..., 0], force[..., 0], force[..., 1]
-        # contact flags, their changes in time order, where each foot's tip was at its
-        # last loaded sample (slide_distance), and the samples clear of a soft impact:
-        # impact_window after any foot's force rose from zero (touchdowns, and the
-        # micro-bounces the debounce leaves out)
+        # contact flags, their changes in time order, and the samples clear of a soft
+        # impact: impact_window after any foot's force rose from zero (touchdowns, and
+        # the micro-bounces the debounce leaves out)
         raw, changes, self.last_rose, self._clear = scan.contacts(
-            t, fn, x, self.raw, self.last_rose,
-            self.impact_window + PEAK_AVERAGE_S, CONTACT_FORCE_EPS, self.x_loaded)
+            t, fn, self.raw, self.last_rose, self.impact_window + PEAK_AVERAGE_S,
+            CONTACT_FORCE_EPS)
         # the normal forces averaged over PEAK_AVERAGE_S (peak_normal_force)
         self._fn_mean = self._averaged(t, fn)
         bad = self._first_bad(t, b.finite, b.limb_rates, b.spring_length, tip, fn,
@@ -219,6 +220,9 @@ class Tracker:
             elif order == 0:                     # force fell to zero
                 if self.down[k]:
                     self.pending[k] = date
+                    # where it left (slide_distance): the sample before, not the block's
+                    # last loaded one, which may be its next stance a turn later
+                    self.x_loaded[k] = x[i - 1, k] if i else self.prev_x[k]
                     self._schedule_liftoff(heap, k, date, i, t, raw, tip)
                 continue
             else:                                # confirmed lift-off
@@ -240,7 +244,7 @@ class Tracker:
         self._impact_energy(b)
         self.raw = raw[-1].copy()
         self.t_end = float(t[-1])
-        self.prev_z, self.prev_t = z[-1].copy(), float(t[-1])
+        self.prev_z, self.prev_t, self.prev_x = z[-1].copy(), float(t[-1]), x[-1].copy()
         return False
 
     def _touch_time(self, i: int, k: int) -> float:
