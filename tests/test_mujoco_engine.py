@@ -72,3 +72,17 @@ def test_batch_equals_single_runs():
         assert (a.failure is None) == (b.failure is None)
     assert batch[0].failure is None and len(batch[0].steps) == 3
     assert batch[2].failure is not None
+
+
+def test_a_failed_gait_has_no_note_of_a_mean():
+    """A walk that stopped averaged no steps: its notes said "mean of 20 steps after
+    100 s of walking" (Table I's walkers) and "mean of 0 steps" (VCRW3) all the same."""
+    from reference_solver.params import make_params
+    from vcrw_mj.engine import vcrw3
+    walks, stops = engine.gait_batch("vcrw2", [Params(), Params(slope=0.01)], nthread=1,
+                                     warmup=3.0, nsteps=3)
+    assert walks.failure is None and "mean of 3 steps after 3 s of walking" in walks.notes
+    stopped = vcrw3.gait(make_params("vcrw3", preset="paper", theta5d=0.1), settle=5.0,
+                         n_steps=4)
+    for g in (stops, stopped):
+        assert g.failure is not None and not any("mean of" in n for n in g.notes)

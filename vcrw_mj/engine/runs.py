@@ -221,16 +221,18 @@ def _multipliers(res: GaitResult, model: str, p: Params, c: ContactSettings,
 
 def gait_result(model: str, p: Params, tr: Tracker, c: ContactSettings, warmup: float,
                 nsteps: int, wall: float) -> GaitResult:
-    """The GaitResult of a tracked walk: the ``nsteps`` steps after ``warmup``."""
-    notes = [f"contact settings {c.version}",
-             f"mean of {nsteps} steps after {warmup:g} s of walking"]
+    """The GaitResult of a tracked walk: the ``nsteps`` steps after ``warmup``. A
+    failed walk has no steps, and so no note of their mean (as the reference's)."""
+    notes = [f"contact settings {c.version}"]
     steps = [s for s in tr.steps if s.t0 >= warmup][:nsteps]
     failure = tr.failure
     if failure is None and len(steps) < nsteps:
         from reference_solver.records import Failure
         failure = Failure("timeout", tr.t_end, len(tr.steps), (),
                           f"only {len(steps)} of {nsteps} steps after {warmup:g} s")
-    if failure is not None:
+    if failure is None:
+        notes.append(f"mean of {nsteps} steps after {warmup:g} s of walking")
+    else:
         steps = []
     return GaitResult(model=model, engine=ENGINE, method="simulate",
                       params=p.as_dict(model), steps=steps, failure=failure,
