@@ -531,8 +531,9 @@ def gait(p: Params, method: str = "cycle", opts: Options | None = None,
             for st in r2.steps:
                 st.t0 += td.t
             res.steps, res.failure = r2.steps, r2.failure
-            res.notes.append(f"mean of the {len(res.steps)} steps after {td.t:.4g} s "
-                             "from the default start")
+            if res.failure is None:     # a walk that failed has no mean to speak of
+                res.notes.append(f"mean of the {len(res.steps)} steps after {td.t:.4g} s "
+                                 "from the default start")
     if res.failure is None and res.steps:
         res.sr = specific_resistance(res.steps, p)
     res.wall_time_s = time.perf_counter() - wall

@@ -86,3 +86,4 @@ def test_a_failed_gait_has_no_note_of_a_mean():
                          n_steps=4)
     for g in (stops, stopped):
         assert g.failure is not None and not any("mean of" in n for n in g.notes)
+    assert not any("Floquet" in n for n in stopped.notes)   # no cycle to estimate it on

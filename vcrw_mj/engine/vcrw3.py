@@ -330,7 +330,8 @@ def gait(p: Params, method: str = "simulate", contact: ContactSettings | None = 
         res.notes.append(f"mean of {len(steps)} steps after {settle:g} s of walking; "
                          "period 4: the torque acts on limb 1 only (docs/vcrw3.md)")
     res.notes.append(f"controller's contact phase: lift-off reading {liftoff}")
-    res.notes.append("Floquet multipliers not estimated: the four-step map's dominant "
-                     "multiplier (0.06-0.09) shrinks a perturbation below the scatter of "
-                     "MuJoCo's own cycle (docs/vcrw3.md)")
+    if run.failure is None:
+        res.notes.append("Floquet multipliers not estimated: the four-step map's dominant "
+                         "multiplier (0.06-0.09) shrinks a perturbation below the scatter "
+                         "of MuJoCo's own cycle (docs/vcrw3.md)")
     return res
