@@ -57,6 +57,13 @@ def test_cli_md_names_every_subcommand_and_option():
     assert not missing, "docs/cli.md lacks: " + ", ".join(missing)
 
 
+def test_model_md_lists_every_failure_reason():
+    """The failure table of docs/model.md is the list both engines report from."""
+    from reference_solver.records import FAILURE_REASONS
+    rows = set(re.findall(r"^\| `(\w+)` \|", (DOCS / "model.md").read_text(), re.M))
+    assert set(FAILURE_REASONS) <= rows, sorted(set(FAILURE_REASONS) - rows)
+
+
 def test_no_user_text_points_outside_the_repository():
     bad = []
     for path in _user_texts():
