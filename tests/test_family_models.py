@@ -211,6 +211,19 @@ def test_tw4_folds_when_its_springs_are_soft():
     assert "limb centres" in run.failure.detail
 
 
+@pytest.mark.parametrize("terrain, values, reason", [
+    ("rough:sigma=0.004,seed=1", {}, "rolled_back"),   # the rear foot 1A lands again
+])
+def test_tw4_failures_have_the_same_name_in_both_engines(terrain, values, reason):
+    """docs/model.md's failure table, read on the same walk by both engines: the foot
+    behind the stance foot touching is ``rolled_back``."""
+    import vcrw_mj
+    for engine in ("reference", "mujoco"):
+        f = vcrw_mj.simulate("tw4", 1.0, engine=engine, slope=0.037, terrain=terrain,
+                             keep_trajectory=False, **values).failure
+        assert f is not None and (f.reason, f.step) == (reason, 0), (engine, f)
+
+
 def test_tw4_mujoco_within_two_percent_of_the_exact_cycle(tw4_cycle):
     """T, S, V within 2 % and MuJoCo's |Floquet| max (its own return map, the free
     limbs' states in its section) within 0.05 of the exact cycle's."""

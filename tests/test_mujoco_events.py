@@ -124,6 +124,27 @@ def test_wrong_tip():
     assert "3A" in tr.failure.detail
 
 
+@pytest.mark.parametrize("case, steps", [("single support", 0), ("flight", 0),
+                                         ("fore lifted", 1)])
+def test_the_foot_behind_the_stance_foot_touching_is_rolled_back(case, steps):
+    """The foot behind the foremost foot down landing is the wheel turning back:
+    ``rolled_back`` as in the exact solver (hybrid.touchdown) and docs/model.md, on 2A
+    alone, after a short flight (2A up as well: behind the last foot to land in turn),
+    and on 2A after the next foot 3A landed and lifted again (fore_lift)."""
+    b = blank(0.8)
+    land(b, 0, 0.0, 0.36, x=0.0)
+    land(b, 1, 0.30, 0.45 if case == "flight" else None, x=0.23)
+    if case == "fore lifted":
+        land(b, 2, 0.42, 0.47, x=0.46)
+    again = b.t >= 0.5 - 1e-12           # 1A, up since 0.36 s, comes down again
+    b.tips[again, 0, 1] = 0.0
+    b.force[again, 0, 1] = W
+    f = walk(b, model="tw4").failure
+    assert (f.reason, f.step) == ("rolled_back", steps)
+    assert f.t == pytest.approx(0.5, abs=DT)
+    assert "1A behind the stance foot 2A" in f.detail
+
+
 def test_slip_beyond_the_stated_distance():
     b = blank(0.6)
     b.tips[:, 0, 0] = np.where(b.t > 0.2, (b.t - 0.2) * 0.1, 0.0)   # 0.1 m/s slide

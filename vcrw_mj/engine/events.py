@@ -345,6 +345,7 @@ class Tracker:
             self.events.append(Event(t, kind, spoke, detail))
 
     def _touchdown(self, k: int, t: float, tip_now: np.ndarray) -> None:
+        front = self._front()           # before foot k counts as down
         self.down[k] = True
         self.td_time[k] = t
         self.td_x[k] = tip_now[k, 0]
@@ -379,10 +380,21 @@ class Tracker:
                 self._fail("zeno", t, f"more than {MAX_TOUCHDOWNS_PER_STEP} touchdowns "
                            "in one step")
             return
-        which = "the rear foot touched again" if k == self.rear else "out of ring order"
-        reason = "wrong_tip" if k == self.rear else self.out_of_turn
-        self._fail(reason, t, f"foot {SPOKES[k]} touched the floor ({which}); the "
-                   f"next in the ring is {SPOKES[nxt]}")
+        if k == (front - 1) % 8:
+            self._fail("rolled_back", t, f"foot {SPOKES[k]} behind the stance foot "
+                       f"{SPOKES[front]} touched the floor (the wheel turned back)")
+            return
+        self._fail(self.out_of_turn, t, f"foot {SPOKES[k]} touched the floor (out of "
+                   f"ring order); the next in the ring is {SPOKES[nxt]}")
+
+    def _front(self) -> int:
+        """The foremost foot down, as the exact solver's last contact: the fore foot, or
+        the rear one while the fore foot has lifted again (in flight, the last to land in
+        turn). The foot behind it touching is the wheel turning back (``rolled_back``),
+        the rule of docs/model.md both engines follow."""
+        if not self.down[self.fore] and self.rear is not None and self.down[self.rear]:
+            return self.rear
+        return self.fore
 
     def _averaged(self, t: np.ndarray, fn: np.ndarray) -> np.ndarray:
         """(N, 8) normal forces averaged (time-weighted, whole intervals) over the
