@@ -213,10 +213,13 @@ def test_tw4_folds_when_its_springs_are_soft():
 
 @pytest.mark.parametrize("terrain, values, reason", [
     ("rough:sigma=0.004,seed=1", {}, "rolled_back"),   # the rear foot 1A lands again
+    (None, {"omega0": 0.3}, "stopped"),   # 2A's limb knocked back at its landing
 ])
 def test_tw4_failures_have_the_same_name_in_both_engines(terrain, values, reason):
     """docs/model.md's failure table, read on the same walk by both engines: the foot
-    behind the stance foot touching is ``rolled_back``."""
+    behind the stance foot touching is ``rolled_back``; a wheel turning back in double
+    support before its fore limb passed the vertical over the fore foot is ``stopped``,
+    however much weight the rear foot still carries."""
     import vcrw_mj
     for engine in ("reference", "mujoco"):
         f = vcrw_mj.simulate("tw4", 1.0, engine=engine, slope=0.037, terrain=terrain,

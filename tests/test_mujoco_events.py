@@ -145,6 +145,23 @@ def test_the_foot_behind_the_stance_foot_touching_is_rolled_back(case, steps):
     assert "1A behind the stance foot 2A" in f.detail
 
 
+def test_a_turn_back_just_after_a_landing_is_judged_on_the_fore_foot():
+    """The wheel turns back in double support while the rear foot 1A still carries most
+    of the weight and its limb is past the vertical over 1A, the new fore foot 2A's limb
+    not past 2A: ``stopped``, the wheel did not get over the foot it must pass next (the
+    exact solver's lead limb), not ``rolled_back``."""
+    b = blank(1.0)
+    land(b, 1, 0.30, None, x=0.23)
+    b.force[b.t >= 0.30, 1, 1] = 0.1 * W
+    # 1A's limb (other tip 1B at x = 0.8) leans ahead of 1A at x = 0; 2A's (2B at
+    # x = 0.1) behind 2A at x = 0.23
+    b.tips[:, 5, :] = [0.1, 0.4]
+    b.limb_rates[b.t >= 0.32] = -0.5
+    f = walk(b).failure
+    assert (f.reason, f.step) == ("stopped", 0)
+    assert "foot 2A" in f.detail
+
+
 def test_slip_beyond_the_stated_distance():
     b = blank(0.6)
     b.tips[:, 0, 0] = np.where(b.t > 0.2, (b.t - 0.2) * 0.1, 0.0)   # 0.1 m/s slide

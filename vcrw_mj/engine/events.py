@@ -104,6 +104,17 @@ def impact_window(contact) -> float:
     return IMPACT_TIMECONSTS * contact.effective_timeconst
 
 
+def _stance_at(tip: np.ndarray, fn: np.ndarray, fore: int) -> int:
+    """The stance foot at one sample (tips (8, 2), normal forces (8,)): the foremost
+    foot with a contact force, the one the wheel must pass over next (in double
+    support the fore foot, whose limb is the exact solver's lead limb, however little
+    it carries yet); in flight ``fore``, the last foot to land in turn."""
+    down = np.flatnonzero(fn > CONTACT_FORCE_EPS)
+    if len(down) == 0:
+        return fore
+    return int(down[np.argmax(tip[down, 0])])
+
+
 def _past_vertical(tip: np.ndarray, stance: int, slope: float) -> bool:
     """Whether the centre of the stance foot's limb (the midpoint of its two tips) is
     ahead of the foot along the level (downhill), at one sample of tips (8, 2)."""
@@ -296,13 +307,15 @@ class Tracker:
             found.append((nb, "numerical", "NaN in the state" if not finite[nb]
                           else "MuJoCo reset the state (bad acceleration)"))
         if back >= 0:             # j: the sample it turned back at
-            if _past_vertical(tip[j], int(np.argmax(fn[j])), self.p.slope):
+            stance = _stance_at(tip[j], fn[j], self.fore)
+            if _past_vertical(tip[j], stance, self.p.slope):
                 found.append((back, "rolled_back", f"mean limb rate {rate[back]:.3f} "
-                              f"rad/s < -{ROLLBACK_RATE} rad/s"))
+                              f"rad/s < -{ROLLBACK_RATE} rad/s past the vertical over "
+                              f"the stance foot {SPOKES[stance]}"))
             else:
-                found.append((back, "stopped", f"the stance limb turned back before the "
-                              f"vertical over its foot (mean limb rate {rate[back]:.3f} "
-                              f"rad/s)"))
+                found.append((back, "stopped", f"the stance limb on foot "
+                              f"{SPOKES[stance]} turned back before the vertical over "
+                              f"it (mean limb rate {rate[back]:.3f} rad/s)"))
         if hit >= 0:
             found.append((hit, "stopped", f"|mean limb rate| < {STOP_RATE} rad/s for "
                           f"{STOP_HOLD_S} s"))
