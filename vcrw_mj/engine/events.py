@@ -395,7 +395,7 @@ class Tracker:
             return
         if k == (front - 1) % 8:
             self._fail("rolled_back", t, f"foot {SPOKES[k]} behind the stance foot "
-                       f"{SPOKES[front]} touched the floor (the wheel turned back)")
+                       f"{SPOKES[front]} touched the floor")
             return
         self._fail(self.out_of_turn, t, f"foot {SPOKES[k]} touched the floor (out of "
                    f"ring order); the next in the ring is {SPOKES[nxt]}")
@@ -403,8 +403,8 @@ class Tracker:
     def _front(self) -> int:
         """The foremost foot down, as the exact solver's last contact: the fore foot, or
         the rear one while the fore foot has lifted again (in flight, the last to land in
-        turn). The foot behind it touching is the wheel turning back (``rolled_back``),
-        the rule of docs/model.md both engines follow."""
+        turn). The foot behind it touching is ``rolled_back`` (docs/model.md), in both
+        engines whatever the wheel's rate then."""
         if not self.down[self.fore] and self.rear is not None and self.down[self.rear]:
             return self.rear
         return self.fore
