@@ -104,6 +104,17 @@ def impact_window(contact) -> float:
     return IMPACT_TIMECONSTS * contact.effective_timeconst
 
 
+def _stance_at(tip: np.ndarray, fn: np.ndarray, fore: int) -> int:
+    """The stance foot at one sample (tips (8, 2), normal forces (8,)): the foremost
+    foot with a contact force, the one the wheel must pass over next (in double
+    support the fore foot, whose limb is the exact solver's lead limb, however little
+    it carries yet); in flight ``fore``, the last foot to land in turn."""
+    down = np.flatnonzero(fn > CONTACT_FORCE_EPS)
+    if len(down) == 0:
+        return fore
+    return int(down[np.argmax(tip[down, 0])])
+
+
 def _past_vertical(tip: np.ndarray, stance: int, slope: float) -> bool:
     """Whether the centre of the stance foot's limb (the midpoint of its two tips) is
     ahead of the foot along the level (downhill), at one sample of tips (8, 2)."""
@@ -300,13 +311,15 @@ class Tracker:
             found.append((nb, "numerical", "NaN in the state" if not finite[nb]
                           else "MuJoCo reset the state (bad acceleration)"))
         if back >= 0:             # j: the sample it turned back at
-            if _past_vertical(tip[j], int(np.argmax(fn[j])), self.p.slope):
+            stance = _stance_at(tip[j], fn[j], self.fore)
+            if _past_vertical(tip[j], stance, self.p.slope):
                 found.append((back, "rolled_back", f"mean limb rate {rate[back]:.3f} "
-                              f"rad/s < -{ROLLBACK_RATE} rad/s"))
+                              f"rad/s < -{ROLLBACK_RATE} rad/s past the vertical over "
+                              f"the stance foot {SPOKES[stance]}"))
             else:
-                found.append((back, "stopped", f"the stance limb turned back before the "
-                              f"vertical over its foot (mean limb rate {rate[back]:.3f} "
-                              f"rad/s)"))
+                found.append((back, "stopped", f"the stance limb on foot "
+                              f"{SPOKES[stance]} turned back before the vertical over "
+                              f"it (mean limb rate {rate[back]:.3f} rad/s)"))
         if hit >= 0:
             found.append((hit, "stopped", f"|mean limb rate| < {STOP_RATE} rad/s for "
                           f"{STOP_HOLD_S} s"))
@@ -349,6 +362,7 @@ class Tracker:
             self.events.append(Event(t, kind, spoke, detail))
 
     def _touchdown(self, k: int, t: float, tip_now: np.ndarray) -> None:
+        front = self._front()           # before foot k counts as down
         self.down[k] = True
         self.td_time[k] = t
         self.td_x[k] = tip_now[k, 0]
@@ -383,10 +397,21 @@ class Tracker:
                 self._fail("zeno", t, f"more than {MAX_TOUCHDOWNS_PER_STEP} touchdowns "
                            "in one step")
             return
-        which = "the rear foot touched again" if k == self.rear else "out of ring order"
-        reason = "wrong_tip" if k == self.rear else self.out_of_turn
-        self._fail(reason, t, f"foot {SPOKES[k]} touched the floor ({which}); the "
-                   f"next in the ring is {SPOKES[nxt]}")
+        if k == (front - 1) % 8:
+            self._fail("rolled_back", t, f"foot {SPOKES[k]} behind the stance foot "
+                       f"{SPOKES[front]} touched the floor")
+            return
+        self._fail(self.out_of_turn, t, f"foot {SPOKES[k]} touched the floor (out of "
+                   f"ring order); the next in the ring is {SPOKES[nxt]}")
+
+    def _front(self) -> int:
+        """The foremost foot down, as the exact solver's last contact: the fore foot, or
+        the rear one while the fore foot has lifted again (in flight, the last to land in
+        turn). The foot behind it touching is ``rolled_back`` (docs/model.md), in both
+        engines whatever the wheel's rate then."""
+        if not self.down[self.fore] and self.rear is not None and self.down[self.rear]:
+            return self.rear
+        return self.fore
 
     def _averaged(self, t: np.ndarray, fn: np.ndarray) -> np.ndarray:
         """(N, 8) normal forces averaged (time-weighted, whole intervals) over the
