@@ -154,3 +154,19 @@ def test_a_cut_log_says_where_its_events_and_steps_end(tmp_path):
     assert cut.trajectory.t[-1] > 4.0 and last_event < 3.0
     assert f"up to t = {cut.trajectory.t[-1]:.6g} s" in message
     assert f"its events and steps up to t = {last_event:.6g} s" in message
+
+
+def test_a_window_is_exact_to_below_a_nanosecond(old_files):
+    """Records are read by their log time, whole nanoseconds; the window holds those
+    whose own time lies in it, on either side."""
+    log = old_files[0]
+    whole = read_log(log)
+    ev = whole.trajectory.events[len(whole.trajectory.events) // 2]
+    st = whole.steps[len(whole.steps) // 2]
+    after = read_log(log, start=ev.t + 1e-10)
+    assert all(e.t >= ev.t + 1e-10 for e in after.trajectory.events)
+    assert ev.t in [e.t for e in read_log(log, start=ev.t).trajectory.events]
+    end = st.t0 + st.T
+    before = read_log(log, end=end - 1e-10)
+    assert all(s.t0 + s.T <= end - 1e-10 for s in before.steps)
+    assert end in [s.t0 + s.T for s in read_log(log, end=end).steps]

@@ -817,6 +817,8 @@ def read_log(path: str | Path, *, start: float | None = None, end: float | None 
             # each topic's messages in one json.loads (far faster than one call each)
             rec = {t: json.loads(b"[" + b",".join(p) + b"]") for t, p in payloads.items()
                    if t != TOPIC_SAMPLES}
+            if not whole:
+                rec = {t: _in_window(t, rs, start, end) for t, rs in rec.items()}
             ncols = sum(int(np.prod(s)) for s in log.layout.values())
             table = np.concatenate(tables) if tables else np.zeros((0, ncols))
             cols = log.columns(table)
@@ -855,6 +857,25 @@ def read_log(path: str | Path, *, start: float | None = None, end: float | None 
     return Run(model=log.model, engine=log.engine, params=params, trajectory=traj,
                steps=step_list, failure=failure, duration=duration, wall_time_s=wall,
                terrain=terrain)
+
+
+#: When each record happened [s], as the writer stamps it (its log time).
+_RECORD_TIME = {TOPIC_EVENTS: lambda r: r["t"], TOPIC_STEPS: lambda r: r["t0"] + r["T"],
+                TOPIC_FAILURE: lambda r: r["t"]}
+
+
+def _in_window(topic: str, records: list[dict], start, end) -> list[dict]:
+    """The records with start <= their time <= end: the chunks are read by log time,
+    whole nanoseconds, and a record a fraction of one outside the window shares it."""
+    lo = -math.inf if start is None else start
+    hi = math.inf if end is None else end
+
+    def inside(r) -> bool:
+        try:
+            return lo <= _RECORD_TIME[topic](r) <= hi
+        except TypeError:          # a time written as null (not finite): by log time
+            return True
+    return [r for r in records if inside(r)]
 
 
 def _terrain(meta: dict):
