@@ -478,9 +478,13 @@ def test_dask_client_start_failure_of_any_type_is_one_line(tmp_path, capsys, mon
     machine; the sweep must still end in one line, exit 2, nothing written."""
     import dask.distributed
 
+    from vcrw_mj.studies import executors
+
     def broken_client(*args, **kwargs):
         raise AssertionError("loop is None")
     monkeypatch.setattr(dask.distributed, "Client", broken_client)
+    # past the handshake probe (tested on its own): the scheduler answers, Client breaks
+    monkeypatch.setattr(executors, "check_scheduler_answers", lambda address: None)
     _bad(["sweep", "vcrw2", "--b", "0.2", "--slope", "0.1", "--executor", "dask",
           "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "t.csv")],
          capsys, "Dask scheduler", "AssertionError")

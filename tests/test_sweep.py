@@ -244,6 +244,24 @@ def test_process_pool_and_dask_give_the_same_rows(fake_engines, tmp_path, engine
     assert run("dask", "--jobs", "2", "--executor", "dask") == serial
 
 
+def test_pool_workers_take_the_environment_of_their_study(monkeypatch):
+    """The pool's workers are forked from a forkserver that keeps the environment of
+    its own start; a study started later in the same process must still see its own
+    (model folder, progress switch, ...)."""
+    import multiprocessing
+
+    from vcrw_mj.studies.executors import ProcessExecutor
+    with multiprocessing.get_context("forkserver").Pool(1) as early:   # the server starts
+        early.apply(os.getpid)
+    monkeypatch.setenv("VCRW_TEST_STUDY_ENV", "this study")
+    pool = ProcessExecutor(2)
+    try:
+        assert list(pool.map_unordered(os.getenv, ["VCRW_TEST_STUDY_ENV"] * 2)) == [
+            "this study"] * 2
+    finally:
+        pool.close()
+
+
 def test_dask_scheduler_address(fake_engines, tmp_path):
     from dask.distributed import LocalCluster
     with LocalCluster(n_workers=1, processes=False, dashboard_address=":0") as cluster:

@@ -93,9 +93,14 @@ class SerialExecutor:
         pass
 
 
-def _watch_parent(parent: int) -> None:
+def _watch_parent(parent: int, environ: dict[str, str]) -> None:
     """Pool workers leave when the sweep process is gone (even by SIGKILL), so no
-    orphan keeps computing points nobody will write."""
+    orphan keeps computing points nobody will write. They take the study's
+    environment (``environ``, the parent's when the pool starts): the forkserver they
+    are forked from keeps the environment of its own start, which in a long-lived
+    process (a notebook, a test session) may be that of an earlier study."""
+    os.environ.clear()
+    os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
 
     def poll():
@@ -113,7 +118,8 @@ class ProcessExecutor:
 
     def __init__(self, jobs: int):
         ctx = multiprocessing.get_context("forkserver")
-        self.pool = ctx.Pool(jobs, initializer=_watch_parent, initargs=(os.getpid(),))
+        self.pool = ctx.Pool(jobs, initializer=_watch_parent,
+                             initargs=(os.getpid(), dict(os.environ)))
 
     def map_unordered(self, fn: Callable, tasks: Iterable) -> Iterator:
         yield from self.pool.imap_unordered(fn, list(tasks), chunksize=1)
