@@ -319,6 +319,7 @@ class _Walker:
     def set_terrain(self, terrain):
         self.terrain = terrain
         self.terr = terrain.arrays()
+        self.gpar[ig.P_HSLOPE], self.gpar[ig.P_HCURV] = terrain.bounds()
         self.con_key, self.con, self.con_slopes = None, None, None   # phase_constraints
 
     def names(self):

@@ -23,6 +23,13 @@ below) between two accepted steps, located on the dense output by the Illinois
 variant of regula falsi, with the guard evaluated at the interpolated state (the
 contact-force guards through a fresh solve of Eq. 11 there). The earliest located
 event ends the phase; the caller (``hybrid``) decides what it means.
+
+A foot's height can go below the floor and back within one step, positive at both
+ends: the step size follows the state's error, which does not see the cos(angle) in
+a foot's height (in a flight the state is nearly polynomial in t and the steps grow
+to a large share of a turn). Such a touchdown is searched for on the dense output
+(``_dip``) wherever a bound on the height's second derivative does not keep the foot
+above the floor over the whole step.
 """
 from __future__ import annotations
 
@@ -81,7 +88,9 @@ G_SPRING = 17   # 17..: spring length minus the collapse length
 P_MU, P_FMIN, P_LMIN, P_DIP, P_ARM, P_COULOMB, P_SLIDE_EPS, P_PAINLEVE = range(8)
 #: Uneven ground: the phase's x shift [m], then the surface slopes at contacts 0, 1.
 P_SHIFT, P_SLOPE = 8, 9
-GPAR_SIZE = 11
+#: Uneven ground: bounds of the profile's |h'| and |h''| over all x (touchdown search).
+P_HSLOPE, P_HCURV = 11, 12
+GPAR_SIZE = 13
 
 # Status codes of run_phase.
 ST_END, ST_EVENT, ST_SMALL_STEP, ST_NONFINITE, ST_PENETRATION, ST_MAX_STEPS, ST_BUFFER = range(7)
@@ -193,6 +202,50 @@ def _guards(y, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
 
 
 @njit(cache=True)
+def _foot_curv(y, f, nq, b, r, gpar):
+    """A bound on |d^2/dt^2| of the height of a foot at radius r on body b over all
+    angles, at the state y with derivative f: z'' + r (angle'^2 + |angle''|), and on
+    uneven ground the profile's share through the foot's x'' and x' (P_HSLOPE, P_HCURV)."""
+    w = y[nq + 3 * b + 2]
+    turn = r * (w * w + abs(f[nq + 3 * b + 2]))
+    vx = abs(y[nq + 3 * b]) + r * abs(w)
+    return (abs(f[nq + 3 * b + 1]) + turn + gpar[P_HSLOPE] * (abs(f[nq + 3 * b]) + turn)
+            + gpar[P_HCURV] * vx * vx)
+
+
+@njit(cache=True)
+def _dip(gi, curv, a, b, fa, fb, F, y, t, h, nq, lam, sysa, con, nc, cspk, foot_body,
+         foot_r, lead_body, gpar, terr, ytmp, g_tmp, ws, stack):
+    """The earliest [a, c] inside [a, b] with guard gi > 0 at a and <= 0 at c, for a
+    guard > 0 at both ends whose second derivative is at most curv: bisection on the
+    dense output of the step from (t, y), leaving out each part [u, v] where
+    min(g(u), g(v)) > curv (v - u)^2 / 8 (the guard then stays above zero).
+    Returns (a, c, g(a), g(c)); c is nan when there is no such part."""
+    top = 0
+    stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = a, b, fa, fb
+    while top >= 0:
+        u, v, fu, fv = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
+        top -= 1
+        w = v - u
+        if min(fu, fv) > 0.125 * curv * w * w or w <= 1e-13 * max(1.0, abs(v)):
+            continue
+        m = u + 0.5 * w
+        _dense(F, y, t, h, m, ytmp)
+        _guards(ytmp, nq, lam, sysa, con, nc, cspk, foot_body, foot_r, lead_body, gpar,
+                terr, g_tmp, ws)
+        fm = g_tmp[gi]
+        if fm <= 0.0:
+            return u, m, fu, fm
+        if top + 2 >= stack.shape[0]:
+            continue
+        top += 1      # the right half under the left, so the left is searched first
+        stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = m, v, fm, fv
+        top += 1
+        stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = u, m, fu, fm
+    return a, math.nan, fa, fb
+
+
+@njit(cache=True)
 def _locate(gi, t, a, b, fa, fb, F, y, h, nq, sysa, con, red, nc, cspk, foot_body,
             foot_r, lead_body, gpar, terr, ytmp, fscr, lam_tmp, g_tmp, ws):
     """Bracket the zero of guard gi in [a, b] (ga > 0 >= gb) on the dense output of the
@@ -292,6 +345,11 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
     g_new = np.empty(ng)
     g_tmp = np.empty(ng)
     armed = np.zeros(ng, np.bool_)
+    free = np.ones(8, np.bool_)      # feet not in contact (touchdown guards)
+    for i in range(nc):
+        free[cspk[i]] = False
+    curv = np.zeros(8)
+    stack = np.empty((128, 4))
     y_ev = np.empty(n)
     scale = np.empty(n)
     n_acc = 0
@@ -403,7 +461,21 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         for gi in range(ng):
             if armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0:
                 fired = True
-        need_dense = fired or (sampling and k_sample * sample_dt <= t_new)
+        # feet above the floor at both ends that the curvature bound does not keep
+        # above it in between (curv[k] > 0: search the step for a touchdown)
+        dipping = False
+        for k in range(8):
+            gi = G_FOOT + k
+            curv[k] = 0.0
+            if free[k] and armed[gi] and g_old[gi] > 0.0 and g_new[gi] > 0.0:
+                b = foot_body[k]
+                # twice the larger end value: the bound's inputs change within a step
+                c = 2.0 * max(_foot_curv(y, f, nq, b, foot_r[k], gpar),
+                              _foot_curv(y_new, f_new, nq, b, foot_r[k], gpar))
+                if min(g_old[gi], g_new[gi]) <= 0.125 * c * h * h:
+                    curv[k] = c
+                    dipping = True
+        need_dense = fired or dipping or (sampling and k_sample * sample_dt <= t_new)
         if need_dense:
             _stages(_NS + 1, 16, y, h, K, ytmp, nq, sysa, con, red, lam_tmp, ws)
             n_fev += 3
@@ -421,6 +493,21 @@ def run_phase(t0, y0, t_stop, h0, rtol, atol, max_steps, sysa, con, nc, cspk,
         g_ev = -1
         pend_r = 0.0
         pend_t = np.inf
+        for k in range(8):
+            if curv[k] > 0.0:
+                gi = G_FOOT + k
+                a, c, fa, fc = _dip(gi, curv[k], t, t_new, g_old[gi], g_new[gi], F, y, t,
+                                    h, nq, lam_tmp, sysa, con, nc, cspk, foot_body, foot_r,
+                                    lead_body, gpar, terr, ytmp, g_tmp, ws, stack)
+                if math.isnan(c) or a >= t_ev:   # none, or after an earlier foot's
+                    continue
+                a, b, nf = _locate(gi, t, a, c, fa, fc, F, y, h, nq, sysa, con, red, nc,
+                                   cspk, foot_body, foot_r, lead_body, gpar, terr, ytmp,
+                                   y_ev, lam_tmp, g_tmp, ws)
+                n_fev += nf
+                if b < t_ev:
+                    t_ev = b
+                    g_ev = gi
         if fired:
             for gi in range(ng):
                 if not (armed[gi] and g_old[gi] > 0.0 and g_new[gi] <= 0.0):

@@ -167,6 +167,22 @@ class Profile:
             d["z"] = " ".join(repr(float(v)) for v in self.z)
         return d
 
+    def bounds(self) -> tuple[float, float]:
+        """(an upper bound of |h'|, the largest |h''|) over all x (0, 0 when flat): the
+        exact solver's touchdown search (integrator._foot_curv). On each cubic h'' is
+        linear, so largest at a knot, and |h'| is at most its larger end value plus
+        half the interval times that."""
+        if self.flat:
+            return 0.0, 0.0
+        w = np.diff(self.x)
+        dz = np.diff(self.z) / w
+        m0, m1 = self.dz[:-1], self.dz[1:]
+        c0 = np.abs(6 * dz - 4 * m0 - 2 * m1) / w
+        c1 = np.abs(-6 * dz + 2 * m0 + 4 * m1) / w
+        curv = np.maximum(c0, c1)
+        slope = np.maximum(np.abs(m0), np.abs(m1)) + 0.5 * w * curv
+        return float(max(slope.max(), np.abs(self.dz).max())), float(curv.max())
+
     def steepest(self) -> tuple[float, float]:
         """(largest |h'| at the knots, where)."""
         if self.flat:

@@ -168,3 +168,35 @@ def test_guards_end_the_walk_with_their_reason(slope, opts, reason):
     run = engine.simulate("vcrw2", make_params("vcrw2", slope=slope), 5.0, opts=opts)
     assert run.failure is not None and run.failure.reason == reason
     assert run.failure.detail and run.duration < 5.0
+
+
+# g = 1, omega0 = 10: the walker leaves the floor at once and foot 2A, swinging down,
+# lands at 0.0664 s. At the cycle's tolerances one integration step went from 0.047 s
+# to 0.1 s with 2A above the floor at both ends (13.6 mm, 1.9 mm): the landing was
+# missed whenever the horizon let that step be taken, and the walk failed later as a
+# wrong_tip where `simulate` (smaller steps) saw a flight.
+SPIN_START = dict(g=1.0, omega0=10.0)
+
+
+def test_a_touchdown_inside_one_step_is_found_whatever_the_horizon():
+    from reference_solver.cycle import CYCLE_ATOL, CYCLE_RTOL
+    p = make_params("vcrw2", **SPIN_START)
+    sys = build_system("vcrw2", p)
+    q, qd = default_start("vcrw2", p)
+    for opts in (Options(rtol=CYCLE_RTOL, atol=CYCLE_ATOL), Options()):
+        runs = [walk(sys, p, q, qd, contacts=[(0, 0.0)], lead=0, t_end=t_end, opts=opts)
+                for t_end in (0.095, 0.1, 0.13)]
+        for r in runs:
+            assert [(e.kind, e.spoke) for e in r.events if e.kind == "touchdown"] == \
+                [("touchdown", "2A")]
+            assert r.touchdowns[0].t == pytest.approx(runs[0].touchdowns[0].t, abs=1e-8)
+            assert np.allclose(r.touchdowns[0].qd, runs[0].touchdowns[0].qd, atol=1e-7)
+
+
+def test_the_cycle_and_simulate_agree_on_a_spinning_start_failure():
+    from reference_solver.cycle import find_cycle
+    p = make_params("vcrw2", **SPIN_START)
+    c = find_cycle("vcrw2", p)
+    run = engine.simulate("vcrw2", p, 1.0, keep_trajectory=False)
+    assert c.failure.reason == run.failure.reason == "flight"
+    assert c.failure.t == pytest.approx(run.failure.t, abs=1e-6)

@@ -163,3 +163,14 @@ def test_conditioned_ground_is_the_process_given_its_values():
     var = SIGMA ** 2 * (1 - k * k - (d * k / CORR) ** 2)
     assert abs(vals.mean()) < 3 * math.sqrt(var / len(vals))
     assert vals.var() == pytest.approx(var, rel=3 * math.sqrt(2 / len(vals)))
+
+
+def test_profile_bounds_cover_its_slope_and_curvature():
+    prof = RoughSpec(0.01, 0.1, 3).profile(0.0, 3.0)
+    slope, curv = prof.bounds()
+    x = np.linspace(prof.x[0] - 0.1, prof.x[-1] + 0.1, 200001)
+    h, s = prof.evaluate(x)
+    c = np.gradient(s, x)
+    assert np.abs(s).max() <= slope
+    assert np.abs(c[1:-1]).max() <= curv * (1 + 1e-3)
+    assert np.abs(c[1:-1]).max() > 0.9 * curv
