@@ -1,8 +1,8 @@
 """``vcrw demo``: the main job on the built-in defaults, everything in one folder.
 
-Runs VCRW1, VCRW2 and VCRW3 in both engines, writes an MCAP log of each run, a video
-of each walker, the paper's figures, and prints the steady gait of each walker in
-both engines side by side with their relative differences.
+Runs the five walkers (VCRW1, VCRW2, VCRW3, rw8, tw4) in both engines, writes an MCAP
+log of each run, a video of each walker, the paper's figures, and prints the steady
+gait of each walker in both engines side by side with their relative differences.
 """
 from __future__ import annotations
 
