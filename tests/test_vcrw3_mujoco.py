@@ -215,3 +215,32 @@ def test_the_rear_foot_is_held_until_its_normal_force_vanishes(p):
     assert held is not None and abs(held - held_lift) < 0.005, (held, held_lift)
     stiff = _replayed_liftoff(p, CONTACT_V1, t_ref, u)
     assert stiff is not None and abs(stiff - consistent_lift) < 0.01, (stiff, consistent_lift)
+
+
+def test_a_failed_walk_ends_at_its_failure():
+    """The walk is tracked a block (2 s) at a time: a failure found in a block ends
+    the samples and the run there; the walk went on to the block's end before, and
+    its log showed the wheel walking on after a 'stopped'."""
+    p = make_params("vcrw3", preset="paper_sr", omega0=0.2)
+    run = m3.walk(p, 5.0)
+    f = run.failure
+    assert f is not None and f.t < 0.1
+    assert run.trajectory.t[-1] <= f.t and run.duration == run.trajectory.t[-1]
+    assert f.t - run.duration < 2 * m3.CONTACT.timestep
+
+
+def test_a_singular_controller_system_is_a_numerical_failure(monkeypatch):
+    """Held feet whose rows leave the controller's system singular (a third foot
+    down) end the walk as 'numerical', with the samples up to it, not a traceback."""
+    real = m3.Controller.torque
+
+    def torque(self, d):
+        if d.time > 0.3:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return real(self, d)
+    monkeypatch.setattr(m3.Controller, "torque", torque)
+    run = m3.walk(make_params("vcrw3", preset="paper_sr"), 2.0)
+    f = run.failure
+    assert f.reason == "numerical" and "singular constraint matrix" in f.detail
+    assert f.t == pytest.approx(0.3, abs=1e-3) and run.trajectory.t[-1] <= f.t
+    assert run.steps == [s for s in run.steps if s.t0 + s.T <= f.t]

@@ -271,6 +271,11 @@ class Tracker:
         """Close the run at time t: no partial step is reported."""
         self.t_end = t
 
+    def fail(self, reason: str, t: float, detail: str) -> None:
+        """A failure found outside the samples (VCRW3's controller), unless the
+        samples already showed one."""
+        self._fail(reason, t, detail)
+
     # -- internals --------------------------------------------------------------------
     def _left_profile(self, t, tip) -> bool:
         """Whether a tip has gone past the ends of the profile (the walk cannot go on:

@@ -243,6 +243,32 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     feed = Feed(Tee(rec, sink)) if record or sink is not None else None
     energy = EnergyIntegral("rectangle", dt)
     i5 = lay.qvel["th5"]
+    covered = 0.0                        # time of the last sample kept [s]
+
+    def flush(k: int) -> bool:
+        """The block's first k samples to the tracker, the energy and the sinks, up to
+        a failure it reveals; whether the walk is over."""
+        nonlocal covered
+        sl = slice(0, k)
+        state = np.column_stack([blk_t[sl], blk_qpos[sl], blk_qvel[sl]])
+        b = Block(MODEL, lay, p.d5, nq, nv, state, blk_sens[sl].copy())
+        done = tracker.feed(b)
+        rows = slice(None) if tracker.failure is None else b.t <= tracker.failure.t
+        t, u = b.t[rows], blk_u[sl][rows].copy()
+        covered = float(t[-1]) if len(t) else covered
+        # the hinge rate is theta5' - theta1': power |u (theta1' - theta5')|
+        energy.add(t, np.abs(u * b.qvel[rows, i5]))
+        ready = energy.fill(tracker.steps)
+        if feed is not None:
+            length = b.spring_length[rows]
+            feed.chunk(t, b.q[rows], b.qd[rows], b.force[rows], length,
+                       _spring_force(p, length, b.spring_rate[rows]), u=u,
+                       events=tracker.events, steps=tracker.steps, steps_ready=ready)
+        if stop_after is not None:
+            t_after, n_after = stop_after
+            done = done or sum(1 for s in tracker.steps if s.t0 >= t_after) >= n_after
+        return done
+
     done = False
     k = 0
     n_done = 0
@@ -250,45 +276,40 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
         blk_t[k] = d.time
         blk_qpos[k] = d.qpos
         blk_qvel[k] = d.qvel
-        if rk4:      # mj_step1/2 cannot split RK4: the torque is held over the step
-            mujoco.mj_fwdPosition(m, d)
-            mujoco.mj_fwdVelocity(m, d)
-            blk_u[k] = ctl.torque(d)
-            mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
-            blk_sens[k] = d.sensordata
-            mujoco.mj_step(m, d)
-        else:
-            mujoco.mj_step1(m, d)
-            blk_u[k] = ctl.torque(d)
-            mujoco.mj_step2(m, d)
-            blk_sens[k] = d.sensordata     # sensors of the state before the step
+        try:
+            if rk4:      # mj_step1/2 cannot split RK4: the torque is held over the step
+                mujoco.mj_fwdPosition(m, d)
+                mujoco.mj_fwdVelocity(m, d)
+                blk_u[k] = ctl.torque(d)
+                mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+                blk_sens[k] = d.sensordata
+                mujoco.mj_step(m, d)
+            else:
+                mujoco.mj_step1(m, d)
+                blk_u[k] = ctl.torque(d)
+                mujoco.mj_step2(m, d)
+                blk_sens[k] = d.sensordata     # sensors of the state before the step
+        except np.linalg.LinAlgError:
+            # the controller's held feet give no solution (a third foot down holds
+            # a frame twice): the samples so far, then the failure if they show none
+            if k:
+                flush(k)
+            tracker.fail("numerical", float(d.time), "singular constraint matrix of the "
+                         f"controller's held feet {', '.join(SPOKES[j] for j in ctl.held)}")
+            break
         k += 1
         n_done += 1
         if k == BLOCK or n_done == nstep or not np.isfinite(d.qacc).all():
-            sl = slice(0, k)
-            state = np.column_stack([blk_t[sl], blk_qpos[sl], blk_qvel[sl]])
-            b = Block(MODEL, lay, p.d5, nq, nv, state, blk_sens[sl].copy())
-            done = tracker.feed(b)
-            # the hinge rate is theta5' - theta1': power |u (theta1' - theta5')|
-            energy.add(b.t, np.abs(blk_u[sl] * b.qvel[:, i5]))
-            ready = energy.fill(tracker.steps)
-            if feed is not None:
-                length = b.spring_length
-                feed.chunk(b.t, b.q, b.qd, b.force, length,
-                           _spring_force(p, length, b.spring_rate), u=blk_u[sl].copy(),
-                           events=tracker.events, steps=tracker.steps, steps_ready=ready)
-            if stop_after is not None:
-                t_after, n_after = stop_after
-                if sum(1 for s in tracker.steps if s.t0 >= t_after) >= n_after:
-                    done = True
+            done = flush(k)
             k = 0
-    tracker.finish(float(d.time))
+    tracker.finish(covered if tracker.failure is not None else float(d.time))
     energy.fill(tracker.steps, final=True)
     if feed is not None:
         feed.finish(tracker.events, tracker.steps, tracker.failure)
     traj = rec.trajectory(MODEL, "mujoco", tracker.events) if rec is not None else None
     return Run(MODEL, "mujoco", p.as_dict(MODEL), traj, tracker.steps, tracker.failure,
-               float(d.time), time.perf_counter() - wall, contact=contact.as_dict())
+               covered if tracker.failure is not None else float(d.time),
+               time.perf_counter() - wall, contact=contact.as_dict())
 
 
 def simulate(p: Params, duration: float, contact: ContactSettings | None = None, *,
