@@ -79,6 +79,26 @@ def test_view_refuses_in_one_line(args, message):
     assert message in err and len(err.strip().splitlines()) == 1, err
 
 
+@pytest.mark.slow
+def test_view_rw8_follows_its_one_rigid_wheel():
+    """rw8 has no limb bodies (one body, 'wheel'): the camera tracks the wheel (it
+    raised KeyError 'limb1')."""
+    counts, rc, err, _ = _watch(["rw8"], 2.0)
+    assert rc == 0, err
+    assert counts["sky"] >= MIN_PIXELS["sky"], counts
+
+
+def test_a_display_that_cannot_be_opened_is_one_line():
+    """DISPLAY names no X server: one line and exit 2 (GLFW's messages and exit 1,
+    and a MUJOCO_LOG.TXT, before)."""
+    env = {**os.environ, "DISPLAY": ":987"}
+    env.pop("WAYLAND_DISPLAY", None)
+    proc = _vcrw("view", "vcrw2", "--duration", "1", env=env)
+    _, err = proc.communicate(timeout=HANG_S)
+    assert proc.returncode == 2 and "cannot open the display :987" in err, err
+    assert len(err.strip().splitlines()) == 1
+
+
 class _FakeViewer:
     """Stands in for mujoco.viewer's handle: runs for a number of redraws."""
 

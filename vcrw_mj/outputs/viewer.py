@@ -20,6 +20,7 @@ import os
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 from reference_solver.errors import InputError
@@ -45,6 +46,14 @@ def check_display(command: str = "vcrw view ...") -> None:
                                                  or os.environ.get("WAYLAND_DISPLAY")):
         raise InputError("the viewer needs a display and DISPLAY is not set (on a "
                          f"server, run it under Xvfb: xvfb-run {command})")
+    import glfw               # the library MuJoCo's viewer opens its window with
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")       # GLFW's own message about the display
+        ready = glfw.init()
+    if not ready:
+        where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or "the display"
+        raise InputError(f"the viewer cannot open the display {where} (is its X server "
+                         f"running? on a server, run it under Xvfb: xvfb-run {command})")
 
 
 def track_camera(viewer, m) -> None:
@@ -52,9 +61,12 @@ def track_camera(viewer, m) -> None:
     import mujoco
 
     from vcrw_mj.engine import names
+    # frame 1's root body: limb 1, or rw8's one rigid wheel
+    root = next(b for b in (names.LIMB_BODIES[0], names.WHEEL_BODY)
+                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) >= 0)
     with viewer.lock():
         viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        viewer.cam.trackbodyid = m.body(names.LIMB_BODIES[0]).id
+        viewer.cam.trackbodyid = m.body(root).id
         viewer.cam.azimuth, viewer.cam.elevation = CAMERA_AZIMUTH, CAMERA_ELEVATION
         viewer.cam.distance = CAMERA_DISTANCE
 
