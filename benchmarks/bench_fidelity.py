@@ -12,6 +12,7 @@ For VCRW1 and VCRW2 at Table I (mu = 2, Coulomb friction in the exact model):
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -35,6 +36,8 @@ def _timed(call):
 
 
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.
+                            RawDescriptionHelpFormatter).parse_args()   # no options
     out = {"contact_settings": DEFAULT.version, "friction": FRICTION, "mu": 2.0}
     for model in MODELS:
         p = make_params(model)

@@ -21,8 +21,10 @@ Prints one JSON object. ``python benchmarks/bench_logging.py [--duration S] [ENG
 """
 from __future__ import annotations
 
+import argparse
 import importlib
 import json
+import math
 import os
 import statistics
 import sys
@@ -143,10 +145,20 @@ def bench(engine: str, folder: str) -> dict:
 
 def main() -> int:
     global DURATION_S
-    args = sys.argv[1:]
-    if args[:1] == ["--duration"]:
-        DURATION_S, args = float(args[1]), args[2:]
-    engines = args or list(ENGINES)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration", type=float, default=DURATION_S, metavar="S",
+                        help=f"simulated seconds of each walk (default {DURATION_S:g})")
+    parser.add_argument("engines", nargs="*", metavar="ENGINE",
+                        help=f"any of {', '.join(ENGINES)} (default: both)")
+    args = parser.parse_args()
+    for e in args.engines:
+        if e not in ENGINES:
+            parser.error(f"unknown engine {e!r}; known: {', '.join(ENGINES)}")
+    if not 0 < args.duration < math.inf:
+        parser.error(f"--duration must be a positive number of seconds, got {args.duration:g}")
+    DURATION_S = args.duration
+    engines = args.engines or list(ENGINES)
     with tempfile.TemporaryDirectory() as folder:
         results = [bench(e, folder) for e in engines]
     print(json.dumps({"benchmark": "logging", "target_overhead_percent": 10,

@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -114,6 +115,8 @@ def rollout_path(p, c) -> float:
 
 
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.
+                            RawDescriptionHelpFormatter).parse_args()   # no options
     p = Params()
     engine.gait_batch(MODEL, [p], nthread=1, warmup=1.0)       # compiled code loaded
     out = {"model": MODEL, "walk_simulated_s": WALK_S, "contact_settings": DEFAULT.version,

@@ -11,6 +11,7 @@ times are not.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import statistics
@@ -33,6 +34,8 @@ def _median_s(cmd: list[str]) -> float:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.
+                            RawDescriptionHelpFormatter).parse_args()   # no options
     out = {"benchmark": "startup", "repeats": REPEATS,
            "version_s": _median_s([BIN, "--version"]),
            "gait_vcrw2_s": _median_s([BIN, "gait", "vcrw2"]),

@@ -4,6 +4,7 @@ and a 10-s clip at 30 fps end to end, from a Run and from an MCAP log through
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -24,6 +25,8 @@ RENDER_FRAMES = 300
 
 
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.
+                            RawDescriptionHelpFormatter).parse_args()   # no options
     p = make_params("vcrw1")
     run = engine.simulate("vcrw1", p, DURATION_S)
     q = run.trajectory.q

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import vcrw_mj  # noqa: E402
 
 out_dir = sys.argv[1] if len(sys.argv) > 1 else "."
+os.makedirs(out_dir, exist_ok=True)
 stiffness = [100, 150, 200, 300, 400, 600]          # N/m; Table I has 200
 
 rows = []

@@ -16,6 +16,7 @@ import vcrw_mj
 from vcrw_mj.outputs.mcap_log import read_log, write_run
 
 out_dir = sys.argv[1] if len(sys.argv) > 1 else "."
+os.makedirs(out_dir, exist_ok=True)
 log = os.path.join(out_dir, "vcrw1_walk.mcap")
 
 write_run(vcrw_mj.simulate("vcrw1", 10.0), log)

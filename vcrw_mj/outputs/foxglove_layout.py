@@ -8,6 +8,7 @@ users import is docs/foxglove_layout.json, written by
 """
 from __future__ import annotations
 
+import argparse
 import sys
 
 from reference_solver.geometry import SPOKES, SPRING_NAMES
@@ -61,6 +62,18 @@ def layout_json() -> str:
     return layout().to_json() + "\n"
 
 
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m vcrw_mj.outputs.foxglove_layout",
+                                     description="Write the Foxglove layout of the logs.")
+    parser.add_argument("path", metavar="FILE.json", help="where to write it")
+    args = parser.parse_args(argv)
+    try:
+        with open(args.path, "w") as f:
+            f.write(layout_json())
+    except OSError as e:
+        parser.exit(2, f"{parser.prog}: error: cannot write {args.path}: {e.strerror}\n")
+    return 0
+
+
 if __name__ == "__main__":
-    with open(sys.argv[1], "w") as f:
-        f.write(layout_json())
+    sys.exit(main())

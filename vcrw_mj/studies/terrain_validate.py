@@ -19,6 +19,7 @@ profiles with the field sampled every 1, 2 (the default) and 4 mm, against 1 mm.
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from dataclasses import dataclass
@@ -157,9 +158,13 @@ def resolution(models=MODELS, seeds=SEEDS, sigma: float = SIGMA, corr: float = C
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(prog="python -m vcrw_mj.studies.terrain_validate",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--dx", action="store_true",
+                        help="the height field's resolution study instead of the section")
+    args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    if "--dx" in args:
+    if args.dx:
         res = resolution()
         print(f"{'model':6} {'seed':>4} {'dx [mm]':>7} {'outcome':>24} {'T err vs 1 mm':>14}")
         for r in res:

@@ -11,6 +11,7 @@ its normal force reaches zero), the one MuJoCo's contact realises at VCRW3's set
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from dataclasses import dataclass
@@ -80,7 +81,9 @@ def format_rows(rs: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    argparse.ArgumentParser(prog="python -m vcrw_mj.studies.vcrw3_validate",
+                            description=__doc__.split("\n\n")[0]).parse_args(argv)
     wall = time.perf_counter()
     rs = rows()
     print(format_rows(rs))
