@@ -250,7 +250,7 @@ class Tracker:
         if self._advance(cursor, end, t, x, fn, fx):
             return True
         if bad is not None:
-            self._fail(bad[1], float(t[bad[0]]), bad[2])
+            self.fail(bad[1], float(t[bad[0]]), bad[2])
             return True
         self._impact_energy(b)
         self.raw = raw[-1].copy()
@@ -272,9 +272,12 @@ class Tracker:
         self.t_end = t
 
     def fail(self, reason: str, t: float, detail: str) -> None:
-        """A failure found outside the samples (VCRW3's controller), unless the
-        samples already showed one."""
-        self._fail(reason, t, detail)
+        """Record the walk's failure, unless one is recorded already (the first
+        stands); also for a failure found outside the samples (VCRW3's controller)."""
+        if self.failure is None:
+            contact = tuple(SPOKES[k] for k in np.flatnonzero(self.down))
+            self.failure = Failure(reason, float(t), len(self.steps), contact, detail)
+            self._event(t, "failure", "", f"{reason}: {detail}")
 
     # -- internals --------------------------------------------------------------------
     def _left_profile(self, t, tip) -> bool:
@@ -345,16 +348,16 @@ class Tracker:
             a, b, x, fn, fx, self.down, self.td_x, SLIP_DISTANCE_M, CONTACT_FORCE_EPS,
             open_step, self._fn_mean, self._clear, self.ratio_min_force)
         if k >= 0:                           # the first foot in ring order that slid
-            self._fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
+            self.fail("slip", float(t[i]), f"foot {SPOKES[k]} slid "
                        f"{abs(x[i, k] - self.td_x[k]) * 1e3:.1f} mm > "
                        f"{SLIP_DISTANCE_M * 1e3:g} mm")
             return True
         if self.flight_since is not None and t[b - 1] - self.flight_since > FLIGHT_MAX_S:
-            self._fail("flight", self.flight_since + FLIGHT_MAX_S,
+            self.fail("flight", self.flight_since + FLIGHT_MAX_S,
                        f"no foot down for more than {FLIGHT_MAX_S} s")
             return True
         if t[b - 1] - self.last_new_step > STEP_TIMEOUT_S:
-            self._fail("timeout", self.last_new_step + STEP_TIMEOUT_S,
+            self.fail("timeout", self.last_new_step + STEP_TIMEOUT_S,
                        f"no new step within {STEP_TIMEOUT_S} s")
             return True
         if open_step:        # the peaks of the stretch: -inf where there is none
@@ -399,14 +402,14 @@ class Tracker:
             if flew:
                 self.step_flags.append("flight")
             if self.step_touchdowns > MAX_TOUCHDOWNS_PER_STEP:
-                self._fail("zeno", t, f"more than {MAX_TOUCHDOWNS_PER_STEP} touchdowns "
+                self.fail("zeno", t, f"more than {MAX_TOUCHDOWNS_PER_STEP} touchdowns "
                            "in one step")
             return
         if k == (front - 1) % 8:
-            self._fail("rolled_back", t, f"foot {SPOKES[k]} behind the stance foot "
+            self.fail("rolled_back", t, f"foot {SPOKES[k]} behind the stance foot "
                        f"{SPOKES[front]} touched the floor")
             return
-        self._fail(self.out_of_turn, t, f"foot {SPOKES[k]} touched the floor (out of "
+        self.fail(self.out_of_turn, t, f"foot {SPOKES[k]} touched the floor (out of "
                    f"ring order); the next in the ring is {SPOKES[nxt]}")
 
     def _front(self) -> int:
@@ -491,10 +494,4 @@ class Tracker:
                             float(mechanical_energy(self.p, b.model, b.q[last], b.qd[last],
                                                     b.spring_length[last])[0]),
                             float(self.p.c * np.sum(b.spring_rate[-1] ** 2)))
-
-    def _fail(self, reason: str, t: float, detail: str) -> None:
-        if self.failure is None:
-            contact = tuple(SPOKES[k] for k in np.flatnonzero(self.down))
-            self.failure = Failure(reason, float(t), len(self.steps), contact, detail)
-            self._event(t, "failure", "", f"{reason}: {detail}")
 
