@@ -2,19 +2,26 @@
 rollout it logs, at most 0.1 MB per simulated second at the defaults).
 
 For each engine, a DURATION_S walk of VCRW1 with Table I, streamed as it is simulated
-into a LogWriter (the dense samples at the default --log-rate, the Foxglove views at
-their rates, zstd chunks: what ``vcrw simulate --log`` writes), interleaved REPEATS
-times with the same walk keeping its trajectory in memory instead (``simulate``'s
-default), so both see the same machine load. Reported, as medians:
+(the dense samples at the default --log-rate, the Foxglove views at their rates,
+zstd chunks: what ``vcrw simulate --log`` writes), in four ways interleaved REPEATS
+times, so that all see the same machine load: into a sink that keeps nothing (the
+rollout, ``bare``), into a LogWriter in the run's own process (``in_process``), into
+a BackgroundLog (``background``: the writer in a forked child, log_process), and the
+same walk keeping its trajectory in memory (``simulate``'s default, ``in_memory``).
+Reported, as medians:
 
-* overhead_percent: the time spent inside the writer over the rest of the streamed
-  run (the rollout it logs), in wall-clock and in process CPU time;
-* overhead_end_to_end_percent: the streamed run against the in-memory one;
+* for each writer, overhead_percent: the run with its log, up to the file finished,
+  against the bare rollout, in wall-clock time (what logging adds to the run), and
+  overhead_percent_cpu_time: the same in CPU time, the child's included (what it
+  costs the machine); writer_in_run_ms: the run's time inside the writer's calls;
+* overhead_percent at the top: that of the writer ``vcrw simulate --log`` uses for
+  this engine and length (``used_by_simulate``, log_process.in_background);
 * mb_per_simulated_s: the log's size per simulated second; under ``sizes``, with
   zstd at the writer's level (COMPRESSION_LEVEL) and at levels 1 and 3, with lz4 and
   with no compression, at the default rate and with every sample (``--log-rate
-  full``), and for each the writer's time and its share of the rollout in CPU time,
-  medians of interleaved repeats (the compression choice of docs/logs.md);
+  full``), and for each the writer's time and its share of the rollout in CPU time
+  (in process), medians of interleaved repeats (the compression choice of
+  docs/logs.md);
 * read_s: reading the whole log back (read_log).
 
 Prints one JSON object. ``python benchmarks/bench_logging.py [--duration S] [ENGINE ...]``.
@@ -33,9 +40,10 @@ import time
 
 from reference_solver.params import make_params
 from vcrw_mj.engine.contact import default_for
+from vcrw_mj.outputs.log_process import BackgroundLog, background_available, in_background
 from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, LogWriter, read_log
 
-DURATION_S = 10.0
+DURATION_S = 60.0
 MODEL = "vcrw1"
 REPEATS = {"mujoco": 5, "reference": 7}
 #: Repeats of each compression and rate under ``sizes`` (interleaved).
@@ -68,27 +76,55 @@ class Timed:
         self._call("failure", f)
 
 
-def streamed(mod, engine: str, path: str, *, sample_rate, compression, level=None) -> dict:
-    """One walk streamed into a new log (the last one is removed first, untimed: the
-    file system's cost of truncating it is no logging cost); wall and CPU times of the
-    run and of the writer."""
+class Bare:
+    """A sink that keeps nothing: the rollout without a log."""
+
+    def samples(self, *a, **kw):
+        pass
+
+    def event(self, ev):
+        pass
+
+    step = failure = event
+
+
+def _cpu() -> float:
+    """CPU time of this process and of its children collected so far [s]."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def streamed(mod, engine: str, path: str, *, sample_rate=LOG_RATE_HZ, compression="zstd",
+             level=None, writer="in_process") -> dict:
+    """One walk streamed into a new log (``writer``: in_process, background, or bare
+    for none; the last log is removed first, untimed: the file system's cost of
+    truncating it is no logging cost); wall and CPU times of the whole run, up to
+    the file finished (and the child gone), and of the run inside the writer."""
     p = make_params(MODEL)
     contact = default_for(MODEL).as_dict() if engine == "mujoco" else None
     if os.path.exists(path):
         os.remove(path)
-    t, c = time.perf_counter(), time.process_time()
-    w = LogWriter(path, MODEL, engine, p.as_dict(MODEL), contact=contact,
-                  sample_rate=sample_rate, compression=compression,
-                  **({} if level is None else {"compression_level": level}))
+    t, c = time.perf_counter(), _cpu()
+    if writer == "bare":
+        w = Bare()
+    else:
+        w = LogWriter(path, MODEL, engine, p.as_dict(MODEL), contact=contact,
+                      sample_rate=sample_rate, compression=compression,
+                      **({} if level is None else {"compression_level": level}))
+        if writer == "background":
+            w = BackgroundLog(w)
     sink = Timed(w)
     run = mod.simulate(MODEL, p, DURATION_S, sink=sink, keep_trajectory=False)
     t1, c1 = time.perf_counter(), time.process_time()
-    w.close(duration=run.duration, wall_time_s=run.wall_time_s, status="walking")
+    if writer != "bare":
+        w.close(duration=run.duration, wall_time_s=run.wall_time_s, status="walking")
     close_wall, close_cpu = time.perf_counter() - t1, time.process_time() - c1
-    total, total_cpu = time.perf_counter() - t, time.process_time() - c
-    writer, writer_cpu = sink.wall + close_wall, sink.cpu + close_cpu
-    return {"total": total, "total_cpu": total_cpu, "writer": writer,
-            "writer_cpu": writer_cpu, "bytes": os.path.getsize(path)}
+    total = time.perf_counter() - t
+    if writer == "background":
+        w.exited.join()                 # its CPU time is counted once it is collected
+    return {"total": total, "total_cpu": _cpu() - c,
+            "writer": sink.wall + close_wall, "writer_cpu": sink.cpu + close_cpu,
+            "bytes": os.path.getsize(path) if writer != "bare" else 0}
 
 
 def bench(engine: str, folder: str) -> dict:
@@ -96,16 +132,27 @@ def bench(engine: str, folder: str) -> dict:
     p = make_params(MODEL)
     path = os.path.join(folder, f"{engine}.mcap")
     mod.simulate(MODEL, p, 1.0)                 # warm-up: JIT compilation, model caches
-    streamed(mod, engine, path, sample_rate=LOG_RATE_HZ, compression="zstd")
-    mem, runs = [], []
+    writers = ["bare", "in_process"] + (["background"] if background_available() else [])
+    for w in writers:
+        streamed(mod, engine, path, writer=w)
+    mem, runs = [], {w: [] for w in writers}
     for _ in range(REPEATS[engine]):
         t = time.perf_counter()
         mod.simulate(MODEL, p, DURATION_S)
         mem.append(time.perf_counter() - t)
-        runs.append(streamed(mod, engine, path, sample_rate=LOG_RATE_HZ, compression="zstd"))
+        for w in writers:
+            runs[w].append(streamed(mod, engine, path, writer=w))
 
-    def med(key):
-        return statistics.median(r[key] for r in runs)
+    def med(w, key):
+        return statistics.median(r[key] for r in runs[w])
+    bare, bare_cpu = med("bare", "total"), med("bare", "total_cpu")
+    cost = {w: {"total_s_median": round(med(w, "total"), 4),
+                "overhead_percent": round(100 * (med(w, "total") / bare - 1), 1),
+                "overhead_percent_cpu_time": round(100 * (med(w, "total_cpu") / bare_cpu - 1), 1),
+                "writer_in_run_ms": round(1e3 * med(w, "writer"), 1)}
+            for w in writers if w != "bare"}
+    used = "background" if in_background(engine, DURATION_S) else "in_process"
+    streamed(mod, engine, path)
     t = time.perf_counter()
     back = read_log(path)
     read_s = time.perf_counter() - t
@@ -128,16 +175,10 @@ def bench(engine: str, folder: str) -> dict:
                 x["writer_cpu"] / (x["total_cpu"] - x["writer_cpu"]) for x in r), 1)}
     return {"engine": engine, "model": MODEL, "simulated_s": DURATION_S,
             "log_rate_hz": LOG_RATE_HZ, "samples_logged": len(back.trajectory.t),
-            "repeats": len(runs),
-            "rollout_s_median": round(med("total") - med("writer"), 4),
-            "writer_s_median": round(med("writer"), 4),
-            "overhead_percent": round(100 * statistics.median(
-                r["writer"] / (r["total"] - r["writer"]) for r in runs), 1),
-            "overhead_percent_cpu_time": round(100 * statistics.median(
-                r["writer_cpu"] / (r["total_cpu"] - r["writer_cpu"]) for r in runs), 1),
-            "in_memory_run_s_median": round(statistics.median(mem), 4),
-            "overhead_end_to_end_percent": round(
-                100 * (med("total") / statistics.median(mem) - 1), 1),
+            "repeats": REPEATS[engine], "rollout_s_median": round(bare, 4),
+            "used_by_simulate": used, "overhead_percent": cost[used]["overhead_percent"],
+            "overhead_percent_cpu_time": cost[used]["overhead_percent_cpu_time"],
+            "writers": cost, "in_memory_run_s_median": round(statistics.median(mem), 4),
             "read_s": round(read_s, 4),
             "mb_per_simulated_s": sizes[f"{LOG_RATE_HZ:g}_hz_zstd"]["mb_per_simulated_s"],
             "sizes": sizes}

@@ -4,8 +4,12 @@ at 60 s and at 3600 s within 20 % of each other, and below 400 MB).
 Runs ``vcrw simulate vcrw2 --engine E --duration D --log FILE`` (the defaults: dense
 samples at the default --log-rate, streamed to the log as they are simulated) as a
 child process for each engine and duration, and reads the child's own peak resident
-memory (os.wait4). Also the log's size per simulated second and the wall time.
-Prints one JSON object.
+memory (os.wait4). A walk that long is logged by a process of its own
+(vcrw_mj.outputs.log_process), forked from the command and sharing its pages: the
+memory of the two together is sampled every SAMPLE_S as the sum of their
+proportional set sizes (Linux's PSS: a page shared by both counts half in each),
+and its peak reported too. Also the log's size per simulated second and the wall
+time. Prints one JSON object.
 
 ``python benchmarks/bench_memory.py [--durations 60,3600] [--engines mujoco,reference]``
 (the hour of MuJoCo takes a few minutes).
@@ -18,11 +22,35 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 VCRW = Path(sys.executable).with_name("vcrw")
 MODEL = "vcrw2"
+#: How often the memory of the command and its log writer is sampled [s].
+SAMPLE_S = 0.05
+
+
+def _pss_kb(pid: int) -> int:
+    """Proportional set size of a process and all its descendants [kB] (0 if gone)."""
+    total = 0
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as f:
+            total += next(int(line.split()[1]) for line in f if line.startswith("Pss:"))
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as f:
+                total += sum(_pss_kb(int(c)) for c in f.read().split())
+    except (OSError, StopIteration, ValueError):
+        pass
+    return total
+
+
+def _sample_peak(pid: int, peak: list) -> None:
+    """Keep the largest PSS of ``pid``'s tree in peak[0] until ``pid`` has ended."""
+    while os.path.exists(f"/proc/{pid}/smaps_rollup"):
+        peak[0] = max(peak[0], _pss_kb(pid))
+        time.sleep(SAMPLE_S)
 
 
 def peak(engine: str, duration: float, folder: str) -> dict:
@@ -32,7 +60,11 @@ def peak(engine: str, duration: float, folder: str) -> dict:
                              "--duration", f"{duration:g}", "--log", log],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             env={**os.environ, "VCRW_PROGRESS": "0"})
+    pss = [0]
+    sampler = threading.Thread(target=_sample_peak, args=(proc.pid, pss), daemon=True)
+    sampler.start()
     _, status, usage = os.wait4(proc.pid, 0)
+    sampler.join()
     wall = time.perf_counter() - t
     err = proc.stderr.read().decode()
     if os.waitstatus_to_exitcode(status) not in (0, 3):
@@ -40,6 +72,7 @@ def peak(engine: str, duration: float, folder: str) -> dict:
     size = os.path.getsize(log)
     os.remove(log)
     return {"engine": engine, "duration_s": duration, "peak_rss_mb": round(usage.ru_maxrss / 1024, 1),
+            "peak_pss_mb_with_log_writer": round(pss[0] / 1024, 1),
             "log_mb_per_simulated_s": round(size / 1e6 / duration, 4),
             "wall_s": round(wall, 1)}
 

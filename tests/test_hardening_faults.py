@@ -17,6 +17,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from reference_solver.params import make_params
 from vcrw_mj import engine as mj
@@ -29,11 +30,15 @@ DURATION_S = 200.0
 KILL_AT_BYTES = 8 * 1024 * 1024
 
 
-def test_killed_simulate_leaves_a_prefix_of_the_walk(tmp_path):
+@pytest.mark.parametrize("engine,duration", [("mujoco", DURATION_S), ("reference", 3600.0)])
+def test_killed_simulate_leaves_a_prefix_of_the_walk(tmp_path, engine, duration):
+    """The exact solver's hour is logged by a child process (log_process), which
+    dies with the command."""
+    from reference_solver import engine as ref
     from vcrw_mj.outputs.mcap_log import PartialLogWarning, read_log
     log = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([str(VCRW), "simulate", "vcrw2", "--engine", "mujoco",
-                             "--duration", str(DURATION_S), "--log", str(log),
+    proc = subprocess.Popen([str(VCRW), "simulate", "vcrw2", "--engine", engine,
+                             "--duration", str(duration), "--log", str(log),
                              "--log-rate", "full"],
                             env={**os.environ, "VCRW_PROGRESS": "0"},
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -48,8 +53,10 @@ def test_killed_simulate_leaves_a_prefix_of_the_walk(tmp_path):
     assert any(issubclass(w.category, PartialLogWarning) for w in caught)
     tr = back.trajectory
     n = len(tr.t)
-    assert n > 1000 and tr.t[-1] < DURATION_S
-    full = mj.simulate("vcrw2", make_params("vcrw2"), float(tr.t[-1]) + 0.01)
+    assert n > 1000 and tr.t[-1] < duration
+    # run on a while past the cut: the exact solver's last phase ends at the duration
+    full = (mj if engine == "mujoco" else ref).simulate("vcrw2", make_params("vcrw2"),
+                                                        float(tr.t[-1]) + 1.0)
     again = full.trajectory
     assert len(again.t) > n
     for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):

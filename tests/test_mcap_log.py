@@ -317,10 +317,13 @@ KILLED_WRITER = textwrap.dedent("""
     import sys
     sys.path.insert(0, {tests!r})
     from test_mcap_log import synthetic_run
+    from vcrw_mj.outputs.log_process import BackgroundLog
     from vcrw_mj.outputs.mcap_log import LogWriter
     run = synthetic_run(duration={duration!r}, dt={dt!r})
     tr = run.trajectory
     w = LogWriter({path!r}, run.model, run.engine, run.params)
+    if {background!r}:
+        w = BackgroundLog(w)
     for i in range(0, len(tr.t), {block!r}):
         j = i + {block!r}
         w.samples(tr.t[i:j], tr.q[i:j], tr.qd[i:j], tr.foot_force[i:j],
@@ -332,15 +335,22 @@ KILLED_WRITER = textwrap.dedent("""
 """)
 
 
-def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
+@pytest.mark.parametrize("background", [False, True], ids=["in_process", "child_process"])
+def test_killed_writer_is_readable_up_to_last_chunk(tmp_path, background):
     """A real writer process, SIGKILLed while logging: the file reads back as an exact
-    prefix of what it wrote, and loses no more than a few chunks' worth."""
+    prefix of what it wrote, and loses no more than a few chunks' worth (with the log
+    written by a child process, the child dies with it, and the rows in the ring on
+    their way to it are lost too)."""
+    from vcrw_mj.outputs.log_process import RING_BYTES, background_available
     from vcrw_mj.outputs.mcap_log import (BLOCK_SAMPLES, CHUNK_SIZE, LogError, PartialLogWarning,
                                   read_log)
+    if background and not background_available():
+        pytest.skip("no os.fork on this platform: logs are written in process")
     path = tmp_path / "killed.mcap"
     duration, dt, block = 30.0, 1e-3, 100
     code = KILLED_WRITER.format(tests=os.path.dirname(__file__), duration=duration, dt=dt,
-                                path=str(path), block=block, kill_at=8000)
+                                path=str(path), block=block, kill_at=8000,
+                                background=background)
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
                             stdin=subprocess.PIPE, text=True)
     written = 0
@@ -358,8 +368,11 @@ def test_killed_writer_is_readable_up_to_last_chunk(tmp_path):
     full = synthetic_run(duration=duration, dt=dt).trajectory
     n = len(back.trajectory.t)
     # lost: the block being filled, and the chunk being written (before compression,
-    # 57 float64 values and the views' share, about 500 bytes a sample)
-    assert written - BLOCK_SAMPLES - CHUNK_SIZE // 450 - BLOCK_SAMPLES <= n < len(full.t)
+    # 57 float64 values and the views' share, about 500 bytes a sample), and the rows
+    # still in the ring (57 float64 values a sample)
+    in_flight = RING_BYTES // (57 * 8) if background else 0
+    assert written - BLOCK_SAMPLES - CHUNK_SIZE // 450 - BLOCK_SAMPLES - in_flight <= n \
+        < len(full.t)
     for name in ("t", "q", "qd", "foot_force", "spring_length", "spring_force"):
         np.testing.assert_array_equal(getattr(back.trajectory, name), getattr(full, name)[:n])
     with pytest.raises(LogError, match="truncated"):

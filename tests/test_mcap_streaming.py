@@ -151,9 +151,16 @@ def test_log_size_per_simulated_second_at_the_defaults(tmp_path):
     assert sizes[None] < 0.06 and sizes["full"] > 2 * sizes[None]
 
 
-def test_ctrl_c_leaves_a_log_that_reads_up_to_the_interruption(tmp_path):
+@pytest.mark.parametrize("engine,duration,to_group", [("mujoco", 300, False),
+                                                       ("reference", 3600, True)],
+                         ids=["process", "process_group"])
+def test_ctrl_c_leaves_a_log_that_reads_up_to_the_interruption(tmp_path, engine, duration,
+                                                              to_group):
     """SIGINT while the log streams: exit 130, and the log is finished with what it
-    holds (vcrw.end status 'interrupted'), read with the partial warning."""
+    holds (vcrw.end status 'interrupted'), read with the partial warning. Sent to the
+    process, or as a terminal's Ctrl-C to its whole process group, which holds the
+    child writing the exact solver's hour (log_process): the command still finishes
+    the log."""
     import os
     import signal
     import subprocess
@@ -166,16 +173,19 @@ def test_ctrl_c_leaves_a_log_that_reads_up_to_the_interruption(tmp_path):
     from waiting import as_in_a_terminal
     log = tmp_path / "int.mcap"
     proc = subprocess.Popen([str(Path(sys.executable).with_name("vcrw")), "simulate", "vcrw2",
-                             "--engine", "mujoco", "--duration", "300", "--log", str(log)],
+                             "--engine", engine, "--duration", str(duration), "--log", str(log)],
                             env={**os.environ, "VCRW_PROGRESS": "0"},
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=as_in_a_terminal)
+                            preexec_fn=as_in_a_terminal, start_new_session=to_group)
     deadline = time.monotonic() + 120
     while not (log.exists() and log.stat().st_size > 0) and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)
     assert proc.poll() is None, "the walk ended before it could be interrupted"
-    proc.send_signal(signal.SIGINT)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=120)[1]
     assert proc.returncode == 130 and err.strip() == "vcrw: interrupted"
     assert read_metadata(log)["vcrw.end"]["status"] == "interrupted"
@@ -183,4 +193,4 @@ def test_ctrl_c_leaves_a_log_that_reads_up_to_the_interruption(tmp_path):
         warnings.simplefilter("always")
         back = read_log(log)
     assert any(issubclass(w.category, PartialLogWarning) for w in caught)
-    assert 0 < back.trajectory.t[-1] < 300 and back.steps
+    assert 0 < back.trajectory.t[-1] < duration and back.steps

@@ -352,6 +352,7 @@ class LogWriter:
         self._bodies_tick = -1
         self._views: tuple[list, list] = ([], [])   # rows for the plots and the scene
         self._pending = np.zeros((0, sum(int(np.prod(s)) for s in self.layout.values())))
+        self.view_batch = VIEW_BATCH     # view rows gathered before they are written
         self.n_samples = 0               # rows written to /vcrw/samples
         self.last_t: float | None = None
         self._closed = False
@@ -433,13 +434,21 @@ class LogWriter:
 
     def samples(self, t, q, qd, foot_force, spring_length, spring_force, u=None) -> None:
         """Append a block of consecutive samples (shapes as in Trajectory)."""
+        rows = self.select(t, q, qd, foot_force, spring_length, spring_force, u)
+        if rows is not None:
+            self.take(*rows)
+
+    def select(self, t, q, qd, foot_force, spring_length, spring_force, u=None):
+        """The rows of a block of samples that the log takes: (dense-sample rows, plot
+        rows, scene rows, last time), in the columns of the layout; None for no
+        samples. ``samples`` is ``take(*select(...))``; the two halves are apart so
+        that a writer in another process (log_process) is sent only these rows."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         n = len(t)
         if n == 0:
-            return
+            return None
         if (u is not None) != self.with_u:
             raise ValueError(f"this log {'needs' if self.with_u else 'takes no'} control u")
-        self.open()
         from .encoders import gather, pick
         cols = [np.reshape(np.asarray(a, float), (n, -1)) for a in
                 (q, qd, foot_force, spring_length, spring_force)]
@@ -451,15 +460,21 @@ class LogWriter:
         # the default rates), and those rows in the columns of the layout
         block, plot, scene = gather(pick(t, self._rates, self._last_tick), self._finite, t,
                                     *cols, u)
+        return block, plot, scene, float(t[-1])
+
+    def take(self, block: np.ndarray, plot: np.ndarray, scene: np.ndarray,
+             last_t: float) -> None:
+        """Write the rows ``select`` chose (the file is created with the first)."""
+        self.open()
         self._queue_rows(block)
         if len(plot):
             self._views[0].append(plot)
         if len(scene):
             self._views[1].append(scene)
-        if sum(len(r) for r in self._views[0]) >= VIEW_BATCH or \
-                sum(len(r) for r in self._views[1]) >= VIEW_BATCH:
+        if sum(len(r) for r in self._views[0]) >= self.view_batch or \
+                sum(len(r) for r in self._views[1]) >= self.view_batch:
             self._write_views()
-        self.last_t = float(t[-1])
+        self.last_t = last_t
 
     def _write_views(self) -> None:
         """The plot and scene messages of the rows gathered so far, in one batch each

@@ -49,11 +49,14 @@ class Outputs:
     """The log (``log``: path of an .mcap, dense samples at ``log_rate`` Hz or every
     sample for None) and the video (``video``: path of an .mp4) of one run, checked
     before any work (InputError: an unwritable path, a bad rate or video name);
-    ``terrain``: the ground walked on (both show it)."""
+    ``terrain``: the ground walked on (both show it). The exact solver's long walks
+    are logged by a child process (log_process.in_background), so that writing the
+    log costs the walk little time."""
 
     def __init__(self, model: str, engine: str, p: Params, duration: float, *,
                  log: str | None = None, video: str | None = None,
                  log_rate: float | None = None, contact=None, terrain=None):
+        from .log_process import BackgroundLog, in_background
         from .mcap_log import LogWriter
         from .video import VideoWriter
         for path in (log, video):
@@ -63,9 +66,12 @@ class Outputs:
                 os.path.realpath(log) == os.path.realpath(video):
             raise InputError(f"the log and the video cannot be one file ({log})")
         values = p.as_dict(model)
-        self.log = (LogWriter(log, model, engine, values, contact=contact,
-                              sample_rate=log_rate, terrain=terrain)
-                    if log is not None else None)
+        self.log = None
+        if log is not None:
+            self.log = LogWriter(log, model, engine, values, contact=contact,
+                                 sample_rate=log_rate, terrain=terrain)
+            if in_background(engine, duration):
+                self.log = BackgroundLog(self.log)
         self.video = (VideoWriter(video, model, values, engine, terrain=terrain)
                       if video is not None else None)
         self._bar = _Bar(duration)

@@ -1,0 +1,195 @@
+"""The log written by a child process (vcrw_mj.outputs.log_process): the same
+messages as a log written in the run's own process, the same guarantees on the
+file (old files kept until the new one is done, removed on discard), errors in the
+child raised in the run, and no process left behind."""
+from __future__ import annotations
+
+import errno
+import glob
+import os
+
+import numpy as np
+import pytest
+
+from reference_solver.params import make_params
+from vcrw_mj.outputs.log_process import (BACKGROUND_FROM_S, BackgroundLog,
+                                         background_available)
+from vcrw_mj.outputs.mcap_log import LogWriter, read_log, read_metadata
+
+pytestmark = pytest.mark.skipif(not background_available(),
+                                reason="no os.fork on this platform: logs are written in process")
+
+
+def _writer(path, run, **kw):
+    return LogWriter(path, run.model, run.engine, run.params, **kw)
+
+
+def _feed(sink, run, block=250):
+    """The run's records into ``sink`` as an engine hands them: an event before the
+    first samples, then blocks of samples with the events and steps between them."""
+    tr = run.trajectory
+    events, steps = list(tr.events), list(run.steps)
+    sink.event(events.pop(0))
+    for i in range(0, len(tr.t), block):
+        j = i + block
+        sink.samples(tr.t[i:j], tr.q[i:j], tr.qd[i:j], tr.foot_force[i:j],
+                     tr.spring_length[i:j], tr.spring_force[i:j],
+                     **({} if tr.u is None else {"u": tr.u[i:j]}))
+        end = tr.t[min(j, len(tr.t)) - 1]
+        while events and events[0].t <= end:
+            sink.event(events.pop(0))
+        while steps and steps[0].t0 + steps[0].T <= end:
+            sink.step(steps.pop(0))
+    for ev in events:
+        sink.event(ev)
+    for st in steps:
+        sink.step(st)
+    if run.failure is not None:
+        sink.failure(run.failure)
+
+
+def _messages(path):
+    """Every message of a log as (topic, log time, bytes), in a fixed order: the two
+    writers batch the views differently, so the chunks hold them in another order."""
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        return sorted((ch.topic, m.log_time, m.sequence, bytes(m.data))
+                      for _, ch, m in make_reader(f).iter_messages(log_time_order=False))
+
+
+@pytest.mark.parametrize("model,rate", [("vcrw1", 100.0), ("vcrw3", None)])
+def test_the_child_writes_the_messages_the_run_would(tmp_path, model, rate):
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(model, duration=6.0, failure=True)
+    here, there = tmp_path / "here.mcap", tmp_path / "there.mcap"
+    w = _writer(here, run, sample_rate=rate)
+    _feed(w, run)
+    w.close(duration=run.duration, status="failed")
+    bg = BackgroundLog(_writer(there, run, sample_rate=rate))
+    _feed(bg, run)
+    bg.close(duration=run.duration, status="failed")
+    assert _messages(here) == _messages(there)
+    a, b = read_metadata(here), read_metadata(there)
+    a["vcrw.run"].pop("created_utc"), b["vcrw.run"].pop("created_utc")
+    assert a == b
+    x, y = read_log(here), read_log(there)
+    np.testing.assert_array_equal(x.trajectory.q, y.trajectory.q)
+    assert x.steps == y.steps and x.failure == y.failure and x.trajectory.events == \
+        y.trajectory.events
+    bg.exited.join(30)
+    assert not bg.exited.is_alive()        # the child is gone, not a zombie
+
+
+def test_a_real_walk_logged_by_the_child(tmp_path):
+    """The exact solver's walk streamed into both writers: the same messages."""
+    from reference_solver import engine
+    p = make_params("vcrw1")
+    paths = tmp_path / "here.mcap", tmp_path / "there.mcap"
+    for path, background in zip(paths, (False, True)):
+        w = LogWriter(path, "vcrw1", "reference", p.as_dict("vcrw1"), sample_rate=100.0)
+        sink = BackgroundLog(w) if background else w
+        run = engine.simulate("vcrw1", p, 8.0, sink=sink, keep_trajectory=False)
+        sink.close(duration=run.duration, status="walking")
+    assert _messages(paths[0]) == _messages(paths[1])
+    assert len(read_log(paths[1]).steps) == len(run.steps) > 10
+
+
+def test_close_replaces_an_old_file_only_when_done_and_discard_keeps_it(tmp_path):
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(duration=2.0)
+    path = tmp_path / "run.mcap"
+    path.write_bytes(b"old")
+    bg = BackgroundLog(_writer(path, run))
+    _feed(bg, run)
+    assert path.read_bytes() == b"old"           # written beside it meanwhile
+    bg.discard()
+    assert path.read_bytes() == b"old" and glob.glob(str(tmp_path / "*partial*")) == []
+    bg = BackgroundLog(_writer(path, run))
+    _feed(bg, run)
+    bg.close(duration=run.duration)
+    assert len(read_log(path).trajectory.t) == len(run.trajectory.t)
+    assert glob.glob(str(tmp_path / "*partial*")) == []
+
+
+def test_no_samples_no_child_and_no_file(tmp_path):
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(duration=1.0)
+    bg = BackgroundLog(_writer(tmp_path / "none.mcap", run))
+    bg.event(run.trajectory.events[0])
+    bg.close(duration=0.0)
+    assert not bg.opened and bg.exited is None and not (tmp_path / "none.mcap").exists()
+
+
+def test_an_error_in_the_child_is_raised_in_the_run(tmp_path):
+    """A full disk in the child: the run gets the OSError, at its next call or at
+    close, and the child does not linger."""
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(duration=3.0)
+    w = _writer(tmp_path / "full.mcap", run)
+    take, calls = w.take, []
+
+    def failing_take(*a):             # inherited by the child with the fork
+        calls.append(1)
+        if len(calls) > 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        take(*a)
+    w.take = failing_take
+    bg = BackgroundLog(w)
+    with pytest.raises(OSError, match="No space left") as caught:
+        _feed(bg, run, block=100)
+        bg.close(duration=run.duration)
+    assert caught.value.errno == errno.ENOSPC
+    bg.close()                           # a second close does nothing
+    bg.exited.join(30)
+    assert not bg.exited.is_alive()
+
+
+def test_the_exact_solvers_long_walks_are_logged_by_a_child(tmp_path, monkeypatch):
+    from vcrw_mj.outputs import log_process
+    from vcrw_mj.outputs.streams import Outputs
+    p = make_params("vcrw1")
+
+    def log_of(engine, duration):
+        out = Outputs("vcrw1", engine, p, duration, log=str(tmp_path / "x.mcap"))
+        kind = type(out.log)
+        out.discard()
+        return kind
+    assert log_of("reference", BACKGROUND_FROM_S) is BackgroundLog
+    assert log_of("reference", BACKGROUND_FROM_S / 2) is LogWriter
+    assert log_of("mujoco", 10 * BACKGROUND_FROM_S) is LogWriter
+    monkeypatch.setattr(log_process, "background_available", lambda: False)
+    assert log_of("reference", BACKGROUND_FROM_S) is LogWriter
+
+
+def test_rows_larger_than_the_ring_go_down_the_pipe(tmp_path, monkeypatch):
+    from test_mcap_log import synthetic_run
+    from vcrw_mj.outputs import log_process
+    monkeypatch.setattr(log_process, "RING_BYTES", 64 * 1024)   # a block of 250 is 114 kB
+    run = synthetic_run(duration=2.0)
+    bg = BackgroundLog(_writer(tmp_path / "big.mcap", run))
+    _feed(bg, run)
+    bg.close(duration=run.duration)
+    np.testing.assert_array_equal(read_log(tmp_path / "big.mcap").trajectory.q,
+                                  run.trajectory.q)
+
+
+def test_the_ring_wraps_and_waits_for_the_child(tmp_path, monkeypatch):
+    """A ring of less than two calls' rows and a slow child: the run waits for room
+    and starts over at the ring's front, and the log is still every sample."""
+    import time
+    from test_mcap_log import synthetic_run
+    from vcrw_mj.outputs import log_process
+    monkeypatch.setattr(log_process, "RING_BYTES", 2 * 250 * 57 * 8 + 8 * 57)
+    run = synthetic_run(duration=5.0)
+    w = _writer(tmp_path / "wrap.mcap", run)
+    take = w.take
+
+    def slow_take(*a):                # inherited by the child with the fork
+        time.sleep(0.01)
+        take(*a)
+    w.take = slow_take
+    bg = BackgroundLog(w)
+    _feed(bg, run)
+    bg.close(duration=run.duration)
+    np.testing.assert_array_equal(read_log(tmp_path / "wrap.mcap").trajectory.q,
+                                  run.trajectory.q)
