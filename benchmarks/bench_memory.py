@@ -72,7 +72,7 @@ def peak(engine: str, duration: float, folder: str) -> dict:
     size = os.path.getsize(log)
     os.remove(log)
     return {"engine": engine, "duration_s": duration, "peak_rss_mb": round(usage.ru_maxrss / 1024, 1),
-            "peak_pss_mb_with_log_writer": round(pss[0] / 1024, 1),
+            "peak_pss_mb_command_and_children": round(pss[0] / 1024, 1),
             "log_mb_per_simulated_s": round(size / 1e6 / duration, 4),
             "wall_s": round(wall, 1)}
 
