@@ -47,7 +47,7 @@ def _watch(args: list[str], duration: float):
 @pytest.mark.slow
 def test_view_vcrw3_shows_the_walker_and_closes_after_its_duration():
     counts, rc, err, wall = _watch(["vcrw3"], 8.0)
-    assert all(counts[k] >= n for k, n in MIN_PIXELS.items()), counts
+    assert all(counts[k] >= n for k, n in MIN_PIXELS.items()), (counts, rc, err[-2000:], wall)
     assert rc == 0, err
     assert wall >= 8.0          # real time: 8 s of walking take at least 8 s
 
@@ -59,7 +59,7 @@ def test_view_replays_a_log(tmp_path):
     log = tmp_path / "walk.mcap"
     write_run(api.simulate("vcrw2", 3.0), log)         # the reference engine's log
     counts, rc, err, wall = _watch([str(log)], 8.0)     # the last frame stays
-    assert all(counts[k] >= n for k, n in MIN_PIXELS.items()), counts
+    assert all(counts[k] >= n for k, n in MIN_PIXELS.items()), (counts, rc, err[-2000:])
     assert rc == 0, err
     assert wall >= 8.0
 
