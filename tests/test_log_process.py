@@ -14,7 +14,7 @@ import pytest
 from reference_solver.params import make_params
 from vcrw_mj.outputs.log_process import (BACKGROUND_FROM_S, BackgroundLog,
                                          background_available)
-from vcrw_mj.outputs.mcap_log import LogWriter, read_log, read_metadata
+from vcrw_mj.outputs.mcap_log import LogWriter, PartialLogWarning, read_log, read_metadata
 
 pytestmark = pytest.mark.skipif(not background_available(),
                                 reason="no os.fork on this platform: logs are written in process")
@@ -120,28 +120,114 @@ def test_no_samples_no_child_and_no_file(tmp_path):
     assert not bg.opened and bg.exited is None and not (tmp_path / "none.mcap").exists()
 
 
-def test_an_error_in_the_child_is_raised_in_the_run(tmp_path):
-    """A full disk in the child: the run gets the OSError, at its next call or at
-    close, and the child does not linger."""
-    from test_mcap_log import synthetic_run
-    run = synthetic_run(duration=3.0)
-    w = _writer(tmp_path / "full.mcap", run)
+def _failing_after(w, n):
+    """``w`` with its take failing, with a full disk, from call n + 1 on (the child
+    inherits it with the fork)."""
     take, calls = w.take, []
 
-    def failing_take(*a):             # inherited by the child with the fork
+    def failing_take(*a):
         calls.append(1)
-        if len(calls) > 2:
+        if len(calls) > n:
             raise OSError(errno.ENOSPC, "No space left on device")
         take(*a)
     w.take = failing_take
-    bg = BackgroundLog(w)
+    return w
+
+
+def test_an_error_in_the_child_is_raised_in_the_run(tmp_path):
+    """A full disk in the child: the run gets the OSError at its first call after the
+    child has said so, the file is finished as an interrupted run's would be (the old
+    file it replaces included, with no stray file beside it), and the child is gone."""
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(duration=3.0)
+    path = tmp_path / "full.mcap"
+    path.write_bytes(b"old")
+    bg = BackgroundLog(_failing_after(_writer(path, run), 2))
+    tr = run.trajectory
+    cols = (tr.t, tr.q, tr.qd, tr.foot_force, tr.spring_length, tr.spring_force)
+    for i in range(3):
+        bg.samples(*(c[100 * i:100 * (i + 1)] for c in cols))
+    bg.exited.join(30)                   # the child has failed and gone
     with pytest.raises(OSError, match="No space left") as caught:
+        bg.samples(*(c[300:400] for c in cols))
+    assert caught.value.errno == errno.ENOSPC
+    bg.close()                           # what Outputs.abort does next: nothing
+    assert read_metadata(path)["vcrw.end"]["status"] == "interrupted"
+    with pytest.warns(PartialLogWarning, match="interrupted"):
+        assert len(read_log(path).trajectory.t) == 200
+    assert sorted(os.listdir(tmp_path)) == ["full.mcap"]
+
+
+def test_an_error_at_close_is_raised_by_close(tmp_path):
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(duration=3.0)
+    bg = BackgroundLog(_failing_after(_writer(tmp_path / "f.mcap", run), 2))
+    with pytest.raises(OSError, match="No space left"):
         _feed(bg, run, block=100)
         bg.close(duration=run.duration)
-    assert caught.value.errno == errno.ENOSPC
     bg.close()                           # a second close does nothing
     bg.exited.join(30)
     assert not bg.exited.is_alive()
+
+
+def test_ctrl_c_waits_for_the_end_of_a_notice():
+    """A SIGINT inside a block that must not be cut (a notice being written) is
+    raised when the block ends, not in it."""
+    import signal
+    from vcrw_mj.outputs.log_process import _whole
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with _whole():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append("the block went on")
+    assert done == ["the block went on"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_other_forks_do_not_hold_the_logs_pipes(tmp_path):
+    """A process forked later (a pool's worker, another log's child) closes the live
+    logs' pipes, so that a log's child still sees the run go away."""
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(duration=2.0)
+    bg = BackgroundLog(_writer(tmp_path / "a.mcap", run))
+    tr = run.trajectory
+    bg.samples(tr.t[:100], tr.q[:100], tr.qd[:100], tr.foot_force[:100],
+               tr.spring_length[:100], tr.spring_force[:100])
+    fds = [c.fileno() for c in bg._pipes]
+    pid = os.fork()
+    if pid == 0:
+        held = 0
+        for fd in fds:
+            try:
+                os.fstat(fd)
+                held += 1
+            except OSError:
+                pass
+        os._exit(held)
+    _, status = os.waitpid(pid, 0)
+    bg.close(duration=0.1)
+    assert os.waitstatus_to_exitcode(status) == 0
+
+
+def test_the_fork_waits_for_numbas_compiler_lock(tmp_path):
+    """Another thread compiling (holding numba's lock) when the log forks: the fork
+    waits for it, so the child does not start with the lock held for ever."""
+    import threading
+    from numba.core.compiler_lock import global_compiler_lock
+    from test_mcap_log import synthetic_run
+    run = synthetic_run(duration=2.0)
+    held = threading.Event()
+
+    def compiling():
+        with global_compiler_lock:
+            held.set()
+            threading.Event().wait(0.3)
+    threading.Thread(target=compiling).start()
+    held.wait()
+    bg = BackgroundLog(_writer(tmp_path / "lock.mcap", run))
+    _feed(bg, run)
+    bg.close(duration=run.duration)
+    assert len(read_log(tmp_path / "lock.mcap").trajectory.t) == len(run.trajectory.t)
 
 
 def test_the_exact_solvers_long_walks_are_logged_by_a_child(tmp_path, monkeypatch):

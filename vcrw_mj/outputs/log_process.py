@@ -14,10 +14,15 @@ file holds the same messages as one written in the run's own process.
 What stays as it was: the file appears with the first samples and grows chunk by
 chunk; ``close`` returns once the file is finished (and has replaced an older one);
 ``discard`` removes it. A run killed with SIGKILL takes the child with it (or the
-child finds its pipe closed): the file reads up to its last chunk, as a killed
-writer's does. An error in the child (a full disk) is raised in the run at its next
-call. Ctrl-C is for the run: the child ignores SIGINT and finishes the file when the
-run closes it ("interrupted").
+child finds its pipe closed, or its parent changed): the file reads up to its last
+chunk, as a killed writer's does; other processes the run forks close the live
+logs' pipes, so that none keeps a child waiting. An error in the child (a full
+disk) finishes the file as an interrupted run's, and is raised in the run at its
+first call after the child has said so. Ctrl-C is for the run: the child ignores
+SIGINT, a notice or a fork under way is finished before the run sees it, and the
+run closes the file ("interrupted"). The fork waits for numba's compiler lock and
+the writer's modules are imported before it, so that no lock another thread holds
+then stays held in the child.
 
 The fork has a one-off cost (copying the page tables, then copy-on-write faults in
 the run, and waiting for the end of the file: about 10 ms), so short walks are
@@ -26,6 +31,7 @@ streams.Outputs uses a child where ``in_background`` says so.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import mmap
 import os
@@ -34,6 +40,7 @@ import sys
 import threading
 import time
 import warnings
+import weakref
 from multiprocessing.connection import Connection
 
 import numpy as np
@@ -79,11 +86,45 @@ class WriterFailed(RuntimeError):
     """The child writing the log failed on something other than an OSError."""
 
 
+@contextlib.contextmanager
+def _whole():
+    """Run a block that Ctrl-C must not cut in two (a notice half written to the
+    pipe, a fork not yet recorded): a SIGINT meanwhile is raised when it ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield                                    # KeyboardInterrupt only reaches main
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda *a: caught.append(a))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            signal.raise_signal(signal.SIGINT)
+
+
+#: The logs whose child is running, and the one being forked, so that any other
+#: child forked from this process (another log's, or a process pool's) closes their
+#: pipes: a child dies on its pipe's end-of-file only if no other process holds it.
+_LIVE: "weakref.WeakSet[BackgroundLog]" = weakref.WeakSet()
+_FORK_LOCK = threading.RLock()                   # no fork while a log's pipes are made
+
+
+def _close_other_pipes() -> None:
+    for log in list(_LIVE):
+        log._close_pipes()
+    _FORK_LOCK.release()
+
+
+os.register_at_fork(before=_FORK_LOCK.acquire, after_in_parent=_FORK_LOCK.release,
+                    after_in_child=_close_other_pipes)
+
+
 class BackgroundLog:
     """The sink interface of ``writer`` (a LogWriter not yet opened), with the file
     written by a child process forked at the first samples (module docstring).
-    ``exited``: after ``close`` or ``discard``, the thread that collects the child's
-    exit (join it to wait until the process is gone)."""
+    ``exited``: once forked, the thread that collects the child's exit (join it to
+    wait until the process is gone)."""
 
     def __init__(self, writer):
         self._writer = writer
@@ -91,6 +132,7 @@ class BackgroundLog:
         self._calls: list = []           # events, steps, failure since the last notice
         self._head = 0                   # bytes put into the ring so far
         self._done = False
+        self._pipes: tuple[Connection, Connection] | None = None
         self.exited: threading.Thread | None = None
 
     @property
@@ -101,14 +143,20 @@ class BackgroundLog:
     # -- the sink -------------------------------------------------------------------
 
     def samples(self, *columns, **kw) -> None:
+        if self._done:
+            raise ValueError("samples given to a log already closed")
+        if self._pid is not None and self._pipes[1].poll():
+            self._failed()                       # the child has stopped: say why
         rows = self._writer.select(*columns, **kw)
         if rows is None:
             return
         if self._pid is None:
             self._start()
         *tables, last_t = rows
-        self._send(("rows", self._calls, self._put(tables), last_t))
-        self._calls = []
+        where = self._put(tables)
+        calls, self._calls = self._calls, []
+        with _whole():
+            self._send(("rows", calls, where, last_t))
 
     def event(self, ev) -> None:
         self._record("event", ev)
@@ -143,7 +191,9 @@ class BackgroundLog:
             getattr(self._writer, how)(**kw)
             return
         try:
-            self._send((how, self._calls, kw))
+            calls, self._calls = self._calls, []
+            with _whole():
+                self._send((how, calls, kw))
             answer = self._answer()
         finally:
             self._end()
@@ -153,31 +203,51 @@ class BackgroundLog:
     # -- the run's side -------------------------------------------------------------
 
     def _start(self) -> None:
+        # what the child's writer will use, imported here: a lock another thread
+        # holds at the fork (an import's, numba's compiler lock) stays held in the child
+        from . import encoders, foxglove_scene, mcap_writer  # noqa: F401
+        from vcrw_mj import version  # noqa: F401
+        from numba.core.compiler_lock import global_compiler_lock
         # shared with the child; its pages mapped now rather than one fault at a time
         self._ring = mmap.mmap(-1, _HEADER + RING_BYTES, mmap.MAP_SHARED |
                                mmap.MAP_ANONYMOUS | getattr(mmap, "MAP_POPULATE", 0))
         self._consumed = np.frombuffer(self._ring, np.int64, 1)
-        down_r, down_w = os.pipe()
-        up_r, up_w = os.pipe()
         on_main = threading.current_thread() is threading.main_thread()
         parent = os.getpid()
-        with warnings.catch_warnings():
-            # Python 3.12+ warns on fork in a threaded process; the child only runs
-            # the writer (numpy, zstd, file writes) and leaves with os._exit
-            warnings.simplefilter("ignore", DeprecationWarning)
-            pid = os.fork()
-        if pid == 0:
-            os.close(down_w)
-            os.close(up_r)
-            if on_main:      # the main thread ends only with the process: die with it
-                ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-                if os.getppid() != parent:
-                    os._exit(0)
-            _serve(self._writer, self._ring, Connection(down_r), Connection(up_w))
-        os.close(down_r)
-        os.close(up_w)
-        self._pid = pid
-        self._to_child, self._from_child = Connection(down_w), Connection(up_r)
+        with _whole(), _FORK_LOCK:
+            down_r, down_w = os.pipe()
+            up_r, up_w = os.pipe()
+            self._pipes = Connection(down_w), Connection(up_r)   # closed with the log
+            with global_compiler_lock, warnings.catch_warnings():
+                # Python 3.12+ warns on fork in a threaded process; the child runs only
+                # the writer, with the locks it needs free, and leaves with os._exit
+                warnings.simplefilter("ignore", DeprecationWarning)
+                try:
+                    pid = os.fork()
+                except OSError:                  # no process to be had: nothing started
+                    self._close_pipes()
+                    os.close(down_r)
+                    os.close(up_w)
+                    raise
+                if pid == 0:
+                    code = 1
+                    try:
+                        signal.signal(signal.SIGINT, signal.SIG_IGN)
+                        self._close_pipes()
+                        if on_main:  # the main thread ends only with the process: die with it
+                            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG,
+                                                                    signal.SIGKILL)
+                        if os.getppid() == parent:
+                            code = _serve(self._writer, self._ring, Connection(down_r),
+                                          Connection(up_w), parent)
+                    finally:
+                        os._exit(code)
+                self._pid = pid
+                _LIVE.add(self)
+                self.exited = threading.Thread(target=_reap, args=(pid,), daemon=True)
+                self.exited.start()
+            os.close(down_r)
+            os.close(up_w)
 
     def _put(self, tables) -> tuple:
         """Copy the tables into the ring: ("ring", where they are, the ring's count
@@ -193,8 +263,8 @@ class BackgroundLog:
         # was sent) are where these go
         while sent > (done := int(self._consumed[0])) and \
                 self._head + size - done > RING_BYTES:
-            if self._from_child.poll():          # the child has stopped
-                self._failed()
+            if self._pipes[1].poll() or not self.exited.is_alive():
+                self._failed()                   # the child has stopped
             time.sleep(_WAIT_S)
         places, at = [], start
         for a in tables:
@@ -206,7 +276,7 @@ class BackgroundLog:
 
     def _send(self, message) -> None:
         try:
-            self._to_child.send(message)
+            self._pipes[0].send(message)
         except OSError:                          # the child has stopped: say why
             self._failed()
 
@@ -217,22 +287,33 @@ class BackgroundLog:
         raise _error(answer)
 
     def _answer(self):
+        """The child's last word, or an error if it ended without one."""
+        up = self._pipes[1]
         try:
-            return self._from_child.recv()
+            while not up.poll(_WAIT_S * 100):
+                if not self.exited.is_alive():   # gone, and its pipe held open elsewhere
+                    if up.poll():
+                        break
+                    raise EOFError
+            return up.recv()
         except (EOFError, OSError):
             return ("error", "WriterFailed", None,
                     "the log writer process ended without finishing the log")
 
+    def _close_pipes(self) -> None:
+        if self._pipes is not None:
+            for c in self._pipes:
+                c.close()
+
     def _end(self) -> None:
-        """Close the pipes and collect the child's exit on a thread: the file is done
-        once the child says so, and its exit (unmapping the memory it shared with
-        the run) takes milliseconds more."""
-        if self.exited is not None:
-            return
-        self._to_child.close()
-        self._from_child.close()
-        self.exited = threading.Thread(target=_reap, args=(self._pid,), daemon=True)
-        self.exited.start()
+        """Close the pipes and the ring (the file is done once the child says so; its
+        exit, unmapping the memory it shared with the run, is collected meanwhile)."""
+        _LIVE.discard(self)
+        self._close_pipes()
+        if getattr(self, "_ring", None) is not None:
+            del self._consumed
+            self._ring.close()
+            self._ring = None
 
 
 def _reap(pid: int) -> None:
@@ -250,19 +331,23 @@ def _error(answer) -> Exception:
     return WriterFailed(f"writing the log failed: {kind}: {text}")
 
 
-def _serve(writer, ring, down: Connection, up: Connection) -> None:
+def _serve(writer, ring, down: Connection, up: Connection, parent: int) -> int:
     """The child: hand every notice to ``writer`` until close or discard; stop where
-    it is if the run goes away (killed). Never returns."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    it is if the run goes away (killed: its pipe ends, or this process has another
+    parent). On an error, finish the file as the run would have ("interrupted"; or
+    remove it, if that was the order), then say why. Returns the exit code."""
     writer.view_batch = VIEW_BATCH
     consumed = np.frombuffer(ring, np.int64, 1)
-    code = 0
+    kind = None
     try:
         while True:
+            while not down.poll(1.0):
+                if os.getppid() != parent:
+                    return 0
             try:
                 message = down.recv()
             except EOFError:                     # the run is gone: as a killed writer
-                break
+                return 0
             kind, calls = message[0], message[1]
             for name, rec in calls:
                 getattr(writer, name)(rec)
@@ -281,14 +366,19 @@ def _serve(writer, ring, down: Connection, up: Connection) -> None:
             else:
                 getattr(writer, kind)(**message[2])
                 up.send(("ok",))
-                break
+                return 0
     except BaseException as e:                   # noqa: BLE001 - reported to the run
-        code = 1
+        try:
+            if kind == "discard":
+                writer.discard()
+            else:
+                writer.close(status="interrupted")
+        except BaseException:                    # noqa: BLE001 - the first error is news
+            pass
         try:
             up.send(("error", type(e).__name__, getattr(e, "errno", None),
                      getattr(e, "strerror", None) or str(e),
                      *([e.filename] if getattr(e, "filename", None) else [])))
         except OSError:
             pass
-    finally:
-        os._exit(code)
+        return 1
