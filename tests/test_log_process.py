@@ -109,6 +109,8 @@ def test_close_replaces_an_old_file_only_when_done_and_discard_keeps_it(tmp_path
     bg.close(duration=run.duration)
     assert len(read_log(path).trajectory.t) == len(run.trajectory.t)
     assert glob.glob(str(tmp_path / "*partial*")) == []
+    bg.discard()                                 # after close: as LogWriter, removed
+    assert not path.exists()
 
 
 def test_no_samples_no_child_and_no_file(tmp_path):

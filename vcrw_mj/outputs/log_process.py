@@ -132,6 +132,7 @@ class BackgroundLog:
         self._calls: list = []           # events, steps, failure since the last notice
         self._head = 0                   # bytes put into the ring so far
         self._done = False
+        self._closed = False             # closed, the file finished
         self._pipes: tuple[Connection, Connection] | None = None
         self.exited: threading.Thread | None = None
 
@@ -185,6 +186,8 @@ class BackgroundLog:
 
     def _finish(self, how: str, kw: dict) -> None:
         if self._done:
+            if how == "discard" and self._closed and os.path.exists(self._writer.path):
+                os.remove(self._writer.path)     # as LogWriter.discard after close
             return
         self._done = True
         if self._pid is None:                    # no samples came: nothing was forked
@@ -199,6 +202,7 @@ class BackgroundLog:
             self._end()
         if answer[0] != "ok":
             raise _error(answer)
+        self._closed = how == "close"
 
     # -- the run's side -------------------------------------------------------------
 
