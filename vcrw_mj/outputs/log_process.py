@@ -51,8 +51,8 @@ import numpy as np
 #: (docs/logs.md has the measurements).
 BACKGROUND_FROM_S = 30.0
 #: The engines whose long walks are logged by a child: the exact solver's, whose
-#: log costs a fifth of its rollout in process. MuJoCo's costs 6 %, and its
-#: rollout measured slower beside a child than that (docs/logs.md).
+#: log costs a fifth of its rollout in process. MuJoCo's costs a few per cent of
+#: its, and its rollout measured slower beside a child than that (docs/logs.md).
 BACKGROUND_ENGINES = frozenset({"reference"})
 #: Bytes of the ring the selected rows go through (about 25 s of walking at the
 #: default rates: more than the child falls behind while it loads its compiled
@@ -98,14 +98,15 @@ def _whole():
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        # None: a handler not set from Python, which cannot be set back; the default
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
         if caught:
             signal.raise_signal(signal.SIGINT)
 
 
-#: The logs whose child is running, and the one being forked, so that any other
-#: child forked from this process (another log's, or a process pool's) closes their
-#: pipes: a child dies on its pipe's end-of-file only if no other process holds it.
+#: The logs whose child is running: any other child forked from this process
+#: (another log's, a process pool's) closes their pipes, since a log's child sees
+#: its run end (end of file on its pipe) only if no other process holds the pipe.
 _LIVE: "weakref.WeakSet[BackgroundLog]" = weakref.WeakSet()
 _FORK_LOCK = threading.RLock()                   # no fork while a log's pipes are made
 
@@ -116,8 +117,9 @@ def _close_other_pipes() -> None:
     _FORK_LOCK.release()
 
 
-os.register_at_fork(before=_FORK_LOCK.acquire, after_in_parent=_FORK_LOCK.release,
-                    after_in_child=_close_other_pipes)
+if hasattr(os, "register_at_fork"):             # not on Windows (no fork either)
+    os.register_at_fork(before=_FORK_LOCK.acquire, after_in_parent=_FORK_LOCK.release,
+                        after_in_child=_close_other_pipes)
 
 
 class BackgroundLog:
@@ -134,6 +136,7 @@ class BackgroundLog:
         self._done = False
         self._closed = False             # closed, the file finished
         self._pipes: tuple[Connection, Connection] | None = None
+        self._ring: mmap.mmap | None = None
         self.exited: threading.Thread | None = None
 
     @property
@@ -314,7 +317,7 @@ class BackgroundLog:
         exit, unmapping the memory it shared with the run, is collected meanwhile)."""
         _LIVE.discard(self)
         self._close_pipes()
-        if getattr(self, "_ring", None) is not None:
+        if self._ring is not None:
             del self._consumed
             self._ring.close()
             self._ring = None
