@@ -39,6 +39,7 @@ import tempfile
 import time
 
 from reference_solver.params import make_params
+from reference_solver.stream import Tee
 from vcrw_mj.engine.contact import default_for
 from vcrw_mj.outputs.log_process import BackgroundLog, background_available, in_background
 from vcrw_mj.outputs.mcap_log import LOG_RATE_HZ, LogWriter, read_log
@@ -76,18 +77,6 @@ class Timed:
         self._call("failure", f)
 
 
-class Bare:
-    """A sink that keeps nothing: the rollout without a log."""
-
-    def samples(self, *a, **kw):
-        pass
-
-    def event(self, ev):
-        pass
-
-    step = failure = event
-
-
 def _cpu() -> float:
     """CPU time of this process and of its children collected so far [s]."""
     t = os.times()
@@ -106,7 +95,7 @@ def streamed(mod, engine: str, path: str, *, sample_rate=LOG_RATE_HZ, compressio
         os.remove(path)
     t, c = time.perf_counter(), _cpu()
     if writer == "bare":
-        w = Bare()
+        w = Tee()                       # a sink that keeps nothing
     else:
         w = LogWriter(path, MODEL, engine, p.as_dict(MODEL), contact=contact,
                       sample_rate=sample_rate, compression=compression,
