@@ -15,6 +15,9 @@ MODELS = ("vcrw1", "vcrw2", "vcrw3", "rw8", "tw4")
 #: The walkers of the model family (docs/family.md): the rigid eight-legged rimless
 #: wheel, VCRW1, VCRW2 and the four-frame tensegrity walker, from most to least rigid.
 FAMILY = ("rw8", "vcrw1", "vcrw2", "tw4")
+#: The walkers without a controller: those the batched trials of the studies of many
+#: short walks (mfpt, basin) run; VCRW3 needs its controller's own stepping loop.
+PASSIVE_MODELS = tuple(m for m in MODELS if m != "vcrw3")
 #: Models without spring-dampers: the springs' parameters do not apply to them.
 SPRINGLESS_MODELS = ("rw8",)
 #: Parameters of the spring-dampers (and of where they attach).

@@ -187,6 +187,14 @@ def test_vcrw3_is_refused_before_any_file(tmp_path, capsys, engine):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("command", ["mfpt", "basin"])
+def test_help_lists_only_the_models_the_study_takes(capsys, command):
+    with pytest.raises(SystemExit):
+        cli.main([command, "--help"])
+    line = next(s for s in capsys.readouterr().out.splitlines() if "MODEL  " in s)
+    assert line.split()[1:] == ["vcrw1,", "vcrw2,", "rw8,", "tw4"]
+
+
 def test_a_csv_that_is_not_this_study_is_left_alone(tmp_path, capsys):
     out = tmp_path / "m.csv"
     out.write_text("name,score\nalice,1\n")

@@ -4,7 +4,8 @@ from __future__ import annotations
 import argparse
 
 from reference_solver.errors import InputError
-from reference_solver.params import DEFAULT_SLOPE_RANGE, FAMILY, FRICTION_LAWS, MODELS
+from reference_solver.params import (DEFAULT_SLOPE_RANGE, FAMILY, FRICTION_LAWS, MODELS,
+                                     PASSIVE_MODELS)
 
 from vcrw_mj.outputs.rates import LOG_RATE_HZ, PLOT_RATE_HZ
 from vcrw_mj.registry import ENGINES
@@ -19,8 +20,10 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{self.prog}: {message}")
 
 
-def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "reference"):
-    p.add_argument("model", choices=MODELS, metavar="MODEL", help=", ".join(MODELS))
+def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "reference",
+                    takes: tuple[str, ...] = MODELS):
+    # any model parses, so that one a command does not take is refused with its reason
+    p.add_argument("model", choices=MODELS, metavar="MODEL", help=", ".join(takes))
     p.add_argument("--engine", choices=ENGINES, default=engine_default,
                    help="reference (exact rigid impact) or mujoco (soft contact)")
     _add_param_args(p)
@@ -110,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     mf = sub.add_parser("mfpt", help="mean first-passage time (steps before a failure) "
                                      "on rough ground, against sigma")
-    _add_model_args(mf)
+    _add_model_args(mf, takes=PASSIVE_MODELS)
     mf.add_argument("--sigma", required=True, metavar="LIST",
                     help="terrain height std [m]: a,b,c or START:STOP:N")
     mf.add_argument("--corr", type=float, default=None, metavar="C",
@@ -131,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bs = sub.add_parser("basin", help="basins of attraction: which starts converge to "
                                       "the gait")
-    _add_model_args(bs)
+    _add_model_args(bs, takes=PASSIVE_MODELS)
     bs.add_argument("--plane", choices=("start", "springs"), default="start",
                     help="start: theta1 [rad] x omega0 [rad/s] of the default start; "
                          "springs: frame 2 turned by dtheta [rad] x spinning domega "

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Callable, Iterable
 
 from reference_solver.errors import InputError
+from reference_solver.params import PASSIVE_MODELS
 
 from .executors import ExecutorError, available_cores, make_executor
 
@@ -78,7 +79,7 @@ def check_trial_model(command: str, model: str) -> None:
     """The studies of many short walks (mfpt, basin) batch the passive walkers'
     trials (reference_solver.trials, vcrw_mj.engine.trials); VCRW3 walks under its
     controller, which neither batch runs."""
-    if model == "vcrw3":
+    if model not in PASSIVE_MODELS:
         raise InputError(f"{command} does not take vcrw3: its batched trials walk the "
                          "passive walkers, and VCRW3 needs its controller's own stepping "
                          "loop (vcrw simulate vcrw3 walks it)")
