@@ -15,8 +15,9 @@ MODELS = ("vcrw1", "vcrw2", "vcrw3", "rw8", "tw4")
 #: The walkers of the model family (docs/family.md): the rigid eight-legged rimless
 #: wheel, VCRW1, VCRW2 and the four-frame tensegrity walker, from most to least rigid.
 FAMILY = ("rw8", "vcrw1", "vcrw2", "tw4")
-#: The walkers without a controller: those the batched trials of the studies of many
-#: short walks (mfpt, basin) run; VCRW3 needs its controller's own stepping loop.
+#: The walkers without a controller: they walk passively down a slope (a sweep's
+#: default axis), and the batched trials of the studies of many short walks (mfpt,
+#: basin) run them; VCRW3 needs its controller's own stepping loop.
 PASSIVE_MODELS = tuple(m for m in MODELS if m != "vcrw3")
 #: Models without spring-dampers: the springs' parameters do not apply to them.
 SPRINGLESS_MODELS = ("rw8",)
@@ -243,14 +244,25 @@ def _not_applying(model: str, key: str) -> str:
     return f"{model} has no spring-dampers ({', '.join(SPRING_PARAMS)} do not apply)"
 
 
-def parse_assignment(text: str) -> tuple[str, float]:
-    """``NAME=VALUE`` as given to ``--set``; raises ParameterError when malformed."""
+def unknown_parameter(name: str, model: str | None = None, also: str = "") -> str:
+    """The error text for a parameter name that does not exist: the names ``model``
+    takes (every name when None), then ``also`` (other names the option takes)."""
+    if model in MODELS:
+        known = f"{model}'s: {', '.join(k for k in SPECS if SPECS[k].applies_to(model, k))}"
+    else:
+        known = f"known: {', '.join(SPECS)}"
+    return f"unknown parameter {name!r}; {known}" + (f"; {also}" if also else "")
+
+
+def parse_assignment(text: str, model: str | None = None, also: str = "") -> tuple[str, float]:
+    """``NAME=VALUE`` as given to ``--set``; raises ParameterError when malformed
+    (an unknown name: ``unknown_parameter``'s text)."""
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or not name:
         raise ParameterError(f"malformed --set {text!r}: expected NAME=VALUE")
     if name not in SPECS:
-        raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(SPECS)}")
+        raise ParameterError(unknown_parameter(name, model, also))
     return name, parse_number(value, f"--set {name}")
 
 
@@ -264,10 +276,12 @@ def check_no_repeats(texts: list[str]) -> None:
         seen[name] = text
 
 
-def parse_assignments(texts: list[str]) -> dict[str, float]:
-    """Several ``--set NAME=VALUE`` (no name twice) as a dict."""
+def parse_assignments(texts: list[str], model: str | None = None,
+                      also: str = "") -> dict[str, float]:
+    """Several ``--set NAME=VALUE`` (no name twice) as a dict (``model``, ``also``: as
+    for parse_assignment)."""
     check_no_repeats(texts)
-    return dict(parse_assignment(t) for t in texts)
+    return dict(parse_assignment(t, model, also) for t in texts)
 
 
 def parse_number(text: str, what: str) -> float:

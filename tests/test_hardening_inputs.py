@@ -105,6 +105,16 @@ def test_gait_bad_parameters(argv, words, capsys):
     _bad(["gait", *argv], capsys, *words)
 
 
+@pytest.mark.parametrize("model,engine", [("vcrw1", "reference"), ("rw8", "reference"),
+                                          ("vcrw3", "reference"), ("vcrw2", "mujoco")])
+def test_an_unknown_name_is_answered_with_the_names_this_model_takes(model, engine, capsys):
+    """What --set takes for this walker and engine, not every walker's parameters."""
+    err = _bad(["gait", model, "--engine", engine, "--set", "foo=1"], capsys, "'foo'")
+    listed = err.split(f"{model}'s: ")[1].split(";")[0].strip().split(", ")
+    assert listed == list(make_params(model).as_dict(model)), err
+    assert ("MuJoCo contact settings: version, timestep" in err) == (engine == "mujoco"), err
+
+
 MALFORMED_SET = ["m", "=1", "m==1", " =2", "m=1=2"]
 
 

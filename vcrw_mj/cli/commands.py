@@ -18,11 +18,14 @@ from .codes import EXIT_NO_GAIT, EXIT_OK, EXIT_VALIDATION_FAILED
 def split_set(args) -> tuple[dict, dict]:
     """``--set`` values as (physical parameters, MuJoCo contact settings); the slope
     given both as --slope and --set is refused."""
-    from vcrw_mj.engine.contact import is_setting, parse_setting   # MuJoCo: only if named
+    from vcrw_mj.engine.contact import is_setting, parse_setting, setting_names
     texts = args.set or []
     check_no_repeats(texts)
     contact_texts = [t for t in texts if is_setting(t)]
-    values = parse_assignments([t for t in texts if t not in contact_texts])
+    also = (f"MuJoCo contact settings: {', '.join(setting_names())}"
+            if getattr(args, "engine", None) == "mujoco" else "")
+    model = getattr(args, "model", None) or getattr(args, "target", None)  # view: MODEL|LOG
+    values = parse_assignments([t for t in texts if t not in contact_texts], model, also)
     if "slope" in values and getattr(args, "slope", None) is not None:
         raise InputError("the slope is given twice (--slope and --set slope=...)")
     contact = dict(parse_setting(t) for t in contact_texts)

@@ -210,7 +210,7 @@ def parse_setting(text: str) -> tuple[str, object]:
     known = {f.name: f for f in fields(ContactSettings)}
     if not sep or name not in known:
         raise ParameterError(f"malformed or unknown contact setting {text!r}; known: "
-                             f"{', '.join(known)}")
+                             f"{', '.join(setting_names())}")
     value = value.strip()
     if name in ("cone", "integrator", "version"):
         return name, value
@@ -224,10 +224,14 @@ def parse_setting(text: str) -> tuple[str, object]:
         raise ParameterError(f"contact setting {name}: {value!r} is not a number") from None
 
 
+def setting_names() -> list[str]:
+    """The names of the contact settings (``--set NAME=VALUE`` with --engine mujoco)."""
+    return [f.name for f in fields(ContactSettings)]
+
+
 def is_setting(assignment: str) -> bool:
     """Whether a ``--set NAME=VALUE`` names a contact setting rather than a parameter."""
-    name = assignment.partition("=")[0].strip()
-    return name in {f.name for f in fields(ContactSettings)}
+    return assignment.partition("=")[0].strip() in setting_names()
 
 
 def from_values(values: Mapping, model: str | None = None) -> ContactSettings:

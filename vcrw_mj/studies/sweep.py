@@ -29,16 +29,15 @@ from dataclasses import dataclass
 
 from reference_solver.errors import InputError, interrupted
 from reference_solver.params import (DEFAULT_B_GRID, DEFAULT_SLOPE_RANGE, FRICTION_LAWS,
-                                     SPECS, ParameterError, Params, check_friction,
-                                     make_params, parse_list, parse_number)
+                                     PASSIVE_MODELS, SPECS, ParameterError, Params,
+                                     check_friction, make_params, parse_list,
+                                     parse_number, unknown_parameter)
 
 from . import runner
 from . import sweep_store as store
 
 #: The method each engine's sweep uses (docs/cli.md ``--method``).
 METHODS = {"reference": "cycle", "mujoco": "simulate"}
-#: Models that walk passively down a slope; the others sweep at their preset's slope.
-PASSIVE_MODELS = ("vcrw1", "vcrw2", "rw8", "tw4")
 #: MuJoCo points per task (one gait_batch call on one thread). Tasks run on a pool of
 #: --jobs processes: on 2 cores that measured 1.8x over one core, against 1.5x for
 #: one process whose gait_batch runs 2 MuJoCo threads (its event tracking is Python,
@@ -147,7 +146,7 @@ def build_plan(model: str, engine: str = "reference", *, preset: str | None = No
 
     def add(name: str, spec, what: str) -> None:
         if name not in SPECS:
-            raise ParameterError(f"{what}: unknown parameter {name!r}; known: {', '.join(SPECS)}")
+            raise ParameterError(f"{what}: {unknown_parameter(name, model)}")
         if name in axes:
             raise ParameterError(f"{what}: {name} is swept twice")
         if name in fixed:
