@@ -247,12 +247,13 @@ def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
 
 
 def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Params,
-             confidence: float, seed: int = 0) -> ChainEstimate:
-    """The chain's MFPT from complete pilot and transition rows of one sigma. The
-    transitions are taken in (bin, sample) order, so the bootstrap's resamplings, and
-    the interval, do not depend on the order the rows were written in (jobs, resumes)."""
+             confidence: float, seed: int = 0, binned=None) -> ChainEstimate:
+    """The chain's MFPT from complete pilot and transition rows of one sigma (``binned``:
+    pilot_bins of the pilot rows, if the caller has it). The transitions are taken in
+    (bin, sample) order, so the bootstrap's resamplings, and the interval, do not
+    depend on the order the rows were written in (jobs, resumes)."""
     from reference_solver.trials import SectionState
-    bins, firsts, f0 = pilot_bins(pilot_rows, model, p)
+    bins, firsts, f0 = binned or pilot_bins(pilot_rows, model, p)
     K = bins.count
     step_rows = sorted(step_rows, key=lambda r: (int(r["bin"]), int(r["sample"])))
     counts = np.zeros((K, K + 1))          # last column: failure
@@ -433,10 +434,10 @@ class Chain:
             steps = [r for r in rows if r["kind"] == "step" and r["sigma"] == sigma]
             if len(pilot) < PILOT_TRIALS:
                 continue
-            bins, _, _ = pilot_bins(pilot, self.plan.model, self.plan.p)
-            self._check_transitions(sigma, bins.count, steps)
+            binned = pilot_bins(pilot, self.plan.model, self.plan.p)
+            self._check_transitions(sigma, binned[0].count, steps)
             self.estimates[sigma] = estimate(pilot, steps, self.plan.model, self.plan.p,
-                                             CONFIDENCE)
+                                             CONFIDENCE, binned=binned)
 
     def _check_transitions(self, sigma: float, count: int, steps: list[dict]) -> None:
         want = {(b, k) for b in range(count) for k in range(SAMPLES_PER_BIN)}
