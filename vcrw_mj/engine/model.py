@@ -2,7 +2,8 @@
 
 The MJCF files in models/ hold the layout; ``build`` loads one as an MjSpec and writes
 every physical value from Params and every contact value from ContactSettings before
-compiling, so no number needs editing in XML. ``qpos_from_paper`` and
+compiling, so no number needs editing in XML; ``build(..., physics=True)`` leaves
+out what only draws (``physics_only``), for the engine to step. ``qpos_from_paper`` and
 ``paper_from_state`` map between MuJoCo's joints and the paper's coordinates
 q = [x1 z1 th1 ... x4 z4 th4] (+ x5 z5 th5 for VCRW3): renderers set qpos from logged
 paper coordinates, so the two are exact inverses.
@@ -196,16 +197,65 @@ def _upper_body(s: _Elements, p: Params) -> None:
 
 
 def build(model: str, p: Params, contact: ContactSettings | None = None,
-          terrain: Profile = FLAT) -> mujoco.MjModel:
+          terrain: Profile = FLAT, *, physics: bool = False) -> mujoco.MjModel:
     """The compiled model of ``model`` with parameters ``p``, contact settings and
     ground. Values MuJoCo refuses (e.g. an inertia m a^2 below its mjMINVAL) are bad
-    input."""
+    input. ``physics``: without what only draws (``physics_only``), the model the
+    engine steps; the full model is for drawing and for users' own MuJoCo code."""
     s = spec(model, p, contact, terrain)
+    if physics:
+        physics_only(s)
     try:
         return s.compile()
     except ValueError as e:
         raise ParameterError(f"MuJoCo cannot build {model} with these parameters: "
                              f"{' '.join(str(e).split())}") from None
+
+
+def physics_only(s: mujoco.MjSpec) -> mujoco.MjSpec:
+    """Remove from ``s`` what only draws, so that a step does not place it and a copy
+    of the model does not carry it: the geoms that collide with nothing and no other
+    element names (each limb's bar, the tip balls, VCRW3's torso; the bodies' inertials
+    are explicit), materials and textures (MuJoCo's ``discard_visual``; the sky's and
+    the floor's textures are 5.5 MB, copied into every rung of a stepper's ladder),
+    lights, cameras no sensor reads, and sites that nothing computes with (VCRW3's
+    ``torso_com``). The steps are the same to the last bit
+    (tests/test_physics_model.py). Besides the ids of the geoms and sites that stay,
+    the compiled model differs in ``stat`` and ``dof_length``, which MuJoCo takes from
+    the geoms' sizes and reads only to place the viewer's camera and to let bodies
+    sleep (not enabled here)."""
+    s.discard_visual()
+    cameras, sites = _sensed(s, mujoco.mjtObj.mjOBJ_CAMERA), _used_sites(s)
+    for element in [*s.lights, *(c for c in s.cameras if c.name not in cameras),
+                    *(x for x in s.sites if x.name not in sites)]:
+        s.delete(element)
+    return s
+
+
+def _sensed(s: mujoco.MjSpec, kind: mujoco.mjtObj) -> set[str]:
+    """Names of the elements of ``kind`` that a sensor reads or measures from."""
+    return ({x.objname for x in s.sensors if x.objtype == kind}
+            | {x.refname for x in s.sensors if x.reftype == kind})
+
+
+def _used_sites(s: mujoco.MjSpec) -> set[str]:
+    """Names of the sites that sensors, tendon paths, actuators or equality
+    constraints name: the sites whose positions enter the dynamics or the sensors."""
+    used = _sensed(s, mujoco.mjtObj.mjOBJ_SITE)
+    for t in s.tendons:
+        for w in t.path:
+            if w.type == mujoco.mjtWrap.mjWRAP_SITE:
+                used.add(w.target.name)
+            if w.sidesite is not None:
+                used.add(w.sidesite.name)
+    for a in s.actuators:
+        if a.trntype in (mujoco.mjtTrn.mjTRN_SITE, mujoco.mjtTrn.mjTRN_SLIDERCRANK):
+            used.add(a.target)
+        used |= {a.refsite, a.slidersite}
+    for e in s.equalities:
+        if e.objtype == mujoco.mjtObj.mjOBJ_SITE:
+            used |= {e.name1, e.name2}
+    return used - {""}      # an actuator's unset refsite, not a site
 
 
 # -- the paper's coordinates <-> MuJoCo's state ---------------------------------------
