@@ -33,8 +33,8 @@ def built(monkeypatch):
     models = []
     original = vm.build
 
-    def spy(model, p, contact=None, *ground):
-        m = original(model, p, contact, *ground)
+    def spy(model, p, contact=None, *ground, **options):
+        m = original(model, p, contact, *ground, **options)
         models.append(m)
         return m
     monkeypatch.setattr(vm, "build", spy)

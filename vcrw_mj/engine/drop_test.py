@@ -45,7 +45,7 @@ def drop(model: str, p: Params, height: float, spin: float = 0.0,
     """Drop ``model`` from ``height`` [m] with ``spin`` [rad/s] onto level ground."""
     wall = time.perf_counter()
     c = DEFAULT if contact is None else contact
-    m = vm.build(model, p, c)
+    m = vm.build(model, p, c, physics=True)
     d = mujoco.MjData(m)
     lay = Layout.of(model, m)
     q0, qd0 = drop_start(model, p, height, spin)

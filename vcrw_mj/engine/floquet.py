@@ -112,7 +112,7 @@ def walk_sections(model: str, p: Params, contact: ContactSettings, zs: list[np.n
                   steps: int, nthread: int | None = None) -> list[list[np.ndarray]]:
     """From each reduced state, MuJoCo's impact and ``steps`` steps: the reduced
     states at the touchdowns that follow (fewer if the walk failed)."""
-    m = vm.build(model, p, contact)
+    m = vm.build(model, p, contact, physics=True)
     states = [initial_state(model, m, *section_state(model, p, z)) for z in zs]
     recorders = [SectionRecorder(model, p, Tracker(p, stance="1A", keep_events=False,
                                                    impact_window=impact_window(contact)))

@@ -74,7 +74,7 @@ def simulate(model: str, p: Params, duration: float,
                               **_reading(liftoff))
     wall = time.perf_counter()
     floor = ground(terrain, p.L, duration=duration)
-    m = vm.build(model, p, c, floor)
+    m = vm.build(model, p, c, floor, physics=True)
     q0, qd0 = start_on(model, p, floor)
     tracker = Tracker(p, impact_window=impact_window(c), model=model, floor=floor)
     rec = Recorder() if keep_trajectory else None
@@ -162,7 +162,7 @@ def gait_batch(model: str, params_list: list[Params], nthread: int | None = None
     c = DEFAULT if contact is None else contact
     t_max = warmup + (nsteps + 1) * STEP_TIMEOUT_S
     grounds = [ground(terrain, p.L, duration=t_max) for p in params_list]
-    models = [vm.build(model, p, c, g) for p, g in zip(params_list, grounds)]
+    models = [vm.build(model, p, c, g, physics=True) for p, g in zip(params_list, grounds)]
     states = [initial_state(model, m, *start_on(model, p, g))
               for m, p, g in zip(models, params_list, grounds)]
     recorders = [floquet.SectionRecorder(model, p, Tracker(

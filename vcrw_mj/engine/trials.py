@@ -42,7 +42,7 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
     if starts is None:
         starts = [default_start(model, p) for p in params]
     grounds = [ground(t, p.L, steps=max_steps) for t, p in zip(terrains, params)]
-    models = [vm.build(model, p, c, g) for p, g in zip(params, grounds)]
+    models = [vm.build(model, p, c, g, physics=True) for p, g in zip(params, grounds)]
     states = []
     for m, p, g, (q, qd) in zip(models, params, grounds, starts):
         states.append(initial_state(model, m, lift_onto(g, np.asarray(q, float),

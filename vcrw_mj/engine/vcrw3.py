@@ -225,7 +225,7 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     the phase reading of the controller (Controller)."""
     wall = time.perf_counter()
     contact = CONTACT if contact is None else contact
-    m = vm.build(MODEL, p, contact)
+    m = vm.build(MODEL, p, contact, physics=True)
     rk4 = m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     d = mujoco.MjData(m)
     lay = Layout.of(MODEL, m)

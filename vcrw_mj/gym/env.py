@@ -135,7 +135,10 @@ class VCRW3Env(gymnasium.Env):
                 raise ValueError(f"{name} must be a finite number of at least 0, got {v!r}")
         self.params = make_params(MODEL, preset, slope, **params)
         self.contact = default_for(MODEL)
-        self.model = vm.build(MODEL, self.params, self.contact)
+        # MuJoCo's window draws this model; otherwise it only steps (frames come from
+        # video.Renderer's own model), so it leaves out what only draws
+        self.model = vm.build(MODEL, self.params, self.contact,
+                              physics=render_mode != "human")
         most = self.model.vis.global_.offwidth, self.model.vis.global_.offheight
         for name, v, top in (("width", width, most[0]), ("height", height, most[1])):
             if not (isinstance(v, (int, np.integer)) and 16 <= v <= top):   # its buffer

@@ -83,7 +83,7 @@ class Measure:
 
 def _walk(model: str, p: Params, c: ContactSettings, warmup: float):
     """MuJoCo's gait at p, its number of MuJoCo steps and its CPU time [s]."""
-    m = vm.build(model, p, c)
+    m = vm.build(model, p, c, physics=True)
     tracker = Tracker(p, keep_events=False, impact_window=impact_window(c))
     count = [0]
 
