@@ -75,10 +75,11 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
 
 def return_freed_memory() -> None:
     """Hand the C heap's free pages back to the system (glibc's ``malloc_trim``).
-    Every trial compiles its own model (its ground is a height field: about 24 MB with
-    its data), and glibc keeps what a finished batch frees: a study's worker grew batch
-    after batch (580, 782, 872, 915 MB over four batches of 16 trials) where, trimmed,
-    it stays at one batch's. Elsewhere than glibc this does nothing."""
+    Every trial compiles its own model (its ground is a height field: 0.5 MB at 200
+    steps, held four times by its run's ladder; 24 MB when the model still carried its
+    textures), and glibc keeps what a finished batch frees: a study's worker grew batch
+    after batch (580, 782, 872, 915 MB over four batches of 16 trials, with textures)
+    where, trimmed, it stays at one batch's. Elsewhere than glibc this does nothing."""
     try:
         ctypes.CDLL(None).malloc_trim(0)
     except (OSError, AttributeError):
