@@ -42,7 +42,7 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
     if starts is None:
         starts = [default_start(model, p) for p in params]
     grounds = [ground(t, p.L, steps=max_steps) for t, p in zip(terrains, params)]
-    models = [vm.build(model, p, c, g) for p, g in zip(params, grounds)]
+    models = [vm.build(model, p, c, g, physics=True) for p, g in zip(params, grounds)]
     states = []
     for m, p, g, (q, qd) in zip(models, params, grounds, starts):
         states.append(initial_state(model, m, lift_onto(g, np.asarray(q, float),
@@ -75,10 +75,11 @@ def trials(model: str, params: list[Params], terrains: list[TerrainSpec | None],
 
 def return_freed_memory() -> None:
     """Hand the C heap's free pages back to the system (glibc's ``malloc_trim``).
-    Every trial compiles its own model (its ground is a height field: about 24 MB with
-    its data), and glibc keeps what a finished batch frees: a study's worker grew batch
-    after batch (580, 782, 872, 915 MB over four batches of 16 trials) where, trimmed,
-    it stays at one batch's. Elsewhere than glibc this does nothing."""
+    Every trial compiles its own model (its ground is a height field: 0.5 MB at 200
+    steps, held four times by its run's ladder; 24 MB when the model still carried its
+    textures), and glibc keeps what a finished batch frees: a study's worker grew batch
+    after batch (580, 782, 872, 915 MB over four batches of 16 trials, with textures)
+    where, trimmed, it stays at one batch's. Elsewhere than glibc this does nothing."""
     try:
         ctypes.CDLL(None).malloc_trim(0)
     except (OSError, AttributeError):
