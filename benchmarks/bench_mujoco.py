@@ -16,14 +16,19 @@ draws it), with their ratio ``physics_over_full``.
 3. The models themselves: geoms, bytes, and the wall time to compile one and to make
    a run's ladder of timestep copies (vcrw_mj.engine.stepper.Ladder), as every run
    and every MFPT trial does.
-4. gait_batch of 16 parameter sets on 2 threads against the same 16 on 1 thread.
+4. What MuJoCo's profiling timers cost: the whole walk as the engine runs it (the
+   timers off while it steps, vcrw_mj.engine.stepper.untimed) against the same walk
+   with them on (the clock MuJoCo's Python bindings install), interleaved.
+5. gait_batch of 16 parameter sets on 2 threads against the same 16 on 1 thread.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
+from unittest import mock
 
 import mujoco
 import numpy as np
@@ -37,6 +42,7 @@ from vcrw_mj.engine.contact import CONTACT_V2, DEFAULT
 from vcrw_mj.engine.events import Tracker, impact_window
 from vcrw_mj.engine.names import Layout
 from vcrw_mj.engine.rollout import STATE_SPEC, initial_state, run_many
+from vcrw_mj.engine import stepper
 from vcrw_mj.engine.stepper import Ladder, advance
 
 MODEL = "vcrw2"
@@ -142,6 +148,19 @@ def _walk_calls(p, c, m, counts: dict):
     return loop_only, whole
 
 
+def timer_cost(p, c) -> dict:
+    """CPU ms per simulated second of the whole walk (physics model) with MuJoCo's
+    timers off, as the engine steps, and on; and their ratio."""
+    _, whole = _walk_calls(p, c, _build(p, c, "physics"), {})
+
+    def timed():
+        with mock.patch.object(stepper, "untimed", contextlib.nullcontext):
+            whole()
+    best = _best({"timers_off": whole, "timers_on": timed})
+    return {"whole_walk_ms_per_simulated_s": {k: v / WALK_S * 1e3 for k, v in best.items()},
+            "off_over_on": best["timers_off"] / best["timers_on"]}
+
+
 def models(p, c) -> dict:
     """Each kind's size, and the wall time to compile it and to make a run's ladder."""
     built = {kind: _build(p, c, kind) for kind in KINDS}
@@ -188,6 +207,7 @@ def main() -> int:
     out["walk_mj_contact_2"] = walk_parts(p, CONTACT_V2)
     out["walk_mj_contact_2_through_mujoco_rollout_ms_per_simulated_s"] = rollout_path(p, CONTACT_V2)
     out["models"] = models(p, DEFAULT)
+    out["mujoco_timers"] = timer_cost(p, DEFAULT)
     grid = [p.with_values(b=b, slope=s) for b in np.linspace(0.2, 0.3, 4)
             for s in (0.08, 0.09, 0.1, 0.11)]
     kw = dict(warmup=10.0, nsteps=5)

@@ -13,6 +13,9 @@ from vcrw_mj.engine.events import CONTACT_FORCE_EPS
 from vcrw_mj.engine.names import Layout
 from vcrw_mj.engine.rollout import STATE_SPEC, initial_state
 from vcrw_mj.engine.runs import start_on
+import threading
+
+from vcrw_mj.engine import stepper
 from vcrw_mj.engine.stepper import Ladder, Uniform, advance
 
 MODEL = "vcrw2"
@@ -124,3 +127,43 @@ def test_uniform_recording_is_a_python_mj_step_loop_bit_for_bit():
             np.testing.assert_array_equal(sens[k], d_ref.sensordata)
         assert d.time == d_ref.time
         np.testing.assert_array_equal(d.qvel, d_ref.qvel)
+
+
+def _step_timer(d) -> tuple[int, float]:
+    tm = d.timer[mujoco.mjtTimer.mjTIMER_STEP]
+    return int(tm.number), float(tm.duration)
+
+
+def test_the_loop_steps_with_mujocos_timers_off_and_switches_them_back_on():
+    """The compiled loop's steps are counted by MuJoCo's step timer but not timed (no
+    clock read: the cost stepper.untimed takes off), and the clock is back for steps
+    after it. The bit-for-bit tests above compare the loop with timed steps."""
+    clock = stepper._timer_callback().value
+    assert clock, "MuJoCo's bindings install a clock in every process"
+    _, _, lad, out, _ = _walk(CONTACT_V2, 0.2)
+    assert _step_timer(lad.data) == (len(out), 0.0)
+    assert stepper._timer_callback().value == clock
+    mujoco.mj_step(lad.models[0], lad.data)
+    assert _step_timer(lad.data)[1] > 0.0
+
+
+def test_loops_on_several_threads_leave_the_clock_on_only_after_the_last():
+    clock = stepper._timer_callback().value
+    inside, leave = threading.Barrier(3), [threading.Event(), threading.Event()]
+
+    def loop(k):
+        with stepper.untimed():
+            inside.wait()
+            leave[k].wait()
+
+    threads = [threading.Thread(target=loop, args=(k,)) for k in range(2)]
+    for th in threads:
+        th.start()
+    inside.wait()                               # both inside
+    assert stepper._timer_callback().value is None
+    leave[0].set()
+    threads[0].join()
+    assert stepper._timer_callback().value is None   # the other is still stepping
+    leave[1].set()
+    threads[1].join()
+    assert stepper._timer_callback().value == clock

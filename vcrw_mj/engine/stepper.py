@@ -23,13 +23,20 @@ and every step picks its rung from the contact sensors of the last two samples:
 The predictions use sensors one step old (mj_step computes them at the state it
 starts from), which the fraction and the one-rung growth absorb. With a single rung
 the loop is plain uniform stepping, sample for sample what mujoco.rollout returns.
+
+The loop runs with MuJoCo's profiling timers off (``untimed``): MuJoCo's Python
+bindings install a clock for ``MjData.timer`` in every process, read at the start and
+the end of each part of every force evaluation, which costs 11-16 % of an RK4 step
+(docs/contact_settings.md). The timers only measure; nothing in a step reads them.
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import ctypes
 import glob
 import os
+import threading
 from functools import lru_cache
 
 import mujoco
@@ -81,6 +88,38 @@ def _library() -> ctypes.CDLL:
 def _mj_step() -> int:
     """The address of mj_step(const mjModel*, mjData*) in that library."""
     return ctypes.cast(_library().mj_step, ctypes.c_void_p).value
+
+
+@lru_cache(maxsize=None)
+def _timer_callback() -> ctypes.c_void_p:
+    """MuJoCo's global timer callback, mjcb_time (NULL: the timers are off)."""
+    return ctypes.c_void_p.in_dll(_library(), "mjcb_time")
+
+
+_UNTIMED_LOCK = threading.Lock()
+_untimed_loops = 0                    # loops now running untimed, on all threads
+_saved_callback: int | None = None    # the callback to put back after the last
+
+
+@contextlib.contextmanager
+def untimed():
+    """Run a block with MuJoCo's profiling timers off (module docstring), and put the
+    callback back once no loop on any thread needs them off. The callback is one
+    global of MuJoCo's: a thread that makes an MjData meanwhile switches the clock
+    back on (the bindings do), which times the steps again but changes none of them."""
+    global _untimed_loops, _saved_callback
+    callback = _timer_callback()
+    with _UNTIMED_LOCK:
+        if _untimed_loops == 0:
+            _saved_callback, callback.value = callback.value, None
+        _untimed_loops += 1
+    try:
+        yield
+    finally:
+        with _UNTIMED_LOCK:
+            _untimed_loops -= 1
+            if _untimed_loops == 0:
+                callback.value = _saved_callback
 
 
 class Ladder:
@@ -203,11 +242,12 @@ def advance(ladder: Ladder, layout: Layout, t_stop: float, out: np.ndarray,
     """Step ``ladder.data`` until ``t_stop``, or until ``out`` is full; the rows written.
     Releases the GIL, so runs on separate threads step in parallel."""
     d = ladder.data
-    n, t = _advance(_mj_step(), ladder.addresses, ladder.dt, d._address, d.qpos, d.qvel,
-                    d.qacc, d.sensordata, layout.tip, layout.contact + 1,
-                    float(d.time), float(t_stop), ladder.hist_t, ladder.hist_z,
-                    ladder.hist_f, ladder.marks, ladder.fraction, ladder.hold, out,
-                    out_sens, *ladder.floor)
+    with untimed():
+        n, t = _advance(_mj_step(), ladder.addresses, ladder.dt, d._address, d.qpos,
+                        d.qvel, d.qacc, d.sensordata, layout.tip, layout.contact + 1,
+                        float(d.time), float(t_stop), ladder.hist_t, ladder.hist_z,
+                        ladder.hist_f, ladder.marks, ladder.fraction, ladder.hold, out,
+                        out_sens, *ladder.floor)
     d.time = t          # MuJoCo advanced it by the same sums; kept exact here
     return int(n)
 
@@ -238,10 +278,11 @@ class Uniform:
         self.dts[0] = self.m.opt.timestep
         n = 0
         while n < len(out):      # the loop stops early after a non-finite qacc: go on
-            k, t = _advance(_mj_step(), self.addresses, self.dts, d._address, *self._arrays,
-                            self.ix, self.ifx, float(d.time), np.inf,
-                            self.hist_t, self.hist_z, self.hist_f, self.marks, 0.0, 0.0,
-                            out[n:] if n else out, out_sens[n:] if n else out_sens,
-                            *self.floor)
+            with untimed():
+                k, t = _advance(_mj_step(), self.addresses, self.dts, d._address,
+                                *self._arrays, self.ix, self.ifx, float(d.time), np.inf,
+                                self.hist_t, self.hist_z, self.hist_f, self.marks, 0.0,
+                                0.0, out[n:] if n else out,
+                                out_sens[n:] if n else out_sens, *self.floor)
             d.time = t           # the same sums as MuJoCo's own
             n += int(k)
