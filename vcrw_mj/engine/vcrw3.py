@@ -38,6 +38,7 @@ from .contact import CLOSED_LOOP_DEFAULT, ContactSettings
 from .events import STEP_TIMEOUT_S, Tracker, impact_window
 from .names import Layout
 from .rollout import Block
+from .stepper import untimed
 
 MODEL = "vcrw3"
 #: Samples per block handed to the event tracker.
@@ -272,36 +273,37 @@ def walk(p: Params, duration: float, contact: ContactSettings | None = None,
     done = False
     k = 0
     n_done = 0
-    while n_done < nstep and not done:
-        blk_t[k] = d.time
-        blk_qpos[k] = d.qpos
-        blk_qvel[k] = d.qvel
-        try:
-            if rk4:      # mj_step1/2 cannot split RK4: the torque is held over the step
-                mujoco.mj_fwdPosition(m, d)
-                mujoco.mj_fwdVelocity(m, d)
-                blk_u[k] = ctl.torque(d)
-                mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
-                blk_sens[k] = d.sensordata
-                mujoco.mj_step(m, d)
-            else:
-                mujoco.mj_step1(m, d)
-                blk_u[k] = ctl.torque(d)
-                mujoco.mj_step2(m, d)
-                blk_sens[k] = d.sensordata     # sensors of the state before the step
-        except np.linalg.LinAlgError:
-            # the controller's held feet give no solution (a third foot down holds
-            # a frame twice): the samples so far, then the failure if they show none
-            if k:
-                flush(k)
-            tracker.fail("numerical", float(d.time), "singular constraint matrix of the "
-                         f"controller's held feet {', '.join(SPOKES[j] for j in ctl.held)}")
-            break
-        k += 1
-        n_done += 1
-        if k == BLOCK or n_done == nstep or not np.isfinite(d.qacc).all():
-            done = flush(k)
-            k = 0
+    with untimed():                     # MuJoCo's profiling clock off (stepper)
+        while n_done < nstep and not done:
+            blk_t[k] = d.time
+            blk_qpos[k] = d.qpos
+            blk_qvel[k] = d.qvel
+            try:
+                if rk4:      # mj_step1/2 cannot split RK4: the torque is held over the step
+                    mujoco.mj_fwdPosition(m, d)
+                    mujoco.mj_fwdVelocity(m, d)
+                    blk_u[k] = ctl.torque(d)
+                    mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+                    blk_sens[k] = d.sensordata
+                    mujoco.mj_step(m, d)
+                else:
+                    mujoco.mj_step1(m, d)
+                    blk_u[k] = ctl.torque(d)
+                    mujoco.mj_step2(m, d)
+                    blk_sens[k] = d.sensordata     # sensors of the state before the step
+            except np.linalg.LinAlgError:
+                # the controller's held feet give no solution (a third foot down holds
+                # a frame twice): the samples so far, then the failure if they show none
+                if k:
+                    flush(k)
+                tracker.fail("numerical", float(d.time), "singular constraint matrix of the "
+                             f"controller's held feet {', '.join(SPOKES[j] for j in ctl.held)}")
+                break
+            k += 1
+            n_done += 1
+            if k == BLOCK or n_done == nstep or not np.isfinite(d.qacc).all():
+                done = flush(k)
+                k = 0
     tracker.finish(covered if tracker.failure is not None else float(d.time))
     energy.fill(tracker.steps, final=True)
     if feed is not None:
