@@ -343,23 +343,33 @@ def test_a_chain_file_that_does_not_match_is_refused(small_chain, tmp_path, monk
     assert len(err.splitlines()) == 1 and "1 of no bin" in err
 
 
+def _landings(model: str, walks: int, steps: int) -> list:
+    """The section states of ``walks`` walks of up to ``steps`` steps at sigma = 10 mm
+    (seeds 0, 1, ...)."""
+    from reference_solver.params import make_params
+    from reference_solver.terrain import RoughSpec
+    from reference_solver.trials import trials
+    p = make_params(model)
+    sections = []
+    trials(model, [p] * walks, [RoughSpec(0.01, 0.1, i) for i in range(walks)], steps,
+           sections=sections)
+    return [s for walk in sections for s in walk if s is not None]
+
+
 def test_rw8_steps_from_its_section():
     # rw8's rear foot is released at its impact: a transition holding both feet of its
     # one rigid body had singular constraints (a FloatingPointError, the study's end).
     # From a real walk's landings, on new ground, it steps on.
     from reference_solver.params import make_params
     from reference_solver.terrain import RoughSpec
-    from reference_solver.trials import step_from, trials
+    from reference_solver.trials import step_from
     p = make_params("rw8")
-    sections = []
-    trials("rw8", [p] * 4, [RoughSpec(0.01, 0.1, i) for i in range(4)], 4,
-           sections=sections)
-    states = [s for walk in sections for s in walk if s is not None]
+    states = _landings("rw8", 4, 4)
     assert len(states) >= 3
     outcomes = []
     for k, s in enumerate(states[:3]):
         floor = RoughSpec(0.01, 0.1, 100 + k).conditioned(-1.0, s.fore_x + 2.0, s.feet())
-        nxt, failure = step_from("rw8", p, s, floor)
+        nxt, failure = step_from("rw8", p, s, floor, 0.01)
         outcomes.append(failure.reason if failure else "next")
         if nxt is not None:       # the next landing: the fore foot a step ahead
             assert 0.5 * s.fore_x < nxt.fore_x < 1.5 * s.fore_x
@@ -382,6 +392,71 @@ def test_a_numerical_breakdown_is_a_failed_transition(monkeypatch):
     task = markov.StepTask("vcrw1", p, 0.01, 0.1, ((0, 0, 0, 7, state.to_list()),))
     (row,) = markov.execute(task)["rows"]
     assert (row["status"], row["failure_reason"], row["states"]) == ("failed", "numerical", None)
+
+
+def _early_slips(states, p, points) -> int:
+    """Transitions of tw4 from ``states`` that fail 'slip' within 5 ms, each on new
+    ground conditioned on ``points(state)``."""
+    from reference_solver.terrain import RoughSpec
+    from reference_solver.trials import step_from
+    n = 0
+    for k, s in enumerate(states):
+        floor = RoughSpec(0.01, 0.1, 5_000_000 + k).conditioned(-1.0, s.fore_x + 2.0,
+                                                                points(s))
+        _, failure = step_from("tw4", p, s, floor, 0.01)
+        n += failure is not None and failure.reason == "slip" and failure.t < 0.005
+    return n
+
+
+def test_tw4s_transitions_keep_the_ground_under_its_trailing_foot():
+    # tw4's trailing foot 4B hangs just above the ground behind the rear foot: new
+    # ground conditioned on the two held feet alone sank it (a 'slip' within 5 ms);
+    # conditioned on the near feet too, none is (docs/robustness.md)
+    from reference_solver.params import make_params
+    p = make_params("tw4")
+    states = _landings("tw4", 20, 50)
+    assert len(states) > 900 and sum(1 for s in states if s.near) > len(states) / 2
+    assert _early_slips(states, p, lambda s: s.feet()[:2]) >= 5
+    assert _early_slips(states, p, lambda s: s.feet()) == 0
+
+
+def test_a_transition_passes_through_the_ground_under_the_near_feet(monkeypatch):
+    # tw4's near feet go through the table's JSON into the transition's new ground
+    import json
+    from reference_solver.params import make_params
+    from vcrw_mj.studies import markov
+    p = make_params("tw4")
+    pilot = markov.PilotTask("tw4", p, 0.01, 0.1, (markov.PILOT_SEED,), 10)
+    (row,) = markov.execute(pilot)["rows"]
+    vec = next(v for v in json.loads(row["states"]) if v and isinstance(v[-1], list))
+    floors = []
+
+    def record(task, state, floor):
+        floors.append(floor)
+        return None, Failure("slip", 0.0, 0, (), "")
+    monkeypatch.setattr(markov, "_step", record)
+    markov.execute(markov.StepTask("tw4", p, 0.01, 0.1, ((0, 0, 0, markov.STEP_SEED, vec),)))
+    near = [pt for pt in vec if isinstance(pt, list)]
+    h, s = floors[0].evaluate([x for x, _, _ in near])
+    assert np.allclose(h, [z for _, z, _ in near], atol=1e-12)
+    assert np.allclose(s, [d for _, _, d in near], atol=1e-10)
+
+
+@pytest.mark.parametrize("model", ["vcrw1", "vcrw2", "rw8"])
+def test_only_tw4_has_feet_near_the_ground(model):
+    # their chains are the ones measured before near feet were kept
+    states = _landings(model, 20, 50)
+    assert len(states) > 100 and not any(s.near for s in states)
+
+
+def test_a_section_state_reads_the_form_written_before_near_feet():
+    from reference_solver.trials import SectionState
+    old = [*np.arange(24.0), 0.001, -0.002, 0.23, 0.05, -0.04]
+    state = SectionState.from_list(old)
+    assert state.near == () and state.to_list() == old and len(state.feet()) == 2
+    new = SectionState.from_list([*old, [-0.2, 0.003, 0.02]])
+    assert new.near == ((-0.2, 0.003, 0.02),) and new.feet()[2] == (-0.2, 0.003, 0.02)
+    assert new.to_list() == [*old, [-0.2, 0.003, 0.02]]
 
 
 def test_markov_is_refused_where_the_chain_does_not_hold(tmp_path, capsys, monkeypatch):

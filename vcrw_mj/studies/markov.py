@@ -2,13 +2,14 @@
 
 Byl and Tedrake's construction, on the exact solver. The state of the walker just
 after a landing (reference_solver.trials.SectionState: both feet held, seen from the
-rear foot, with the ground's height and slope under both feet) goes, through one step
-on new random ground, to the next such state or to a failure. On rough ground whose
-correlation length is short against a step (0.1 m against 0.23 m by default), the
-ground ahead depends on the past only through the heights and slopes under the feet
-(the heights above the mean slope: where the foot stands high, the ground ahead is
-likely lower), so a step's outcome depends on the state alone and the states form a
-Markov chain with one absorbing state, failure.
+rear foot, with the ground's height and slope under both feet and under any other
+foot near the ground, tw4's trailing foot 4B) goes, through one step on new random
+ground, to the next such state or to a failure. On rough ground whose correlation
+length is short against a step (0.1 m against 0.23 m by default), the ground ahead
+depends on the past only through the heights and slopes under the feet (the heights
+above the mean slope: where the foot stands high, the ground ahead is likely lower),
+so a step's outcome depends on the state alone and the states form a Markov chain
+with one absorbing state, failure.
 
 The chain is made finite in three parts, each its own tasks:
 
@@ -21,9 +22,9 @@ The chain is made finite in three parts, each its own tasks:
    whose occupied cells are the bins;
 3. transitions: from ``SAMPLES_PER_BIN`` pilot states of each bin (drawn with a seeded
    generator), one step each on new ground (the same sigma and corr, conditioned to
-   pass through the state's feet, terrain.RoughSpec.conditioned), to a bin or to
-   failure: the counts give the transition matrix Q among bins and the failure
-   probability of each bin.
+   pass through the ground under the state's feet, SectionState.feet and
+   terrain.RoughSpec.conditioned), to a bin or to failure: the counts give the
+   transition matrix Q among bins and the failure probability of each bin.
 
 Then, with N the steps completed before failure: E[N | bin] = ((I - Q)^-1 1) - 1, and
 from the default start MFPT = (1 - f0) pi1 . E[N | bin], f0 the pilot's share of walks
@@ -158,7 +159,7 @@ def _step(task: StepTask, state, floor):
     from reference_solver.records import Failure
     from reference_solver.trials import step_from
     try:
-        return step_from(task.model, task.p, state, floor)
+        return step_from(task.model, task.p, state, floor, task.sigma)
     except (FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as e:
         return None, Failure("numerical", 0.0, 0, (), f"{type(e).__name__}: {e}")
 
