@@ -46,9 +46,10 @@ TRIAL_OPTIONS = Options(rtol=1e-9)
 #: the state's points, differs from the walk's own at any other point by a normal of
 #: standard deviation at most sqrt(2) sigma, so it rises to a foot 6 sigma up with
 #: probability Phi(-6 / sqrt(2)) = 1.1e-5: below one in a chain's 6400 transitions.
-#: tw4's trailing foot 4B hangs 0-120 mm (median 33 mm) above the ground behind the
-#: rear foot; at sigma = 10 mm no other foot of the four walkers is below 93 mm
-#: (VCRW1, VCRW2, rw8: 4B; docs/robustness.md), so only tw4 has near feet.
+#: At sigma = 10 mm (20 walks of up to 50 steps each) tw4's trailing foot 4B hangs
+#: 0-120 mm (median 33 mm) above the ground behind the rear foot; the lowest of the
+#: other feet are VCRW1's and VCRW2's 4B at 93 mm, rw8's at 108 mm and tw4's 3A at
+#: 138 mm, so only tw4 has near feet (docs/robustness.md).
 NEAR_SIGMAS = 6.0
 
 

@@ -457,20 +457,3 @@ def test_a_section_state_reads_the_form_written_before_near_feet():
     new = SectionState.from_list([*old, [-0.2, 0.003, 0.02]])
     assert new.near == ((-0.2, 0.003, 0.02),) and new.feet()[2] == (-0.2, 0.003, 0.02)
     assert new.to_list() == [*old, [-0.2, 0.003, 0.02]]
-
-
-def test_markov_is_refused_where_the_chain_does_not_hold(tmp_path, capsys, monkeypatch):
-    # tw4: the chain's new ground sinks its trailing foot (docs/robustness.md); sizes
-    # reduced so that a run that is not refused ends quickly too
-    from vcrw_mj.studies import markov
-    monkeypatch.setenv("VCRW_PROGRESS", "0")
-    monkeypatch.setattr(markov, "PILOT_TRIALS", 4)
-    monkeypatch.setattr(markov, "BINS", 1)
-    monkeypatch.setattr(markov, "SAMPLES_PER_BIN", 2)
-    for method in ("markov", "both"):
-        assert cli.main(["mfpt", "tw4", "--sigma", "0.01", "--method", method, "--trials",
-                         "1", "--max-steps", "2", "--jobs", "1",
-                         "--out", str(tmp_path / "t.csv")]) == 2
-        err = capsys.readouterr().err.strip()
-        assert len(err.splitlines()) == 1 and "not valid for tw4" in err
-        assert list(tmp_path.iterdir()) == []

@@ -74,16 +74,6 @@ PILOT_BATCH, STEP_BATCH = 16, 50
 #: Ground around a transition's feet [m]: behind the rear foot, ahead of the fore foot.
 BEHIND, AHEAD = 1.0, 2.0
 
-#: Walkers the chain does not hold for, and why (docs/robustness.md, the measurement):
-#: ``vcrw mfpt --method markov|both`` refuses them.
-INVALID = {
-    "tw4": "tw4's trailing foot 4B hangs just above the ground behind its rear foot, "
-           "which the chain's state leaves out (it holds the ground under the two held "
-           "feet only), so a transition's new ground there sinks the foot into it "
-           "(16 of 985 transitions fail 'slip' within 1 ms, none on the walks' own "
-           "ground); use --method monte_carlo",
-}
-
 COLUMNS = ("model", "engine", "friction", "sigma", "corr", "kind", "seed", "bin", "sample", "source",
            "steps", "status", "failure_reason", "states")
 TEXT = ("model", "engine", "friction", "kind", "status", "failure_reason", "states")

@@ -94,11 +94,6 @@ def build_plan(model: str, engine: str, p: Params, sigmas, corr: float | None = 
     if method != "monte_carlo" and engine != "reference":
         raise InputError("--method markov needs --engine reference: the chain is built "
                          "from the exact step-to-step return map")
-    if method != "monte_carlo":
-        from .markov import INVALID
-        if model in INVALID:
-            raise InputError(f"--method {method} is not valid for {model}: "
-                             f"{INVALID[model]}")
     for name, v in (("--trials", trials), ("--max-steps", max_steps)):
         if not (isinstance(v, int) and v >= 1):
             raise InputError(f"{name} must be a positive integer, got {v!r}")
