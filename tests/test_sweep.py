@@ -232,6 +232,21 @@ def test_store_round_trip(tmp_path):
                         {"model": "vcrw1", "x": None, "failure_detail": None}]
 
 
+def test_store_reads_fields_longer_than_csvs_default_limit(tmp_path):
+    """A Markov pilot walk's landings are one field (0.5 MB for tw4's 4000 steps);
+    csv's default limit is 128 kB, and the process-wide limit is set back after."""
+    import csv
+    before = csv.field_size_limit(128 * 1024)      # csv's default, whatever ran before
+    try:
+        t = sweep_store.Table(str(tmp_path / "t.csv"), ["model", "failure_detail"])
+        t.open()
+        t.append({"model": "tw4", "failure_detail": "x" * 300_000})
+        t.close()
+        assert t.read() == [{"model": "tw4", "failure_detail": "x" * 300_000}]
+    finally:
+        csv.field_size_limit(before)
+
+
 @pytest.mark.parametrize("engine", ["reference", "mujoco"])
 def test_process_pool_and_dask_give_the_same_rows(fake_engines, tmp_path, engine):
     def run(name, *extra):

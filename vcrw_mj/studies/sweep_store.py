@@ -168,6 +168,9 @@ class Table:
             data = data[:cut]
         if not data:
             return []
+        # a field may be as long as the file (a Markov pilot's landings, one field per
+        # walk); csv's limit is process-wide and only ever raised here
+        csv.field_size_limit(max(csv.field_size_limit(), len(data)))
         reader = csv.reader(io.StringIO(data.decode("utf-8")))
         header = next(reader)
         if header != self.columns:
