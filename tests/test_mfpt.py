@@ -319,6 +319,47 @@ def test_the_interval_does_not_depend_on_the_transitions_order(small_chain):
     assert (a.mfpt, a.low, a.high) == (b.mfpt, b.low, b.high)
 
 
+def test_the_chains_mfpt_is_the_expected_steps_before_absorption():
+    """Two bins: from the start (all in bin 0) the walker stays with 0.5, moves to bin
+    1 with 0.4 and fails with 0.1; bin 1 fails with 0.2 and goes back with 0.8. The
+    steps from bin i up to the failing one, n = (I - Q)^-1 1: n0 = 1 + 0.5 n0 + 0.4 n1
+    and n1 = 1 + 0.8 n0, so n0 = 1.4 / 0.18; the MFPT counts the steps before it."""
+    from vcrw_mj.studies import markov
+    Q = np.array([[0.5, 0.4], [0.8, 0.0]])
+    mfpt, lam = markov.solve(Q, 0.0, np.array([1.0, 0.0]))
+    assert mfpt == pytest.approx(1.4 / 0.18 - 1, rel=1e-12)
+    assert lam == pytest.approx(max(abs(np.linalg.eigvals(Q))), rel=1e-12)
+    assert markov.solve(Q, 0.25, np.array([1.0, 0.0]))[0] == pytest.approx(0.75 * mfpt)
+
+
+#: Transition counts of three bins that never fail, for which numpy's solver does not
+#: see that I - Q is singular (it returns -2.5e16 for every bin).
+_NEVER_FAILING = np.array([[6.0, 4.0, 6.0], [3.0, 4.0, 6.0], [5.0, 4.0, 3.0]])
+
+
+@pytest.mark.parametrize("Q", [np.array([[0.5, 0.4], [0.0, 1.0]]),        # 1 holds
+                               np.array([[0.9, 0.1, 0.0], [0.0, 0.5, 0.5],
+                                         [0.0, 0.5, 0.5]]),              # 1-2 cycle
+                               _NEVER_FAILING / _NEVER_FAILING.sum(axis=1, keepdims=True)])
+def test_a_chain_that_can_stay_for_good_has_an_infinite_mfpt(Q):
+    """A bootstrap draw of few transitions that never fail: I - Q is singular, and
+    numpy's solver may return 1e16 of either sign instead of saying so."""
+    from vcrw_mj.studies import markov
+    start = np.eye(len(Q))[0]
+    assert markov.solve(Q, 0.0, start)[0] == math.inf
+    Q_unreached = np.array([[0.5, 0.0], [0.0, 1.0]])     # bin 1 not reachable: finite
+    assert markov.solve(Q_unreached, 0.0, np.array([1.0, 0.0]))[0] == pytest.approx(1.0)
+
+
+def test_an_interval_with_infinite_draws_is_made_of_order_statistics():
+    from vcrw_mj.studies import markov
+    boots = [float(x) for x in range(1, 96)] + [math.inf] * 5
+    lo, hi = markov._interval(boots, 0.95)
+    assert (lo, hi) == (3.0, math.inf)
+    assert markov._interval(list(range(1, 101)), 0.9) == pytest.approx(
+        tuple(np.quantile(range(1, 101), [0.05, 0.95])), rel=1e-12)
+
+
 def test_a_chain_file_that_does_not_match_is_refused(small_chain, tmp_path, monkeypatch,
                                                     capsys):
     # a transition of no bin (a file of another version): one line, exit 2, not an

@@ -219,22 +219,44 @@ class ChainEstimate:
 
 def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
     """(MFPT from the start, largest eigenvalue of Q) of a chain (see the docstring).
-    Bins that the start cannot reach are left out; among those it can, bins whose
-    transitions (a bootstrap's draw of few) never fail make I - Q singular: the
-    walker stays in them for good, an infinite MFPT."""
+    Bins that the start cannot reach are left out. A reachable bin from which no
+    failure can be reached (a bootstrap's draw of few transitions that never fail)
+    keeps the walker for good: an infinite MFPT. I - Q is then singular, which
+    numpy's solver may not see (it returns numbers of 1e16, of either sign)."""
     lam = float(np.max(np.abs(np.linalg.eigvals(Q)))) if len(Q) else 0.0
-    reach = pi1 > 0
-    while True:
-        more = reach | (Q[reach] > 0).any(axis=0)
-        if (more == reach).all():
-            break
-        reach = more
-    Qr = Q[np.ix_(reach, reach)]
-    try:
-        m = np.linalg.solve(np.eye(len(Qr)) - Qr, np.ones(len(Qr))) - 1.0
-    except np.linalg.LinAlgError:
+    reach = _closure(pi1 > 0, lambda r: (Q[r] > 0).any(axis=0))
+    ends = _closure(1.0 - Q.sum(axis=1) > _FAILS, lambda e: (Q[:, e] > 0).any(axis=1))
+    if (reach & ~ends).any():
         return math.inf, lam
+    Qr = Q[np.ix_(reach, reach)]
+    m = np.linalg.solve(np.eye(len(Qr)) - Qr, np.ones(len(Qr))) - 1.0
     return float((1 - f0) * pi1[reach] @ m), lam
+
+
+#: A bin's chance of failing at its next step below which it has none [-]: a row of
+#: Q sums to one less its failures' share, which is at least one in its transitions.
+_FAILS = 1e-9
+
+
+def _closure(start: np.ndarray, step) -> np.ndarray:
+    """The bins ``start`` grows to under ``step`` (the bins one transition from a set,
+    forwards or backwards), until it grows no more."""
+    have = start
+    while True:
+        more = have | step(have)
+        if (more == have).all():
+            return have
+        have = more
+
+
+def _interval(boots: list[float], confidence: float) -> tuple[float, float]:
+    """The bootstrap's central ``confidence`` interval: quantiles between order
+    statistics, or, where a draw is infinite (inf - inf in between), the order
+    statistics themselves."""
+    a = (1 - confidence) / 2
+    how = ("linear", "linear") if np.isfinite(boots).all() else ("lower", "higher")
+    return (float(np.quantile(boots, a, method=how[0])),
+            float(np.quantile(boots, 1 - a, method=how[1])))
 
 
 def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Params,
@@ -286,8 +308,7 @@ def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Param
         pi1_b = np.bincount(firsts[rng.integers(0, len(firsts), len(firsts))],
                             minlength=K) / max(1, len(firsts))
         boots.append(solve(chain(c), f0_b, pi1_b)[0])
-    a = (1 - confidence) / 2
-    lo, hi = (float(v) for v in np.quantile(boots, [a, 1 - a]))
+    lo, hi = _interval(boots, confidence)
     reasons: dict[str, int] = {}
     for r in step_rows:
         if r["status"] != "next":
