@@ -105,8 +105,8 @@ _saved_callback: int | None = None    # the callback to put back after the last
 def untimed():
     """Run a block with MuJoCo's profiling timers off (module docstring), and put the
     callback back once no loop on any thread needs them off. The callback is one
-    global of MuJoCo's: a thread that makes an MjData meanwhile switches the clock
-    back on (the bindings do), which times the steps again but changes none of them."""
+    global of MuJoCo's, shared by every thread (making an MjData does not set it);
+    whatever sets it meanwhile only times the steps again, and changes none of them."""
     global _untimed_loops, _saved_callback
     callback = _timer_callback()
     with _UNTIMED_LOCK:

@@ -217,6 +217,11 @@ class ChainEstimate:
     reasons: dict = field(default_factory=dict)    # failure reason -> transitions
 
 
+#: A bin's chance of failing at its next step below which it has none [-]: a row of
+#: Q sums to one less its failures' share, which is at least one in its transitions.
+_FAILS = 1e-9
+
+
 def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
     """(MFPT from the start, largest eigenvalue of Q) of a chain (see the docstring).
     Bins that the start cannot reach are left out. A reachable bin from which no
@@ -231,11 +236,6 @@ def solve(Q: np.ndarray, f0: float, pi1: np.ndarray) -> tuple[float, float]:
     Qr = Q[np.ix_(reach, reach)]
     m = np.linalg.solve(np.eye(len(Qr)) - Qr, np.ones(len(Qr))) - 1.0
     return float((1 - f0) * pi1[reach] @ m), lam
-
-
-#: A bin's chance of failing at its next step below which it has none [-]: a row of
-#: Q sums to one less its failures' share, which is at least one in its transitions.
-_FAILS = 1e-9
 
 
 def _closure(start: np.ndarray, step) -> np.ndarray:
