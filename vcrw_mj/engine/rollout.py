@@ -5,7 +5,8 @@ A run advances in chunks of CHUNK_S simulated seconds through the event-aware st
 samples go to the run's consumer (event tracking, trajectory recording), and runs whose
 consumer says "done" drop out of the next chunk. The chunks of the active runs step in
 parallel on ``nthread`` threads (the loop releases the GIL); the consumers run in turn,
-so results do not depend on the thread count.
+so results do not depend on the thread count. When each run has a thread, the next
+chunk steps while the last is consumed (run_many).
 """
 from __future__ import annotations
 
@@ -169,11 +170,16 @@ def default_threads() -> int:
 def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
              states: list[np.ndarray], consumers: list[Consumer], t_max: float,
              contact: ContactSettings, nthread: int | None = None,
-             grounds: list[Profile] | None = None) -> list[np.ndarray]:
-    """Advance every run until its consumer is done or t_max; returns final states.
-    ``models`` were built with ``contact`` and each with its ground of ``grounds``
-    (vcrw_mj.engine.model.build; None: all flat), which the stepper's event
-    prediction measures the tips' heights from."""
+             grounds: list[Profile] | None = None) -> None:
+    """Advance every run until its consumer is done or t_max. ``models`` were built
+    with ``contact`` and each with its ground of ``grounds`` (vcrw_mj.engine.model.build;
+    None: all flat), which the stepper's event prediction measures the tips' heights
+    from.
+
+    When every run has a thread of its own (a single walk, a small batch), each run's
+    next chunk steps while its last one is consumed: the consumers (event tracking, a
+    log) then cost the run no time on a second core. A run whose consumer says "done"
+    has stepped one chunk too many, which is thrown away."""
     nthread = default_threads() if nthread is None else max(1, int(nthread))
     m0 = models[0]
     layout = Layout.of(model, m0)
@@ -193,27 +199,34 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
         lad = ladders[r]
         return advance(lad, layout, min(t_max, lad.data.time + CHUNK_S), *buf)
 
+    def block(r: int, n: int, buf) -> Block:
+        out, sens = buf
+        b = Block(model, layout, d5[r], nq, nv, out[:n].copy(), sens[:n].copy())
+        b.warnings = take_warnings([ladders[r].data])
+        return b
+
+    def unfinished(r: int) -> bool:
+        return ladders[r].data.time < t_max - 0.5 * contact.timestep
+
     active = list(range(len(models)))
     with ThreadPoolExecutor(max_workers=len(buffers)) as pool:
-        while active:
+        if len(models) <= len(buffers):         # a thread per run: one chunk ahead
+            ahead = {r: pool.submit(chunk, r, buffers[r]) for r in active}
+            while active:
+                blocks = [block(r, ahead[r].result(), buffers[r]) for r in active]
+                ahead = {r: pool.submit(chunk, r, buffers[r]) for r in active
+                         if unfinished(r)}
+                active = [r for r, b in zip(active, blocks)
+                          if not consumers[r](b) and r in ahead]
+        while active:                           # more runs than threads: in turn
             still = []
             for start in range(0, len(active), len(buffers)):
                 group = active[start:start + len(buffers)]
                 counts = list(pool.map(chunk, group, buffers))
-                for r, n, (out, sens) in zip(group, counts, buffers):
-                    block = Block(model, layout, d5[r], nq, nv, out[:n].copy(),
-                                  sens[:n].copy())
-                    block.warnings = take_warnings([ladders[r].data])
-                    done = consumers[r](block)
-                    if not done and ladders[r].data.time < t_max - 0.5 * contact.timestep:
+                for r, n, buf in zip(group, counts, buffers):
+                    if not consumers[r](block(r, n, buf)) and unfinished(r):
                         still.append(r)
             active = still
-    final = []
-    for lad, m in zip(ladders, models):
-        s = np.empty(mujoco.mj_stateSize(m, STATE_SPEC))
-        mujoco.mj_getState(m, lad.data, s, STATE_SPEC)
-        final.append(s)
-    return final
 
 
 def take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
