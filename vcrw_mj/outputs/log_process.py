@@ -26,8 +26,9 @@ then stays held in the child.
 
 The fork has a one-off cost (copying the page tables, then copy-on-write faults in
 the run, and waiting for the end of the file: about 10 ms), so short walks are
-better logged in process, and so is MuJoCo's walk, which measured no faster beside
-a child: streams.Outputs uses a child where ``in_background`` says so.
+better logged in process, and so is MuJoCo's walk, whose loop steps on a thread of
+its own while the writer works (vcrw_mj.engine.rollout.run_many): streams.Outputs
+uses a child where ``in_background`` says so.
 """
 from __future__ import annotations
 
@@ -51,8 +52,9 @@ import numpy as np
 #: (docs/logs.md has the measurements).
 BACKGROUND_FROM_S = 30.0
 #: The engines whose long walks are logged by a child: the exact solver's, whose
-#: log costs a fifth of its rollout in process. MuJoCo's writer takes 7-9 % of its
-#: rollout, and the rollout measured no faster beside a child (docs/logs.md).
+#: log costs a fifth of its rollout in process. MuJoCo's writer runs while its loop
+#: steps the next chunk on another thread, and costs the walk no more than a child
+#: would (docs/logs.md).
 BACKGROUND_ENGINES = frozenset({"reference"})
 #: Bytes of the ring the selected rows go through (about 25 s of walking at the
 #: default rates: more than the child falls behind while it loads its compiled
