@@ -27,6 +27,7 @@ from . import model as vm
 from .contact import DEFAULT, ContactSettings
 from .events import CONTACT_FORCE_EPS
 from .names import Layout
+from .stepper import untimed
 
 ENGINE = "mujoco"
 #: The first contact's impulse is the change of momentum over this many contact time
@@ -57,18 +58,19 @@ def drop(model: str, p: Params, height: float, spin: float = 0.0,
     qpos, qvel = np.empty((n, m.nq)), np.empty((n, m.nv))
     first = None
     end = n
-    for i in range(n):
-        qpos[i], qvel[i] = d.qpos, d.qvel     # the state each sensor reading belongs to
-        mujoco.mj_step(m, d)
-        force[i] = lay.foot_forces(d.sensordata)
-        length[i] = lay.spring_lengths(d.sensordata)
-        rate[i] = lay.spring_rates(d.sensordata)
-        down = force[i, :, 1] > CONTACT_FORCE_EPS
-        if first is None and down.any():
-            first, k = i, int(np.argmax(force[i, :, 1]))
-        elif first is not None and (down[np.arange(8) != k].any() or i * dt >= first * dt + window):
-            end = i + 1
-            break
+    with untimed():                     # MuJoCo's profiling clock off (stepper)
+        for i in range(n):
+            qpos[i], qvel[i] = d.qpos, d.qvel     # the state each sensor reading belongs to
+            mujoco.mj_step(m, d)
+            force[i] = lay.foot_forces(d.sensordata)
+            length[i] = lay.spring_lengths(d.sensordata)
+            rate[i] = lay.spring_rates(d.sensordata)
+            down = force[i, :, 1] > CONTACT_FORCE_EPS
+            if first is None and down.any():
+                first, k = i, int(np.argmax(force[i, :, 1]))
+            elif first is not None and (down[np.arange(8) != k].any() or i * dt >= first * dt + window):
+                end = i + 1
+                break
     if first is None:
         raise FloatingPointError(f"no foot reached the floor within {t_max:.3g} s")
     q, qd = (vm.paper_from_qpos(model, qpos[:end]),
