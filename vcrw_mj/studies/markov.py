@@ -266,7 +266,8 @@ def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Param
     (bin, sample) order, so the bootstrap's resamplings, and the interval, do not
     depend on the order the rows were written in (jobs, resumes)."""
     from reference_solver.trials import SectionState
-    bins, firsts, f0 = binned or pilot_bins(pilot_rows, model, p)
+    pb = binned or pilot_bins(pilot_rows, model, p)
+    bins, firsts, f0 = pb.bins, pb.firsts, pb.early
     K = bins.count
     step_rows = sorted(step_rows, key=lambda r: (int(r["bin"]), int(r["sample"])))
     counts = np.zeros((K, K + 1))          # last column: failure
@@ -317,23 +318,34 @@ def estimate(pilot_rows: list[dict], step_rows: list[dict], model: str, p: Param
                          len(step_rows), int(counts[:, K].sum()), reasons)
 
 
-def pilot_bins(pilot_rows: list[dict], model: str, p: Params):
-    """(Bins, bins of the first landings, share failing before a first landing)."""
+@dataclass(frozen=True)
+class PilotBins:
+    """The pilot's bins: ``states`` every section state the pilot walks reached (seed
+    order), ``which`` the bin of each, ``firsts`` the bins of the first landings,
+    ``early`` the share of walks failing before a first landing."""
+    bins: Bins
+    firsts: np.ndarray
+    early: float
+    states: list
+    which: np.ndarray
+
+
+def pilot_bins(pilot_rows: list[dict], model: str, p: Params) -> PilotBins:
     from reference_solver.trials import SectionState
-    feats, firsts_f, early = [], [], 0
+    states, firsts_at, early = [], [], 0
     for r in sorted(pilot_rows, key=lambda r: r["seed"]):
-        states = json.loads(r["states"])
-        if not states:
+        walk = json.loads(r["states"])
+        if not walk:
             early += 1
             continue
-        fs = [SectionState.from_list(s).features(model, p) for s in states if s is not None]
-        feats += fs
-        if states[0] is not None:
-            firsts_f.append(fs[0])
-    F = np.array(feats)
+        if walk[0] is not None:
+            firsts_at.append(len(states))
+        states += [s for s in walk if s is not None]
+    F = np.array([SectionState.from_list(s).features(model, p) for s in states])
     bins = Bins.from_features(F, BINS, COMPONENTS)
-    firsts = bins.of(np.array(firsts_f)) if firsts_f else np.zeros(0, np.int64)
-    return bins, firsts, early / max(1, len(pilot_rows))
+    which = bins.of(F)
+    return PilotBins(bins, which[firsts_at] if firsts_at else np.zeros(0, np.int64),
+                     early / max(1, len(pilot_rows)), states, which)
 
 
 # -- as part of vcrw mfpt --------------------------------------------------------------
@@ -378,18 +390,14 @@ class Chain:
 
     def _step_tasks(self, rows) -> list:
         """Transitions not yet in ``rows``, for each sigma whose pilot is complete."""
-        from reference_solver.trials import SectionState
         plan = self.plan
         tasks = []
         for sigma in plan.sigmas:
             pilot = [r for r in rows if r["kind"] == "pilot" and r["sigma"] == sigma]
             if len(pilot) < PILOT_TRIALS:
                 continue
-            bins, _, _ = pilot_bins(pilot, plan.model, plan.p)
-            states = [s for r in sorted(pilot, key=lambda r: r["seed"])
-                      for s in json.loads(r["states"]) if s is not None]
-            which = bins.of(np.array([SectionState.from_list(s).features(plan.model, plan.p)
-                                      for s in states]))
+            pb = pilot_bins(pilot, plan.model, plan.p)
+            bins, states, which = pb.bins, pb.states, pb.which
             done = {(r["bin"], r["sample"]) for r in rows
                     if r["kind"] == "step" and r["sigma"] == sigma}
             rng = np.random.default_rng((PILOT_SEED, int(round(sigma * 1e9))))
@@ -447,7 +455,7 @@ class Chain:
             if len(pilot) < PILOT_TRIALS:
                 continue
             binned = pilot_bins(pilot, self.plan.model, self.plan.p)
-            self._check_transitions(sigma, binned[0].count, steps)
+            self._check_transitions(sigma, binned.bins.count, steps)
             self.estimates[sigma] = estimate(pilot, steps, self.plan.model, self.plan.p,
                                              CONFIDENCE, binned=binned)
 
