@@ -1,6 +1,7 @@
-"""run_many's scheduling (vcrw_mj.engine.rollout): a run with a thread of its own steps
-its next chunk while its last one is consumed, with the same samples as runs stepped
-in turn, and a run whose consumer is done gets no further chunk."""
+"""run_many's scheduling (vcrw_mj.engine.rollout): chunks step while blocks are
+consumed (a run with a thread of its own steps its own next chunk; with more runs than
+threads, the next run in line steps), with the same samples as runs stepped in turn,
+and a run whose consumer is done gets no further chunk."""
 import threading
 import time
 
@@ -59,10 +60,34 @@ def test_a_run_with_a_thread_steps_its_next_chunk_while_the_last_is_consumed(mon
         assert stepped <= start < end
 
 
+def test_with_more_runs_than_threads_the_next_run_steps_while_one_is_consumed(monkeypatch):
+    chunks, held = [], []
+    plain = rollout.advance
+
+    def timed(*a):
+        t0 = time.perf_counter()
+        n = plain(*a)
+        chunks.append((t0, time.perf_counter()))
+        return n
+
+    def holder(b):
+        t0 = time.perf_counter()
+        time.sleep(HOLD_S)
+        held.append((t0, time.perf_counter()))
+        return False
+
+    monkeypatch.setattr(rollout, "advance", timed)
+    _runs(2, [holder, holder], t_max=2 * CHUNK_S, nthread=1)
+    assert len(held) == len(chunks) == 4
+    # every block but the last is consumed while another run's chunk steps
+    overlapped = [any(s < t1 and t0 < e for s, e in chunks) for t0, t1 in held]
+    assert overlapped == [True, True, True, False]
+
+
 def test_runs_stepped_ahead_equal_runs_stepped_in_turn():
     ahead, in_turn, pair = [], [], [[], []]
     _runs(1, [_keeper(ahead)], t_max=3.0, nthread=1)                  # a thread per run
-    _runs(2, [_keeper(in_turn), _keeper([])], t_max=3.0, nthread=1)   # more runs than threads
+    _runs(2, [_keeper(in_turn), _keeper([])], t_max=3.0, nthread=1)   # a queue
     _runs(2, [_keeper(b) for b in pair], t_max=3.0, nthread=2)
     assert len(ahead) == 3
     for blocks in (in_turn, *pair):

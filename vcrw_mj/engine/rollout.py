@@ -4,14 +4,15 @@ A run advances in chunks of CHUNK_S simulated seconds through the event-aware st
 (vcrw_mj.engine.stepper: a compiled loop, one MjData per run); after each chunk the
 samples go to the run's consumer (event tracking, trajectory recording), and runs whose
 consumer says "done" drop out of the next chunk. The chunks of the active runs step in
-parallel on ``nthread`` threads (the loop releases the GIL); the consumers run in turn,
-so results do not depend on the thread count. When each run has a thread, the next
-chunk steps while the last is consumed (run_many).
+parallel on ``nthread`` threads (the loop releases the GIL) while the consumers run
+on the caller's thread, in turn (run_many), so results do not depend on the thread
+count.
 """
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from functools import cached_property, lru_cache
 from typing import Callable
 
@@ -176,10 +177,11 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
     None: all flat), which the stepper's event prediction measures the tips' heights
     from.
 
-    When every run has a thread of its own (a single walk, a small batch), each run's
-    next chunk steps while its last one is consumed: the consumers (event tracking, a
-    log) then cost the run no time on a second core. A run whose consumer says "done"
-    has stepped one chunk too many, which is thrown away."""
+    The consumers (event tracking, a log) run while chunks step. When every run has a
+    thread of its own (a single walk, a small batch), each run's next chunk steps
+    while its last one is consumed, and a run whose consumer says "done" has stepped
+    one chunk too many, which is thrown away; with more runs than threads, the next
+    run in line steps (_queued)."""
     nthread = default_threads() if nthread is None else max(1, int(nthread))
     m0 = models[0]
     layout = Layout.of(model, m0)
@@ -218,15 +220,32 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
                          if unfinished(r)}
                 active = [r for r, b in zip(active, blocks)
                           if not consumers[r](b) and r in ahead]
-        while active:                           # more runs than threads: in turn
-            still = []
-            for start in range(0, len(active), len(buffers)):
-                group = active[start:start + len(buffers)]
-                counts = list(pool.map(chunk, group, buffers))
-                for r, n, buf in zip(group, counts, buffers):
-                    if not consumers[r](block(r, n, buf)) and unfinished(r):
-                        still.append(r)
-            active = still
+        else:                                   # more runs than threads: a queue
+            _queued(pool, active, buffers, chunk, block, consumers, unfinished)
+
+
+def _queued(pool, runs: list[int], buffers: list, chunk, block, consumers, unfinished):
+    """Step ``runs`` a chunk at a time, round-robin, one chunk per buffer in flight:
+    as soon as a chunk is copied out of its buffer, the next run's chunk steps in it
+    while this one is consumed."""
+    queue, free, flying = deque(runs), list(buffers), {}
+
+    def launch():
+        while free and queue:
+            r, buf = queue.popleft(), free.pop()
+            flying[pool.submit(chunk, r, buf)] = (r, buf)
+
+    launch()
+    while flying:
+        ready, _ = wait(flying, return_when=FIRST_COMPLETED)
+        for f in sorted(ready, key=lambda f: flying[f][0]):
+            r, buf = flying.pop(f)
+            b = block(r, f.result(), buf)
+            free.append(buf)
+            launch()
+            if not consumers[r](b) and unfinished(r):
+                queue.append(r)
+                launch()
 
 
 def take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
