@@ -177,11 +177,11 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
     None: all flat), which the stepper's event prediction measures the tips' heights
     from.
 
-    The consumers (event tracking, a log) run while chunks step. When every run has a
-    thread of its own (a single walk, a small batch), each run's next chunk steps
-    while its last one is consumed, and a run whose consumer says "done" has stepped
-    one chunk too many, which is thrown away; with more runs than threads, the next
-    run in line steps (_queued)."""
+    The consumers (event tracking, a log) run while chunks step: the runs take turns
+    on the threads, and a run is in line for its next chunk as soon as its last one
+    is copied out, before that one is consumed. So a single walk's next chunk steps
+    while its last is tracked and logged, and a run whose consumer then says "done"
+    may have stepped one chunk too many, which is thrown away."""
     nthread = default_threads() if nthread is None else max(1, int(nthread))
     m0 = models[0]
     layout = Layout.of(model, m0)
@@ -210,42 +210,33 @@ def run_many(model: str, models: list[mujoco.MjModel], params: list[Params],
     def unfinished(r: int) -> bool:
         return ladders[r].data.time < t_max - 0.5 * contact.timestep
 
-    active = list(range(len(models)))
-    with ThreadPoolExecutor(max_workers=len(buffers)) as pool:
-        if len(models) <= len(buffers):         # a thread per run: one chunk ahead
-            ahead = {r: pool.submit(chunk, r, buffers[r]) for r in active}
-            while active:
-                blocks = [block(r, ahead[r].result(), buffers[r]) for r in active]
-                ahead = {r: pool.submit(chunk, r, buffers[r]) for r in active
-                         if unfinished(r)}
-                active = [r for r, b in zip(active, blocks)
-                          if not consumers[r](b) and r in ahead]
-        else:                                   # more runs than threads: a queue
-            _queued(pool, active, buffers, chunk, block, consumers, unfinished)
-
-
-def _queued(pool, runs: list[int], buffers: list, chunk, block, consumers, unfinished):
-    """Step ``runs`` a chunk at a time, round-robin, one chunk per buffer in flight:
-    as soon as a chunk is copied out of its buffer, the next run's chunk steps in it
-    while this one is consumed."""
-    queue, free, flying = deque(runs), list(buffers), {}
+    queue, free, flying, done = deque(range(len(models))), list(buffers), {}, set()
 
     def launch():
         while free and queue:
-            r, buf = queue.popleft(), free.pop()
-            flying[pool.submit(chunk, r, buf)] = (r, buf)
+            r = queue.popleft()
+            if r not in done:
+                buf = free.pop()
+                flying[pool.submit(chunk, r, buf)] = (r, buf)
 
-    launch()
-    while flying:
-        ready, _ = wait(flying, return_when=FIRST_COMPLETED)
-        for f in sorted(ready, key=lambda f: flying[f][0]):
-            r, buf = flying.pop(f)
-            b = block(r, f.result(), buf)
-            free.append(buf)
-            launch()
-            if not consumers[r](b) and unfinished(r):
-                queue.append(r)
+    with ThreadPoolExecutor(max_workers=len(buffers)) as pool:
+        launch()
+        while flying:
+            ready, _ = wait(flying, return_when=FIRST_COMPLETED)
+            for f in sorted(ready, key=lambda f: flying[f][0]):
+                r, buf = flying.pop(f)
+                n = f.result()
+                if r in done:                # it stepped past its end: thrown away
+                    free.append(buf)
+                    launch()
+                    continue
+                b = block(r, n, buf)
+                free.append(buf)
+                if unfinished(r):
+                    queue.append(r)          # in line again before this block is consumed
                 launch()
+                if consumers[r](b):
+                    done.add(r)
 
 
 def take_warnings(datas: list[mujoco.MjData]) -> tuple[str, ...]:
