@@ -35,24 +35,32 @@ def _keeper(blocks):
     return consume
 
 
-def test_a_run_with_a_thread_steps_its_next_chunk_while_the_last_is_consumed(monkeypatch):
-    chunks, held = [], []
-    plain = rollout.advance
+def _timed_chunks(monkeypatch) -> list:
+    """(start, end, thread) of every chunk stepped from now on."""
+    chunks, plain = [], rollout.advance
 
     def timed(*a):
         t0 = time.perf_counter()
         n = plain(*a)
         chunks.append((t0, time.perf_counter(), threading.get_ident()))
         return n
+    monkeypatch.setattr(rollout, "advance", timed)
+    return chunks
 
+
+def _holder(held):
+    """A consumer that holds each block HOLD_S and notes (start, end) in ``held``."""
     def consume(b):
         t0 = time.perf_counter()
         time.sleep(HOLD_S)
         held.append((t0, time.perf_counter()))
         return False
+    return consume
 
-    monkeypatch.setattr(rollout, "advance", timed)
-    _runs(1, [consume], t_max=4 * CHUNK_S, nthread=1)
+
+def test_a_run_with_a_thread_steps_its_next_chunk_while_the_last_is_consumed(monkeypatch):
+    chunks, held = _timed_chunks(monkeypatch), []
+    _runs(1, [_holder(held)], t_max=4 * CHUNK_S, nthread=1)
     assert len(held) == len(chunks) == 4
     assert all(c[2] != threading.get_ident() for c in chunks)     # on the pool's thread
     # chunk k + 1 began after block k was handed over and before its consumer ended
@@ -61,26 +69,11 @@ def test_a_run_with_a_thread_steps_its_next_chunk_while_the_last_is_consumed(mon
 
 
 def test_with_more_runs_than_threads_the_next_run_steps_while_one_is_consumed(monkeypatch):
-    chunks, held = [], []
-    plain = rollout.advance
-
-    def timed(*a):
-        t0 = time.perf_counter()
-        n = plain(*a)
-        chunks.append((t0, time.perf_counter()))
-        return n
-
-    def holder(b):
-        t0 = time.perf_counter()
-        time.sleep(HOLD_S)
-        held.append((t0, time.perf_counter()))
-        return False
-
-    monkeypatch.setattr(rollout, "advance", timed)
-    _runs(2, [holder, holder], t_max=2 * CHUNK_S, nthread=1)
+    chunks, held = _timed_chunks(monkeypatch), []
+    _runs(2, [_holder(held), _holder(held)], t_max=2 * CHUNK_S, nthread=1)
     assert len(held) == len(chunks) == 4
     # every block but the last is consumed while another run's chunk steps
-    overlapped = [any(s < t1 and t0 < e for s, e in chunks) for t0, t1 in held]
+    overlapped = [any(s < t1 and t0 < e for s, e, _ in chunks) for t0, t1 in held]
     assert overlapped == [True, True, True, False]
 
 
