@@ -344,8 +344,8 @@ def pilot_bins(pilot_rows: list[dict], model: str, p: Params) -> PilotBins:
     F = np.array([SectionState.from_list(s).features(model, p) for s in states])
     bins = Bins.from_features(F, BINS, COMPONENTS)
     which = bins.of(F)
-    return PilotBins(bins, which[firsts_at] if firsts_at else np.zeros(0, np.int64),
-                     early / max(1, len(pilot_rows)), states, which)
+    return PilotBins(bins, which[firsts_at], early / max(1, len(pilot_rows)), states,
+                     which)
 
 
 # -- as part of vcrw mfpt --------------------------------------------------------------
