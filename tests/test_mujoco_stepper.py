@@ -1,5 +1,7 @@
 """Event-aware stepping (vcrw_mj.engine.stepper): the compiled loop is MuJoCo's own
 mj_step, sample for sample, and its step sizes follow the contact events."""
+import threading
+
 import mujoco
 import numpy as np
 import pytest
@@ -8,14 +10,12 @@ from mujoco import rollout as mj_rollout
 from reference_solver.params import make_params
 from reference_solver.terrain import FLAT, RoughSpec, ground
 from vcrw_mj.engine import model as vm
+from vcrw_mj.engine import stepper
 from vcrw_mj.engine.contact import CONTACT_V2, DEFAULT
 from vcrw_mj.engine.events import CONTACT_FORCE_EPS
 from vcrw_mj.engine.names import Layout
 from vcrw_mj.engine.rollout import STATE_SPEC, initial_state
 from vcrw_mj.engine.runs import start_on
-import threading
-
-from vcrw_mj.engine import stepper
 from vcrw_mj.engine.stepper import Ladder, Uniform, advance
 
 MODEL = "vcrw2"
