@@ -23,7 +23,7 @@ machine read the ratios, which are taken in one run.
   memory (resident set of the command and its workers, sampled every 0.1 s).
 
 Usage: .venv/bin/python benchmarks/bench_throughput.py [--quick] [--exact-only]
-  (--quick: fewer repeats, 2000 trials for the big point; --exact-only: the exact
+  (--quick: QUICK_REPEAT repeats, 2000 trials for the big point; --exact-only: the exact
   solver's walk and where_time_goes only, no MuJoCo and no MFPT points)
 """
 from __future__ import annotations
@@ -36,14 +36,31 @@ import subprocess
 import sys
 import tempfile
 import time
+from importlib.metadata import version
 
 import numpy as np
 
 WALK_S = 100.0
-REPEAT = 3
+#: Repeats of each walk, best taken: a shared VM's dips (a third off the speed in one
+#: 100 s walk of thirty, 2026-12-17) must not make the figure.
+REPEAT = 5
+QUICK_REPEAT = 3
 SIGMA = 0.006
 TRIALS_SMALL, TRIALS_BIG = 1000, 10000
 MUJOCO_TRIALS = 32
+
+
+def cpu_model() -> str:
+    """The processor's name, so that figures from different days can be told apart:
+    the same code has run MuJoCo's step 2.7 times slower on one shared VM than on
+    another (docs/robustness.md, "Throughput")."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")]
+    except OSError:
+        names = []
+    import platform
+    return names[0] if names else (platform.processor() or platform.machine())
 
 
 def best_cpu(fn, n):
@@ -221,9 +238,10 @@ def main() -> None:
     ap.add_argument("--exact-only", action="store_true",
                     help="the exact solver's walk and where_time_goes sections only")
     args = ap.parse_args()
-    n = 1 if args.quick else REPEAT
+    n = QUICK_REPEAT if args.quick else REPEAT
     big = 2000 if args.quick else TRIALS_BIG
-    res = {"walk_s": WALK_S, "cores": len(os.sched_getaffinity(0))}
+    res = {"walk_s": WALK_S, "cores": len(os.sched_getaffinity(0)), "cpu": cpu_model(),
+           "mujoco_version": version("mujoco")}
     from reference_solver.trials import TRIAL_OPTIONS
     for model in ("vcrw1", "vcrw2"):
         ref = reference_walk(model, n)
