@@ -49,7 +49,7 @@ STAGES = {"rk4": 4, "euler": 1, "implicitfast": 1, "implicit": 1}
 #: step counts do not change): a shared VM's speed drifts by a factor up to 2 within
 #: minutes (2026-12-17: one run of the front took 7.6 min, the next 3.6 min).
 ROUNDS = 2
-#: Issue 15's aim for MuJoCo at its validated default: walking steps per core-second.
+#: The aim set for MuJoCo at its validated default: walking steps per core-second.
 THROUGHPUT_AIM = 500.0
 #: The uniform settings of the front: integrator x timestep, time constant two steps,
 #: critically damped (mj-contact-2's family).
@@ -246,7 +246,7 @@ def plot_front(points, ref_walking: float, path: Path) -> None:
             ax.annotate(f"{version} (default)", (x, y), textcoords="offset points",
                         xytext=(6, -12), fontsize=8)
     ax.axvline(ref_walking, color="grey", ls="--", lw=1, label="exact solver's 100 s walk")
-    ax.axvline(THROUGHPUT_AIM, color="k", ls=":", lw=1, label="the aim (500)")
+    ax.axvline(THROUGHPUT_AIM, color="k", ls=":", lw=1, label=f"the aim ({THROUGHPUT_AIM:.0f})")
     ax.axhline(TABLE_I_TOL, color="C1", ls="-.", lw=1, label="tolerance at Table I")
     ax.axhline(GRID_TOL, color="C1", ls=":", lw=1, label="tolerance off the grid")
     ax.set_xscale("log")
