@@ -129,6 +129,14 @@ def test_no_command_or_model(capsys):
     _bad(["fly", "vcrw1"], capsys, "fly")
 
 
+@pytest.mark.parametrize("argv, unknown", [
+    (["simulate", "vcrw1", "--bogus"], "--bogus"),
+    (["mfpt", "vcrw2", "--sigma", "0.006", "--out", "never.csv", "--grid", "3"], "--grid 3"),
+])
+def test_an_unknown_option_names_its_command(argv, unknown, capsys):
+    _bad(argv, capsys, f"vcrw: error: vcrw {argv[0]}: unrecognized arguments: {unknown}")
+
+
 # -- simulate: durations and outputs ------------------------------------------------
 @pytest.mark.parametrize("duration", ["0", "-1", "nan", "inf", "abc"])
 def test_simulate_bad_duration_writes_nothing(duration, tmp_path, capsys):

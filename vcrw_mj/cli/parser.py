@@ -19,6 +19,16 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2
         raise InputError(f"{self.prog}: {message}")
 
+    def parse_args(self, args=None, namespace=None):
+        """argparse's, but an unknown option is charged to the subcommand that was given
+        it ("vcrw simulate: unrecognized arguments: ..."), not to "vcrw"."""
+        ns, extra = self.parse_known_args(args, namespace)
+        if extra:
+            command = getattr(ns, "command", None)
+            where = f"{self.prog} {command}" if command else self.prog
+            raise InputError(f"{where}: unrecognized arguments: {' '.join(extra)}")
+        return ns
+
 
 def _add_model_args(p: argparse.ArgumentParser, engine_default: str | None = "reference",
                     takes: tuple[str, ...] = MODELS):
