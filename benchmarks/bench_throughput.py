@@ -32,6 +32,7 @@ import argparse
 import json
 import math
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -59,7 +60,6 @@ def cpu_model() -> str:
             names = [ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")]
     except OSError:
         names = []
-    import platform
     return names[0] if names else (platform.processor() or platform.machine())
 
 

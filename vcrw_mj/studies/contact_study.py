@@ -183,15 +183,15 @@ def front(out: Path, mu: float = 2.0) -> str:
     ref_ms, ref_walking = min(reference_cost() for _ in range(ROUNDS))
     _walk("vcrw2", make_params("vcrw2"), DEFAULT, 1.0)     # compiled code loaded first
     settings = front_settings()
-    best: dict[int, Measure] = {}
+    best: list[Measure | None] = [None] * len(settings)
     with progress(total=ROUNDS * len(settings), desc="front", unit="setting") as pb:
         for _ in range(ROUNDS):
             for i, (_, c) in enumerate(settings):
                 r = measure(c, pts, refs)
-                if i not in best or r.cpu_ms_per_s < best[i].cpu_ms_per_s:
+                if best[i] is None or r.cpu_ms_per_s < best[i].cpu_ms_per_s:
                     best[i] = r
                 pb.update()
-    results = [(label, best[i]) for i, (label, _) in enumerate(settings)]
+    results = [(label, r) for (label, _), r in zip(settings, best)]
     lines = [f"MuJoCo against the exact model ({FRICTION} friction, mu = {mu:g}); worst "
              f"|error| of T and V. Exact solver's 100 s walk: {ref_ms:.2f} ms CPU per "
              f"simulated second, {ref_walking:.0f} walking steps per core-second. "
@@ -214,18 +214,18 @@ def front(out: Path, mu: float = 2.0) -> str:
     text = "\n".join(lines)
     (out / "front.md").write_text(text + "\n")
     points = [(label, r.contact.version, r.walking_per_core_s, r.worst("Table I"),
-               r.worst("off-grid")) for label, r in results]
+               r.worst("off-grid"), r.cpu_ms_per_s, r.within_validation)
+              for label, r in results]
     (out / "front.json").write_text(json.dumps(
         {"exact_ms_per_s": ref_ms, "exact_walking_per_core_s": ref_walking,
-         "points": [p + (r.cpu_ms_per_s, r.within_validation)
-                    for p, (_, r) in zip(points, results)]}))
+         "points": points}))
     plot_front(points, ref_walking, out / "front.png")
     return text
 
 
 def plot_front(points, ref_walking: float, path: Path) -> None:
     """The front from (family, version, walking steps per core-second, Table I error,
-    off-grid error)."""
+    off-grid error, ...): the points of front.json."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -234,13 +234,13 @@ def plot_front(points, ref_walking: float, path: Path) -> None:
               "uniform euler": ("^-", "C4"), "event-aware rk4": ("D", "C3"),
               "event-aware euler": ("v", "C5"), "event-aware implicitfast": ("P", "C6")}
     for family, (style, color) in styles.items():
-        pts = sorted((x, y, z) for label, _, x, y, z in points if label == family)
+        pts = sorted((x, y, z) for label, _, x, y, z, *_ in points if label == family)
         if pts:
             x, y, z = np.array(pts).T
             ax.plot(x, y, style, color=color, label=f"{family}: Table I", ms=5)
             ax.plot(x, z, style[0], color=color, mfc="none", ms=5,
                     label=f"{family}: off-grid")
-    for label, version, x, y, _ in points:
+    for label, version, x, y, *_ in points:
         if label == "default":
             ax.plot(x, y, "k*", ms=13)
             ax.annotate(f"{version} (default)", (x, y), textcoords="offset points",
